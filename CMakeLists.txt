@@ -1,0 +1,79 @@
+cmake_minimum_required(VERSION 3.25)
+project(taut VERSION 0.1.0 LANGUAGES CXX
+  DESCRIPTION "Position-based and implicit-Euler simulation of deformable bodies")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+set(TAUT_TOP_LEVEL OFF)
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(TAUT_TOP_LEVEL ON)
+endif()
+option(TAUT_BUILD_APPS "Build the taut executable" ${TAUT_TOP_LEVEL})
+option(TAUT_BUILD_TESTS "Build the tests" ${TAUT_TOP_LEVEL})
+option(TAUT_BUILD_BENCH "Build the benchmarks" ${TAUT_TOP_LEVEL})
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+
+# Warnings as an interface target, applied to our own targets only.
+add_library(taut_warnings INTERFACE)
+target_compile_options(taut_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+  -Wconversion -Wno-sign-conversion -Wnon-virtual-dtor -Wold-style-cast
+  -Wno-restrict)  # GCC 12 false positive in std::string concatenation (GCC bug 105329)
+
+add_library(taut)
+add_library(taut::taut ALIAS taut)
+target_include_directories(taut
+  PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
+  PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(taut PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json
+  OpenMP::OpenMP_CXX $<BUILD_INTERFACE:taut_warnings>)
+target_compile_definitions(taut PUBLIC TAUT_VERSION="${PROJECT_VERSION}")
+
+# Built-in scenes: the JSON files in scenes/ are compiled in, so `taut run rope` and
+# `taut run scenes/rope.json` read the same text.
+file(GLOB TAUT_SCENE_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scenes/*.json)
+list(SORT TAUT_SCENE_FILES)
+set(TAUT_SCENE_ENTRIES "")
+foreach(f IN LISTS TAUT_SCENE_FILES)
+  get_filename_component(n ${f} NAME_WE)
+  file(READ ${f} body)
+  string(APPEND TAUT_SCENE_ENTRIES "    {\"${n}\", R\"taut_scene(${body})taut_scene\"},\n")
+endforeach()
+configure_file(${PROJECT_SOURCE_DIR}/src/scene/builtin_scenes.cpp.in
+  ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp @ONLY)
+target_sources(taut PRIVATE ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp)
+
+add_subdirectory(src)
+
+if(TAUT_BUILD_APPS)
+  add_subdirectory(apps/cli)
+endif()
+if(TAUT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(TAUT_BUILD_BENCH)
+  find_package(benchmark QUIET)
+  if(benchmark_FOUND)
+    add_subdirectory(bench)
+  endif()
+endif()
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS taut EXPORT tautTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/taut DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT tautTargets NAMESPACE taut:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/taut)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/tautConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+file(WRITE ${PROJECT_BINARY_DIR}/tautConfig.cmake
+  "include(CMakeFindDependencyMacro)\nfind_dependency(Eigen3 3.4 NO_MODULE)\ninclude(\${CMAKE_CURRENT_LIST_DIR}/tautTargets.cmake)\n")
+install(FILES ${PROJECT_BINARY_DIR}/tautConfig.cmake ${PROJECT_BINARY_DIR}/tautConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/taut)

@@ -1,0 +1,33 @@
+# taut: the two set-up commands (INTERFACE.md): `make run` and `make test`.
+BUILD ?= build
+JOBS  ?= $(shell nproc 2>/dev/null || echo 2)
+SCENE ?= hanging_cloth
+
+.PHONY: deps configure build run test bench install clean
+
+deps:
+	@./scripts/install-deps.sh
+
+configure: deps
+	@if [ ! -f $(BUILD)/build.ninja ]; then \
+	  cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release; fi
+
+build: configure
+	@cmake --build $(BUILD) -j $(JOBS)
+
+run: build
+	@./$(BUILD)/taut run $(SCENE) --out out/$(SCENE) --stats out/$(SCENE)/stats.json
+	@echo "frames: out/$(SCENE)/frame_*.obj"
+	@echo "stats:  out/$(SCENE)/stats.json"
+
+test: build
+	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+
+bench: build
+	@./$(BUILD)/bench/taut_bench_solvers
+
+install: build
+	@cmake --install $(BUILD)
+
+clean:
+	@rm -rf $(BUILD) out

@@ -1,0 +1,159 @@
+// The `taut` command line (INTERFACE.md). Subcommands only parse and dispatch.
+#include <taut/taut.hpp>
+
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <optional>
+#include <sstream>
+
+namespace {
+
+int error_exit(const std::string& where, const std::string& what, int code) {
+  std::cerr << "taut: error: " << (where.empty() ? "" : where + ": ") << what << "\n";
+  return code;
+}
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  for (std::string item; std::getline(ss, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+struct RunArgs {
+  std::string scene;
+  std::optional<int> frames, substeps, iterations, threads;
+  std::optional<double> dt;
+  std::optional<std::string> solver, scheme, out, stats;
+  std::string format = "obj";
+  std::vector<std::string> sets;
+  bool quiet = false;
+};
+
+void write_text_file(const std::string& path, const std::string& text) {
+  const auto parent = std::filesystem::path(path).parent_path();
+  if (!parent.empty()) std::filesystem::create_directories(parent);
+  std::ofstream f(path, std::ios::binary | std::ios::trunc);
+  if (!f) throw taut::InputError(path, "cannot write the file");
+  f << text;
+}
+
+int cmd_run(const RunArgs& a) {
+  // Command-line options are overrides like --set, so they are validated like the file.
+  std::vector<std::string> overrides;
+  if (a.frames) overrides.push_back("frames=" + std::to_string(*a.frames));
+  if (a.dt) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "dt=%.17g", *a.dt);
+    overrides.push_back(buf);
+  }
+  if (a.substeps) overrides.push_back("solver.substeps=" + std::to_string(*a.substeps));
+  if (a.iterations) overrides.push_back("solver.iterations=" + std::to_string(*a.iterations));
+  if (a.solver) overrides.push_back("solver.name=\"" + *a.solver + "\"");
+  if (a.scheme) overrides.push_back("solver.scheme=\"" + *a.scheme + "\"");
+  for (const auto& s : a.sets) overrides.push_back(s);
+
+  taut::SceneDesc scene = taut::load_scene(a.scene, overrides);
+  taut::RunOptions options;
+  options.out_dir = a.out ? *a.out : "out/" + scene.name;
+  options.formats = split_list(a.format);
+  if (options.formats.empty()) options.formats = {"obj"};
+  options.threads = a.threads.value_or(0);
+
+  using clock = std::chrono::steady_clock;
+  const auto start = clock::now();
+  auto last_print = start;
+  bool printed = false;
+  options.on_frame = [&](const taut::State& state, const taut::FrameDiagnostics&) {
+    if (a.quiet) return;
+    const auto now = clock::now();
+    if (now - start < std::chrono::seconds(1) || now - last_print < std::chrono::milliseconds(200)) return;
+    last_print = now;
+    printed = true;
+    std::fprintf(stderr, "\rtaut: %s: frame %d/%d", scene.name.c_str(), state.frame, scene.frames);
+    std::fflush(stderr);
+  };
+
+  taut::RunInfo info;
+  int code = 0;
+  try {
+    taut::run_simulation(scene, options, info);
+  } catch (const taut::SimulationError& e) {
+    if (printed) std::fputc('\n', stderr);
+    printed = false;
+    code = error_exit(scene.source, e.what(), 1);
+  }
+  if (printed) std::fprintf(stderr, "\rtaut: %s: frame %d/%d\n", scene.name.c_str(), scene.frames, scene.frames);
+  if (a.stats) write_text_file(*a.stats, taut::stats_json(info));
+  if (code == 0 && !a.quiet) {
+    std::printf("taut: %s: %d frames, %zu particles, %.3f s simulating -> %s/\n", scene.name.c_str(),
+                scene.frames, info.particles, info.simulate_wall_s, options.out_dir.c_str());
+  }
+  return code;
+}
+
+int cmd_scenes() {
+  for (const auto& s : taut::list_builtin_scenes()) std::printf("%-16s %s\n", s.name.c_str(), s.description.c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"taut: position-based and implicit-Euler simulation of deformable bodies", "taut"};
+  app.set_version_flag("--version", std::string("taut ") + taut::version());
+  app.require_subcommand(1);
+
+  RunArgs run;
+  std::string solver_help = "solver:";
+  for (const auto& s : taut::solver_list()) solver_help += " " + s.name;
+  std::string scheme_help = "iteration scheme:";
+  for (const auto& s : taut::scheme_list()) scheme_help += " " + s;
+  CLI::App* run_cmd = app.add_subcommand("run", "simulate a scene (a .json file or a built-in scene name)");
+  run_cmd->add_option("scene", run.scene, "scene file or built-in scene name")->required();
+  run_cmd->add_option("--frames", run.frames, "frames to simulate (frame 0 is the initial state)");
+  run_cmd->add_option("--dt", run.dt, "frame time step in seconds");
+  run_cmd->add_option("--substeps", run.substeps, "substeps per frame");
+  run_cmd->add_option("--iterations", run.iterations, "solver iterations per substep");
+  run_cmd->add_option("--solver", run.solver, solver_help);
+  run_cmd->add_option("--scheme", run.scheme, scheme_help);
+  run_cmd->add_option("--threads", run.threads, "worker threads (default: all cores)");
+  run_cmd->add_option("--out", run.out, "write frames here (default: out/<scene name>/)");
+  run_cmd->add_option("--format", run.format, "comma list of frame formats (available: obj)");
+  run_cmd->add_option("--stats", run.stats, "write the statistics JSON here");
+  run_cmd->add_option("--set", run.sets, "override a scene field: PATH=VALUE (repeatable)");
+  run_cmd->add_flag("--quiet", run.quiet, "no progress output");
+  CLI::App* scenes_cmd = app.add_subcommand("scenes", "list the built-in scenes");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp&) {
+    return app.exit(CLI::CallForHelp());
+  } catch (const CLI::CallForAllHelp&) {
+    return app.exit(CLI::CallForAllHelp());
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    return error_exit("command line", e.what(), 2);
+  }
+
+  try {
+    if (run_cmd->parsed()) return cmd_run(run);
+    if (scenes_cmd->parsed()) return cmd_scenes();
+  } catch (const taut::InputError& e) {
+    return error_exit(e.where(), e.message(), 2);
+  } catch (const std::filesystem::filesystem_error& e) {
+    return error_exit(e.path1().string(), e.code().message(), 2);
+  } catch (const std::bad_alloc&) {
+    return error_exit("", "out of memory (is the scene too large?)", 1);
+  } catch (const std::exception& e) {
+    return error_exit("", e.what(), 1);
+  }
+  return 0;
+}

@@ -1,0 +1,32 @@
+#pragma once
+// Per-frame diagnostics computed from model + state + the solver's report (stats JSON).
+#include <taut/solver.hpp>
+#include <taut/types.hpp>
+
+namespace taut {
+
+struct Model;
+struct State;
+
+struct FrameDiagnostics {
+  int frame = 0;
+  double time = 0.0;
+  double wall_ms = 0.0;
+  Real kinetic_energy = 0.0;    // 1/2 sum m |v|^2, J
+  Real potential_energy = 0.0;  // gravity + elastic (1/2 C^2 / alpha over compliant constraints), J
+  Real elastic_energy = 0.0;    // the elastic part alone, J
+  Real max_violation = 0.0;     // max |C| over hard constraints and contact penetration, m or rad
+  Real residual = 0.0;          // the solver's primal residual (see residual_name)
+  Real constraint_residual = 0.0;
+  Vec3 center_of_mass = Vec3::Zero();
+  Vec3 bbox_min = Vec3::Zero(), bbox_max = Vec3::Zero();
+  Real mean_edge_strain = 0.0;  // mean over distance constraints of |l/l0 - 1|
+};
+
+FrameDiagnostics compute_diagnostics(const Model& model, const State& state,
+                                     const StepReport& report);
+
+/// Elastic energy alone: sum over compliant constraints of 1/2 C^2 / compliance.
+Real elastic_energy(const Model& model, const std::vector<Vec3>& position);
+
+}  // namespace taut

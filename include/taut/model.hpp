@@ -1,0 +1,84 @@
+#pragma once
+// Model: built once from a SceneDesc and immutable during a run (the "mjModel" of taut).
+// Particles are structure-of-arrays; each constraint type is one flat batch.
+#include <taut/scene.hpp>
+#include <taut/types.hpp>
+
+#include <array>
+#include <string>
+#include <vector>
+
+namespace taut {
+
+/// Distance (stretch) constraints, C = |x_a - x_b| - rest_length  (metres).
+/// Energy 1/2 C^2 / compliance (compliance in m/N; 0 = hard).
+struct DistanceBatch {
+  std::vector<std::array<Index, 2>> particles;  // (n x 2)
+  std::vector<Real> rest_length;                // (n)
+  std::vector<Real> compliance;                 // (n)
+  std::vector<Real> pbd_stiffness;              // (n) PBD factor k in [0, 1]
+  std::size_t size() const { return particles.size(); }
+};
+
+/// Dihedral-angle bending (Mueller et al. 2007, appendix), C = theta - rest_angle (rad).
+/// particles = (edge a, edge b, wing c, wing d): triangles (a, b, c) and (b, a, d).
+struct BendingBatch {
+  std::vector<std::array<Index, 4>> particles;  // (n x 4)
+  std::vector<Real> rest_angle;                 // (n)
+  std::vector<Real> compliance;                 // (n) 1/(N m)
+  std::vector<Real> pbd_stiffness;              // (n)
+  std::size_t size() const { return particles.size(); }
+};
+
+/// Compliant attachment of a particle to a world point, C = x - target (3 rows, metres).
+struct PinBatch {
+  std::vector<Index> particle;  // (n)
+  std::vector<Vec3> target;     // (n)
+  std::vector<Real> compliance; // (n) m/N, > 0 (hard pins are inverse_mass = 0)
+  std::size_t size() const { return particle.size(); }
+};
+
+struct Collider {
+  ColliderType type = ColliderType::plane;
+  Vec3 point = Vec3::Zero(), normal = Vec3::UnitY();
+  Vec3 center = Vec3::Zero();
+  Real radius = 1.0;
+  Real friction = 0.0, static_friction = 0.0, margin = 0.0;
+};
+
+/// One scene object's slice of the particle arrays and its surface for output.
+struct ObjectRange {
+  std::string name;
+  ObjectType type = ObjectType::cloth;
+  Index first_particle = 0, particle_count = 0;
+  std::vector<std::array<Index, 3>> triangles;  // global particle indices (cloth, mesh)
+  std::vector<Index> polyline;                  // global particle indices (rope)
+};
+
+struct Model {
+  std::string scene_name;
+  // Particles (n each).
+  std::vector<Vec3> rest_position;   // initial positions (frame 0)
+  std::vector<Vec3> initial_velocity;
+  std::vector<Real> mass;            // lumped mass, kg (kept also for pinned particles)
+  std::vector<Real> inverse_mass;    // 1/mass, 0 = pinned
+  // Constraint batches.
+  DistanceBatch distance;
+  BendingBatch bending;
+  PinBatch pins;
+  std::vector<Collider> colliders;
+  std::vector<ObjectRange> objects;
+  // World.
+  Vec3 gravity = Vec3(0, -9.81, 0);
+  Real damping = 0.0;
+
+  std::size_t particle_count() const { return rest_position.size(); }
+  /// Object owning a particle (for error messages).
+  const ObjectRange& object_of(Index particle) const;
+};
+
+/// Builds the model (particles, masses, constraints, colliders) from a validated scene.
+/// Throws InputError for problems only visible after meshing (e.g. a degenerate OBJ).
+Model build_model(const SceneDesc& scene);
+
+}  // namespace taut

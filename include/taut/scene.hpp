@@ -1,0 +1,106 @@
+#pragma once
+// SceneDesc: what a scene file says, validated, with defaults filled in. Nothing downstream
+// of parse_scene() reads JSON. Every field is in SI units (m, kg, s, Pa).
+#include <taut/types.hpp>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace taut {
+
+struct MaterialDesc {
+  std::optional<Real> density;             // kg/m (rope), kg/m^2 (cloth, mesh)
+  std::optional<Real> young;               // Pa
+  std::optional<Real> poisson;             // 1
+  std::optional<Real> thickness;           // m (cloth, mesh)
+  std::optional<Real> radius;              // m (rope cross-section)
+  std::optional<Real> bending_stiffness;   // N m (flexural rigidity D)
+  std::optional<Real> stretch_compliance;  // m/N, for C = |x_i - x_j| - rest_length
+  std::optional<Real> bend_compliance;     // 1/(N m), for C = theta - theta_rest
+  Real pbd_stretch_stiffness = 1.0;        // PBD stiffness factor k in [0, 1] (Mueller 2007)
+  std::optional<Real> pbd_bend_stiffness;  // default 1 where bending exists
+};
+
+struct PinDesc {
+  std::vector<Index> indices;         // object-local particle indices
+  std::optional<Vec3> box_min, box_max;  // or every particle inside this box (initial state)
+  Real compliance = 0.0;              // 0: hard pin (inverse mass 0); > 0: compliant, m/N
+  Vec3 offset = Vec3::Zero();         // target = initial position + offset
+  std::optional<Vec3> target;         // or one world point (exactly one particle selected)
+};
+
+enum class ObjectType { rope, cloth, mesh };
+enum class BendingModel { none, dihedral };
+
+struct ObjectDesc {
+  std::string name;
+  ObjectType type = ObjectType::cloth;
+  // rope
+  Vec3 start = Vec3::Zero(), end = Vec3::UnitX();
+  int segments = 10;
+  // cloth
+  Real size[2] = {1.0, 1.0};
+  int resolution[2] = {10, 10};
+  Vec3 center = Vec3::Zero();
+  Vec3 normal = Vec3::UnitZ();
+  // mesh (OBJ surface treated as a shell)
+  std::string file;  // resolved path
+  Vec3 scale = Vec3::Ones();
+  Vec3 translate = Vec3::Zero();
+  BendingModel bending = BendingModel::dihedral;
+  MaterialDesc material;
+  std::vector<PinDesc> pins;
+  Vec3 velocity = Vec3::Zero();  // initial velocity of every particle
+};
+
+enum class ColliderType { plane, sphere };
+
+struct ColliderDesc {
+  ColliderType type = ColliderType::plane;
+  Vec3 point = Vec3::Zero(), normal = Vec3::UnitY();  // plane
+  Vec3 center = Vec3::Zero();                          // sphere
+  Real radius = 1.0;
+  Real friction = 0.0;         // kinetic coefficient mu_k
+  Real static_friction = 0.0;  // mu_s (defaults to friction)
+  Real margin = 0.0;           // contact offset added to the surface, m
+};
+
+struct SolverDesc {
+  std::string name = "xpbd";
+  std::string scheme = "gauss-seidel";
+  int iterations = 10;
+  int substeps = 1;
+  Real relaxation = 1.0;         // Jacobi relaxation factor omega
+  bool primal_correction = false;  // XPBD: restore x = y + M^-1 grad C^T lambda each iteration
+};
+
+struct SceneDesc {
+  std::string name = "scene";
+  Real dt = 1.0 / 60.0;
+  int frames = 120;
+  Vec3 gravity = Vec3(0, -9.81, 0);
+  Real damping = 0.0;  // per second: v <- exp(-damping h) v each substep
+  SolverDesc solver;
+  std::vector<ObjectDesc> objects;
+  std::vector<ColliderDesc> colliders;
+  std::string source;  // file it came from, or "builtin:<name>"
+};
+
+/// Parses and validates scene JSON text. `where` names the source in errors; `base_dir`
+/// resolves relative mesh paths; `overrides` are `PATH=VALUE` strings (`--set`).
+/// Throws InputError naming the file and JSON path.
+SceneDesc parse_scene(const std::string& text, const std::string& where,
+                      const std::string& base_dir,
+                      const std::vector<std::string>& overrides = {});
+
+/// Loads a scene from a .json file or a built-in scene name.
+SceneDesc load_scene(const std::string& file_or_name,
+                     const std::vector<std::string>& overrides = {});
+
+struct BuiltinSceneInfo {
+  std::string name, description;
+};
+std::vector<BuiltinSceneInfo> list_builtin_scenes();
+
+}  // namespace taut

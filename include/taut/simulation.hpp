@@ -1,0 +1,45 @@
+#pragma once
+// The run loop shared by `taut run`, tests and benchmarks: scene -> model -> state -> steps,
+// with diagnostics per frame and frame output.
+#include <taut/diagnostics.hpp>
+#include <taut/model.hpp>
+#include <taut/scene.hpp>
+#include <taut/solver.hpp>
+#include <taut/state.hpp>
+
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace taut {
+
+/// Everything the stats JSON reports about one run.
+struct RunInfo {
+  std::string scene;
+  SolverDesc solver;
+  std::string residual_name;
+  StepOptions options;
+  std::map<std::string, std::size_t> constraint_counts;
+  std::size_t particles = 0;
+  std::vector<FrameDiagnostics> frames;
+  double total_wall_s = 0.0;     // the whole run, output included
+  double simulate_wall_s = 0.0;  // sum of the frames' wall_ms, in seconds
+};
+
+struct RunOptions {
+  std::string out_dir;          // empty: write no frames
+  std::vector<std::string> formats = {"obj"};
+  int threads = 0;
+  /// Called after each frame (frame 0 included) with the state, e.g. for progress output.
+  std::function<void(const State&, const FrameDiagnostics&)> on_frame;
+};
+
+/// Constraint counts by type, for stats and benchmarks.
+std::map<std::string, std::size_t> constraint_counts(const Model& model);
+
+/// Runs a whole scene. Throws SimulationError (after writing every good frame) when the
+/// state becomes non-finite; `info` then holds the frames done so far.
+void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& info);
+
+}  // namespace taut

@@ -1,0 +1,12 @@
+#pragma once
+// Umbrella header of the public API.
+#include <taut/diagnostics.hpp>
+#include <taut/error.hpp>
+#include <taut/io.hpp>
+#include <taut/model.hpp>
+#include <taut/scene.hpp>
+#include <taut/simulation.hpp>
+#include <taut/solver.hpp>
+#include <taut/state.hpp>
+#include <taut/types.hpp>
+#include <taut/version.hpp>

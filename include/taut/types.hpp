@@ -1,0 +1,13 @@
+#pragma once
+// Basic numeric types shared by the whole library.
+#include <Eigen/Core>
+#include <Eigen/Geometry>  // cross products
+#include <cstdint>
+
+namespace taut {
+
+using Real = double;
+using Vec3 = Eigen::Matrix<Real, 3, 1>;
+using Index = std::int32_t;
+
+}  // namespace taut

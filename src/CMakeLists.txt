@@ -1,0 +1,13 @@
+target_sources(taut PRIVATE
+  scene/scene_parse.cpp
+  scene/json_override.cpp
+  model/build_model.cpp
+  model/mesh_topology.cpp
+  collision/contacts.cpp
+  solvers/registry.cpp
+  solvers/pbd/position_based_solver.cpp
+  io/obj.cpp
+  io/stats.cpp
+  diagnostics.cpp
+  simulation.cpp
+)

@@ -1,0 +1,85 @@
+#include <taut/diagnostics.hpp>
+#include <taut/model.hpp>
+#include <taut/state.hpp>
+
+#include "collision/contacts.hpp"
+#include "elements/bending.hpp"
+#include "elements/distance.hpp"
+#include "elements/pin.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace taut {
+
+using elements::Bending;
+using elements::Distance;
+using elements::Pin;
+
+Real elastic_energy(const Model& model, const std::vector<Vec3>& x) {
+  Real e = 0;
+  const auto& d = model.distance;
+  for (std::size_t j = 0; j < d.size(); ++j) {
+    if (d.compliance[j] == 0) continue;
+    const Real c = Distance::value(x[d.particles[j][0]], x[d.particles[j][1]], d.rest_length[j]);
+    e += c * c / (2 * d.compliance[j]);
+  }
+  const auto& b = model.bending;
+  for (std::size_t j = 0; j < b.size(); ++j) {
+    if (b.compliance[j] == 0) continue;
+    const auto& p = b.particles[j];
+    const Real c = Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], b.rest_angle[j]);
+    e += c * c / (2 * b.compliance[j]);
+  }
+  for (std::size_t j = 0; j < model.pins.size(); ++j)
+    e += Pin::value(x[model.pins.particle[j]], model.pins.target[j]).squaredNorm() / (2 * model.pins.compliance[j]);
+  return e;
+}
+
+FrameDiagnostics compute_diagnostics(const Model& model, const State& state, const StepReport& report) {
+  FrameDiagnostics f;
+  f.frame = state.frame;
+  f.time = state.time;
+  const auto& x = state.position;
+  const auto& v = state.velocity;
+  Real mass = 0, ke = 0, pe = 0;
+  Vec3 com = Vec3::Zero();
+  f.bbox_min = Vec3::Constant(std::numeric_limits<Real>::infinity());
+  f.bbox_max = -f.bbox_min;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const Real m = model.mass[i];
+    mass += m;
+    com += m * x[i];
+    if (model.inverse_mass[i] > 0) ke += Real(0.5) * m * v[i].squaredNorm();
+    pe -= m * model.gravity.dot(x[i]);
+    f.bbox_min = f.bbox_min.cwiseMin(x[i]);
+    f.bbox_max = f.bbox_max.cwiseMax(x[i]);
+  }
+  if (x.empty()) f.bbox_min = f.bbox_max = Vec3::Zero();
+  f.center_of_mass = mass > 0 ? Vec3(com / mass) : Vec3::Zero();
+  f.elastic_energy = elastic_energy(model, x);
+  f.kinetic_energy = ke;
+  f.potential_energy = pe + f.elastic_energy;
+
+  // Hard constraints: distance and bending with zero compliance, contact penetration.
+  Real worst = 0, strain = 0;
+  const auto& d = model.distance;
+  for (std::size_t j = 0; j < d.size(); ++j) {
+    const Real c = Distance::value(x[d.particles[j][0]], x[d.particles[j][1]], d.rest_length[j]);
+    if (d.compliance[j] == 0) worst = std::max(worst, std::abs(c));
+    strain += std::abs(c) / d.rest_length[j];
+  }
+  f.mean_edge_strain = d.size() ? strain / Real(d.size()) : 0;
+  const auto& b = model.bending;
+  for (std::size_t j = 0; j < b.size(); ++j) {
+    if (b.compliance[j] != 0) continue;
+    const auto& p = b.particles[j];
+    worst = std::max(worst, std::abs(Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], b.rest_angle[j])));
+  }
+  f.max_violation = std::max(worst, collision::max_penetration(model, x));
+  f.residual = report.primal_residual;
+  f.constraint_residual = report.constraint_residual;
+  return f;
+}
+
+}  // namespace taut

@@ -1,0 +1,131 @@
+// Wavefront OBJ: surfaces in, frames out.
+#include <taut/error.hpp>
+#include <taut/io.hpp>
+#include <taut/model.hpp>
+#include <taut/state.hpp>
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <string_view>
+
+namespace taut {
+
+namespace {
+
+std::string_view next_token(std::string_view& s) {
+  std::size_t b = s.find_first_not_of(" \t\r");
+  if (b == std::string_view::npos) { s = {}; return {}; }
+  std::size_t e = s.find_first_of(" \t\r", b);
+  std::string_view tok = s.substr(b, e == std::string_view::npos ? std::string_view::npos : e - b);
+  s = e == std::string_view::npos ? std::string_view{} : s.substr(e);
+  return tok;
+}
+
+}  // namespace
+
+TriangleMesh read_obj(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "cannot open the mesh file");
+  TriangleMesh mesh;
+  std::string line;
+  int line_no = 0;
+  std::vector<Index> face;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::string where = path + ":" + std::to_string(line_no);
+    std::string_view s(line);
+    const std::string_view key = next_token(s);
+    if (key == "v") {
+      Vec3 p;
+      for (int k = 0; k < 3; ++k) {
+        const std::string_view t = next_token(s);
+        if (t.empty()) throw InputError(where, "a vertex needs 3 coordinates");
+        double value = 0;
+        auto [ptr, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
+        if (ec != std::errc() || ptr != t.data() + t.size())
+          throw InputError(where, "bad vertex coordinate '" + std::string(t) + "'");
+        if (!std::isfinite(value)) throw InputError(where, "vertex coordinate is not finite");
+        p[k] = value;
+      }
+      mesh.vertices.push_back(p);
+    } else if (key == "f") {
+      face.clear();
+      for (std::string_view t = next_token(s); !t.empty(); t = next_token(s)) {
+        const std::string_view vi = t.substr(0, t.find('/'));
+        long long idx = 0;
+        auto [ptr, ec] = std::from_chars(vi.data(), vi.data() + vi.size(), idx);
+        if (ec != std::errc() || ptr != vi.data() + vi.size() || idx == 0)
+          throw InputError(where, "bad face index '" + std::string(t) + "'");
+        const long long n = static_cast<long long>(mesh.vertices.size());
+        const long long resolved = idx > 0 ? idx - 1 : n + idx;  // negative: relative
+        if (resolved < 0 || resolved >= n)
+          throw InputError(where, "face index " + std::to_string(idx) + " is out of range (" +
+                                      std::to_string(n) + " vertices so far)");
+        face.push_back(static_cast<Index>(resolved));
+      }
+      if (face.size() < 3) throw InputError(where, "a face needs at least 3 vertices");
+      for (std::size_t k = 0; k < face.size(); ++k)
+        for (std::size_t l = k + 1; l < face.size(); ++l)
+          if (face[k] == face[l]) throw InputError(where, "a face repeats vertex " + std::to_string(face[k] + 1));
+      for (std::size_t k = 1; k + 1 < face.size(); ++k) {
+        mesh.triangles.push_back({face[0], face[k], face[k + 1]});
+        mesh.triangle_line.push_back(line_no);
+      }
+    }
+    // Other records (vt, vn, o, g, s, usemtl, mtllib, l, comments) carry nothing we simulate.
+  }
+  if (mesh.triangles.empty()) throw InputError(path, "the mesh has no faces");
+  return mesh;
+}
+
+std::string frame_path(const std::string& dir, int frame, const std::string& ext) {
+  char name[32];
+  std::snprintf(name, sizeof name, "frame_%04d.", frame);
+  return dir + "/" + name + ext;
+}
+
+void write_obj_frame(const std::string& path, const Model& model, const State& state) {
+  std::string out;
+  out.reserve(model.particle_count() * 64 + 64);
+  out += "# taut frame " + std::to_string(state.frame) + " t=";
+  char buf[64];
+  auto put = [&](double v) {
+    auto [p, ec] = std::to_chars(buf, buf + sizeof buf, v);  // shortest round-trip form
+    out.append(buf, p);
+  };
+  put(state.time);
+  out += '\n';
+  for (const auto& o : model.objects) {
+    out += "o " + o.name + "\n";
+    for (Index i = o.first_particle; i < o.first_particle + o.particle_count; ++i) {
+      out += "v ";
+      put(state.position[i][0]);
+      out += ' ';
+      put(state.position[i][1]);
+      out += ' ';
+      put(state.position[i][2]);
+      out += '\n';
+    }
+    for (const auto& t : o.triangles)
+      out += "f " + std::to_string(t[0] + 1) + " " + std::to_string(t[1] + 1) + " " + std::to_string(t[2] + 1) + "\n";
+    if (!o.polyline.empty()) {
+      out += "l";
+      for (Index i : o.polyline) out += " " + std::to_string(i + 1);
+      out += '\n';
+    }
+  }
+  // Write to a temporary name and rename, so a frame file is never half-written.
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    if (!f) throw InputError(path, "cannot write the frame file");
+    f.write(out.data(), static_cast<std::streamsize>(out.size()));
+    if (!f) throw InputError(path, "cannot write the frame file");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw InputError(path, "cannot write the frame file");
+}
+
+}  // namespace taut

@@ -1,0 +1,51 @@
+// The statistics JSON (INTERFACE.md "Statistics JSON").
+#include <taut/io.hpp>
+#include <taut/simulation.hpp>
+
+#include <nlohmann/json.hpp>
+
+namespace taut {
+
+namespace {
+nlohmann::json vec(const Vec3& v) { return {v[0], v[1], v[2]}; }
+}  // namespace
+
+std::string stats_json(const RunInfo& run) {
+  using nlohmann::json;
+  json j;
+  j["scene"] = run.scene;
+  j["solver"] = {{"name", run.solver.name},
+                 {"scheme", run.solver.scheme},
+                 {"iterations", run.options.iterations},
+                 {"substeps", run.options.substeps},
+                 {"dt", run.options.dt},
+                 {"relaxation", run.solver.relaxation},
+                 {"primal_correction", run.solver.primal_correction},
+                 {"threads", run.options.threads},
+                 {"residual", run.residual_name}};
+  json constraints = json::object();
+  for (const auto& [k, v] : run.constraint_counts) constraints[k] = v;
+  j["counts"] = {{"particles", run.particles}, {"constraints", constraints}};
+  json frames = json::array();
+  for (const auto& f : run.frames) {
+    frames.push_back({{"frame", f.frame},
+                      {"time", f.time},
+                      {"wall_ms", f.wall_ms},
+                      {"kinetic_energy", f.kinetic_energy},
+                      {"potential_energy", f.potential_energy},
+                      {"elastic_energy", f.elastic_energy},
+                      {"max_violation", f.max_violation},
+                      {"residual", f.residual},
+                      {"constraint_residual", f.constraint_residual},
+                      {"mean_edge_strain", f.mean_edge_strain},
+                      {"center_of_mass", vec(f.center_of_mass)},
+                      {"bbox_min", vec(f.bbox_min)},
+                      {"bbox_max", vec(f.bbox_max)}});
+  }
+  j["frames"] = std::move(frames);
+  j["total_wall_s"] = run.total_wall_s;
+  j["simulate_wall_s"] = run.simulate_wall_s;
+  return j.dump(2) + "\n";
+}
+
+}  // namespace taut

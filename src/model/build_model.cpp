@@ -1,0 +1,289 @@
+// SceneDesc -> Model: particles, lumped masses, constraint batches, colliders.
+// Stiffness -> compliance mappings (docs/scene-format.md, METHODS.md section 2):
+//   rope stretch   k = Y pi r^2 / l0                 alpha = 1/k        (exact for a 1-D bar)
+//   cloth stretch  k = Y t A_e / l0^2                alpha = 1/k        (A_e: a third of the
+//                  incident triangles' area; a spring network, so Poisson's ratio is not modelled)
+//   bending        E = D/2 (3 |e|^2 / A) (theta - theta0)^2  (Grinspun et al. 2003, discrete
+//                  shells), D = Y t^3 / (12 (1 - nu^2))      alpha = A / (3 D |e|^2)
+#include <taut/error.hpp>
+#include <taut/io.hpp>
+#include <taut/model.hpp>
+#include <taut/state.hpp>
+
+#include "elements/bending.hpp"
+#include "model/mesh_topology.hpp"
+
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace taut {
+
+namespace {
+
+struct ObjectGeometry {
+  std::vector<Vec3> position;
+  std::vector<std::array<Index, 3>> triangles;  // local indices
+  std::vector<Index> polyline;                  // local indices
+  std::vector<Real> mass;
+};
+
+// In-sheet axes (u, v) with u x v = n: u along world x where possible.
+void sheet_axes(const Vec3& n, Vec3& u, Vec3& v) {
+  Vec3 t = Vec3::UnitY().cross(n);
+  if (t.norm() < 1e-6) t = Vec3::UnitX();
+  u = t.normalized();
+  v = n.cross(u).normalized();
+}
+
+ObjectGeometry make_rope(const ObjectDesc& o, Real density) {
+  ObjectGeometry g;
+  const int n = o.segments;
+  for (int i = 0; i <= n; ++i) {
+    g.position.push_back(o.start + (o.end - o.start) * (Real(i) / n));
+    g.polyline.push_back(i);
+  }
+  const Real segment_mass = density * (o.end - o.start).norm() / n;
+  g.mass.assign(n + 1, 0);
+  for (int i = 0; i < n; ++i) {
+    g.mass[i] += segment_mass / 2;
+    g.mass[i + 1] += segment_mass / 2;
+  }
+  return g;
+}
+
+void lump_area_mass(ObjectGeometry& g, Real density) {
+  g.mass.assign(g.position.size(), 0);
+  for (const auto& t : g.triangles) {
+    const Real m = density * triangle_area(g.position[t[0]], g.position[t[1]], g.position[t[2]]) / 3;
+    for (Index i : t) g.mass[i] += m;
+  }
+}
+
+ObjectGeometry make_cloth(const ObjectDesc& o, Real density) {
+  ObjectGeometry g;
+  const int nx = o.resolution[0], ny = o.resolution[1];
+  Vec3 u, v;
+  sheet_axes(o.normal, u, v);
+  g.position.reserve(std::size_t(nx) * ny);
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i)
+      g.position.push_back(o.center + (Real(i) / (nx - 1) - Real(0.5)) * o.size[0] * u +
+                           (Real(j) / (ny - 1) - Real(0.5)) * o.size[1] * v);
+  // Diagonals alternate (checkerboard) so the grid has no preferred shear direction.
+  for (int j = 0; j + 1 < ny; ++j)
+    for (int i = 0; i + 1 < nx; ++i) {
+      const Index p00 = j * nx + i, p10 = p00 + 1, p01 = p00 + nx, p11 = p01 + 1;
+      if ((i + j) % 2 == 0) {
+        g.triangles.push_back({p00, p10, p11});
+        g.triangles.push_back({p00, p11, p01});
+      } else {
+        g.triangles.push_back({p00, p10, p01});
+        g.triangles.push_back({p10, p11, p01});
+      }
+    }
+  lump_area_mass(g, density);
+  return g;
+}
+
+ObjectGeometry make_mesh(const ObjectDesc& o, Real density, const std::string& where) {
+  TriangleMesh mesh = read_obj(o.file);
+  // Drop vertices no face uses (they would have no mass); keep the file's order otherwise.
+  std::vector<Index> remap(mesh.vertices.size(), -1);
+  ObjectGeometry g;
+  for (const auto& t : mesh.triangles)
+    for (Index i : t)
+      if (remap[i] < 0) remap[i] = 0;
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i)
+    if (remap[i] == 0) {
+      remap[i] = Index(g.position.size());
+      g.position.push_back(mesh.vertices[i].cwiseProduct(o.scale) + o.translate);
+    }
+  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    std::array<Index, 3> r{remap[tri[0]], remap[tri[1]], remap[tri[2]]};
+    const Real area = triangle_area(g.position[r[0]], g.position[r[1]], g.position[r[2]]);
+    if (!(area > 0))
+      throw InputError(o.file + ":" + std::to_string(mesh.triangle_line[t]),
+                       "face " + std::to_string(t) + " has zero area (repeated or collinear vertices)");
+    g.triangles.push_back(r);
+  }
+  (void)where;
+  lump_area_mass(g, density);
+  return g;
+}
+
+}  // namespace
+
+const ObjectRange& Model::object_of(Index particle) const {
+  for (const auto& o : objects)
+    if (particle >= o.first_particle && particle < o.first_particle + o.particle_count) return o;
+  return objects.front();
+}
+
+Model build_model(const SceneDesc& scene) {
+  Model m;
+  m.scene_name = scene.name;
+  m.gravity = scene.gravity;
+  m.damping = scene.damping;
+
+  for (std::size_t oi = 0; oi < scene.objects.size(); ++oi) {
+    const ObjectDesc& o = scene.objects[oi];
+    const std::string where = scene.source + ":objects[" + std::to_string(oi) + "]";
+    const MaterialDesc& mat = o.material;
+    const Real density = mat.density.value_or(o.type == ObjectType::rope ? 0.1 : 0.2);
+
+    ObjectGeometry g;
+    switch (o.type) {
+      case ObjectType::rope: g = make_rope(o, density); break;
+      case ObjectType::cloth: g = make_cloth(o, density); break;
+      case ObjectType::mesh: g = make_mesh(o, density, where); break;
+    }
+    const std::size_t first = m.rest_position.size();
+    if (first + g.position.size() > std::size_t(std::numeric_limits<Index>::max()))
+      throw InputError(where, "too many particles for 32-bit indices");
+    const Index base = Index(first);
+    const Index count = Index(g.position.size());
+
+    ObjectRange range;
+    range.name = o.name;
+    range.type = o.type;
+    range.first_particle = base;
+    range.particle_count = count;
+    for (auto t : g.triangles) range.triangles.push_back({t[0] + base, t[1] + base, t[2] + base});
+    for (Index i : g.polyline) range.polyline.push_back(i + base);
+
+    for (Index i = 0; i < count; ++i) {
+      m.rest_position.push_back(g.position[i]);
+      m.initial_velocity.push_back(o.velocity);
+      m.mass.push_back(g.mass[i]);
+      m.inverse_mass.push_back(g.mass[i] > 0 ? 1 / g.mass[i] : 0);
+    }
+
+    // Stretch.
+    auto stretch_compliance = [&](Real rest, Real area_share) -> Real {
+      if (mat.stretch_compliance) return *mat.stretch_compliance;
+      if (!mat.young) return 0;  // inextensible
+      if (o.type == ObjectType::rope) {
+        if (!mat.radius)
+          throw InputError(where + ".material.radius", "missing: a rope with young needs radius");
+        return rest / (*mat.young * std::numbers::pi * *mat.radius * *mat.radius);
+      }
+      if (!mat.thickness)
+        throw InputError(where + ".material.thickness", "missing: a cloth with young needs thickness");
+      return rest * rest / (*mat.young * *mat.thickness * area_share);
+    };
+    if (o.type == ObjectType::rope) {
+      for (std::size_t s = 0; s + 1 < g.polyline.size(); ++s) {
+        const Index a = g.polyline[s] + base, b = g.polyline[s + 1] + base;
+        const Real rest = (m.rest_position[a] - m.rest_position[b]).norm();
+        m.distance.particles.push_back({a, b});
+        m.distance.rest_length.push_back(rest);
+        m.distance.compliance.push_back(stretch_compliance(rest, 0));
+        m.distance.pbd_stiffness.push_back(mat.pbd_stretch_stiffness);
+      }
+    } else {
+      const SurfaceTopology topo = surface_topology(g.triangles, g.position);
+      for (std::size_t e = 0; e < topo.edges.size(); ++e) {
+        const Index a = topo.edges[e][0] + base, b = topo.edges[e][1] + base;
+        const Real rest = (m.rest_position[a] - m.rest_position[b]).norm();
+        if (!(rest > 0))
+          throw InputError(where, "zero-length edge between particles " + std::to_string(a - base) +
+                                      " and " + std::to_string(b - base));
+        m.distance.particles.push_back({a, b});
+        m.distance.rest_length.push_back(rest);
+        m.distance.compliance.push_back(stretch_compliance(rest, topo.edge_area[e]));
+        m.distance.pbd_stiffness.push_back(mat.pbd_stretch_stiffness);
+      }
+      // Bending: present when the material asks for it in any form.
+      std::optional<Real> rigidity = mat.bending_stiffness;
+      if (!rigidity && !mat.bend_compliance && mat.young && mat.thickness) {
+        const Real nu = mat.poisson.value_or(0.3);
+        rigidity = *mat.young * std::pow(*mat.thickness, 3) / (12 * (1 - nu * nu));
+      }
+      // Bending exists when the material asks for it: a rigidity, a compliance, or a PBD factor
+      // alone (then hard for XPBD).
+      const bool has_bending = o.bending == BendingModel::dihedral &&
+                               (rigidity || mat.bend_compliance || mat.pbd_bend_stiffness);
+      if (has_bending) {
+        for (std::size_t h = 0; h < topo.hinges.size(); ++h) {
+          std::array<Index, 4> p = topo.hinges[h];
+          for (auto& i : p) i += base;
+          const Real rest = elements::Bending::angle(m.rest_position[p[0]], m.rest_position[p[1]],
+                                                     m.rest_position[p[2]], m.rest_position[p[3]]);
+          const Real e2 = (m.rest_position[p[1]] - m.rest_position[p[0]]).squaredNorm();
+          Real alpha = 0;
+          if (mat.bend_compliance) alpha = *mat.bend_compliance;
+          else if (rigidity && *rigidity > 0) alpha = topo.hinge_area[h] / (3 * *rigidity * e2);
+          else if (rigidity) continue;  // zero rigidity: no bending resistance at all
+          m.bending.particles.push_back(p);
+          m.bending.rest_angle.push_back(rest);
+          m.bending.compliance.push_back(alpha);
+          m.bending.pbd_stiffness.push_back(mat.pbd_bend_stiffness.value_or(1.0));
+        }
+      }
+    }
+
+    // Pins.
+    for (std::size_t pi = 0; pi < o.pins.size(); ++pi) {
+      const PinDesc& pin = o.pins[pi];
+      const std::string pwhere = where + ".pin" + (o.pins.size() > 1 ? "[" + std::to_string(pi) + "]" : "");
+      std::vector<Index> selected;
+      for (std::size_t k = 0; k < pin.indices.size(); ++k) {
+        if (pin.indices[k] >= count)
+          throw InputError(pwhere + ".indices[" + std::to_string(k) + "]",
+                           "particle index " + std::to_string(pin.indices[k]) + " is out of range (object '" +
+                               o.name + "' has " + std::to_string(count) + " particles)");
+        selected.push_back(pin.indices[k] + base);
+      }
+      if (pin.box_min) {
+        for (Index i = 0; i < count; ++i) {
+          const Vec3& x = m.rest_position[base + i];
+          if ((x.array() >= pin.box_min->array()).all() && (x.array() <= pin.box_max->array()).all())
+            selected.push_back(base + i);
+        }
+        if (selected.empty())
+          throw InputError(pwhere + ".box_min", "the pin box contains no particle of object '" + o.name + "'");
+      }
+      if (pin.target && selected.size() != 1)
+        throw InputError(pwhere + ".target", "a target point needs exactly one pinned particle (" +
+                                                 std::to_string(selected.size()) + " selected); use offset");
+      for (Index i : selected) {
+        const Vec3 target = pin.target ? *pin.target : Vec3(m.rest_position[i] + pin.offset);
+        if (pin.compliance == 0) {
+          m.inverse_mass[i] = 0;
+          m.rest_position[i] = target;
+          m.initial_velocity[i].setZero();
+        } else {
+          m.pins.particle.push_back(i);
+          m.pins.target.push_back(target);
+          m.pins.compliance.push_back(pin.compliance);
+        }
+      }
+    }
+    m.objects.push_back(std::move(range));
+  }
+
+  for (const auto& c : scene.colliders) {
+    Collider k;
+    k.type = c.type;
+    k.point = c.point;
+    k.normal = c.normal;
+    k.center = c.center;
+    k.radius = c.radius;
+    k.friction = c.friction;
+    k.static_friction = c.static_friction;
+    k.margin = c.margin;
+    m.colliders.push_back(k);
+  }
+  return m;
+}
+
+State initial_state(const Model& model) {
+  State s;
+  s.position = model.rest_position;
+  s.velocity = model.initial_velocity;
+  return s;
+}
+
+}  // namespace taut

@@ -1,0 +1,456 @@
+// JSON -> SceneDesc. Every error names the file and the JSON path (INTERFACE.md); unknown keys
+// are errors; numbers must be finite and in range.
+#include <taut/error.hpp>
+#include <taut/scene.hpp>
+#include <taut/solver.hpp>
+
+#include "scene/builtin_scenes.hpp"
+#include "scene/json_override.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace taut {
+
+namespace {
+
+using nlohmann::json;
+
+const char* type_name(const json& j) {
+  switch (j.type()) {
+    case json::value_t::null: return "null";
+    case json::value_t::boolean: return "a boolean";
+    case json::value_t::string: return "a string";
+    case json::value_t::array: return "an array";
+    case json::value_t::object: return "an object";
+    default: return "a number";
+  }
+}
+
+// Reads one JSON object, remembering which keys were read, so unread keys are reported.
+class ObjectReader {
+ public:
+  ObjectReader(const json& j, std::string file, std::string path)
+      : j_(j), file_(std::move(file)), path_(std::move(path)) {
+    if (!j_.is_object()) fail("", std::string("expected an object, got ") + type_name(j_));
+  }
+
+  std::string child_path(const std::string& key) const {
+    return path_.empty() ? key : path_ + "." + key;
+  }
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
+    const std::string p = key.empty() ? path_ : child_path(key);
+    throw InputError(p.empty() ? file_ : file_ + ":" + p, what);
+  }
+  [[noreturn]] static void fail_at(const std::string& file, const std::string& path,
+                                   const std::string& what) {
+    throw InputError(path.empty() ? file : file + ":" + path, what);
+  }
+
+  bool has(const std::string& key) {
+    seen_.insert(key);
+    return j_.contains(key);
+  }
+  const json& at(const std::string& key) {
+    seen_.insert(key);
+    return j_.at(key);
+  }
+
+  Real number(const std::string& key, Real fallback) {
+    return has(key) ? number(key) : fallback;
+  }
+  Real number(const std::string& key) {
+    if (!has(key)) fail(key, "missing (required)");
+    return as_number(at(key), child_path(key));
+  }
+  std::optional<Real> optional_number(const std::string& key) {
+    if (!has(key)) return std::nullopt;
+    return number(key);
+  }
+  Real as_number(const json& v, const std::string& path) const {
+    if (!v.is_number()) fail_at(file_, path, std::string("expected a number, got ") + type_name(v));
+    const Real x = v.get<Real>();
+    if (!std::isfinite(x)) fail_at(file_, path, "must be finite");
+    return x;
+  }
+  int integer(const std::string& key, int fallback, int lo, int hi) {
+    if (!has(key)) return fallback;
+    return as_integer(at(key), child_path(key), lo, hi);
+  }
+  int as_integer(const json& v, const std::string& path, int lo, int hi) const {
+    if (!v.is_number_integer() && !(v.is_number_float() && std::isfinite(v.get<double>()) &&
+                                    v.get<double>() == std::floor(v.get<double>())))
+      fail_at(file_, path, std::string("expected an integer, got ") +
+                               (v.is_number() ? "a fraction" : type_name(v)));
+    const double x = v.get<double>();
+    if (x < lo || x > hi)
+      fail_at(file_, path, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    return static_cast<int>(x);
+  }
+  std::string string(const std::string& key, const std::string& fallback) {
+    if (!has(key)) return fallback;
+    const json& v = at(key);
+    if (!v.is_string()) fail(key, std::string("expected a string, got ") + type_name(v));
+    return v.get<std::string>();
+  }
+  bool boolean(const std::string& key, bool fallback) {
+    if (!has(key)) return fallback;
+    const json& v = at(key);
+    if (!v.is_boolean()) fail(key, std::string("expected true or false, got ") + type_name(v));
+    return v.get<bool>();
+  }
+  Vec3 vec3(const std::string& key, const Vec3& fallback) {
+    if (!has(key)) return fallback;
+    return as_vec3(at(key), child_path(key));
+  }
+  Vec3 as_vec3(const json& v, const std::string& path) const {
+    if (!v.is_array() || v.size() != 3)
+      fail_at(file_, path, std::string("expected an array of 3 numbers, got ") +
+                               (v.is_array() ? "an array of " + std::to_string(v.size())
+                                             : std::string(type_name(v))));
+    Vec3 out;
+    for (int i = 0; i < 3; ++i) out[i] = as_number(v[i], path + "[" + std::to_string(i) + "]");
+    return out;
+  }
+  // Either one number (all components) or three.
+  Vec3 scalar_or_vec3(const std::string& key, const Vec3& fallback) {
+    if (!has(key)) return fallback;
+    const json& v = at(key);
+    if (v.is_number()) return Vec3::Constant(as_number(v, child_path(key)));
+    return as_vec3(v, child_path(key));
+  }
+
+  // Fails on the first key that was never asked for.
+  void finish(const std::string& context) const {
+    for (auto it = j_.begin(); it != j_.end(); ++it) {
+      if (!seen_.count(it.key()))
+        fail(it.key(), "unknown key in " + context);
+    }
+  }
+  const std::string& file() const { return file_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  const json& j_;
+  std::string file_, path_;
+  std::set<std::string> seen_;
+};
+
+void require(bool ok, ObjectReader& r, const std::string& key, const std::string& what) {
+  if (!ok) r.fail(key, what);
+}
+
+Real positive(ObjectReader& r, const std::string& key, Real fallback) {
+  const Real x = r.number(key, fallback);
+  require(x > 0, r, key, "must be positive");
+  return x;
+}
+std::optional<Real> optional_positive(ObjectReader& r, const std::string& key) {
+  auto x = r.optional_number(key);
+  if (x) require(*x > 0, r, key, "must be positive");
+  return x;
+}
+std::optional<Real> optional_nonnegative(ObjectReader& r, const std::string& key) {
+  auto x = r.optional_number(key);
+  if (x) require(*x >= 0, r, key, "must be >= 0");
+  return x;
+}
+Real unit_interval(ObjectReader& r, const std::string& key, Real fallback) {
+  const Real x = r.number(key, fallback);
+  require(x >= 0 && x <= 1, r, key, "must be in [0, 1]");
+  return x;
+}
+
+MaterialDesc parse_material(const json& j, const std::string& file, const std::string& path,
+                            ObjectType type) {
+  ObjectReader r(j, file, path);
+  MaterialDesc m;
+  m.density = optional_positive(r, "density");
+  m.young = optional_positive(r, "young");
+  m.stretch_compliance = optional_nonnegative(r, "stretch_compliance");
+  m.pbd_stretch_stiffness = unit_interval(r, "pbd_stretch_stiffness", 1.0);
+  if (type == ObjectType::rope) {
+    m.radius = optional_positive(r, "radius");
+  } else {
+    m.poisson = r.optional_number("poisson");
+    if (m.poisson) require(*m.poisson > -1 && *m.poisson < 0.5, r, "poisson", "must be in (-1, 0.5)");
+    m.thickness = optional_positive(r, "thickness");
+    m.bending_stiffness = optional_nonnegative(r, "bending_stiffness");
+    m.bend_compliance = optional_nonnegative(r, "bend_compliance");
+    if (r.has("pbd_bend_stiffness")) {
+      m.pbd_bend_stiffness = unit_interval(r, "pbd_bend_stiffness", 1.0);
+    }
+  }
+  if (m.young && m.stretch_compliance)
+    r.fail("stretch_compliance", "give either young or stretch_compliance, not both");
+  if (m.bend_compliance && m.bending_stiffness)
+    r.fail("bend_compliance", "give either bending_stiffness or bend_compliance, not both");
+  r.finish(type == ObjectType::rope ? "a rope material" : "a cloth/mesh material");
+  return m;
+}
+
+PinDesc parse_pin(const json& j, const std::string& file, const std::string& path) {
+  ObjectReader r(j, file, path);
+  PinDesc p;
+  if (r.has("indices")) {
+    const json& v = r.at("indices");
+    if (!v.is_array()) r.fail("indices", std::string("expected an array of integers, got ") + type_name(v));
+    for (std::size_t i = 0; i < v.size(); ++i)
+      p.indices.push_back(r.as_integer(v[i], r.child_path("indices") + "[" + std::to_string(i) + "]",
+                                       0, std::numeric_limits<int>::max()));
+  }
+  if (r.has("box_min") || r.has("box_max")) {
+    if (!r.has("box_min")) r.fail("box_min", "missing (box_max given)");
+    if (!r.has("box_max")) r.fail("box_max", "missing (box_min given)");
+    p.box_min = r.vec3("box_min", Vec3::Zero());
+    p.box_max = r.vec3("box_max", Vec3::Zero());
+    for (int i = 0; i < 3; ++i)
+      require((*p.box_min)[i] <= (*p.box_max)[i], r, "box_max", "must be >= box_min in every coordinate");
+  }
+  if (p.indices.empty() && !p.box_min) r.fail("", "a pin needs indices or box_min/box_max");
+  p.compliance = r.number("compliance", 0.0);
+  require(p.compliance >= 0, r, "compliance", "must be >= 0");
+  p.offset = r.vec3("offset", Vec3::Zero());
+  if (r.has("target")) p.target = r.vec3("target", Vec3::Zero());
+  if (p.target && p.offset != Vec3::Zero()) r.fail("target", "give either target or offset, not both");
+  r.finish("a pin");
+  return p;
+}
+
+ObjectDesc parse_object(const json& j, const std::string& file, const std::string& path,
+                        std::size_t index, const std::string& base_dir) {
+  ObjectReader r(j, file, path);
+  ObjectDesc o;
+  const std::string type = r.string("type", "");
+  if (type == "rope") o.type = ObjectType::rope;
+  else if (type == "cloth") o.type = ObjectType::cloth;
+  else if (type == "mesh") o.type = ObjectType::mesh;
+  else if (type.empty()) r.fail("type", "missing (required): rope, cloth or mesh");
+  else r.fail("type", "unknown object type '" + type + "' (expected rope, cloth or mesh)");
+  o.name = r.string("name", type + std::to_string(index));
+  require(!o.name.empty() && o.name.find_first_of(" \t\r\n") == std::string::npos, r, "name",
+          "must be a non-empty word without spaces");
+  o.velocity = r.vec3("velocity", Vec3::Zero());
+
+  constexpr int max_side = 1 << 15;  // 32768^2 particles is far past any machine here
+  switch (o.type) {
+    case ObjectType::rope:
+      o.start = r.vec3("start", Vec3(0, 0, 0));
+      o.end = r.vec3("end", Vec3(1, 0, 0));
+      require((o.end - o.start).norm() > 0, r, "end", "must differ from start");
+      o.segments = r.integer("segments", 10, 1, 1 << 24);
+      break;
+    case ObjectType::cloth: {
+      if (r.has("size")) {
+        const json& s = r.at("size");
+        const std::string sp = r.child_path("size");
+        if (s.is_number()) {
+          o.size[0] = o.size[1] = r.as_number(s, sp);
+        } else if (s.is_array() && s.size() == 2) {
+          for (int i = 0; i < 2; ++i) o.size[i] = r.as_number(s[i], sp + "[" + std::to_string(i) + "]");
+        } else {
+          r.fail("size", "expected a number or an array of 2 numbers");
+        }
+        require(o.size[0] > 0 && o.size[1] > 0, r, "size", "must be positive");
+      }
+      if (r.has("resolution")) {
+        const json& s = r.at("resolution");
+        const std::string sp = r.child_path("resolution");
+        if (s.is_array() && s.size() == 2) {
+          for (int i = 0; i < 2; ++i)
+            o.resolution[i] = r.as_integer(s[i], sp + "[" + std::to_string(i) + "]", 2, max_side);
+        } else if (s.is_number()) {
+          o.resolution[0] = o.resolution[1] = r.as_integer(s, sp, 2, max_side);
+        } else {
+          r.fail("resolution", "expected an integer or an array of 2 integers (particles per side)");
+        }
+      }
+      o.center = r.vec3("center", Vec3::Zero());
+      o.normal = r.vec3("normal", Vec3::UnitZ());
+      require(o.normal.norm() > 0, r, "normal", "must be a non-zero vector");
+      o.normal.normalize();
+      break;
+    }
+    case ObjectType::mesh: {
+      const std::string f = r.string("file", "");
+      if (f.empty()) r.fail("file", "missing (required): path of an OBJ file");
+      std::filesystem::path p(f);
+      if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
+      o.file = p.lexically_normal().string();
+      o.scale = r.scalar_or_vec3("scale", Vec3::Ones());
+      require(o.scale.minCoeff() > 0, r, "scale", "must be positive");
+      o.translate = r.vec3("translate", Vec3::Zero());
+      break;
+    }
+  }
+  if (o.type != ObjectType::rope) {
+    const std::string b = r.string("bending", "dihedral");
+    if (b == "dihedral") o.bending = BendingModel::dihedral;
+    else if (b == "none") o.bending = BendingModel::none;
+    else r.fail("bending", "unknown bending model '" + b + "' (expected dihedral or none)");
+  }
+  if (r.has("material")) o.material = parse_material(r.at("material"), file, r.child_path("material"), o.type);
+  if (r.has("pin")) {
+    const json& p = r.at("pin");
+    const std::string pp = r.child_path("pin");
+    if (p.is_array()) {
+      for (std::size_t i = 0; i < p.size(); ++i)
+        o.pins.push_back(parse_pin(p[i], file, pp + "[" + std::to_string(i) + "]"));
+    } else {
+      o.pins.push_back(parse_pin(p, file, pp));
+    }
+  }
+  r.finish(type == "rope" ? "a rope" : type == "cloth" ? "a cloth" : "a mesh");
+  return o;
+}
+
+ColliderDesc parse_collider(const json& j, const std::string& file, const std::string& path) {
+  ObjectReader r(j, file, path);
+  ColliderDesc c;
+  const std::string type = r.string("type", "");
+  if (type == "plane") {
+    c.type = ColliderType::plane;
+    c.point = r.vec3("point", Vec3::Zero());
+    c.normal = r.vec3("normal", Vec3::UnitY());
+    require(c.normal.norm() > 0, r, "normal", "must be a non-zero vector");
+    c.normal.normalize();
+  } else if (type == "sphere") {
+    c.type = ColliderType::sphere;
+    c.center = r.vec3("center", Vec3::Zero());
+    c.radius = positive(r, "radius", 1.0);
+  } else if (type.empty()) {
+    r.fail("type", "missing (required): plane or sphere");
+  } else {
+    r.fail("type", "unknown collider type '" + type + "' (expected plane or sphere)");
+  }
+  c.friction = r.number("friction", 0.0);
+  require(c.friction >= 0, r, "friction", "must be >= 0");
+  c.static_friction = r.number("static_friction", c.friction);
+  require(c.static_friction >= 0, r, "static_friction", "must be >= 0");
+  c.margin = r.number("margin", 0.0);
+  require(c.margin >= 0, r, "margin", "must be >= 0");
+  r.finish("a " + type + " collider");
+  return c;
+}
+
+SolverDesc parse_solver(const json& j, const std::string& file, const std::string& path) {
+  ObjectReader r(j, file, path);
+  SolverDesc s;
+  s.name = r.string("name", s.name);
+  const auto solvers = solver_list();
+  if (std::none_of(solvers.begin(), solvers.end(), [&](const SolverInfo& i) { return i.name == s.name; })) {
+    std::string names;
+    for (const auto& i : solvers) names += (names.empty() ? "" : ", ") + i.name;
+    r.fail("name", "unknown solver '" + s.name + "' (expected one of: " + names + ")");
+  }
+  s.scheme = r.string("scheme", s.scheme);
+  const auto schemes = scheme_list();
+  if (std::find(schemes.begin(), schemes.end(), s.scheme) == schemes.end()) {
+    std::string names;
+    for (const auto& n : schemes) names += (names.empty() ? "" : ", ") + n;
+    r.fail("scheme", "unknown scheme '" + s.scheme + "' (expected one of: " + names + ")");
+  }
+  s.iterations = r.integer("iterations", s.iterations, 1, 1 << 20);
+  s.substeps = r.integer("substeps", s.substeps, 1, 1 << 20);
+  s.relaxation = r.number("relaxation", s.relaxation);
+  require(s.relaxation > 0 && s.relaxation <= 2, r, "relaxation", "must be in (0, 2]");
+  s.primal_correction = r.boolean("primal_correction", s.primal_correction);
+  r.finish("the solver block");
+  return s;
+}
+
+// nlohmann reports a byte offset; users want line:column.
+std::string line_column(const std::string& text, std::size_t byte) {
+  std::size_t line = 1, col = 1;
+  for (std::size_t i = 0; i < std::min(byte, text.size()); ++i) {
+    if (text[i] == '\n') { ++line; col = 1; } else { ++col; }
+  }
+  return std::to_string(line) + ":" + std::to_string(col);
+}
+
+}  // namespace
+
+SceneDesc parse_scene(const std::string& text, const std::string& where,
+                      const std::string& base_dir, const std::vector<std::string>& overrides) {
+  json j;
+  try {
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    std::string what = e.what();
+    // "[json.exception.parse_error.101] parse error at line 1, column 14: syntax error ..."
+    if (auto p = what.find("syntax error"); p != std::string::npos) what = what.substr(p);
+    throw InputError(where + ":" + line_column(text, e.byte == 0 ? 0 : e.byte - 1),
+                     "invalid JSON: " + what);
+  }
+  for (const auto& o : overrides) apply_override(j, o);
+
+  ObjectReader r(j, where, "");
+  SceneDesc s;
+  s.source = where;
+  s.name = r.string("name", std::filesystem::path(where).stem().string());
+  r.string("description", "");  // free text shown by `taut scenes`
+  s.dt = positive(r, "dt", s.dt);
+  s.frames = r.integer("frames", s.frames, 0, 10'000'000);
+  s.gravity = r.vec3("gravity", s.gravity);
+  s.damping = r.number("damping", 0.0);
+  require(s.damping >= 0, r, "damping", "must be >= 0");
+  if (r.has("solver")) s.solver = parse_solver(r.at("solver"), where, "solver");
+  if (!r.has("objects")) r.fail("objects", "missing (required): the list of bodies to simulate");
+  const json& objects = r.at("objects");
+  if (!objects.is_array() || objects.empty())
+    r.fail("objects", "expected a non-empty array of objects");
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < objects.size(); ++i) {
+    const std::string p = "objects[" + std::to_string(i) + "]";
+    s.objects.push_back(parse_object(objects[i], where, p, i, base_dir));
+    if (!names.insert(s.objects.back().name).second)
+      ObjectReader::fail_at(where, p + ".name", "duplicate object name '" + s.objects.back().name + "'");
+  }
+  if (r.has("colliders")) {
+    const json& colliders = r.at("colliders");
+    if (!colliders.is_array()) r.fail("colliders", "expected an array of colliders");
+    for (std::size_t i = 0; i < colliders.size(); ++i)
+      s.colliders.push_back(parse_collider(colliders[i], where, "colliders[" + std::to_string(i) + "]"));
+  }
+  r.finish("the scene");
+  return s;
+}
+
+SceneDesc load_scene(const std::string& file_or_name, const std::vector<std::string>& overrides) {
+  for (const auto& b : builtin_scenes()) {
+    if (file_or_name == b.name) return parse_scene(b.json, "builtin:" + file_or_name, "", overrides);
+  }
+  std::ifstream in(file_or_name, std::ios::binary);
+  if (!in) {
+    std::string names;
+    for (const auto& b : builtin_scenes()) names += (names.empty() ? "" : ", ") + std::string(b.name);
+    throw InputError(file_or_name, std::filesystem::exists(file_or_name)
+                                       ? "cannot read the file"
+                                       : "no such file or built-in scene (built-in: " + names + ")");
+  }
+  if (std::filesystem::is_directory(file_or_name)) throw InputError(file_or_name, "is a directory, not a scene file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parse_scene(ss.str(), file_or_name,
+                     std::filesystem::path(file_or_name).parent_path().string(), overrides);
+}
+
+std::vector<BuiltinSceneInfo> list_builtin_scenes() {
+  std::vector<BuiltinSceneInfo> out;
+  for (const auto& b : builtin_scenes()) {
+    std::string description;
+    const json j = json::parse(b.json, nullptr, false);
+    if (j.is_object() && j.contains("description") && j["description"].is_string())
+      description = j["description"].get<std::string>();
+    out.push_back({b.name, description});
+  }
+  return out;
+}
+
+}  // namespace taut

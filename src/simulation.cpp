@@ -1,0 +1,108 @@
+// The run loop: scene -> model -> state -> (step, diagnostics, write) per frame.
+#include <taut/error.hpp>
+#include <taut/io.hpp>
+#include <taut/simulation.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+
+namespace taut {
+
+std::map<std::string, std::size_t> constraint_counts(const Model& model) {
+  std::map<std::string, std::size_t> c;
+  c["distance"] = model.distance.size();
+  c["bending"] = model.bending.size();
+  c["pin"] = model.pins.size();
+  std::size_t pinned = 0;
+  for (Real w : model.inverse_mass) pinned += w == 0;
+  c["pinned_particles"] = pinned;
+  c["colliders"] = model.colliders.size();
+  return c;
+}
+
+namespace {
+
+void check_formats(const std::vector<std::string>& formats) {
+  for (const auto& f : formats)
+    if (f != "obj") throw InputError("--format", "unknown frame format '" + f + "' (available: obj)");
+}
+
+void write_frame(const RunOptions& options, const Model& model, const State& state) {
+  if (options.out_dir.empty()) return;
+  for (const auto& f : options.formats)
+    if (f == "obj") write_obj_frame(frame_path(options.out_dir, state.frame, "obj"), model, state);
+}
+
+// Index of the first particle with a non-finite position or velocity, or -1.
+Index first_non_finite(const State& state) {
+  for (std::size_t i = 0; i < state.position.size(); ++i)
+    if (!state.position[i].allFinite() || !state.velocity[i].allFinite()) return Index(i);
+  return -1;
+}
+
+}  // namespace
+
+void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& info) {
+  using clock = std::chrono::steady_clock;
+  const auto run_start = clock::now();
+  check_formats(options.formats);
+  const Model model = build_model(scene);
+  std::unique_ptr<Solver> solver = make_solver(scene.solver, model);
+
+  StepOptions step;
+  step.dt = scene.dt;
+  step.substeps = scene.solver.substeps;
+  step.iterations = scene.solver.iterations;
+  step.threads = options.threads;
+
+  info.scene = scene.name;
+  info.solver = scene.solver;
+  info.residual_name = solver->residual_name();
+  info.options = step;
+  info.constraint_counts = constraint_counts(model);
+  info.particles = model.particle_count();
+  info.frames.clear();
+
+  if (!options.out_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(options.out_dir, ec);
+    if (ec || !std::filesystem::is_directory(options.out_dir))
+      throw InputError(options.out_dir, "cannot create the output directory");
+  }
+
+  State state = initial_state(model);
+  write_frame(options, model, state);
+  if (options.on_frame) options.on_frame(state, compute_diagnostics(model, state, StepReport{}));
+
+  double simulated_s = 0;
+  auto finish = [&] {
+    info.simulate_wall_s = simulated_s;
+    info.total_wall_s = std::chrono::duration<double>(clock::now() - run_start).count();
+  };
+  for (int f = 1; f <= scene.frames; ++f) {
+    const auto t0 = clock::now();
+    const StepReport report = solver->step(model, state, step);
+    const auto t1 = clock::now();
+    state.frame = f;
+    state.time = f * scene.dt;  // exact frame times, free of substep round-off
+    const double wall_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+    simulated_s += wall_ms / 1000;
+    if (const Index bad = first_non_finite(state); bad >= 0) {
+      finish();
+      const ObjectRange& o = model.object_of(bad);
+      throw SimulationError("frame " + std::to_string(f) + ": object '" + o.name + "': particle " +
+                            std::to_string(bad - o.first_particle) +
+                            " has a non-finite position or velocity (try more substeps or a "
+                            "smaller dt); frames 0-" + std::to_string(f - 1) + " were written");
+    }
+    FrameDiagnostics d = compute_diagnostics(model, state, report);
+    d.wall_ms = wall_ms;
+    info.frames.push_back(d);
+    write_frame(options, model, state);
+    if (options.on_frame) options.on_frame(state, d);
+  }
+  finish();
+}
+
+}  // namespace taut

@@ -1,0 +1,24 @@
+// Solver registry: names -> implementations.
+#include <taut/error.hpp>
+#include <taut/solver.hpp>
+
+#include "solvers/pbd/position_based_solver.hpp"
+
+namespace taut {
+
+std::vector<SolverInfo> solver_list() {
+  return {
+      {"pbd", "Position Based Dynamics (Mueller et al. 2007): hard projection, stiffness factor"},
+      {"xpbd", "Extended PBD (Macklin et al. 2016): compliant constraints with multipliers"},
+  };
+}
+
+std::vector<std::string> scheme_list() { return {"gauss-seidel", "jacobi"}; }
+
+std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model) {
+  if (desc.name == "pbd") return std::make_unique<PositionBasedSolver>(PositionBasedKind::pbd, desc, model);
+  if (desc.name == "xpbd") return std::make_unique<PositionBasedSolver>(PositionBasedKind::xpbd, desc, model);
+  throw InputError("solver.name", "unknown solver '" + desc.name + "'");
+}
+
+}  // namespace taut

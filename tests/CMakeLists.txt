@@ -1,0 +1,20 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_executable(taut_tests
+  elements/test_gradients.cpp
+  solvers/test_projection.cpp
+  solvers/test_physics.cpp
+  scene/test_scene.cpp
+  io/test_obj.cpp
+)
+# Tests reach internals (kernels, solver classes) through src/, on purpose and only here.
+target_include_directories(taut_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest_main taut_warnings)
+target_compile_definitions(taut_tests PRIVATE TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60)
+
+# The command line through the contract of INTERFACE.md (exit codes, messages, files).
+add_test(NAME cli_contract
+  COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
+          bash ${PROJECT_SOURCE_DIR}/tests/cli/test_cli.sh)

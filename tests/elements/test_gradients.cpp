@@ -1,0 +1,91 @@
+// Finite-difference checks of every constraint gradient, and of the energies the solvers read.
+#include "elements/bending.hpp"
+#include "elements/distance.hpp"
+#include "elements/pin.hpp"
+#include "fd_check.hpp"
+
+#include <random>
+
+using namespace taut;
+using elements::Bending;
+using elements::Distance;
+using elements::Pin;
+
+namespace {
+
+Eigen::VectorXd random_points(int n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0.0, 1.0);
+  Eigen::VectorXd x(3 * n);
+  for (int i = 0; i < 3 * n; ++i) x[i] = g(rng);
+  return x;
+}
+
+Vec3 at(const Eigen::VectorXd& x, int i) { return x.segment<3>(3 * i); }
+
+}  // namespace
+
+TEST(Gradients, Distance) {
+  for (unsigned seed = 1; seed <= 5; ++seed) {
+    const Eigen::VectorXd x = random_points(2, seed);
+    const double rest = 0.7;
+    auto f = [&](const Eigen::VectorXd& y) { return Distance::value(at(y, 0), at(y, 1), rest); };
+    Vec3 ga, gb;
+    Distance::gradient(at(x, 0), at(x, 1), ga, gb);
+    Eigen::VectorXd g(6);
+    g << ga, gb;
+    test::expect_gradient_matches(f, g, x);
+  }
+}
+
+TEST(Gradients, BendingAngle) {
+  for (unsigned seed = 1; seed <= 20; ++seed) {
+    const Eigen::VectorXd x = random_points(4, seed);
+    auto f = [&](const Eigen::VectorXd& y) { return Bending::angle(at(y, 0), at(y, 1), at(y, 2), at(y, 3)); };
+    // Away from the atan2 branch cut at +-pi, where theta is not differentiable.
+    if (std::abs(f(x)) > 3.0) continue;
+    Vec3 g4[4];
+    ASSERT_TRUE(Bending::gradient(at(x, 0), at(x, 1), at(x, 2), at(x, 3), g4[0], g4[1], g4[2], g4[3]));
+    Eigen::VectorXd g(12);
+    g << g4[0], g4[1], g4[2], g4[3];
+    test::expect_gradient_matches(f, g, x, 1e-5);
+  }
+}
+
+TEST(Gradients, BendingAngleIsZeroWhenFlatAndSignedWhenFolded) {
+  // Square a=(0,0,0), b=(1,0,0), wings c=(0.5,1,0) and d=(0.5,-1,z).
+  const Vec3 a(0, 0, 0), b(1, 0, 0), c(0.5, 1, 0);
+  EXPECT_NEAR(Bending::angle(a, b, c, Vec3(0.5, -1, 0)), 0.0, 1e-15);
+  const double up = Bending::angle(a, b, c, Vec3(0.5, -1, 1));
+  const double down = Bending::angle(a, b, c, Vec3(0.5, -1, -1));
+  EXPECT_NEAR(std::abs(up), M_PI / 4, 1e-12);  // the wing is 45 degrees off the plane
+  EXPECT_NEAR(up, -down, 1e-12);
+}
+
+TEST(Gradients, PinIsLinear) {
+  const Vec3 target(1, 2, 3);
+  const Eigen::VectorXd x = random_points(1, 3);
+  for (int row = 0; row < 3; ++row) {
+    auto f = [&](const Eigen::VectorXd& y) { return Pin::value(at(y, 0), target)[row]; };
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(3);
+    g[row] = 1;
+    test::expect_gradient_matches(f, g, x);
+  }
+}
+
+// Each projection moves particles along M^-1 grad C by dlambda, as METHODS.md section 4 states.
+TEST(Projection, BendingMovesAlongInverseMassWeightedGradient) {
+  const Eigen::VectorXd x = random_points(4, 11);
+  const double w[4] = {1.0, 0.5, 2.0, 0.0};
+  Vec3 g[4], dx[4];
+  Bending::gradient(at(x, 0), at(x, 1), at(x, 2), at(x, 3), g[0], g[1], g[2], g[3]);
+  const double dl = Bending::project(at(x, 0), at(x, 1), at(x, 2), at(x, 3), w[0], w[1], w[2], w[3], 0.1,
+                                     0.0, 0.0, dx[0], dx[1], dx[2], dx[3]);
+  for (int k = 0; k < 4; ++k) EXPECT_LT((dx[k] - w[k] * dl * g[k]).norm(), 1e-14);
+  // Linearised: C(x + dx) ~ 0 to second order in |dx|.
+  Vec3 y[4];
+  for (int k = 0; k < 4; ++k) y[k] = at(x, k) + dx[k];
+  const double before = Bending::value(at(x, 0), at(x, 1), at(x, 2), at(x, 3), 0.1);
+  const double after = Bending::value(y[0], y[1], y[2], y[3], 0.1);
+  EXPECT_LT(std::abs(after), 0.5 * std::abs(before));
+}
