@@ -18,6 +18,8 @@ std::map<std::string, std::size_t> constraint_counts(const Model& model) {
   for (Real w : model.inverse_mass) pinned += w == 0;
   c["pinned_particles"] = pinned;
   c["colliders"] = model.colliders.size();
+  c["distance_colors"] = model.distance.color_count();
+  c["bending_colors"] = model.bending.color_count();
   return c;
 }
 

@@ -17,7 +17,10 @@ struct DistanceBatch {
   std::vector<Real> rest_length;                // (n)
   std::vector<Real> compliance;                 // (n)
   std::vector<Real> pbd_stiffness;              // (n) PBD factor k in [0, 1]
+  std::vector<Index> color_begin;               // (colours + 1) ranges, see coloring.hpp
+  bool has_overflow = false;                    // last range is a serial overflow group
   std::size_t size() const { return particles.size(); }
+  std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
 };
 
 /// Dihedral-angle bending (Mueller et al. 2007, appendix), C = theta - rest_angle (rad).
@@ -27,7 +30,10 @@ struct BendingBatch {
   std::vector<Real> rest_angle;                 // (n)
   std::vector<Real> compliance;                 // (n) 1/(N m)
   std::vector<Real> pbd_stiffness;              // (n)
+  std::vector<Index> color_begin;               // (colours + 1)
+  bool has_overflow = false;
   std::size_t size() const { return particles.size(); }
+  std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
 };
 
 /// Compliant attachment of a particle to a world point, C = x - target (3 rows, metres).

@@ -37,24 +37,34 @@ struct Bending {
     return d;
   }
 
-  /// Gradient of theta; returns false for a degenerate (zero-area) wing or edge.
-  static bool gradient(const Vec3& xa, const Vec3& xb, const Vec3& xc, const Vec3& xd,
-                       Vec3& ga, Vec3& gb, Vec3& gc, Vec3& gd) {
+  /// Angle and its gradient from one set of normals; returns false for a degenerate
+  /// (zero-area) wing or edge, leaving the gradient zero.
+  static bool angle_and_gradient(const Vec3& xa, const Vec3& xb, const Vec3& xc, const Vec3& xd,
+                                 Real& theta, Vec3& ga, Vec3& gb, Vec3& gc, Vec3& gd) {
     const Vec3 e = xb - xa;
     const Vec3 n1 = (xa - xc).cross(xb - xc);
     const Vec3 n2 = (xb - xd).cross(xa - xd);
     const Real el2 = e.squaredNorm(), n1l2 = n1.squaredNorm(), n2l2 = n2.squaredNorm();
     if (el2 <= 0 || n1l2 <= Real(1e-300) || n2l2 <= Real(1e-300)) {
       ga.setZero(); gb.setZero(); gc.setZero(); gd.setZero();
+      theta = 0;
       return false;
     }
-    const Real el = std::sqrt(el2);
-    const Vec3 u1 = n1 / n1l2, u2 = n2 / n2l2;
+    const Real inv_el = 1 / std::sqrt(el2);
+    theta = std::atan2(n1.cross(n2).dot(e) * inv_el, n1.dot(n2));
+    const Real el = el2 * inv_el;
+    const Vec3 u1 = n1 * (1 / n1l2), u2 = n2 * (1 / n2l2);
     gc = -el * u1;
     gd = -el * u2;
-    ga = -((xc - xb).dot(e) / el) * u1 - ((xd - xb).dot(e) / el) * u2;
-    gb = ((xc - xa).dot(e) / el) * u1 + ((xd - xa).dot(e) / el) * u2;
+    ga = -((xc - xb).dot(e) * inv_el) * u1 - ((xd - xb).dot(e) * inv_el) * u2;
+    gb = ((xc - xa).dot(e) * inv_el) * u1 + ((xd - xa).dot(e) * inv_el) * u2;
     return true;
+  }
+
+  static bool gradient(const Vec3& xa, const Vec3& xb, const Vec3& xc, const Vec3& xd,
+                       Vec3& ga, Vec3& gb, Vec3& gc, Vec3& gd) {
+    Real theta;
+    return angle_and_gradient(xa, xb, xc, xd, theta, ga, gb, gc, gd);
   }
 
   /// One XPBD projection (PBD: alpha_tilde = lambda = 0). Returns dlambda, writes dx.
@@ -62,7 +72,8 @@ struct Bending {
                       Real wa, Real wb, Real wc, Real wd, Real rest, Real alpha_tilde,
                       Real lambda, Vec3& dxa, Vec3& dxb, Vec3& dxc, Vec3& dxd) {
     Vec3 ga, gb, gc, gd;
-    if (!gradient(xa, xb, xc, xd, ga, gb, gc, gd)) {
+    Real theta;
+    if (!angle_and_gradient(xa, xb, xc, xd, theta, ga, gb, gc, gd)) {
       dxa.setZero(); dxb.setZero(); dxc.setZero(); dxd.setZero();
       return 0;
     }
@@ -72,8 +83,7 @@ struct Bending {
       dxa.setZero(); dxb.setZero(); dxc.setZero(); dxd.setZero();
       return 0;
     }
-    const Real c = value(xa, xb, xc, xd, rest);
-    const Real dlambda = (-c - alpha_tilde * lambda) / denom;
+    const Real dlambda = (-wrap(theta - rest) - alpha_tilde * lambda) / denom;
     dxa = (wa * dlambda) * ga;
     dxb = (wb * dlambda) * gb;
     dxc = (wc * dlambda) * gc;

@@ -11,6 +11,7 @@
 #include <taut/state.hpp>
 
 #include "elements/bending.hpp"
+#include "model/coloring.hpp"
 #include "model/mesh_topology.hpp"
 
 #include <cmath>
@@ -262,6 +263,25 @@ Model build_model(const SceneDesc& scene) {
       }
     }
     m.objects.push_back(std::move(range));
+  }
+
+  // Store each batch colour by colour: a Gauss-Seidel sweep in this order has no dependency
+  // chain between neighbouring constraints, and each colour is a parallel batch.
+  {
+    const auto order = color_constraints(m.distance.particles, m.particle_count(), m.distance.color_begin,
+                                         m.distance.has_overflow);
+    permute(m.distance.particles, order);
+    permute(m.distance.rest_length, order);
+    permute(m.distance.compliance, order);
+    permute(m.distance.pbd_stiffness, order);
+  }
+  {
+    const auto order = color_constraints(m.bending.particles, m.particle_count(), m.bending.color_begin,
+                                         m.bending.has_overflow);
+    permute(m.bending.particles, order);
+    permute(m.bending.rest_angle, order);
+    permute(m.bending.compliance, order);
+    permute(m.bending.pbd_stiffness, order);
   }
 
   for (const auto& c : scene.colliders) {

@@ -279,6 +279,12 @@ void PositionBasedSolver::residuals(const Model& model, const std::vector<Vec3>&
   report.primal_residual = std::sqrt(g2);
 }
 
+void PositionBasedSolver::iterate(const Model& model, std::vector<Vec3>& x, Real h) {
+  if (scheme_ == IterationScheme::gauss_seidel) iterate_gauss_seidel(model, x, h);
+  else iterate_jacobi(model, x, h);
+  project_contacts(model, x);
+}
+
 StepReport PositionBasedSolver::step(const Model& model, State& state, const StepOptions& options) {
   const int substeps = std::max(1, options.substeps);
   const int iterations = std::max(1, options.iterations);
@@ -290,9 +296,7 @@ StepReport PositionBasedSolver::step(const Model& model, State& state, const Ste
     predict(model, state, h);
     for (int k = 0; k < iterations; ++k) {
       if (primal_correction_ && k > 0) restore_primal(model, x);
-      if (scheme_ == IterationScheme::gauss_seidel) iterate_gauss_seidel(model, x, h);
-      else iterate_jacobi(model, x, h);
-      project_contacts(model, x);
+      iterate(model, x, h);
     }
     for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - x_start_[i]) / h;
     state.time += h;

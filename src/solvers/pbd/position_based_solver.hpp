@@ -20,6 +20,10 @@ class PositionBasedSolver final : public Solver {
   std::string residual_name() const override;
   StepReport step(const Model& model, State& state, const StepOptions& options) override;
 
+  /// One iteration of the configured scheme over every constraint, after a step has set up the
+  /// substep (used by benchmarks to time iterations alone).
+  void iterate(const Model& model, std::vector<Vec3>& x, Real h);
+
   /// Multipliers of the last substep (XPBD), for tests: lambda = -alpha~^-1 C at convergence.
   const std::vector<Real>& distance_lambda() const { return lambda_distance_; }
 

@@ -1,0 +1,36 @@
+#pragma once
+// Small helpers shared by the tests: scenes inline as JSON, runs without output.
+#include <taut/taut.hpp>
+
+#include <string>
+#include <vector>
+
+namespace taut::test {
+
+inline SceneDesc scene_from_json(const std::string& json, const std::vector<std::string>& overrides = {}) {
+  return parse_scene(json, "test.json", "", overrides);
+}
+
+/// Runs a scene in memory; returns the final state. `each` sees every frame's state.
+template <class F>
+State simulate(const SceneDesc& scene, F&& each) {
+  const Model model = build_model(scene);
+  auto solver = make_solver(scene.solver, model);
+  State state = initial_state(model);
+  StepOptions options;
+  options.dt = scene.dt;
+  options.substeps = scene.solver.substeps;
+  options.iterations = scene.solver.iterations;
+  for (int f = 1; f <= scene.frames; ++f) {
+    solver->step(model, state, options);
+    state.frame = f;
+    each(model, state);
+  }
+  return state;
+}
+
+inline State simulate(const SceneDesc& scene) {
+  return simulate(scene, [](const Model&, const State&) {});
+}
+
+}  // namespace taut::test
