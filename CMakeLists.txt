@@ -17,6 +17,9 @@ option(TAUT_BUILD_APPS "Build the taut executable" ${TAUT_TOP_LEVEL})
 option(TAUT_BUILD_TESTS "Build the tests" ${TAUT_TOP_LEVEL})
 option(TAUT_BUILD_BENCH "Build the benchmarks" ${TAUT_TOP_LEVEL})
 
+set(TAUT_ARCH "native" CACHE STRING
+  "-march target for the library (native: this machine; e.g. x86-64-v2 for a portable build; empty: compiler default)")
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
@@ -35,6 +38,16 @@ target_include_directories(taut
 target_link_libraries(taut PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json
   OpenMP::OpenMP_CXX $<BUILD_INTERFACE:taut_warnings>)
 target_compile_definitions(taut PUBLIC TAUT_VERSION="${PROJECT_VERSION}")
+# The kernels are branch-free lane loops (src/elements/lane_math.hpp): they vectorise only with
+# SSE4.1 or newer and without errno-setting sqrt.
+target_compile_options(taut PRIVATE -fno-math-errno)
+if(TAUT_ARCH)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag("-march=${TAUT_ARCH}" TAUT_HAS_MARCH)
+  if(TAUT_HAS_MARCH)
+    target_compile_options(taut PRIVATE -march=${TAUT_ARCH})
+  endif()
+endif()
 
 # Built-in scenes: the JSON files in scenes/ are compiled in, so `taut run rope` and
 # `taut run scenes/rope.json` read the same text.

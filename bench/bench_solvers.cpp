@@ -28,7 +28,7 @@ void BM_Iteration(benchmark::State& st, std::string solver, std::string scheme) 
   for (int k = 0; k < 10; ++k) pbs.step(model, state, options);  // a deformed, moving state
   const double h = scene.dt;
   for (auto _ : st) {
-    pbs.iterate(model, state.position, h);
+    pbs.iterate(model, state.position, h, 1);
     benchmark::ClobberMemory();
   }
   const double projections = double(model.distance.size() + model.bending.size());

@@ -84,8 +84,9 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
   };
   for (int f = 1; f <= scene.frames; ++f) {
     const auto t0 = clock::now();
-    const StepReport report = solver->step(model, state, step);
+    StepReport report = solver->step(model, state, step);
     const auto t1 = clock::now();
+    solver->residuals(model, state, report);
     state.frame = f;
     state.time = f * scene.dt;  // exact frame times, free of substep round-off
     const double wall_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();

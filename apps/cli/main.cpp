@@ -44,7 +44,25 @@ void write_text_file(const std::string& path, const std::string& text) {
   f << text;
 }
 
+// Fails now, before simulating, if `path` can never be written as a file (INTERFACE.md:
+// bad input writes nothing).
+void check_output_file(const std::string& option, const std::string& path) {
+  namespace fs = std::filesystem;
+  if (fs::is_directory(path)) throw taut::InputError(option + " " + path, "is a directory, not a file");
+  for (fs::path p = fs::absolute(path).parent_path(); !p.empty(); p = p.parent_path()) {
+    if (fs::exists(p)) {
+      if (!fs::is_directory(p)) throw taut::InputError(option + " " + path, "'" + p.string() + "' is not a directory");
+      return;
+    }
+    if (p == p.root_path()) return;
+  }
+}
+
 int cmd_run(const RunArgs& a) {
+  if (a.threads && *a.threads < 0) throw taut::InputError("--threads", "must be >= 0 (0: all cores)");
+  if (a.stats) check_output_file("--stats", *a.stats);
+  if (a.out && std::filesystem::exists(*a.out) && !std::filesystem::is_directory(*a.out))
+    throw taut::InputError("--out " + *a.out, "exists and is not a directory");
   // Command-line options are overrides like --set, so they are validated like the file.
   std::vector<std::string> overrides;
   if (a.frames) overrides.push_back("frames=" + std::to_string(*a.frames));

@@ -41,7 +41,10 @@ struct PinBatch {
   std::vector<Index> particle;  // (n)
   std::vector<Vec3> target;     // (n)
   std::vector<Real> compliance; // (n) m/N, > 0 (hard pins are inverse_mass = 0)
+  std::vector<Index> color_begin;  // two pins on one particle get different colours
+  bool has_overflow = false;
   std::size_t size() const { return particle.size(); }
+  std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
 };
 
 struct Collider {
@@ -82,6 +85,10 @@ struct Model {
   /// Object owning a particle (for error messages).
   const ObjectRange& object_of(Index particle) const;
 };
+
+/// Colours every constraint batch and stores it colour by colour (no two constraints of a colour
+/// share a particle). build_model() calls it; call it yourself after filling a Model by hand.
+void prepare_batches(Model& model);
 
 /// Builds the model (particles, masses, constraints, colliders) from a validated scene.
 /// Throws InputError for problems only visible after meshing (e.g. a degenerate OBJ).

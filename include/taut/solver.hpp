@@ -35,6 +35,9 @@ class Solver {
   virtual std::string residual_name() const = 0;
   /// Advances `state` by one frame of `options.dt`.
   virtual StepReport step(const Model& model, State& state, const StepOptions& options) = 0;
+  /// Residuals of the last substep of the last step at `state` (diagnostics: kept out of step(),
+  /// so a step's wall time is the simulation's alone).
+  virtual void residuals(const Model& model, const State& state, StepReport& report) = 0;
 };
 
 struct SolverInfo {

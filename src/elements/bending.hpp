@@ -2,93 +2,96 @@
 // Dihedral-angle bending between the two triangles (a, b, c) and (b, a, d) sharing edge (a, b)
 // (Mueller et al. 2007, appendix; gradients in the closed form of Bridson et al. 2003, sec. 4).
 //   theta = atan2((n1 x n2) . e_hat, n1 . n2)   signed angle between the face normals, 0 if flat
-//   C(x)  = theta - theta_rest                  (radians)
+//   C(x)  = wrap(theta - theta_rest)            (radians, wrapped to (-pi, pi])
 //   E     = 1/2 C^2 / alpha                     (alpha in 1/(N m))
 // With unnormalised normals n1 = (xa - xc) x (xb - xc), n2 = (xb - xd) x (xa - xd), e = xb - xa:
-//   dtheta/dxc = -|e| n1/|n1|^2,  dtheta/dxd = -|e| n2/|n2|^2,
-//   dtheta/dxa, dtheta/dxb from the projections of the wings on the edge (see gradient()).
-#include <taut/types.hpp>
-
-#include <cmath>
+//   dtheta/dxc = -|e| n1/|n1|^2,   dtheta/dxd = -|e| n2/|n2|^2,
+//   dtheta/dxa = -((xc - xb).e/|e|) n1/|n1|^2 - ((xd - xb).e/|e|) n2/|n2|^2,
+//   dtheta/dxb =  ((xc - xa).e/|e|) n1/|n1|^2 + ((xd - xa).e/|e|) n2/|n2|^2.
+#include "elements/lane_math.hpp"
 
 namespace taut::elements {
 
 struct Bending {
   static constexpr int arity = 4;
 
+  template <class T>
+  TAUT_KERNEL static T wrap(const T& d) {
+    const T two_pi(2 * 3.14159265358979323846), pi(3.14159265358979323846), zero(0);
+    return d - select(d > pi, two_pi, zero) + select(d <= -pi, two_pi, zero);
+  }
+
+  /// Angle and gradient; a zero-area wing or zero-length edge gives angle 0 and gradient 0.
+  template <class T>
+  TAUT_KERNEL static void angle_and_gradient(const V3T<T>& xa, const V3T<T>& xb, const V3T<T>& xc, const V3T<T>& xd,
+                                 T& theta, V3T<T>& ga, V3T<T>& gb, V3T<T>& gc, V3T<T>& gd) {
+    using std::sqrt;
+    const T zero(0), one(1), tiny(1e-300);
+    const V3T<T> e = xb - xa;
+    const V3T<T> n1 = cross(xa - xc, xb - xc);
+    const V3T<T> n2 = cross(xb - xd, xa - xd);
+    const T el2 = dot(e, e), n1l2 = dot(n1, n1), n2l2 = dot(n2, n2);
+    const auto ok = (el2 > zero) && (n1l2 > tiny) && (n2l2 > tiny);
+    const T inv_el = select(ok, one / sqrt(select(ok, el2, one)), zero);
+    const T inv_n1 = select(ok, one / select(ok, n1l2, one), zero);
+    const T inv_n2 = select(ok, one / select(ok, n2l2, one), zero);
+    theta = select(ok, atan2_lane(dot(cross(n1, n2), e) * inv_el, dot(n1, n2)), zero);
+    const T el = el2 * inv_el;
+    const V3T<T> u1 = inv_n1 * n1, u2 = inv_n2 * n2;
+    gc = (-el) * u1;
+    gd = (-el) * u2;
+    ga = (-dot(xc - xb, e) * inv_el) * u1 - (dot(xd - xb, e) * inv_el) * u2;
+    gb = (dot(xc - xa, e) * inv_el) * u1 + (dot(xd - xa, e) * inv_el) * u2;
+  }
+
+  /// The kernel: dlambda = (-C - alpha~ lambda) / (sum_i w_i |grad_i C|^2 + alpha~), gradient out.
+  template <class T>
+  TAUT_KERNEL static T solve(const V3T<T>& xa, const V3T<T>& xb, const V3T<T>& xc, const V3T<T>& xd, const T& wa, const T& wb,
+                 const T& wc, const T& wd, const T& rest, const T& alpha_tilde, const T& lambda, V3T<T>& ga,
+                 V3T<T>& gb, V3T<T>& gc, V3T<T>& gd) {
+    const T zero(0), one(1);
+    T theta;
+    angle_and_gradient(xa, xb, xc, xd, theta, ga, gb, gc, gd);
+    const T denom = wa * dot(ga, ga) + wb * dot(gb, gb) + wc * dot(gc, gc) + wd * dot(gd, gd) + alpha_tilde;
+    const auto ok = denom > T(1e-300);
+    return select(ok, (-wrap(theta - rest) - alpha_tilde * lambda) / select(ok, denom, one), zero);
+  }
+
   static Real angle(const Vec3& xa, const Vec3& xb, const Vec3& xc, const Vec3& xd) {
-    const Vec3 e = xb - xa;
-    const Vec3 n1 = (xa - xc).cross(xb - xc);
-    const Vec3 n2 = (xb - xd).cross(xa - xd);
-    const Real el = e.norm();
-    if (el <= 0) return 0;
-    return std::atan2(n1.cross(n2).dot(e) / el, n1.dot(n2));
+    Real theta;
+    V3 g[4];
+    angle_and_gradient<Real>(v3(xa), v3(xb), v3(xc), v3(xd), theta, g[0], g[1], g[2], g[3]);
+    return theta;
   }
 
   static Real value(const Vec3& xa, const Vec3& xb, const Vec3& xc, const Vec3& xd, Real rest) {
-    return wrap(angle(xa, xb, xc, xd) - rest);
+    return wrap<Real>(angle(xa, xb, xc, xd) - rest);
   }
 
-  // Maps an angle difference to (-pi, pi], so a fold through +-pi does not jump by 2 pi.
-  static Real wrap(Real d) {
-    constexpr Real pi = 3.14159265358979323846;
-    if (d > pi) d -= 2 * pi;
-    if (d <= -pi) d += 2 * pi;
-    return d;
-  }
-
-  /// Angle and its gradient from one set of normals; returns false for a degenerate
-  /// (zero-area) wing or edge, leaving the gradient zero.
-  static bool angle_and_gradient(const Vec3& xa, const Vec3& xb, const Vec3& xc, const Vec3& xd,
-                                 Real& theta, Vec3& ga, Vec3& gb, Vec3& gc, Vec3& gd) {
-    const Vec3 e = xb - xa;
-    const Vec3 n1 = (xa - xc).cross(xb - xc);
-    const Vec3 n2 = (xb - xd).cross(xa - xd);
-    const Real el2 = e.squaredNorm(), n1l2 = n1.squaredNorm(), n2l2 = n2.squaredNorm();
-    if (el2 <= 0 || n1l2 <= Real(1e-300) || n2l2 <= Real(1e-300)) {
-      ga.setZero(); gb.setZero(); gc.setZero(); gd.setZero();
-      theta = 0;
-      return false;
-    }
-    const Real inv_el = 1 / std::sqrt(el2);
-    theta = std::atan2(n1.cross(n2).dot(e) * inv_el, n1.dot(n2));
-    const Real el = el2 * inv_el;
-    const Vec3 u1 = n1 * (1 / n1l2), u2 = n2 * (1 / n2l2);
-    gc = -el * u1;
-    gd = -el * u2;
-    ga = -((xc - xb).dot(e) * inv_el) * u1 - ((xd - xb).dot(e) * inv_el) * u2;
-    gb = ((xc - xa).dot(e) * inv_el) * u1 + ((xd - xa).dot(e) * inv_el) * u2;
-    return true;
-  }
-
-  static bool gradient(const Vec3& xa, const Vec3& xb, const Vec3& xc, const Vec3& xd,
-                       Vec3& ga, Vec3& gb, Vec3& gc, Vec3& gd) {
+  static bool gradient(const Vec3& xa, const Vec3& xb, const Vec3& xc, const Vec3& xd, Vec3& ga, Vec3& gb,
+                       Vec3& gc, Vec3& gd) {
     Real theta;
-    return angle_and_gradient(xa, xb, xc, xd, theta, ga, gb, gc, gd);
+    V3 g[4];
+    angle_and_gradient<Real>(v3(xa), v3(xb), v3(xc), v3(xd), theta, g[0], g[1], g[2], g[3]);
+    const bool ok = g[2].x != 0 || g[2].y != 0 || g[2].z != 0;
+    ga = vec3(g[0]);
+    gb = vec3(g[1]);
+    gc = vec3(g[2]);
+    gd = vec3(g[3]);
+    return ok;
   }
 
-  /// One XPBD projection (PBD: alpha_tilde = lambda = 0). Returns dlambda, writes dx.
-  static Real project(const Vec3& xa, const Vec3& xb, const Vec3& xc, const Vec3& xd,
-                      Real wa, Real wb, Real wc, Real wd, Real rest, Real alpha_tilde,
-                      Real lambda, Vec3& dxa, Vec3& dxb, Vec3& dxc, Vec3& dxd) {
-    Vec3 ga, gb, gc, gd;
-    Real theta;
-    if (!angle_and_gradient(xa, xb, xc, xd, theta, ga, gb, gc, gd)) {
-      dxa.setZero(); dxb.setZero(); dxc.setZero(); dxd.setZero();
-      return 0;
-    }
-    const Real denom = wa * ga.squaredNorm() + wb * gb.squaredNorm() + wc * gc.squaredNorm() +
-                       wd * gd.squaredNorm() + alpha_tilde;
-    if (denom <= Real(1e-300)) {
-      dxa.setZero(); dxb.setZero(); dxc.setZero(); dxd.setZero();
-      return 0;
-    }
-    const Real dlambda = (-wrap(theta - rest) - alpha_tilde * lambda) / denom;
-    dxa = (wa * dlambda) * ga;
-    dxb = (wb * dlambda) * gb;
-    dxc = (wc * dlambda) * gc;
-    dxd = (wd * dlambda) * gd;
-    return dlambda;
+  /// One projection through the kernel; returns dlambda and the (unscaled) corrections.
+  static Real project(const Vec3& xa, const Vec3& xb, const Vec3& xc, const Vec3& xd, Real wa, Real wb, Real wc,
+                      Real wd, Real rest, Real alpha_tilde, Real lambda, Vec3& dxa, Vec3& dxb, Vec3& dxc, Vec3& dxd) {
+    V3 g[4];
+    const Real dl = solve<Real>(v3(xa), v3(xb), v3(xc), v3(xd), wa, wb, wc, wd, rest, alpha_tilde, lambda, g[0], g[1],
+                          g[2], g[3]);
+    dxa = vec3((wa * dl) * g[0]);
+    dxb = vec3((wb * dl) * g[1]);
+    dxc = vec3((wc * dl) * g[2]);
+    dxd = vec3((wd * dl) * g[3]);
+    return dl;
   }
 };
 

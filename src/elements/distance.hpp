@@ -2,19 +2,33 @@
 // Distance (stretch) constraint between two particles.
 //   C(x) = |x_a - x_b| - l0                      (metres)
 //   grad_a C = n, grad_b C = -n, n = (x_a - x_b)/|x_a - x_b|
-//   E = 1/2 C^2 / alpha                          (alpha = 1/k, k the spring stiffness)
-#include <taut/types.hpp>
-
-#include <cmath>
+//   E = 1/2 C^2 / alpha                          (alpha = 1/k, k the spring stiffness, m/N)
+#include "elements/lane_math.hpp"
 
 namespace taut::elements {
 
 struct Distance {
   static constexpr int arity = 2;
 
-  static Real value(const Vec3& xa, const Vec3& xb, Real rest_length) {
-    return (xa - xb).norm() - rest_length;
+  /// The kernel. XPBD multiplier update (Macklin et al. 2016, eq. 18)
+  ///   dlambda = (-C - alpha~ lambda) / (w_a + w_b + alpha~),
+  /// PBD with alpha~ = lambda = 0. Writes n = grad_a C; dx_a = w_a dlambda n, dx_b = -w_b dlambda n.
+  /// A zero-length or immovable constraint gives dlambda = 0.
+  template <class T>
+  TAUT_KERNEL static T solve(const V3T<T>& xa, const V3T<T>& xb, const T& wa, const T& wb, const T& rest_length,
+                 const T& alpha_tilde, const T& lambda, V3T<T>& n) {
+    using std::sqrt;
+    const T zero(0), one(1);
+    const V3T<T> d = xa - xb;
+    const T len = sqrt(dot(d, d));
+    const T denom = wa + wb + alpha_tilde;
+    const auto ok = (len > T(1e-300)) && (denom > zero);
+    n = select(ok, one / select(ok, len, one), zero) * d;
+    return select(ok, (-(len - rest_length) - alpha_tilde * lambda) / select(ok, denom, one), zero);
   }
+
+  static Real value(const Vec3& xa, const Vec3& xb, Real rest_length) { return (xa - xb).norm() - rest_length; }
+
   static void gradient(const Vec3& xa, const Vec3& xb, Vec3& ga, Vec3& gb) {
     const Vec3 d = xa - xb;
     const Real len = d.norm();
@@ -22,23 +36,14 @@ struct Distance {
     gb = -ga;
   }
 
-  /// One XPBD projection (Macklin et al. 2016, eq. 18); PBD is alpha_tilde = lambda = 0.
-  /// Returns dlambda and writes the position corrections (not yet scaled by any factor).
-  static Real project(const Vec3& xa, const Vec3& xb, Real wa, Real wb, Real rest_length,
-                      Real alpha_tilde, Real lambda, Vec3& dxa, Vec3& dxb) {
-    const Vec3 d = xa - xb;
-    const Real len = d.norm();
-    const Real denom = wa + wb + alpha_tilde;
-    if (len <= Real(1e-300) || denom <= 0) {
-      dxa.setZero();
-      dxb.setZero();
-      return 0;
-    }
-    const Vec3 n = d / len;
-    const Real dlambda = (-(len - rest_length) - alpha_tilde * lambda) / denom;
-    dxa = (wa * dlambda) * n;
-    dxb = (-wb * dlambda) * n;
-    return dlambda;
+  /// One projection through the kernel; returns dlambda and the (unscaled) corrections.
+  static Real project(const Vec3& xa, const Vec3& xb, Real wa, Real wb, Real rest_length, Real alpha_tilde,
+                      Real lambda, Vec3& dxa, Vec3& dxb) {
+    V3 n;
+    const Real dl = solve<Real>(v3(xa), v3(xb), wa, wb, rest_length, alpha_tilde, lambda, n);
+    dxa = vec3((wa * dl) * n);
+    dxb = vec3((-wb * dl) * n);
+    return dl;
   }
 };
 

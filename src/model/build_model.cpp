@@ -122,6 +122,36 @@ const ObjectRange& Model::object_of(Index particle) const {
   return objects.front();
 }
 
+void prepare_batches(Model& model) {
+  // Each batch colour by colour: a Gauss-Seidel sweep in this order has no dependency
+  // chain between neighbouring constraints, and each colour is a parallel batch.
+  {
+    const auto order = color_constraints(model.distance.particles, model.particle_count(), model.distance.color_begin,
+                                         model.distance.has_overflow);
+    permute(model.distance.particles, order);
+    permute(model.distance.rest_length, order);
+    permute(model.distance.compliance, order);
+    permute(model.distance.pbd_stiffness, order);
+  }
+  {
+    const auto order = color_constraints(model.bending.particles, model.particle_count(), model.bending.color_begin,
+                                         model.bending.has_overflow);
+    permute(model.bending.particles, order);
+    permute(model.bending.rest_angle, order);
+    permute(model.bending.compliance, order);
+    permute(model.bending.pbd_stiffness, order);
+  }
+  {
+    std::vector<std::array<Index, 1>> single;
+    for (Index i : model.pins.particle) single.push_back({i});
+    const auto order = color_constraints(single, model.particle_count(), model.pins.color_begin, model.pins.has_overflow);
+    permute(model.pins.particle, order);
+    permute(model.pins.target, order);
+    permute(model.pins.compliance, order);
+  }
+
+}
+
 Model build_model(const SceneDesc& scene) {
   Model m;
   m.scene_name = scene.name;
@@ -265,24 +295,7 @@ Model build_model(const SceneDesc& scene) {
     m.objects.push_back(std::move(range));
   }
 
-  // Store each batch colour by colour: a Gauss-Seidel sweep in this order has no dependency
-  // chain between neighbouring constraints, and each colour is a parallel batch.
-  {
-    const auto order = color_constraints(m.distance.particles, m.particle_count(), m.distance.color_begin,
-                                         m.distance.has_overflow);
-    permute(m.distance.particles, order);
-    permute(m.distance.rest_length, order);
-    permute(m.distance.compliance, order);
-    permute(m.distance.pbd_stiffness, order);
-  }
-  {
-    const auto order = color_constraints(m.bending.particles, m.particle_count(), m.bending.color_begin,
-                                         m.bending.has_overflow);
-    permute(m.bending.particles, order);
-    permute(m.bending.rest_angle, order);
-    permute(m.bending.compliance, order);
-    permute(m.bending.pbd_stiffness, order);
-  }
+  prepare_batches(m);
 
   for (const auto& c : scene.colliders) {
     Collider k;

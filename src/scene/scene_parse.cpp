@@ -283,6 +283,8 @@ ObjectDesc parse_object(const json& j, const std::string& file, const std::strin
       std::filesystem::path p(f);
       if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
       o.file = p.lexically_normal().string();
+      if (!std::filesystem::is_regular_file(o.file))
+        r.fail("file", "no such mesh file '" + o.file + "'");
       o.scale = r.scalar_or_vec3("scale", Vec3::Ones());
       require(o.scale.minCoeff() > 0, r, "scale", "must be positive");
       o.translate = r.vec3("translate", Vec3::Zero());
@@ -387,7 +389,14 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
     if (auto p = what.find("syntax error"); p != std::string::npos) what = what.substr(p);
     throw InputError(where + ":" + line_column(text, e.byte == 0 ? 0 : e.byte - 1),
                      "invalid JSON: " + what);
+  } catch (const json::exception& e) {
+    // e.g. out_of_range.406 "number overflow parsing '1e999'"
+    std::string what = e.what();
+    if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    throw InputError(where, "invalid JSON: " + what + " (numbers must be finite doubles)");
   }
+  // The root must be an object before overrides can edit it.
+  if (!j.is_object()) ObjectReader r0(j, where, "");
   for (const auto& o : overrides) apply_override(j, o);
 
   ObjectReader r(j, where, "");

@@ -27,7 +27,6 @@ NCASE=0
 
 fail() { echo "FAIL: $*" >&2; FAILS=$((FAILS + 1)); }
 pass() { CHECKS=$((CHECKS + 1)); }
-check() { if "$@"; then pass; return 0; fi; return 1; }   # for readability only
 show() { sed 's/^/    | /' "$1" | head -n 8 >&2; }      # evidence: first lines of a file
 
 # Runs taut in the current directory: stdout -> ./stdout, stderr -> ./stderr, exit code -> RC.
@@ -377,6 +376,20 @@ expect_ok "scenes" -- scenes && {
   for s in hanging_cloth rope drape bench_cloth; do
     grep -qE "^$s([[:space:]]|$)" stdout || fail "[scenes] does not list $s"; done; pass; }
 
+# every scene file of the repository runs, and is a built-in scene
+new_case
+"$TAUT" scenes >scenes.txt 2>&1
+nscenes=0
+for f in "$SRC"/scenes/*.json; do
+  [ -f "$f" ] || continue
+  nscenes=$((nscenes + 1))
+  b=$(basename "$f" .json)
+  expect_ok "scene file $b" -- run "$f" --frames 1 --out "o_$b" --quiet && {
+    [ -f "o_$b/frame_0001.obj" ] && pass || fail "[scene file $b] o_$b/frame_0001.obj missing"; }
+  grep -qE "^$b([[:space:]]|$)" scenes.txt || fail "[scenes] scenes/$b.json is not listed by 'taut scenes'"
+done
+[ "$nscenes" -ge 4 ] || fail "[scene files] found $nscenes scene files under SRC=$SRC/scenes, expected >= 4"
+
 # hanging_cloth: frames, stats schema, frame contents
 new_case
 if expect_ok "run hanging_cloth" -- run hanging_cloth --frames 3 --out D --stats S.json --quiet; then
@@ -589,7 +602,8 @@ def structure(p):
     return ([l for l in lines if l.startswith("o ")], sum(1 for l in lines if l.startswith("v ")),
             [l for l in lines if l.startswith("f ") or l.startswith("l ")])
 errors = []
-if len(files) < 2: errors.append("fewer than 2 frames in " + sys.argv[1])
+if len(files) < 2:
+    print("FAIL: [vertex order] fewer than 2 frames in " + sys.argv[1], file=sys.stderr); sys.exit(1)
 ref = structure(files[0])
 if ref[1] == 0: errors.append("frame 0 has no vertices")
 for p in files[1:]:

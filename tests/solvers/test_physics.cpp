@@ -33,6 +33,7 @@ Model three_particle_model() {
   o.name = "tri";
   o.particle_count = 3;
   m.objects.push_back(o);
+  prepare_batches(m);
   return m;
 }
 
@@ -97,7 +98,8 @@ TEST(Xpbd, ConvergesToTheIncrementalPotentialMinimiser) {
     desc.primal_correction = primal_correction;
     auto solver = make_solver(desc, model);
     State state = initial_state(model);
-    const StepReport report = solver->step(model, state, options);
+    StepReport report = solver->step(model, state, options);
+    solver->residuals(model, state, report);
     Eigen::VectorXd got(6);
     got << state.position[1], state.position[2];
     const Real error = (got - expected).norm();

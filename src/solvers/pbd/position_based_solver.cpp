@@ -1,7 +1,11 @@
 // The position-based step (METHODS.md sections 3-4), per substep of size h:
 //   predict   v <- exp(-c h) v;  y = x + h v + h^2 g;  x <- y
-//   iterate   project distance, bending, pins (scheme: Gauss-Seidel or Jacobi), then contacts
+//   iterate   project distance, bending and pin batches colour by colour, then contacts
 //   update    v = (x - x_start) / h
+// Constraints are stored colour by colour (model/coloring.hpp). A sweep takes each colour in
+// blocks of `lanes` constraints: gather positions, run the kernel across the lanes (vectorised),
+// scatter corrections. Constraints of one colour share no particle, so a block is exact
+// Gauss-Seidel, and blocks of one colour may run on different threads with bit-identical results.
 #include "solvers/pbd/position_based_solver.hpp"
 
 #include <taut/error.hpp>
@@ -10,6 +14,8 @@
 #include "elements/bending.hpp"
 #include "elements/distance.hpp"
 #include "elements/pin.hpp"
+
+#include <omp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -20,63 +26,219 @@ using elements::Bending;
 using elements::Distance;
 using elements::Pin;
 
+namespace {
+
+using elements::RealLanes;
+using elements::V3T;
+constexpr int lanes = int(RealLanes::size());
+
+// Lane access for T = Real (one lane) and T = RealLanes.
+template <class T> struct LaneOps;
+template <> struct LaneOps<Real> {
+  static constexpr int width = 1;
+  template <class F> static Real gather(F&& f) { return f(0); }
+  static Real get(Real v, int) { return v; }
+};
+template <> struct LaneOps<RealLanes> {
+  static constexpr int width = int(RealLanes::size());
+  template <class F> static RealLanes gather(F&& f) { return RealLanes([&](auto l) { return f(int(l)); }); }
+  static Real get(const RealLanes& v, int l) { return v[l]; }
+};
+
+// Where corrections go: straight into x (Gauss-Seidel) or into an accumulator (Jacobi).
+struct Sweep {
+  const Vec3* x;       // positions read
+  Vec3* out;           // positions or accumulator written
+  const Real* w;       // inverse masses
+  Real inv_h2;         // 1/h^2 for XPBD, 0 for PBD (alpha~ = 0)
+  bool xpbd;
+};
+
+// Distance constraints [begin, end) of one colour, `width` at a time (T = Real: one at a time,
+// for the overflow group). The tail block repeats the last constraint in its spare lanes and
+// scatters only the real ones.
+template <class T>
+void distance_block(const DistanceBatch& d, Index begin, Index end, const Real* scale, Real* lambda, const Sweep& s) {
+  using L = LaneOps<T>;
+  constexpr int W = L::width;
+  for (Index j0 = begin; j0 < end; j0 += W) {
+    Index ia[W], ib[W];
+    for (int l = 0; l < W; ++l) {
+      const Index j = std::min<Index>(j0 + l, end - 1);
+      ia[l] = d.particles[j][0];
+      ib[l] = d.particles[j][1];
+    }
+    auto at_j = [&](int l) { return std::min<Index>(j0 + l, end - 1); };
+    const V3T<T> xa{L::gather([&](int l) { return s.x[ia[l]][0]; }), L::gather([&](int l) { return s.x[ia[l]][1]; }),
+                    L::gather([&](int l) { return s.x[ia[l]][2]; })};
+    const V3T<T> xb{L::gather([&](int l) { return s.x[ib[l]][0]; }), L::gather([&](int l) { return s.x[ib[l]][1]; }),
+                    L::gather([&](int l) { return s.x[ib[l]][2]; })};
+    const T wa = L::gather([&](int l) { return s.w[ia[l]]; });
+    const T wb = L::gather([&](int l) { return s.w[ib[l]]; });
+    const T rest = L::gather([&](int l) { return d.rest_length[at_j(l)]; });
+    const T at = L::gather([&](int l) { return d.compliance[at_j(l)] * s.inv_h2; });
+    const T lam = L::gather([&](int l) { return lambda[at_j(l)]; });
+    V3T<T> n;
+    const T dl = elements::Distance::solve<T>(xa, xb, wa, wb, rest, at, lam, n);
+    const int count = std::min<Index>(W, end - j0);
+    for (int l = 0; l < count; ++l) {
+      const Index j = j0 + l;
+      const Real sdl = scale[j] * L::get(dl, l);
+      if (s.xpbd) lambda[j] += sdl;
+      const Vec3 nl(L::get(n.x, l), L::get(n.y, l), L::get(n.z, l));
+      s.out[ia[l]] += (s.w[ia[l]] * sdl) * nl;
+      s.out[ib[l]] -= (s.w[ib[l]] * sdl) * nl;
+    }
+  }
+}
+
+template <class T>
+void bending_block(const BendingBatch& b, Index begin, Index end, const Real* scale, Real* lambda, const Sweep& s) {
+  using L = LaneOps<T>;
+  constexpr int W = L::width;
+  for (Index j0 = begin; j0 < end; j0 += W) {
+    Index p[4][W];
+    for (int l = 0; l < W; ++l) {
+      const Index j = std::min<Index>(j0 + l, end - 1);
+      for (int k = 0; k < 4; ++k) p[k][l] = b.particles[j][k];
+    }
+    auto at_j = [&](int l) { return std::min<Index>(j0 + l, end - 1); };
+    V3T<T> x[4];
+    T w[4];
+    for (int k = 0; k < 4; ++k) {
+      x[k] = {L::gather([&](int l) { return s.x[p[k][l]][0]; }), L::gather([&](int l) { return s.x[p[k][l]][1]; }),
+              L::gather([&](int l) { return s.x[p[k][l]][2]; })};
+      w[k] = L::gather([&](int l) { return s.w[p[k][l]]; });
+    }
+    const T rest = L::gather([&](int l) { return b.rest_angle[at_j(l)]; });
+    const T at = L::gather([&](int l) { return b.compliance[at_j(l)] * s.inv_h2; });
+    const T lam = L::gather([&](int l) { return lambda[at_j(l)]; });
+    V3T<T> g[4];
+    const T dl = elements::Bending::solve<T>(x[0], x[1], x[2], x[3], w[0], w[1], w[2], w[3], rest, at, lam, g[0], g[1],
+                                             g[2], g[3]);
+    const int count = std::min<Index>(W, end - j0);
+    for (int l = 0; l < count; ++l) {
+      const Index j = j0 + l;
+      const Real sdl = scale[j] * L::get(dl, l);
+      if (s.xpbd) lambda[j] += sdl;
+      for (int k = 0; k < 4; ++k)
+        s.out[p[k][l]] += (s.w[p[k][l]] * sdl) * Vec3(L::get(g[k].x, l), L::get(g[k].y, l), L::get(g[k].z, l));
+    }
+  }
+}
+
+void pin_block(const PinBatch& pins, Index begin, Index end, const Real* scale, Vec3* lambda, const Sweep& s) {
+  for (Index j = begin; j < end; ++j) {
+    const Index i = pins.particle[j];
+    Vec3 dx;
+    // PBD has no compliance: it treats a compliant pin as hard (alpha~ = 0).
+    const Vec3 dl = Pin::project(s.x[i], s.w[i], pins.target[j], pins.compliance[j] * s.inv_h2,
+                                 s.xpbd ? lambda[j] : Vec3::Zero(), dx);
+    if (s.xpbd) lambda[j] += scale[j] * dl;
+    s.out[i] += scale[j] * dx;
+  }
+}
+
+// Runs `block(begin, end)` over every colour of a batch. Parallel: called inside a parallel
+// region, each colour's blocks are shared among the threads (`omp for` ends with a barrier).
+// Serial: no OpenMP construct at all (small models would pay for its bookkeeping per colour).
+template <bool Parallel, class Batch, class Block, class Single>
+void for_each_color(const Batch& batch, const Block& block, const Single& single) {
+  const std::size_t groups = batch.color_count();
+  for (std::size_t c = 0; c < groups; ++c) {
+    const Index begin = batch.color_begin[c], end = batch.color_begin[c + 1];
+    if (batch.has_overflow && c + 1 == groups) {
+      // Constraints that found no free colour: serial, one at a time.
+      if constexpr (Parallel) {
+#pragma omp single
+        single(begin, end);
+      } else {
+        single(begin, end);
+      }
+      continue;
+    }
+    if constexpr (Parallel) {
+      const Index blocks = (end - begin + lanes - 1) / lanes;
+#pragma omp for schedule(static)
+      for (Index k = 0; k < blocks; ++k) block(begin + k * lanes, std::min<Index>(end, begin + (k + 1) * lanes));
+    } else {
+      block(begin, end);
+    }
+  }
+}
+
+// Every index in [0, n): shared among the threads (Parallel) or in one loop.
+template <bool Parallel, class F>
+void for_each_index(Index n, const F& f) {
+  if constexpr (Parallel) {
+#pragma omp for schedule(static)
+    for (Index i = 0; i < n; ++i) f(i);
+  } else {
+    for (Index i = 0; i < n; ++i) f(i);
+  }
+}
+
+}  // namespace
+
 IterationScheme parse_scheme(const std::string& name) {
   if (name == "gauss-seidel") return IterationScheme::gauss_seidel;
+  if (name == "colored-gauss-seidel") return IterationScheme::colored_gauss_seidel;
   if (name == "jacobi") return IterationScheme::jacobi;
   throw InputError("solver.scheme", "unknown scheme '" + name + "'");
 }
 
-PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDesc& desc,
-                                         const Model& model)
+PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDesc& desc, const Model& model)
     : kind_(kind), scheme_(parse_scheme(desc.scheme)), relaxation_(desc.relaxation),
       primal_correction_(desc.primal_correction && kind == PositionBasedKind::xpbd) {
   const std::size_t n = model.particle_count();
   x_start_.resize(n);
   y_.resize(n);
   contact_dx_.resize(n);
-  jacobi_dx_.resize(n);
+  accumulated_dx_.resize(n);
   lambda_distance_.resize(model.distance.size());
   lambda_bending_.resize(model.bending.size());
   lambda_pin_.resize(model.pins.size());
-  // Jacobi: each constraint's correction (and multiplier increment) is scaled by
-  // omega / (largest number of constraints on any of its particles). One factor per constraint
-  // keeps the correction along M^-1 grad C^T, so momentum is conserved and the XPBD relation
-  // x - y = M^-1 grad C^T lambda still holds, unlike per-particle averaging.
-  if (scheme_ == IterationScheme::jacobi) {
-    std::vector<int> count(n, 0);
-    for (const auto& p : model.distance.particles) for (Index i : p) ++count[i];
-    for (const auto& p : model.bending.particles) for (Index i : p) ++count[i];
-    for (Index i : model.pins.particle) ++count[i];
-    auto scale = [&](auto begin, auto end) {
-      int c = 1;
-      for (auto it = begin; it != end; ++it) c = std::max(c, count[*it]);
-      return relaxation_ / c;
-    };
-    for (const auto& p : model.distance.particles) jacobi_scale_distance_.push_back(scale(p.begin(), p.end()));
-    for (const auto& p : model.bending.particles) jacobi_scale_bending_.push_back(scale(p.begin(), p.end()));
-    for (Index i : model.pins.particle) jacobi_scale_pin_.push_back(relaxation_ / std::max(1, count[i]));
-  }
+  scale_distance_.resize(model.distance.size());
+  scale_bending_.resize(model.bending.size());
+  scale_pin_.resize(model.pins.size());
 }
 
-std::string PositionBasedSolver::name() const {
-  return kind_ == PositionBasedKind::pbd ? "pbd" : "xpbd";
-}
+std::string PositionBasedSolver::name() const { return kind_ == PositionBasedKind::pbd ? "pbd" : "xpbd"; }
 
 std::string PositionBasedSolver::residual_name() const {
   return kind_ == PositionBasedKind::pbd ? "constraint_norm" : "xpbd_primal";
 }
 
-// PBD stiffness k acts per iteration; k' = 1 - (1 - k)^(1/n) makes the total effect after n
+// PBD: stiffness k acts per iteration; k' = 1 - (1 - k)^(1/n) makes the total effect after n
 // iterations independent of n (Mueller et al. 2007, sec. 3.3) -- but not of h.
-void PositionBasedSolver::update_pbd_stiffness(const Model& model, int iterations) {
-  if (iterations == pbd_k_iterations_) return;
-  pbd_k_iterations_ = iterations;
-  auto correct = [&](const std::vector<Real>& k, std::vector<Real>& out) {
-    out.resize(k.size());
-    for (std::size_t j = 0; j < k.size(); ++j) out[j] = 1 - std::pow(1 - k[j], Real(1) / iterations);
+// Jacobi: each constraint's step is scaled by omega / (largest number of constraints on any of
+// its particles). One factor per constraint keeps the correction along M^-1 grad C^T, so momentum
+// is conserved and XPBD's x - y = M^-1 grad C^T lambda still holds, unlike per-particle averaging.
+void PositionBasedSolver::update_scales(const Model& model, int iterations) {
+  if (iterations == scales_for_iterations_) return;
+  scales_for_iterations_ = iterations;
+  const bool pbd = kind_ == PositionBasedKind::pbd;
+  std::vector<int> valence;
+  if (scheme_ == IterationScheme::jacobi) {
+    valence.assign(model.particle_count(), 0);
+    for (const auto& p : model.distance.particles) for (Index i : p) ++valence[i];
+    for (const auto& p : model.bending.particles) for (Index i : p) ++valence[i];
+    for (Index i : model.pins.particle) ++valence[i];
+  }
+  auto factor = [&](Real k, const Index* p, int arity) {
+    Real s = pbd ? 1 - std::pow(1 - k, Real(1) / iterations) : Real(1);
+    if (!valence.empty()) {
+      int most = 1;
+      for (int a = 0; a < arity; ++a) most = std::max(most, valence[p[a]]);
+      s *= relaxation_ / most;
+    }
+    return s;
   };
-  correct(model.distance.pbd_stiffness, pbd_k_distance_);
-  correct(model.bending.pbd_stiffness, pbd_k_bending_);
+  for (std::size_t j = 0; j < model.distance.size(); ++j)
+    scale_distance_[j] = factor(model.distance.pbd_stiffness[j], model.distance.particles[j].data(), 2);
+  for (std::size_t j = 0; j < model.bending.size(); ++j)
+    scale_bending_[j] = factor(model.bending.pbd_stiffness[j], model.bending.particles[j].data(), 4);
+  for (std::size_t j = 0; j < model.pins.size(); ++j) scale_pin_[j] = factor(1, &model.pins.particle[j], 1);
 }
 
 void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
@@ -100,99 +262,41 @@ void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
   std::fill(lambda_pin_.begin(), lambda_pin_.end(), Vec3::Zero());
 }
 
-void PositionBasedSolver::iterate_gauss_seidel(const Model& model, std::vector<Vec3>& x, Real h) {
-  const auto& w = model.inverse_mass;
-  const bool xpbd = kind_ == PositionBasedKind::xpbd;
-  const Real inv_h2 = 1 / (h * h);
-  const auto& d = model.distance;
-  for (std::size_t j = 0; j < d.size(); ++j) {
-    const Index a = d.particles[j][0], b = d.particles[j][1];
-    Vec3 dxa, dxb;
-    if (xpbd) {
-      lambda_distance_[j] += Distance::project(x[a], x[b], w[a], w[b], d.rest_length[j],
-                                               d.compliance[j] * inv_h2, lambda_distance_[j], dxa, dxb);
-      x[a] += dxa;
-      x[b] += dxb;
-    } else {
-      Distance::project(x[a], x[b], w[a], w[b], d.rest_length[j], 0, 0, dxa, dxb);
-      x[a] += pbd_k_distance_[j] * dxa;
-      x[b] += pbd_k_distance_[j] * dxb;
-    }
-  }
-  const auto& bb = model.bending;
-  for (std::size_t j = 0; j < bb.size(); ++j) {
-    const auto& p = bb.particles[j];
-    Vec3 dx[4];
-    const Real at = xpbd ? bb.compliance[j] * inv_h2 : 0;
-    const Real dl = Bending::project(x[p[0]], x[p[1]], x[p[2]], x[p[3]], w[p[0]], w[p[1]], w[p[2]], w[p[3]],
-                                     bb.rest_angle[j], at, xpbd ? lambda_bending_[j] : 0, dx[0], dx[1],
-                                     dx[2], dx[3]);
-    const Real s = xpbd ? 1 : pbd_k_bending_[j];
-    if (xpbd) lambda_bending_[j] += dl;
-    for (int k = 0; k < 4; ++k) x[p[k]] += s * dx[k];
-  }
-  const auto& pins = model.pins;
-  for (std::size_t j = 0; j < pins.size(); ++j) {
-    const Index i = pins.particle[j];
-    Vec3 dx;
-    // PBD treats a compliant pin as hard (PBD has no compliance).
-    const Real at = xpbd ? pins.compliance[j] * inv_h2 : 0;
-    const Vec3 dl = Pin::project(x[i], w[i], pins.target[j], at, xpbd ? lambda_pin_[j] : Vec3::Zero(), dx);
-    if (xpbd) lambda_pin_[j] += dl;
-    x[i] += dx;
+void PositionBasedSolver::iterate(const Model& model, std::vector<Vec3>& x, Real h, int threads) {
+  if (scheme_ == IterationScheme::gauss_seidel) threads = 1;  // the serial reference sweep
+  if (threads > 1) {
+#pragma omp parallel num_threads(threads)
+    sweep<true>(model, x, h);
+  } else {
+    sweep<false>(model, x, h);
   }
 }
 
-void PositionBasedSolver::iterate_jacobi(const Model& model, std::vector<Vec3>& x, Real h) {
-  const auto& w = model.inverse_mass;
+template <bool Parallel>
+void PositionBasedSolver::sweep(const Model& model, std::vector<Vec3>& x, Real h) {
   const bool xpbd = kind_ == PositionBasedKind::xpbd;
-  const Real inv_h2 = 1 / (h * h);
-  std::fill(jacobi_dx_.begin(), jacobi_dx_.end(), Vec3::Zero());
-  auto& acc = jacobi_dx_;
-  const auto& d = model.distance;
-  for (std::size_t j = 0; j < d.size(); ++j) {
-    const Index a = d.particles[j][0], b = d.particles[j][1];
-    Vec3 dxa, dxb;
-    const Real at = xpbd ? d.compliance[j] * inv_h2 : 0;
-    const Real dl = Distance::project(x[a], x[b], w[a], w[b], d.rest_length[j], at,
-                                      xpbd ? lambda_distance_[j] : 0, dxa, dxb);
-    const Real s = jacobi_scale_distance_[j] * (xpbd ? 1 : pbd_k_distance_[j]);
-    if (xpbd) lambda_distance_[j] += s * dl;
-    acc[a] += s * dxa;
-    acc[b] += s * dxb;
-  }
-  const auto& bb = model.bending;
-  for (std::size_t j = 0; j < bb.size(); ++j) {
-    const auto& p = bb.particles[j];
-    Vec3 dx[4];
-    const Real at = xpbd ? bb.compliance[j] * inv_h2 : 0;
-    const Real dl = Bending::project(x[p[0]], x[p[1]], x[p[2]], x[p[3]], w[p[0]], w[p[1]], w[p[2]], w[p[3]],
-                                     bb.rest_angle[j], at, xpbd ? lambda_bending_[j] : 0, dx[0], dx[1],
-                                     dx[2], dx[3]);
-    const Real s = jacobi_scale_bending_[j] * (xpbd ? 1 : pbd_k_bending_[j]);
-    if (xpbd) lambda_bending_[j] += s * dl;
-    for (int k = 0; k < 4; ++k) acc[p[k]] += s * dx[k];
-  }
-  const auto& pins = model.pins;
-  for (std::size_t j = 0; j < pins.size(); ++j) {
-    const Index i = pins.particle[j];
-    Vec3 dx;
-    const Real at = xpbd ? pins.compliance[j] * inv_h2 : 0;
-    const Vec3 dl = Pin::project(x[i], w[i], pins.target[j], at, xpbd ? lambda_pin_[j] : Vec3::Zero(), dx);
-    const Real s = jacobi_scale_pin_[j];
-    if (xpbd) lambda_pin_[j] += s * dl;
-    acc[i] += s * dx;
-  }
-  for (std::size_t i = 0; i < x.size(); ++i) x[i] += acc[i];
-}
-
-// Contacts touch one particle each, so Gauss-Seidel and Jacobi visit them alike.
-void PositionBasedSolver::project_contacts(const Model& model, std::vector<Vec3>& x) {
-  if (model.colliders.empty()) return;
-  for (std::size_t i = 0; i < x.size(); ++i) {
-    if (model.inverse_mass[i] == 0) continue;
-    for (const Collider& c : model.colliders) contact_dx_[i] += collision::project_contact(c, x[i], x_start_[i]);
-  }
+  const bool jacobi = scheme_ == IterationScheme::jacobi;
+  const Sweep s{x.data(), jacobi ? accumulated_dx_.data() : x.data(), model.inverse_mass.data(),
+                xpbd ? 1 / (h * h) : Real(0), xpbd};
+  const Index n = Index(x.size());
+  if (jacobi) for_each_index<Parallel>(n, [&](Index i) { accumulated_dx_[i].setZero(); });
+  for_each_color<Parallel>(
+      model.distance,
+      [&](Index b, Index e) { distance_block<RealLanes>(model.distance, b, e, scale_distance_.data(), lambda_distance_.data(), s); },
+      [&](Index b, Index e) { distance_block<Real>(model.distance, b, e, scale_distance_.data(), lambda_distance_.data(), s); });
+  for_each_color<Parallel>(
+      model.bending,
+      [&](Index b, Index e) { bending_block<RealLanes>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); },
+      [&](Index b, Index e) { bending_block<Real>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); });
+  auto pins = [&](Index b, Index e) { pin_block(model.pins, b, e, scale_pin_.data(), lambda_pin_.data(), s); };
+  for_each_color<Parallel>(model.pins, pins, pins);
+  if (jacobi) for_each_index<Parallel>(n, [&](Index i) { x[i] += accumulated_dx_[i]; });
+  // Contacts touch one particle each: every scheme visits them alike, in parallel.
+  if (!model.colliders.empty())
+    for_each_index<Parallel>(n, [&](Index i) {
+      if (model.inverse_mass[i] == 0) return;
+      for (const Collider& c : model.colliders) contact_dx_[i] += collision::project_contact(c, x[i], x_start_[i]);
+    });
 }
 
 // x <- y + M^-1 grad C(x)^T lambda + (contact displacement): removes the primal residual that
@@ -200,8 +304,8 @@ void PositionBasedSolver::project_contacts(const Model& model, std::vector<Vec3>
 // exact minimiser of G.
 void PositionBasedSolver::restore_primal(const Model& model, std::vector<Vec3>& x) {
   const auto& w = model.inverse_mass;
-  std::fill(jacobi_dx_.begin(), jacobi_dx_.end(), Vec3::Zero());
-  auto& f = jacobi_dx_;  // grad C^T lambda per particle
+  std::fill(accumulated_dx_.begin(), accumulated_dx_.end(), Vec3::Zero());
+  auto& f = accumulated_dx_;  // grad C^T lambda per particle
   const auto& d = model.distance;
   for (std::size_t j = 0; j < d.size(); ++j) {
     const Index a = d.particles[j][0], b = d.particles[j][1];
@@ -222,8 +326,10 @@ void PositionBasedSolver::restore_primal(const Model& model, std::vector<Vec3>& 
     if (w[i] > 0) x[i] = y_[i] + w[i] * f[i] + contact_dx_[i];
 }
 
-void PositionBasedSolver::residuals(const Model& model, const std::vector<Vec3>& x, Real h,
-                                    StepReport& report) {
+void PositionBasedSolver::residuals(const Model& model, const State& state, StepReport& report) {
+  const auto& x = state.position;
+  const Real h = last_h_;
+  if (h <= 0) return;  // no step yet
   const auto& w = model.inverse_mass;
   const bool xpbd = kind_ == PositionBasedKind::xpbd;
   const Real inv_h2 = 1 / (h * h);
@@ -254,7 +360,7 @@ void PositionBasedSolver::residuals(const Model& model, const std::vector<Vec3>&
     return;
   }
   // Primal residual g = M (x - y) - grad C^T lambda - M (contact displacement).
-  std::vector<Vec3>& g = jacobi_dx_;  // scratch, sized once
+  std::vector<Vec3>& g = accumulated_dx_;  // scratch, sized once
   std::fill(g.begin(), g.end(), Vec3::Zero());
   for (std::size_t j = 0; j < d.size(); ++j) {
     const Index a = d.particles[j][0], b = d.particles[j][1];
@@ -273,36 +379,34 @@ void PositionBasedSolver::residuals(const Model& model, const std::vector<Vec3>&
   Real g2 = 0;
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (w[i] == 0) continue;
-    const Real m = model.mass[i];
-    g2 += (g[i] + m * (x[i] - y_[i] - contact_dx_[i])).squaredNorm();
+    g2 += (g[i] + model.mass[i] * (x[i] - y_[i] - contact_dx_[i])).squaredNorm();
   }
   report.primal_residual = std::sqrt(g2);
-}
-
-void PositionBasedSolver::iterate(const Model& model, std::vector<Vec3>& x, Real h) {
-  if (scheme_ == IterationScheme::gauss_seidel) iterate_gauss_seidel(model, x, h);
-  else iterate_jacobi(model, x, h);
-  project_contacts(model, x);
 }
 
 StepReport PositionBasedSolver::step(const Model& model, State& state, const StepOptions& options) {
   const int substeps = std::max(1, options.substeps);
   const int iterations = std::max(1, options.iterations);
+  // Threads pay a barrier per colour: below ~4k constraints per thread they cost more than
+  // they save, so small models run on fewer threads (results do not depend on the count).
+  const std::size_t work = model.distance.size() + model.bending.size() + model.particle_count();
+  const int wanted = options.threads > 0 ? options.threads : omp_get_max_threads();
+  const int threads = std::max(1, std::min<int>(wanted, int(work / 4096)));
   const Real h = options.dt / substeps;
-  if (kind_ == PositionBasedKind::pbd) update_pbd_stiffness(model, iterations);
+  update_scales(model, iterations);
   StepReport report;
   auto& x = state.position;
   for (int s = 0; s < substeps; ++s) {
     predict(model, state, h);
     for (int k = 0; k < iterations; ++k) {
       if (primal_correction_ && k > 0) restore_primal(model, x);
-      iterate(model, x, h);
+      iterate(model, x, h, threads);
     }
     for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - x_start_[i]) / h;
     state.time += h;
   }
   report.iterations = iterations;
-  residuals(model, x, h, report);
+  last_h_ = h;
   return report;
 }
 
