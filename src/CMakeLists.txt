@@ -6,7 +6,11 @@ target_sources(taut PRIVATE
   collision/contacts.cpp
   solvers/registry.cpp
   solvers/pbd/position_based_solver.cpp
+  io/frame_writer.cpp
   io/obj.cpp
+  io/ply.cpp
+  io/pc2.cpp
+  io/vtu.cpp
   io/stats.cpp
   diagnostics.cpp
   simulation.cpp

@@ -1,8 +1,11 @@
 // The run loop: scene -> model -> state -> (step, diagnostics, write) per frame.
+#include "io/frame_writer.hpp"
+
 #include <taut/error.hpp>
 #include <taut/io.hpp>
 #include <taut/simulation.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -25,15 +28,23 @@ std::map<std::string, std::size_t> constraint_counts(const Model& model) {
 
 namespace {
 
-void check_formats(const std::vector<std::string>& formats) {
-  for (const auto& f : formats)
-    if (f != "obj") throw InputError("--format", "unknown frame format '" + f + "' (available: obj)");
-}
-
-void write_frame(const RunOptions& options, const Model& model, const State& state) {
-  if (options.out_dir.empty()) return;
-  for (const auto& f : options.formats)
-    if (f == "obj") write_obj_frame(frame_path(options.out_dir, state.frame, "obj"), model, state);
+// One writer per requested format, each name once. Unknown names fail here, before anything
+// is written.
+std::vector<std::unique_ptr<FrameWriter>> make_writers(const std::vector<std::string>& formats) {
+  std::vector<std::unique_ptr<FrameWriter>> writers;
+  std::vector<std::string> seen;
+  for (const auto& f : formats) {
+    if (std::find(seen.begin(), seen.end(), f) != seen.end()) continue;
+    seen.push_back(f);
+    std::unique_ptr<FrameWriter> w = make_frame_writer(f);
+    if (!w) {
+      std::string available;
+      for (const auto& name : frame_formats()) available += (available.empty() ? "" : ", ") + name;
+      throw InputError("--format", "unknown frame format '" + f + "' (available: " + available + ")");
+    }
+    writers.push_back(std::move(w));
+  }
+  return writers;
 }
 
 // Index of the first particle with a non-finite position or velocity, or -1.
@@ -48,7 +59,9 @@ Index first_non_finite(const State& state) {
 void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& info) {
   using clock = std::chrono::steady_clock;
   const auto run_start = clock::now();
-  check_formats(options.formats);
+  // Without an output directory nothing is written, but the names are still checked.
+  std::vector<std::unique_ptr<FrameWriter>> writers = make_writers(options.formats);
+  if (options.out_dir.empty()) writers.clear();
   const Model model = build_model(scene);
   std::unique_ptr<Solver> solver = make_solver(scene.solver, model);
 
@@ -72,14 +85,19 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
     if (ec || !std::filesystem::is_directory(options.out_dir))
       throw InputError(options.out_dir, "cannot create the output directory");
   }
+  for (auto& w : writers) w->begin(model, options.out_dir, scene.dt);
+  auto write_frame = [&](const State& s) {
+    for (auto& w : writers) w->write(model, s);
+  };
 
   State state = initial_state(model);
-  write_frame(options, model, state);
+  write_frame(state);
   if (options.on_frame) options.on_frame(state, compute_diagnostics(model, state, StepReport{}));
 
   double simulated_s = 0;
   auto finish = [&] {
     info.simulate_wall_s = simulated_s;
+    for (auto& w : writers) w->finish(model);  // also before a SimulationError: files stay valid
     info.total_wall_s = std::chrono::duration<double>(clock::now() - run_start).count();
   };
   for (int f = 1; f <= scene.frames; ++f) {
@@ -102,7 +120,7 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
     FrameDiagnostics d = compute_diagnostics(model, state, report);
     d.wall_ms = wall_ms;
     info.frames.push_back(d);
-    write_frame(options, model, state);
+    write_frame(state);
     if (options.on_frame) options.on_frame(state, d);
   }
   finish();

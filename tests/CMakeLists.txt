@@ -5,6 +5,7 @@ add_executable(taut_tests
   elements/test_gradients.cpp
   solvers/test_projection.cpp
   solvers/test_physics.cpp
+  solvers/test_schemes.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
 )
@@ -18,3 +19,7 @@ gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_contract
   COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
           bash ${PROJECT_SOURCE_DIR}/tests/cli/test_cli.sh)
+
+add_executable(taut_no_allocation_test solvers/test_no_allocation.cpp)
+target_link_libraries(taut_no_allocation_test PRIVATE taut::taut taut_warnings)
+add_test(NAME no_allocation_in_step COMMAND taut_no_allocation_test)

@@ -25,6 +25,10 @@ TriangleMesh read_obj(const std::string& path);
 /// order), cloth/mesh triangles as `f`, ropes as `l`; 17 significant digits.
 void write_obj_frame(const std::string& path, const Model& model, const State& state);
 
+/// Names of the frame formats `RunOptions::formats` and `taut run --format` accept, in the
+/// order of docs/formats.md: obj, ply, vtu, pc2.
+std::vector<std::string> frame_formats();
+
 /// `DIR/frame_NNNN.<ext>`.
 std::string frame_path(const std::string& dir, int frame, const std::string& ext);
 

@@ -71,8 +71,14 @@ struct SolverDesc {
   std::string scheme = "gauss-seidel";
   int iterations = 10;
   int substeps = 1;
-  Real relaxation = 1.0;         // Jacobi relaxation factor omega
+  Real relaxation = 1.0;         // factor omega on every correction (Jacobi: over valence)
   bool primal_correction = false;  // XPBD: restore x = y + M^-1 grad C^T lambda each iteration
+  // Chebyshev semi-iterative acceleration (Wang 2015): off, a given spectral radius rho in
+  // (0, 1), or estimated (chebyshev_auto) from the decay of the first iterations' updates.
+  bool chebyshev = false;
+  bool chebyshev_auto = false;
+  Real chebyshev_rho = 0.0;
+  int chebyshev_delay = 2;  // plain iterations before acceleration starts (and for the estimate)
 };
 
 struct SceneDesc {

@@ -1,4 +1,6 @@
 // Wavefront OBJ: surfaces in, frames out.
+#include "io/frame_writer.hpp"
+
 #include <taut/error.hpp>
 #include <taut/io.hpp>
 #include <taut/model.hpp>
@@ -117,15 +119,8 @@ void write_obj_frame(const std::string& path, const Model& model, const State& s
       out += '\n';
     }
   }
-  // Write to a temporary name and rename, so a frame file is never half-written.
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw InputError(path, "cannot write the frame file");
-    f.write(out.data(), static_cast<std::streamsize>(out.size()));
-    if (!f) throw InputError(path, "cannot write the frame file");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw InputError(path, "cannot write the frame file");
+  // Written to a temporary name and renamed, so a frame file is never half-written.
+  io_detail::write_file_atomically(path, out);
 }
 
 }  // namespace taut

@@ -363,6 +363,22 @@ SolverDesc parse_solver(const json& j, const std::string& file, const std::strin
   s.relaxation = r.number("relaxation", s.relaxation);
   require(s.relaxation > 0 && s.relaxation <= 2, r, "relaxation", "must be in (0, 2]");
   s.primal_correction = r.boolean("primal_correction", s.primal_correction);
+  if (r.has("chebyshev")) {
+    const json& c = r.at("chebyshev");
+    if (c.is_boolean()) {
+      s.chebyshev = s.chebyshev_auto = c.get<bool>();
+    } else if (c.is_string() && c.get<std::string>() == "auto") {
+      s.chebyshev = s.chebyshev_auto = true;
+    } else if (c.is_number()) {
+      s.chebyshev_rho = r.as_number(c, r.child_path("chebyshev"));
+      require(s.chebyshev_rho > 0 && s.chebyshev_rho < 1, r, "chebyshev",
+              "the spectral radius must be in (0, 1)");
+      s.chebyshev = true;
+    } else {
+      r.fail("chebyshev", "expected false, true, \"auto\" or a spectral radius in (0, 1)");
+    }
+  }
+  s.chebyshev_delay = r.integer("chebyshev_delay", s.chebyshev_delay, 1, 1000);
   r.finish("the solver block");
   return s;
 }

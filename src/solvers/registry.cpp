@@ -13,7 +13,9 @@ std::vector<SolverInfo> solver_list() {
   };
 }
 
-std::vector<std::string> scheme_list() { return {"gauss-seidel", "colored-gauss-seidel", "jacobi"}; }
+std::vector<std::string> scheme_list() {
+  return {"gauss-seidel", "colored-gauss-seidel", "symmetric-gauss-seidel", "colored-symmetric-gauss-seidel", "jacobi"};
+}
 
 std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model) {
   if (desc.name == "pbd") return std::make_unique<PositionBasedSolver>(PositionBasedKind::pbd, desc, model);

@@ -143,9 +143,10 @@ void pin_block(const PinBatch& pins, Index begin, Index end, const Real* scale, 
 // region, each colour's blocks are shared among the threads (`omp for` ends with a barrier).
 // Serial: no OpenMP construct at all (small models would pay for its bookkeeping per colour).
 template <bool Parallel, class Batch, class Block, class Single>
-void for_each_color(const Batch& batch, const Block& block, const Single& single) {
+void for_each_color(const Batch& batch, bool backward, const Block& block, const Single& single) {
   const std::size_t groups = batch.color_count();
-  for (std::size_t c = 0; c < groups; ++c) {
+  for (std::size_t step = 0; step < groups; ++step) {
+    const std::size_t c = backward ? groups - 1 - step : step;
     const Index begin = batch.color_begin[c], end = batch.color_begin[c + 1];
     if (batch.has_overflow && c + 1 == groups) {
       // Constraints that found no free colour: serial, one at a time.
@@ -183,13 +184,15 @@ void for_each_index(Index n, const F& f) {
 IterationScheme parse_scheme(const std::string& name) {
   if (name == "gauss-seidel") return IterationScheme::gauss_seidel;
   if (name == "colored-gauss-seidel") return IterationScheme::colored_gauss_seidel;
+  if (name == "symmetric-gauss-seidel") return IterationScheme::symmetric_gauss_seidel;
+  if (name == "colored-symmetric-gauss-seidel") return IterationScheme::colored_symmetric_gauss_seidel;
   if (name == "jacobi") return IterationScheme::jacobi;
   throw InputError("solver.scheme", "unknown scheme '" + name + "'");
 }
 
 PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDesc& desc, const Model& model)
     : kind_(kind), scheme_(parse_scheme(desc.scheme)), relaxation_(desc.relaxation),
-      primal_correction_(desc.primal_correction && kind == PositionBasedKind::xpbd) {
+      primal_correction_(desc.primal_correction && kind == PositionBasedKind::xpbd), desc_(desc) {
   const std::size_t n = model.particle_count();
   x_start_.resize(n);
   y_.resize(n);
@@ -201,6 +204,15 @@ PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDes
   scale_distance_.resize(model.distance.size());
   scale_bending_.resize(model.bending.size());
   scale_pin_.resize(model.pins.size());
+  if (desc.chebyshev) {
+    for (int k = 0; k < 2; ++k) {
+      cheb_x_[k].resize(n);
+      cheb_pin_[k].resize(model.pins.size());
+      cheb_distance_[k].resize(model.distance.size());
+      cheb_bending_[k].resize(model.bending.size());
+    }
+    cheb_rho_ = desc.chebyshev_auto ? 0 : desc.chebyshev_rho;
+  }
 }
 
 std::string PositionBasedSolver::name() const { return kind_ == PositionBasedKind::pbd ? "pbd" : "xpbd"; }
@@ -226,11 +238,11 @@ void PositionBasedSolver::update_scales(const Model& model, int iterations) {
     for (Index i : model.pins.particle) ++valence[i];
   }
   auto factor = [&](Real k, const Index* p, int arity) {
-    Real s = pbd ? 1 - std::pow(1 - k, Real(1) / iterations) : Real(1);
+    Real s = relaxation_ * (pbd ? 1 - std::pow(1 - k, Real(1) / iterations) : Real(1));
     if (!valence.empty()) {
       int most = 1;
       for (int a = 0; a < arity; ++a) most = std::max(most, valence[p[a]]);
-      s *= relaxation_ / most;
+      s /= most;
     }
     return s;
   };
@@ -263,33 +275,54 @@ void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
 }
 
 void PositionBasedSolver::iterate(const Model& model, std::vector<Vec3>& x, Real h, int threads) {
-  if (scheme_ == IterationScheme::gauss_seidel) threads = 1;  // the serial reference sweep
+  const bool serial = scheme_ == IterationScheme::gauss_seidel || scheme_ == IterationScheme::symmetric_gauss_seidel;
+  const bool symmetric = scheme_ == IterationScheme::symmetric_gauss_seidel ||
+                         scheme_ == IterationScheme::colored_symmetric_gauss_seidel;
+  if (serial) threads = 1;
   if (threads > 1) {
 #pragma omp parallel num_threads(threads)
-    sweep<true>(model, x, h);
+    {
+      sweep<true>(model, x, h, false);
+      if (symmetric) sweep<true>(model, x, h, true);
+    }
   } else {
-    sweep<false>(model, x, h);
+    sweep<false>(model, x, h, false);
+    if (symmetric) sweep<false>(model, x, h, true);
   }
 }
 
+// One sweep over every batch; backward visits batches and colours in reverse (the second half
+// of a symmetric Gauss-Seidel iteration).
 template <bool Parallel>
-void PositionBasedSolver::sweep(const Model& model, std::vector<Vec3>& x, Real h) {
+void PositionBasedSolver::sweep(const Model& model, std::vector<Vec3>& x, Real h, bool backward) {
   const bool xpbd = kind_ == PositionBasedKind::xpbd;
   const bool jacobi = scheme_ == IterationScheme::jacobi;
   const Sweep s{x.data(), jacobi ? accumulated_dx_.data() : x.data(), model.inverse_mass.data(),
                 xpbd ? 1 / (h * h) : Real(0), xpbd};
   const Index n = Index(x.size());
   if (jacobi) for_each_index<Parallel>(n, [&](Index i) { accumulated_dx_[i].setZero(); });
-  for_each_color<Parallel>(
-      model.distance,
-      [&](Index b, Index e) { distance_block<RealLanes>(model.distance, b, e, scale_distance_.data(), lambda_distance_.data(), s); },
-      [&](Index b, Index e) { distance_block<Real>(model.distance, b, e, scale_distance_.data(), lambda_distance_.data(), s); });
-  for_each_color<Parallel>(
-      model.bending,
-      [&](Index b, Index e) { bending_block<RealLanes>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); },
-      [&](Index b, Index e) { bending_block<Real>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); });
-  auto pins = [&](Index b, Index e) { pin_block(model.pins, b, e, scale_pin_.data(), lambda_pin_.data(), s); };
-  for_each_color<Parallel>(model.pins, pins, pins);
+  auto distance = [&] {
+    for_each_color<Parallel>(
+        model.distance, backward,
+        [&](Index b, Index e) { distance_block<RealLanes>(model.distance, b, e, scale_distance_.data(), lambda_distance_.data(), s); },
+        [&](Index b, Index e) { distance_block<Real>(model.distance, b, e, scale_distance_.data(), lambda_distance_.data(), s); });
+  };
+  auto bending = [&] {
+    for_each_color<Parallel>(
+        model.bending, backward,
+        [&](Index b, Index e) { bending_block<RealLanes>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); },
+        [&](Index b, Index e) { bending_block<Real>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); });
+  };
+  auto pin = [&](Index b, Index e) { pin_block(model.pins, b, e, scale_pin_.data(), lambda_pin_.data(), s); };
+  if (!backward) {
+    distance();
+    bending();
+    for_each_color<Parallel>(model.pins, false, pin, pin);
+  } else {
+    for_each_color<Parallel>(model.pins, true, pin, pin);
+    bending();
+    distance();
+  }
   if (jacobi) for_each_index<Parallel>(n, [&](Index i) { x[i] += accumulated_dx_[i]; });
   // Contacts touch one particle each: every scheme visits them alike, in parallel.
   if (!model.colliders.empty())
@@ -297,6 +330,67 @@ void PositionBasedSolver::sweep(const Model& model, std::vector<Vec3>& x, Real h
       if (model.inverse_mass[i] == 0) return;
       for (const Collider& c : model.colliders) contact_dx_[i] += collision::project_contact(c, x[i], x_start_[i]);
     });
+}
+
+// Chebyshev semi-iterative acceleration (Wang 2015, eq. 11-12) after iteration k produced q^:
+//   q_(k+1) = omega_(k+1) (q^_(k+1) - q_(k-1)) + q_(k-1),
+//   omega = 1 for k < delay, 2/(2 - rho^2) at k = delay, then 4/(4 - rho^2 omega).
+// Multipliers are extrapolated with the positions, which keeps x - y = M^-1 grad C^T lambda.
+void PositionBasedSolver::chebyshev(const Model& model, std::vector<Vec3>& x, int k) {
+  (void)model;
+  auto& [prev_x, cur_x] = cheb_x_;
+  if (k == 0) {
+    cur_x = x;
+    cheb_distance_[1] = lambda_distance_;
+    cheb_bending_[1] = lambda_bending_;
+    cheb_pin_[1] = lambda_pin_;
+    cheb_omega_ = 1;
+    return;
+  }
+  const int delay = desc_.chebyshev_delay;
+  if (k < delay) cheb_omega_ = 1;
+  else if (k == delay) cheb_omega_ = 2 / (2 - cheb_rho_ * cheb_rho_);
+  else cheb_omega_ = 4 / (4 - cheb_rho_ * cheb_rho_ * cheb_omega_);
+  const Real w = cheb_omega_;
+  auto extrapolate = [w](auto& now, auto& prev, auto& cur) {
+    for (std::size_t i = 0; i < now.size(); ++i) {
+      if (w != 1) now[i] = w * (now[i] - prev[i]) + prev[i];
+      prev[i] = cur[i];
+      cur[i] = now[i];
+    }
+  };
+  extrapolate(x, prev_x, cur_x);
+  extrapolate(lambda_distance_, cheb_distance_[0], cheb_distance_[1]);
+  extrapolate(lambda_bending_, cheb_bending_[0], cheb_bending_[1]);
+  extrapolate(lambda_pin_, cheb_pin_[0], cheb_pin_[1]);
+}
+
+// chebyshev "auto": the spectral radius of the plain iteration, estimated once, at the first
+// substep, like a power method: run `probe` plain iterations from the prediction and take
+// rho = (|dq_K| / |dq_(K-m)|)^(1/m) over the last m updates (|.| mass-weighted), times 0.95
+// because overestimating rho makes the acceleration diverge (Wang 2015, sec. 4.2). The state
+// is restored afterwards, so the step itself is unchanged apart from the acceleration.
+void PositionBasedSolver::estimate_spectral_radius(const Model& model, std::vector<Vec3>& x, Real h, int threads) {
+  constexpr int probe = 24, window = 8;
+  const std::vector<Vec3> x0 = x, contact0 = contact_dx_;
+  std::vector<Vec3> previous = x;
+  std::vector<Real> update(probe);
+  for (int k = 0; k < probe; ++k) {
+    iterate(model, x, h, threads);
+    Real u = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) u += model.mass[i] * (x[i] - previous[i]).squaredNorm();
+    update[k] = std::sqrt(u);
+    previous = x;
+  }
+  const Real ratio = update[probe - 1 - window] > 0
+                         ? std::pow(update[probe - 1] / update[probe - 1 - window], Real(1) / window) : 0;
+  cheb_rho_ = std::clamp(Real(0.95) * ratio, Real(0), Real(0.99));
+  cheb_estimated_ = true;
+  x = x0;
+  contact_dx_ = contact0;
+  std::fill(lambda_distance_.begin(), lambda_distance_.end(), Real(0));
+  std::fill(lambda_bending_.begin(), lambda_bending_.end(), Real(0));
+  std::fill(lambda_pin_.begin(), lambda_pin_.end(), Vec3::Zero());
 }
 
 // x <- y + M^-1 grad C(x)^T lambda + (contact displacement): removes the primal residual that
@@ -400,7 +494,12 @@ StepReport PositionBasedSolver::step(const Model& model, State& state, const Ste
     predict(model, state, h);
     for (int k = 0; k < iterations; ++k) {
       if (primal_correction_ && k > 0) restore_primal(model, x);
+      if (desc_.chebyshev && k == 0) {
+        if (desc_.chebyshev_auto && !cheb_estimated_) estimate_spectral_radius(model, x, h, threads);
+        chebyshev(model, x, 0);  // q_0 = the prediction
+      }
       iterate(model, x, h, threads);
+      if (desc_.chebyshev) chebyshev(model, x, k + 1);
     }
     for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - x_start_[i]) / h;
     state.time += h;

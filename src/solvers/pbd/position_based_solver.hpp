@@ -9,7 +9,13 @@
 namespace taut {
 
 enum class PositionBasedKind { pbd, xpbd };
-enum class IterationScheme { gauss_seidel, colored_gauss_seidel, jacobi };
+enum class IterationScheme {
+  gauss_seidel,                    // serial sweep in storage (colour) order
+  colored_gauss_seidel,            // the same sweep, each colour's blocks on all threads
+  symmetric_gauss_seidel,          // forward then backward sweep, serial
+  colored_symmetric_gauss_seidel,  // forward then backward sweep, colours in parallel
+  jacobi,                          // all constraints from the same x, corrections summed
+};
 
 IterationScheme parse_scheme(const std::string& name);
 
@@ -31,7 +37,9 @@ class PositionBasedSolver final : public Solver {
  private:
   void predict(const Model& model, State& state, Real h);
   template <bool Parallel>
-  void sweep(const Model& model, std::vector<Vec3>& x, Real h);
+  void sweep(const Model& model, std::vector<Vec3>& x, Real h, bool backward);
+  void chebyshev(const Model& model, std::vector<Vec3>& x, int k);
+  void estimate_spectral_radius(const Model& model, std::vector<Vec3>& x, Real h, int threads);
   void project_contacts(const Model& model, std::vector<Vec3>& x);
   void restore_primal(const Model& model, std::vector<Vec3>& x);
   void update_scales(const Model& model, int iterations);
@@ -40,6 +48,7 @@ class PositionBasedSolver final : public Solver {
   IterationScheme scheme_;
   Real relaxation_;
   bool primal_correction_;
+  SolverDesc desc_;
   // Scratch, sized once.
   std::vector<Vec3> x_start_, y_, contact_dx_, accumulated_dx_;
   std::vector<Real> lambda_distance_, lambda_bending_;
@@ -49,6 +58,15 @@ class PositionBasedSolver final : public Solver {
   std::vector<Real> scale_distance_, scale_bending_, scale_pin_;
   int scales_for_iterations_ = -1;
   Real last_h_ = 0;  // substep of the last step, for residuals()
+  // Chebyshev: the two previous iterates q_k, q_(k-1) of positions and multipliers.
+  std::vector<Vec3> cheb_x_[2], cheb_pin_[2];
+  std::vector<Real> cheb_distance_[2], cheb_bending_[2];
+  Real cheb_omega_ = 1, cheb_rho_ = 0;
+  bool cheb_estimated_ = false;
+
+ public:
+  /// The spectral radius Chebyshev uses (given, or the latest estimate); 0 when off.
+  Real chebyshev_rho() const { return cheb_rho_; }
 };
 
 }  // namespace taut

@@ -1,0 +1,52 @@
+// No allocation inside a step (issue: hot loops allocate nothing). Its own executable, because it
+// replaces the global operator new with a counting one.
+#include <taut/taut.hpp>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <new>
+
+namespace {
+std::atomic<long> allocations{0};
+}
+
+void* operator new(std::size_t n) {
+  ++allocations;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+int main() {
+  int failures = 0;
+  for (const char* scheme : {"gauss-seidel", "colored-gauss-seidel", "colored-symmetric-gauss-seidel", "jacobi"})
+    for (const char* solver : {"pbd", "xpbd"})
+      for (const char* chebyshev : {"false", "0.9"}) {
+        taut::SceneDesc scene = taut::load_scene(
+            "drape", {"objects.0.resolution=[64,64]", std::string("solver.scheme=\"") + scheme + "\"",
+                      std::string("solver.name=\"") + solver + "\"", std::string("solver.chebyshev=") + chebyshev});
+        const taut::Model model = taut::build_model(scene);
+        auto s = taut::make_solver(scene.solver, model);
+        taut::State state = taut::initial_state(model);
+        taut::StepOptions options;
+        options.dt = scene.dt;
+        options.iterations = 5;
+        options.threads = 2;
+        taut::StepReport report = s->step(model, state, options);  // warm-up: thread pool, lazy tables
+        s->residuals(model, state, report);
+        const long before = allocations.load();
+        for (int k = 0; k < 3; ++k) {
+          report = s->step(model, state, options);
+          s->residuals(model, state, report);
+        }
+        const long during = allocations.load() - before;
+        if (during != 0) {
+          std::printf("FAIL: %s %s chebyshev=%s: %ld allocations in 3 steps\n", solver, scheme, chebyshev, during);
+          ++failures;
+        }
+      }
+  if (failures == 0) std::printf("no allocation in any step\n");
+  return failures == 0 ? 0 : 1;
+}
