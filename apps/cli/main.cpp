@@ -116,6 +116,53 @@ int cmd_run(const RunArgs& a) {
   return code;
 }
 
+struct BenchArgs {
+  std::optional<std::string> json;
+  std::optional<int> threads;
+  std::string cases;  // comma list of case-name prefixes, empty: all
+  bool quick = false;
+};
+
+int cmd_bench(const BenchArgs& a) {
+  if (a.threads && *a.threads < 0) throw taut::InputError("--threads", "must be >= 0 (0: all cores)");
+  if (a.json) check_output_file("--json", *a.json);
+  std::vector<taut::BenchCase> suite = taut::default_bench_suite();
+  if (!a.cases.empty()) {
+    const auto wanted = split_list(a.cases);
+    std::vector<taut::BenchCase> chosen;
+    for (const auto& c : suite)
+      for (const auto& w : wanted)
+        if (c.name.rfind(w, 0) == 0) { chosen.push_back(c); break; }
+    if (chosen.empty()) throw taut::InputError("--cases", "no benchmark case starts with '" + a.cases + "'");
+    suite = chosen;
+  }
+  if (a.quick)
+    for (auto& c : suite) { c.frames = std::min(c.frames, 8); c.warmup = std::min(c.warmup, 2); }
+  std::printf("%-22s %9s %6s %4s %10s %10s %12s %11s\n", "case", "particles", "iters", "thr", "ms/step",
+              "(min-max)", "proj/s", "edge strain");
+  std::vector<taut::BenchResult> results;
+  for (const auto& c : suite) {
+    const taut::BenchResult r = taut::run_bench_case(c, a.threads.value_or(0));
+    std::printf("%-22s %9zu %6d %4d %10.3f %4.2f-%-5.2f %12.4g %11.3e\n", c.name.c_str(), r.particles, r.iterations,
+                r.threads, r.ms_per_step, r.ms_per_step_min, r.ms_per_step_max, r.projections_per_s, r.mean_edge_strain);
+    std::fflush(stdout);
+    results.push_back(r);
+  }
+  const taut::MachineBounds bounds = taut::measure_machine_bounds();
+  std::printf("memory bandwidth (STREAM triad): %.1f GB/s -> XPBD distance bound %.3g proj/s (88 B each)\n",
+              bounds.triad_gb_per_s, bounds.bandwidth_bound_per_s());
+  std::printf("arithmetic peak (one core, FMA): %.1f GFLOP/s -> XPBD distance bound %.3g proj/s (33 flops each)\n",
+              bounds.peak_gflops, bounds.arithmetic_bound_per_s());
+  if (a.json) {
+    std::string machine;
+    if (std::ifstream cpu("/proc/cpuinfo"); cpu)
+      for (std::string line; std::getline(cpu, line);)
+        if (line.rfind("model name", 0) == 0) { machine = line.substr(line.find(':') + 2); break; }
+    write_text_file(*a.json, taut::bench_json(results, bounds, machine));
+  }
+  return 0;
+}
+
 int cmd_scenes() {
   for (const auto& s : taut::list_builtin_scenes()) std::printf("%-16s %s\n", s.name.c_str(), s.description.c_str());
   return 0;
@@ -131,6 +178,9 @@ int main(int argc, char** argv) {
   RunArgs run;
   std::string solver_help = "solver:";
   for (const auto& s : taut::solver_list()) solver_help += " " + s.name;
+  std::string format_help = "comma list of frame formats (default obj; available:";
+  for (const auto& f : taut::frame_formats()) format_help += " " + f;
+  format_help += "; see docs/formats.md)";
   std::string scheme_help = "iteration scheme:";
   for (const auto& s : taut::scheme_list()) scheme_help += " " + s;
   CLI::App* run_cmd = app.add_subcommand("run", "simulate a scene (a .json file or a built-in scene name)");
@@ -143,11 +193,17 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--scheme", run.scheme, scheme_help);
   run_cmd->add_option("--threads", run.threads, "worker threads (default: all cores)");
   run_cmd->add_option("--out", run.out, "write frames here (default: out/<scene name>/)");
-  run_cmd->add_option("--format", run.format, "comma list of frame formats (available: obj)");
+  run_cmd->add_option("--format", run.format, format_help);
   run_cmd->add_option("--stats", run.stats, "write the statistics JSON here");
   run_cmd->add_option("--set", run.sets, "override a scene field: PATH=VALUE (repeatable)");
   run_cmd->add_flag("--quiet", run.quiet, "no progress output");
   CLI::App* scenes_cmd = app.add_subcommand("scenes", "list the built-in scenes");
+  BenchArgs bench;
+  CLI::App* bench_cmd = app.add_subcommand("bench", "run the fixed benchmark suite and print a table");
+  bench_cmd->add_option("--json", bench.json, "also write the results as JSON here");
+  bench_cmd->add_option("--threads", bench.threads, "worker threads (default: all cores)");
+  bench_cmd->add_option("--cases", bench.cases, "comma list of case-name prefixes (e.g. 'bench_cloth N=100,rope')");
+  bench_cmd->add_flag("--quick", bench.quick, "few steps per case (a smoke test, not a measurement)");
 
   try {
     app.parse(argc, argv);
@@ -164,6 +220,7 @@ int main(int argc, char** argv) {
   try {
     if (run_cmd->parsed()) return cmd_run(run);
     if (scenes_cmd->parsed()) return cmd_scenes();
+    if (bench_cmd->parsed()) return cmd_bench(bench);
   } catch (const taut::InputError& e) {
     return error_exit(e.where(), e.message(), 2);
   } catch (const std::filesystem::filesystem_error& e) {

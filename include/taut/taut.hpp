@@ -10,3 +10,4 @@
 #include <taut/state.hpp>
 #include <taut/types.hpp>
 #include <taut/version.hpp>
+#include <taut/bench.hpp>
