@@ -10,6 +10,8 @@ packages=(
   libgtest-dev           # unit and physics tests
   libbenchmark-dev       # Google Benchmark programs under bench/
   libomp-dev             # OpenMP runtime for threaded schemes
+  python3-vtk9           # VTK's own readers check the vtu/pvd/ply output (tests/io)
+  blender                # Blender reads the pc2 point cache and the PLY in a test (tests/io)
 )
 missing=()
 for p in "${packages[@]}"; do

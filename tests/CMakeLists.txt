@@ -8,6 +8,7 @@ add_executable(taut_tests
   solvers/test_schemes.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
+  io/test_frame_writers.cpp
 )
 # Tests reach internals (kernels, solver classes) through src/, on purpose and only here.
 target_include_directories(taut_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
@@ -23,3 +24,10 @@ add_test(NAME cli_contract
 add_executable(taut_no_allocation_test solvers/test_no_allocation.cpp)
 target_link_libraries(taut_no_allocation_test PRIVATE taut::taut taut_warnings)
 add_test(NAME no_allocation_in_step COMMAND taut_no_allocation_test)
+
+# Exchange formats (ply, vtu + pvd, pc2) read back by VTK and Blender (docs/formats.md).
+# Exit 77 (skipped) only when a reader is not installed; scripts/install-deps.sh installs both.
+add_test(NAME io_formats_readers
+  COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
+          bash ${PROJECT_SOURCE_DIR}/tests/io/test_formats.sh)
+set_tests_properties(io_formats_readers PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
