@@ -14,4 +14,5 @@ target_sources(taut PRIVATE
   io/stats.cpp
   diagnostics.cpp
   simulation.cpp
+  bench/bench_suite.cpp
 )
