@@ -3,10 +3,13 @@ BUILD ?= build
 JOBS  ?= $(shell nproc 2>/dev/null || echo 2)
 SCENE ?= hanging_cloth
 
-.PHONY: deps configure build run test bench install clean
+.PHONY: deps test-deps configure build run test bench install clean
 
 deps:
 	@./scripts/install-deps.sh
+
+test-deps:
+	@./scripts/install-deps.sh --test
 
 configure: deps
 	@if [ ! -f $(BUILD)/build.ninja ]; then \
@@ -20,7 +23,7 @@ run: build
 	@echo "frames: out/$(SCENE)/frame_*.obj"
 	@echo "stats:  out/$(SCENE)/stats.json"
 
-test: build
+test: test-deps build
 	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
 bench: build

@@ -1,18 +1,24 @@
 #!/usr/bin/env bash
-# Installs the Debian packages taut's build and tests need. Idempotent: does nothing when all
-# are present. Debian packages only, by name (see README "Dependencies" for why each is here).
+# Installs the Debian packages taut's build (and, with --test, its tests) need. Idempotent: does
+# nothing when all are present. Debian packages only, by name (README "Dependencies" says why).
+#   scripts/install-deps.sh          build and run (make run)
+#   scripts/install-deps.sh --test   also what the test suite needs (make test)
 set -euo pipefail
 packages=(
-  build-essential cmake ninja-build pkg-config
+  build-essential cmake ninja-build  # compiler (GCC, with its OpenMP runtime libgomp), build
   libeigen3-dev          # linear algebra (small dense kernels, later sparse solves)
   nlohmann-json3-dev     # scene files and statistics JSON
   libcli11-dev           # command-line parsing
-  libgtest-dev           # unit and physics tests
+  libgtest-dev           # unit and physics tests (built with the project)
   libbenchmark-dev       # Google Benchmark programs under bench/
-  libomp-dev             # OpenMP runtime for threaded schemes
-  python3-vtk9           # VTK's own readers check the vtu/pvd/ply output (tests/io)
-  blender                # Blender reads the pc2 point cache and the PLY in a test (tests/io)
 )
+if [ "${1:-}" = "--test" ]; then
+  packages+=(
+    python3              # the CLI contract test reads JSON and OBJ with the standard library
+    python3-vtk9         # VTK's own readers check the vtu/pvd/ply output (tests/io)
+    blender              # Blender reads the pc2 point cache and the PLY in a test (tests/io)
+  )
+fi
 missing=()
 for p in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed'; then

@@ -6,6 +6,9 @@
 #include <taut/simulation.hpp>
 
 #include <algorithm>
+#include <omp.h>
+
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -17,12 +20,20 @@ std::map<std::string, std::size_t> constraint_counts(const Model& model) {
   c["distance"] = model.distance.size();
   c["bending"] = model.bending.size();
   c["pin"] = model.pins.size();
-  std::size_t pinned = 0;
-  for (Real w : model.inverse_mass) pinned += w == 0;
-  c["pinned_particles"] = pinned;
-  c["colliders"] = model.colliders.size();
-  c["distance_colors"] = model.distance.color_count();
-  c["bending_colors"] = model.bending.color_count();
+  for (const auto& t : model.tets) c[t.material == SolidMaterial::stvk ? "tet_stvk"
+                                     : t.material == SolidMaterial::neo_hookean ? "tet_neo_hookean"
+                                                                                 : "tet_corotated"] = t.size();
+  if (model.volume.size()) c["volume"] = model.volume.size();
+  return c;
+}
+
+std::map<std::string, std::size_t> color_counts(const Model& model) {
+  std::map<std::string, std::size_t> c;
+  c["distance"] = model.distance.color_count();
+  c["bending"] = model.bending.color_count();
+  for (const auto& t : model.tets) c[t.material == SolidMaterial::stvk ? "tet_stvk"
+                                     : t.material == SolidMaterial::neo_hookean ? "tet_neo_hookean"
+                                                                                 : "tet_corotated"] = t.color_count();
   return c;
 }
 
@@ -69,13 +80,16 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
   step.dt = scene.dt;
   step.substeps = scene.solver.substeps;
   step.iterations = scene.solver.iterations;
-  step.threads = options.threads;
+  step.threads = options.threads > 0 ? options.threads : omp_get_max_threads();
 
   info.scene = scene.name;
   info.solver = scene.solver;
   info.residual_name = solver->residual_name();
   info.options = step;
   info.constraint_counts = constraint_counts(model);
+  info.color_counts = color_counts(model);
+  info.colliders = model.colliders.size();
+  info.pinned_particles = std::size_t(std::count(model.inverse_mass.begin(), model.inverse_mass.end(), Real(0)));
   info.particles = model.particle_count();
   info.frames.clear();
 

@@ -21,8 +21,48 @@ struct TriangleMesh {
 /// Reads vertices and faces of a Wavefront OBJ file. Errors name `path:line`.
 TriangleMesh read_obj(const std::string& path);
 
+/// A tetrahedral mesh (docs/meshes.md). `vertices`: #V positions; `tets`: #T by 4 vertex
+/// indices, positively oriented: (x1-x0)·((x2-x0)×(x3-x0)) > 0.
+struct TetMesh {
+  std::vector<Vec3> vertices;
+  std::vector<std::array<Index, 4>> tets;
+};
+
+/// Reads a TetGen `.node`/`.ele` pair; given either file, finds the other (same stem).
+/// Numbering starts at 0 or 1 as the first node says; `#` comments, attributes and boundary
+/// markers are allowed; 10-node tets contribute their 4 corners. Only vertices some tet uses are
+/// kept, in file order. Errors (InputError) name `file:line` and elements by their number in the
+/// file: bad counts, truncation, non-finite coordinates, out-of-range nodes, degenerate
+/// (zero-volume) and inverted (negative-volume) tets.
+TetMesh read_tetgen(const std::string& node_or_ele_path);
+
+/// Reads a Gmsh ASCII `.msh` file, format 2.2 or 4.1: 4-node (and 10-node, corners only)
+/// tetrahedra; points, lines and surface elements are ignored; node tags are mapped to indices.
+/// Binary files, other versions and other volume elements are errors. Checks as read_tetgen.
+TetMesh read_gmsh(const std::string& msh_path);
+
+/// read_gmsh for `.msh`, read_tetgen for `.node` and `.ele`; any other extension is an error.
+TetMesh read_tet_mesh(const std::string& path);
+
+/// Writes Gmsh ASCII 4.1 (one volume entity, node and element tags from 1), 17 significant
+/// digits; written to `path.tmp` and renamed.
+void write_gmsh(const std::string& path, const TetMesh& mesh);
+
+/// Writes `<stem>.node` and `<stem>.ele` (numbered from 1) for a path ending in .node or .ele.
+void write_tetgen(const std::string& node_or_ele_path, const TetMesh& mesh);
+
+/// Tetrahedralises the volume a closed triangle surface encloses, with Gmsh (libgmsh): the
+/// surface is remeshed and the volume filled with tets of edge length about `max_edge`
+/// (Mesh.MeshSizeMax), in the same units as the vertices. The surface must be closed (every
+/// edge in exactly two triangles), consistently oriented and without self-intersections.
+/// Errors are InputError at `where` (the OBJ path; `where:line` when a triangle is to blame,
+/// using `surface.triangle_line`), naming the edge or triangles (OBJ vertex numbers, from 1).
+/// The result is positively oriented and holds only vertices that tets use.
+TetMesh tetrahedralize(const TriangleMesh& surface, double max_edge, const std::string& where);
+
 /// Writes one frame as OBJ: every object as `o <name>`, every particle as a vertex (particle
-/// order), cloth/mesh triangles as `f`, ropes as `l`; 17 significant digits.
+/// order), cloth/mesh triangles as `f`, ropes as `l`; numbers in the shortest form that
+/// round-trips exactly (std::to_chars), so a frame is the state itself.
 void write_obj_frame(const std::string& path, const Model& model, const State& state);
 
 /// Names of the frame formats `RunOptions::formats` and `taut run --format` accept, in the

@@ -21,6 +21,8 @@ struct RunInfo {
   std::string residual_name;
   StepOptions options;
   std::map<std::string, std::size_t> constraint_counts;
+  std::map<std::string, std::size_t> color_counts;  // colours per batch (parallel groups)
+  std::size_t colliders = 0, pinned_particles = 0;
   std::size_t particles = 0;
   std::vector<FrameDiagnostics> frames;
   double total_wall_s = 0.0;     // the whole run, output included
@@ -37,6 +39,8 @@ struct RunOptions {
 
 /// Constraint counts by type, for stats and benchmarks.
 std::map<std::string, std::size_t> constraint_counts(const Model& model);
+/// Colours (parallel groups) per batch.
+std::map<std::string, std::size_t> color_counts(const Model& model);
 
 /// Runs a whole scene. Throws SimulationError (after writing every good frame) when the
 /// state becomes non-finite; `info` then holds the frames done so far.

@@ -30,7 +30,7 @@ std::unique_ptr<FrameWriter> make_obj_writer() { return std::make_unique<ObjWrit
 
 const std::vector<FrameFormat>& frame_format_table() {
   static const std::vector<FrameFormat> table = {
-      {"obj", "Wavefront OBJ per frame, DIR/frame_NNNN.obj (17 significant digits)", make_obj_writer},
+      {"obj", "Wavefront OBJ per frame, DIR/frame_NNNN.obj (shortest exact round-trip numbers)", make_obj_writer},
       {"ply", "binary little-endian PLY per frame, DIR/frame_NNNN.ply (double x y z, faces, edges)",
        make_ply_writer},
       {"vtu", "VTK XML unstructured grid per frame, DIR/frame_NNNN.vtu, plus the series DIR/frames.pvd",

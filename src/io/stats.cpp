@@ -22,10 +22,18 @@ std::string stats_json(const RunInfo& run) {
                  {"relaxation", run.solver.relaxation},
                  {"primal_correction", run.solver.primal_correction},
                  {"threads", run.options.threads},
+                 {"chebyshev", run.solver.chebyshev ? (run.solver.chebyshev_auto ? json("auto") : json(run.solver.chebyshev_rho)) : json(false)},
+                 {"chebyshev_delay", run.solver.chebyshev_delay},
                  {"residual", run.residual_name}};
   json constraints = json::object();
   for (const auto& [k, v] : run.constraint_counts) constraints[k] = v;
-  j["counts"] = {{"particles", run.particles}, {"constraints", constraints}};
+  json colors = json::object();
+  for (const auto& [k, v] : run.color_counts) colors[k] = v;
+  j["counts"] = {{"particles", run.particles},
+                 {"pinned_particles", run.pinned_particles},
+                 {"colliders", run.colliders},
+                 {"constraints", constraints},
+                 {"colors", colors}};
   json frames = json::array();
   for (const auto& f : run.frames) {
     frames.push_back({{"frame", f.frame},

@@ -419,6 +419,10 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
   SceneDesc s;
   s.source = where;
   s.name = r.string("name", std::filesystem::path(where).stem().string());
+  // The name becomes the default output folder out/<name>/.
+  require(!s.name.empty() && s.name.find_first_of("/\\ \t\r\n") == std::string::npos && s.name != "." &&
+              s.name != "..",
+          r, "name", "must be a non-empty word without slashes or spaces");
   r.string("description", "");  // free text shown by `taut scenes`
   s.dt = positive(r, "dt", s.dt);
   s.frames = r.integer("frames", s.frames, 0, 10'000'000);
