@@ -47,6 +47,34 @@ struct PinBatch {
   std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
 };
 
+enum class SolidMaterial { stvk, neo_hookean, corotated };
+
+/// Tetrahedra of one material (METHODS.md section 2; src/elements/tet.hpp). Per element: rest
+/// shape matrix inverse B = Dm^-1, rest volume V, Lame parameters.
+struct TetBatch {
+  SolidMaterial material = SolidMaterial::neo_hookean;
+  std::vector<std::array<Index, 4>> particles;  // (n x 4), positive rest orientation
+  std::vector<Mat3> rest_inverse;               // (n) Dm^-1
+  std::vector<Real> rest_volume;                // (n) m^3
+  std::vector<Real> mu, lambda;                 // (n) Pa
+  std::vector<Index> color_begin;
+  bool has_overflow = false;
+  std::size_t size() const { return particles.size(); }
+  std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
+};
+
+/// Volume preservation, C = det F - 1 per tetrahedron, compliance alpha = volume_compliance / V.
+struct VolumeBatch {
+  std::vector<std::array<Index, 4>> particles;
+  std::vector<Mat3> rest_inverse;
+  std::vector<Real> rest_volume;
+  std::vector<Real> compliance;  // (n) 1/J: volume_compliance / V; 0 = hard
+  std::vector<Index> color_begin;
+  bool has_overflow = false;
+  std::size_t size() const { return particles.size(); }
+  std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
+};
+
 struct Collider {
   ColliderType type = ColliderType::plane;
   Vec3 point = Vec3::Zero(), normal = Vec3::UnitY();
@@ -62,6 +90,7 @@ struct ObjectRange {
   Index first_particle = 0, particle_count = 0;
   std::vector<std::array<Index, 3>> triangles;  // global particle indices (cloth, mesh)
   std::vector<Index> polyline;                  // global particle indices (rope)
+  std::vector<std::array<Index, 4>> tetrahedra; // global particle indices (solids)
 };
 
 struct Model {
@@ -75,6 +104,8 @@ struct Model {
   DistanceBatch distance;
   BendingBatch bending;
   PinBatch pins;
+  std::vector<TetBatch> tets;  // one batch per solid material in use
+  VolumeBatch volume;
   std::vector<Collider> colliders;
   std::vector<ObjectRange> objects;
   // World.

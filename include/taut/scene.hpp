@@ -19,6 +19,9 @@ struct MaterialDesc {
   std::optional<Real> stretch_compliance;  // m/N, for C = |x_i - x_j| - rest_length
   std::optional<Real> bend_compliance;     // 1/(N m), for C = theta - theta_rest
   Real pbd_stretch_stiffness = 1.0;        // PBD stiffness factor k in [0, 1] (Mueller 2007)
+  // Solids (box, tetrahedral meshes).
+  std::string model = "neo-hookean";        // stvk | neo-hookean | corotated
+  std::optional<Real> volume_compliance;    // 1/Pa: adds C = det F - 1, alpha = this / V; 0 = hard
   std::optional<Real> pbd_bend_stiffness;  // default 1 where bending exists
 };
 
@@ -30,7 +33,7 @@ struct PinDesc {
   std::optional<Vec3> target;         // or one world point (exactly one particle selected)
 };
 
-enum class ObjectType { rope, cloth, mesh };
+enum class ObjectType { rope, cloth, mesh, box };
 enum class BendingModel { none, dihedral };
 
 struct ObjectDesc {
@@ -44,8 +47,13 @@ struct ObjectDesc {
   int resolution[2] = {10, 10};
   Vec3 center = Vec3::Zero();
   Vec3 normal = Vec3::UnitZ();
-  // mesh (OBJ surface treated as a shell)
+  // box: a grid of cells, each split into 5 tetrahedra
+  Vec3 box_size = Vec3::Ones();
+  int cells[3] = {4, 4, 4};
+  // mesh: an OBJ surface treated as a shell, or (volume) a tetrahedral mesh
   std::string file;  // resolved path
+  bool volumetric = false;       // .msh/.node/.ele, or an OBJ with tetrahedralize
+  Real tetrahedralize_max_edge = 0;  // > 0: tetrahedralise the OBJ surface
   Vec3 scale = Vec3::Ones();
   Vec3 translate = Vec3::Zero();
   BendingModel bending = BendingModel::dihedral;

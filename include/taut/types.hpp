@@ -8,6 +8,7 @@ namespace taut {
 
 using Real = double;
 using Vec3 = Eigen::Matrix<Real, 3, 1>;
+using Mat3 = Eigen::Matrix<Real, 3, 3>;
 using Index = std::int32_t;
 
 }  // namespace taut
