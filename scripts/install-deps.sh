@@ -11,6 +11,7 @@ packages=(
   libcli11-dev           # command-line parsing
   libgtest-dev           # unit and physics tests (built with the project)
   libbenchmark-dev       # Google Benchmark programs under bench/
+  libgmsh-dev            # Gmsh C++ API: tetrahedralises closed surfaces (docs/meshes.md)
 )
 if [ "${1:-}" = "--test" ]; then
   packages+=(

@@ -16,3 +16,11 @@ target_sources(taut PRIVATE
   simulation.cpp
   bench/bench_suite.cpp
 )
+
+# Tetrahedral meshes: TetGen/Gmsh readers and writers, and tetrahedralisation of closed
+# surfaces with Gmsh's C++ API (Debian libgmsh-dev, docs/meshes.md).
+find_library(GMSH_LIB gmsh REQUIRED)
+find_path(GMSH_INCLUDE_DIR gmsh.h REQUIRED)
+target_sources(taut PRIVATE io/tet_mesh.cpp io/tetrahedralize.cpp)
+set_source_files_properties(io/tetrahedralize.cpp PROPERTIES INCLUDE_DIRECTORIES ${GMSH_INCLUDE_DIR})
+target_link_libraries(taut PRIVATE ${GMSH_LIB})

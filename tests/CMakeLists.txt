@@ -9,6 +9,7 @@ add_executable(taut_tests
   scene/test_scene.cpp
   io/test_obj.cpp
   io/test_frame_writers.cpp
+  io/test_tet_mesh.cpp
 )
 # Tests reach internals (kernels, solver classes) through src/, on purpose and only here.
 target_include_directories(taut_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)

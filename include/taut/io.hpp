@@ -52,8 +52,8 @@ void write_gmsh(const std::string& path, const TetMesh& mesh);
 void write_tetgen(const std::string& node_or_ele_path, const TetMesh& mesh);
 
 /// Tetrahedralises the volume a closed triangle surface encloses, with Gmsh (libgmsh): the
-/// surface is remeshed and the volume filled with tets of edge length about `max_edge`
-/// (Mesh.MeshSizeMax), in the same units as the vertices. The surface must be closed (every
+/// surface is remeshed and the volume filled with tets whose edges are at most about `max_edge`
+/// (the same units as the vertices; median edge ~0.65 max_edge). The surface must be closed (every
 /// edge in exactly two triangles), consistently oriented and without self-intersections.
 /// Errors are InputError at `where` (the OBJ path; `where:line` when a triangle is to blame,
 /// using `surface.triangle_line`), naming the edge or triangles (OBJ vertex numbers, from 1).

@@ -1,0 +1,335 @@
+// A closed triangle surface tetrahedralised with Gmsh's C++ API (libgmsh, docs/meshes.md).
+// The surface is checked first (closed, manifold, consistently oriented, one piece, no
+// self-intersections), so the common mistakes get a message naming the edge or the triangles;
+// anything Gmsh still rejects becomes an InputError with Gmsh's own message.
+#include <taut/error.hpp>
+#include <taut/io.hpp>
+
+#include <gmsh.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <mutex>
+#include <numeric>
+#include <unordered_map>
+
+namespace taut {
+
+namespace {
+
+// More than this many tets (estimated from the enclosed volume) is a size mistake, not a mesh.
+constexpr double kMaxEstimatedTets = 2e7;
+// Gmsh's Mesh.MeshSizeMax is a target size: its 3D Delaunay meshes have edges up to about twice
+// it. Asking for max_edge / 2 makes max_edge the longest edge (within ~10%, median ~0.65 x
+// max_edge; measured on cubes and spheres, docs/meshes.md).
+constexpr double kGmshSizePerMaxEdge = 0.5;
+// Mean tet volume of such meshes is about 0.027 max_edge^3; the estimate rounds it down.
+constexpr double kTetVolumePerMaxEdgeCubed = 0.02;
+
+std::string vertex_name(Index v) { return std::to_string(v + 1); }  // OBJ numbers vertices from 1
+
+std::string fmt(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+class SurfaceCheck {
+ public:
+  SurfaceCheck(const TriangleMesh& s, const std::string& where) : s_(s), where_(where) {}
+
+  std::string at(std::size_t t) const {
+    return t < s_.triangle_line.size() ? where_ + ":" + std::to_string(s_.triangle_line[t]) : where_;
+  }
+
+  std::string tri_name(std::size_t t) const {
+    const auto& f = s_.triangles[t];
+    std::string n = "triangle (" + vertex_name(f[0]) + ", " + vertex_name(f[1]) + ", " + vertex_name(f[2]) + ")";
+    if (t < s_.triangle_line.size()) n += " on line " + std::to_string(s_.triangle_line[t]);
+    return n;
+  }
+
+  // Every edge in exactly two triangles that traverse it in opposite directions.
+  void edges() const {
+    struct Use { std::size_t tri; bool forward; };
+    std::map<std::pair<Index, Index>, std::vector<Use>> uses;
+    for (std::size_t t = 0; t < s_.triangles.size(); ++t)
+      for (int k = 0; k < 3; ++k) {
+        const Index a = s_.triangles[t][k], b = s_.triangles[t][(k + 1) % 3];
+        uses[{std::min(a, b), std::max(a, b)}].push_back({t, a < b});
+      }
+    // The first problem in triangle order, so the message does not depend on the map order.
+    std::size_t open_edges = 0, best_tri = s_.triangles.size();
+    std::string best_what;
+    for (const auto& [edge, u] : uses) {
+      std::string what;
+      const std::string e = "edge (" + vertex_name(edge.first) + ", " + vertex_name(edge.second) + ")";
+      if (u.size() == 1) {
+        ++open_edges;
+        what = "surface is not closed: " + e + " has 1 triangle (" + tri_name(u[0].tri) + "); close the hole";
+      } else if (u.size() > 2) {
+        what = "surface is not manifold: " + e + " has " + std::to_string(u.size()) + " triangles";
+      } else if (u[0].forward == u[1].forward) {
+        what = "surface is not consistently oriented: " + tri_name(u[0].tri) + " and " + tri_name(u[1].tri) +
+               " traverse " + e + " in the same direction; flip one of them";
+      } else {
+        continue;
+      }
+      const std::size_t t = std::min_element(u.begin(), u.end(), [](const Use& a, const Use& b) { return a.tri < b.tri; })->tri;
+      if (t < best_tri) { best_tri = t; best_what = what; }
+    }
+    if (best_tri < s_.triangles.size()) {
+      if (open_edges > 1 && best_what.rfind("surface is not closed", 0) == 0)
+        best_what += " (" + std::to_string(open_edges) + " open edges in all)";
+      throw InputError(at(best_tri), best_what);
+    }
+  }
+
+  void degenerate_triangles(double scale) const {
+    for (std::size_t t = 0; t < s_.triangles.size(); ++t) {
+      const auto& f = s_.triangles[t];
+      const Vec3 n = (s_.vertices[f[1]] - s_.vertices[f[0]]).cross(s_.vertices[f[2]] - s_.vertices[f[0]]);
+      if (!(n.norm() > 1e-14 * scale * scale))
+        throw InputError(at(t), tri_name(t) + " has zero area (its vertices are collinear or coincide)");
+    }
+  }
+
+  // One connected piece (by shared edges).
+  void connected() const {
+    const std::size_t n = s_.triangles.size();
+    std::vector<std::size_t> parent(n);
+    std::iota(parent.begin(), parent.end(), 0);
+    auto find = [&](std::size_t x) {
+      while (parent[x] != x) x = parent[x] = parent[parent[x]];
+      return x;
+    };
+    std::map<std::pair<Index, Index>, std::size_t> first;
+    for (std::size_t t = 0; t < n; ++t)
+      for (int k = 0; k < 3; ++k) {
+        const Index a = s_.triangles[t][k], b = s_.triangles[t][(k + 1) % 3];
+        auto [it, fresh] = first.emplace(std::make_pair(std::min(a, b), std::max(a, b)), t);
+        if (!fresh) parent[find(t)] = find(it->second);
+      }
+    std::size_t pieces = 0, second = 0;
+    for (std::size_t t = 0; t < n; ++t)
+      if (find(t) == t && pieces++ == 1) second = t;
+    if (pieces > 1)
+      throw InputError(at(second), "surface has " + std::to_string(pieces) + " separate closed parts (" + tri_name(second) +
+                                       " is not connected to " + tri_name(0) + "); tetrahedralise one closed surface at a time");
+  }
+
+  // Pairs of triangles that share no vertex and cross each other, found through a uniform grid.
+  void self_intersections(const Vec3& lo, const Vec3& hi) const {
+    const std::size_t n = s_.triangles.size();
+    const Vec3 size = (hi - lo).cwiseMax(Vec3::Constant(1e-300));
+    const double cells_per_axis = std::clamp(std::cbrt(static_cast<double>(n)), 1.0, 128.0);
+    const double cell = size.maxCoeff() / cells_per_axis;
+    std::array<int, 3> dims{};
+    for (int k = 0; k < 3; ++k) dims[k] = std::max(1, static_cast<int>(std::ceil(size[k] / cell)));
+    auto cell_of = [&](const Vec3& x, int k) {
+      return std::clamp(static_cast<int>((x[k] - lo[k]) / cell), 0, dims[k] - 1);
+    };
+    std::unordered_map<long long, std::vector<std::size_t>> grid;
+    std::vector<std::array<int, 6>> range(n);
+    for (std::size_t t = 0; t < n; ++t) {
+      const auto& f = s_.triangles[t];
+      Vec3 a = s_.vertices[f[0]], b = a;
+      for (int c = 1; c < 3; ++c) { a = a.cwiseMin(s_.vertices[f[c]]); b = b.cwiseMax(s_.vertices[f[c]]); }
+      for (int k = 0; k < 3; ++k) { range[t][k] = cell_of(a, k); range[t][3 + k] = cell_of(b, k); }
+      for (int i = range[t][0]; i <= range[t][3]; ++i)
+        for (int j = range[t][1]; j <= range[t][4]; ++j)
+          for (int l = range[t][2]; l <= range[t][5]; ++l)
+            grid[(static_cast<long long>(i) * dims[1] + j) * dims[2] + l].push_back(t);
+    }
+    std::vector<std::size_t> seen(n, n);
+    for (std::size_t t = 0; t < n; ++t) {
+      for (int i = range[t][0]; i <= range[t][3]; ++i)
+        for (int j = range[t][1]; j <= range[t][4]; ++j)
+          for (int l = range[t][2]; l <= range[t][5]; ++l) {
+            const auto it = grid.find((static_cast<long long>(i) * dims[1] + j) * dims[2] + l);
+            for (std::size_t u : it->second) {
+              if (u <= t || seen[u] == t) continue;
+              seen[u] = t;
+              if (share_vertex(t, u) || !triangles_cross(t, u)) continue;
+              throw InputError(at(t), "surface intersects itself: " + tri_name(t) + " crosses " + tri_name(u) +
+                                          "; fix the surface so it bounds one volume");
+            }
+          }
+    }
+  }
+
+ private:
+  bool share_vertex(std::size_t t, std::size_t u) const {
+    for (Index a : s_.triangles[t])
+      for (Index b : s_.triangles[u])
+        if (a == b) return true;
+    return false;
+  }
+
+  // Does segment pq pass through the interior of triangle abc (strictly, with a small margin)?
+  static bool segment_crosses(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b, const Vec3& c) {
+    const Vec3 n = (b - a).cross(c - a);
+    const double dp = n.dot(p - a), dq = n.dot(q - a);
+    const double eps = 1e-12 * n.norm() * ((q - p).norm() + (b - a).norm());
+    if ((dp > eps && dq > eps) || (dp < -eps && dq < -eps) || std::abs(dp - dq) <= eps) return false;
+    const Vec3 x = p + (q - p) * (dp / (dp - dq));
+    const double w0 = n.dot((b - a).cross(x - a)), w1 = n.dot((c - b).cross(x - b)), w2 = n.dot((a - c).cross(x - c));
+    const double tol = 1e-12 * n.squaredNorm();
+    return (w0 > tol && w1 > tol && w2 > tol) || (w0 < -tol && w1 < -tol && w2 < -tol);
+  }
+
+  bool triangles_cross(std::size_t t, std::size_t u) const {
+    const auto& f = s_.triangles[t];
+    const auto& g = s_.triangles[u];
+    const auto& x = s_.vertices;
+    for (int k = 0; k < 3; ++k) {
+      if (segment_crosses(x[f[k]], x[f[(k + 1) % 3]], x[g[0]], x[g[1]], x[g[2]])) return true;
+      if (segment_crosses(x[g[k]], x[g[(k + 1) % 3]], x[f[0]], x[f[1]], x[f[2]])) return true;
+    }
+    return false;
+  }
+
+  const TriangleMesh& s_;
+  const std::string& where_;
+};
+
+// Gmsh keeps one global model: one tetrahedralisation at a time.
+std::mutex gmsh_mutex;
+
+std::string gmsh_failure() {
+  std::string error;
+  try {
+    gmsh::logger::getLastError(error);
+  } catch (...) {
+  }
+  if (error.empty()) {
+    std::vector<std::string> log;
+    try {
+      gmsh::logger::get(log);
+    } catch (...) {
+    }
+    for (auto it = log.rbegin(); it != log.rend(); ++it)
+      if (it->rfind("Error", 0) == 0) { error = *it; break; }
+  }
+  while (!error.empty() && (error.back() == ' ' || error.back() == '\n')) error.pop_back();
+  return error.empty() ? "unknown error" : error;
+}
+
+// The Gmsh pipeline of its tutorial t13: classify the triangles into smooth patches (edges
+// sharper than 40 degrees become curves), give each patch a parametrisation, bound a volume
+// by them and mesh it so that no edge is much longer than `max_edge`.
+void gmsh_tetrahedralize(const TriangleMesh& s, double max_edge, std::vector<std::size_t>& node_tags,
+                         std::vector<double>& coords, std::vector<std::size_t>& tet_nodes) {
+  gmsh::option::setNumber("General.Terminal", 0);
+  gmsh::option::setNumber("General.NumThreads", 1);  // deterministic meshes
+  gmsh::logger::start();
+  gmsh::model::add("taut_surface");
+  const int surface = gmsh::model::addDiscreteEntity(2);
+  std::vector<std::size_t> tags(s.vertices.size());
+  std::iota(tags.begin(), tags.end(), std::size_t{1});
+  std::vector<double> xyz;
+  xyz.reserve(3 * s.vertices.size());
+  for (const Vec3& x : s.vertices) xyz.insert(xyz.end(), {x[0], x[1], x[2]});
+  gmsh::model::mesh::addNodes(2, surface, tags, xyz);
+  std::vector<std::size_t> tri;
+  tri.reserve(3 * s.triangles.size());
+  for (const auto& f : s.triangles)
+    for (Index v : f) tri.push_back(static_cast<std::size_t>(v) + 1);
+  gmsh::model::mesh::addElementsByType(surface, 2, {}, tri);
+  gmsh::model::mesh::classifySurfaces(40.0 * M_PI / 180.0, true, true, M_PI);
+  gmsh::model::mesh::createGeometry();
+  gmsh::vectorpair patches;
+  gmsh::model::getEntities(patches, 2);
+  std::vector<int> patch_tags;
+  for (const auto& p : patches) patch_tags.push_back(p.second);
+  const int loop = gmsh::model::geo::addSurfaceLoop(patch_tags);
+  gmsh::model::geo::addVolume({loop});
+  gmsh::model::geo::synchronize();
+  gmsh::option::setNumber("Mesh.MeshSizeMax", kGmshSizePerMaxEdge * max_edge);
+  gmsh::model::mesh::generate(3);
+  std::vector<double> parametric;
+  gmsh::model::mesh::getNodes(node_tags, coords, parametric, -1, -1, true, false);
+  std::vector<std::size_t> tet_tags;
+  gmsh::model::mesh::getElementsByType(4, tet_tags, tet_nodes);
+}
+
+}  // namespace
+
+TetMesh tetrahedralize(const TriangleMesh& surface, double max_edge, const std::string& where) {
+  if (!(max_edge > 0) || !std::isfinite(max_edge))
+    throw InputError(where, "max_edge must be a positive length, not " + fmt(max_edge));
+  if (surface.triangles.size() < 4) throw InputError(where, "a closed surface needs at least 4 triangles");
+  Vec3 lo = surface.vertices[surface.triangles[0][0]], hi = lo;
+  for (const auto& f : surface.triangles)
+    for (Index v : f) { lo = lo.cwiseMin(surface.vertices[v]); hi = hi.cwiseMax(surface.vertices[v]); }
+  const double scale = (hi - lo).maxCoeff();
+
+  SurfaceCheck check(surface, where);
+  check.degenerate_triangles(scale);
+  check.edges();
+  check.connected();
+  check.self_intersections(lo, hi);
+
+  // Enclosed volume by the divergence theorem: sum over triangles of x0·(x1×x2)/6.
+  double volume = 0;
+  for (const auto& f : surface.triangles)
+    volume += surface.vertices[f[0]].dot(surface.vertices[f[1]].cross(surface.vertices[f[2]])) / 6.0;
+  volume = std::abs(volume);
+  if (!(volume > 1e-12 * scale * scale * scale)) throw InputError(where, "surface encloses no volume");
+  const double estimate = volume / (kTetVolumePerMaxEdgeCubed * max_edge * max_edge * max_edge);
+  if (estimate > kMaxEstimatedTets)
+    throw InputError(where, "max_edge " + fmt(max_edge) + " would give about " + fmt(estimate) +
+                                " tetrahedra (more than " + fmt(kMaxEstimatedTets) + "); use a larger max_edge");
+
+  std::vector<std::size_t> node_tags, tet_nodes;
+  std::vector<double> coords;
+  {
+    std::lock_guard<std::mutex> lock(gmsh_mutex);
+    gmsh::initialize(0, nullptr, false);
+    std::string failure;
+    try {
+      gmsh_tetrahedralize(surface, max_edge, node_tags, coords, tet_nodes);
+    } catch (...) {  // Gmsh throws its own (non-std) exceptions; the message is in its logger
+      failure = gmsh_failure();
+    }
+    try {
+      gmsh::logger::stop();
+      gmsh::finalize();
+    } catch (...) {
+    }
+    if (!failure.empty()) throw InputError(where, "Gmsh could not tetrahedralise the surface: " + failure);
+  }
+
+  // Gmsh tags -> compact indices, only nodes some tet uses, in Gmsh's node order.
+  std::unordered_map<std::size_t, std::size_t> slot;
+  for (std::size_t i = 0; i < node_tags.size(); ++i) slot.emplace(node_tags[i], i);
+  std::vector<Index> index(node_tags.size(), -1);
+  for (std::size_t tag : tet_nodes) {
+    const auto it = slot.find(tag);
+    if (it == slot.end()) throw InputError(where, "Gmsh returned a tetrahedron with an unknown node");
+    index[it->second] = 0;
+  }
+  TetMesh mesh;
+  for (std::size_t i = 0; i < node_tags.size(); ++i)
+    if (index[i] == 0) {
+      index[i] = static_cast<Index>(mesh.vertices.size());
+      mesh.vertices.emplace_back(coords[3 * i], coords[3 * i + 1], coords[3 * i + 2]);
+    }
+  mesh.tets.reserve(tet_nodes.size() / 4);
+  for (std::size_t t = 0; t + 3 < tet_nodes.size(); t += 4) {
+    std::array<Index, 4> tet{};
+    for (int c = 0; c < 4; ++c) tet[c] = index[slot.at(tet_nodes[t + c])];
+    const Vec3& x0 = mesh.vertices[tet[0]];
+    const double six_volume =
+        (mesh.vertices[tet[1]] - x0).dot((mesh.vertices[tet[2]] - x0).cross(mesh.vertices[tet[3]] - x0));
+    if (six_volume < 0) std::swap(tet[1], tet[2]);  // Gmsh orients positively; make sure
+    if (six_volume == 0) throw InputError(where, "Gmsh produced a flat tetrahedron; try another max_edge");
+    mesh.tets.push_back(tet);
+  }
+  if (mesh.tets.empty()) throw InputError(where, "Gmsh produced no tetrahedra (is max_edge far larger than the surface?)");
+  return mesh;
+}
+
+}  // namespace taut
