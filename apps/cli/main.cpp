@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -163,6 +164,51 @@ int cmd_bench(const BenchArgs& a) {
   return 0;
 }
 
+struct TetmeshArgs {
+  std::string in, out;
+  std::optional<double> max_edge;
+};
+
+// `taut tetmesh IN OUT [--max-edge H]`: a closed OBJ surface tetrahedralised (or a .msh/.node
+// mesh converted), written as Gmsh 4.1 (.msh) or TetGen (.node + .ele) (docs/meshes.md).
+int cmd_tetmesh(const TetmeshArgs& a) {
+  namespace fs = std::filesystem;
+  auto ext_of = [](const std::string& p) {
+    std::string e = fs::path(p).extension().string();
+    for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return e;
+  };
+  const std::string out_ext = ext_of(a.out);
+  if (out_ext != ".msh" && out_ext != ".node")
+    throw taut::InputError(a.out, "the output must end in .msh (Gmsh 4.1) or .node (TetGen .node + .ele)");
+  if (a.max_edge && !(*a.max_edge > 0 && std::isfinite(*a.max_edge)))
+    throw taut::InputError("--max-edge", "must be a positive length");
+  check_output_file("output", a.out);
+  taut::TetMesh mesh;
+  if (ext_of(a.in) == ".obj") {
+    const taut::TriangleMesh surface = taut::read_obj(a.in);
+    double max_edge = 0;
+    if (a.max_edge) {
+      max_edge = *a.max_edge;
+    } else {  // default: a tenth of the bounding-box diagonal
+      taut::Vec3 lo = surface.vertices.at(0), hi = lo;
+      for (const auto& x : surface.vertices) { lo = lo.cwiseMin(x); hi = hi.cwiseMax(x); }
+      max_edge = (hi - lo).norm() / 10;
+    }
+    mesh = taut::tetrahedralize(surface, max_edge, a.in);
+  } else {
+    if (a.max_edge) throw taut::InputError("--max-edge", "applies only to an .obj surface (a tetrahedral mesh is converted as it is)");
+    mesh = taut::read_tet_mesh(a.in);
+  }
+  const auto parent = fs::path(a.out).parent_path();
+  if (!parent.empty()) fs::create_directories(parent);
+  if (out_ext == ".msh") taut::write_gmsh(a.out, mesh);
+  else taut::write_tetgen(a.out, mesh);
+  std::printf("taut: tetmesh: %zu tetrahedra, %zu vertices -> %s%s\n", mesh.tets.size(), mesh.vertices.size(),
+              a.out.c_str(), out_ext == ".node" ? (" + " + fs::path(a.out).replace_extension(".ele").string()).c_str() : "");
+  return 0;
+}
+
 int cmd_scenes() {
   for (const auto& s : taut::list_builtin_scenes()) std::printf("%-16s %s\n", s.name.c_str(), s.description.c_str());
   return 0;
@@ -198,6 +244,11 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--set", run.sets, "override a scene field: PATH=VALUE (repeatable)");
   run_cmd->add_flag("--quiet", run.quiet, "no progress output");
   CLI::App* scenes_cmd = app.add_subcommand("scenes", "list the built-in scenes");
+  TetmeshArgs tetmesh;
+  CLI::App* tetmesh_cmd = app.add_subcommand("tetmesh", "tetrahedralise a closed OBJ surface (or convert a .msh/.node mesh)");
+  tetmesh_cmd->add_option("in", tetmesh.in, "closed triangle surface (.obj) or tetrahedral mesh (.msh, .node, .ele)")->required();
+  tetmesh_cmd->add_option("out", tetmesh.out, "output mesh: .msh (Gmsh ASCII 4.1) or .node (TetGen .node + .ele)")->required();
+  tetmesh_cmd->add_option("--max-edge", tetmesh.max_edge, "target tetrahedron edge length (default: bounding-box diagonal / 10)");
   BenchArgs bench;
   CLI::App* bench_cmd = app.add_subcommand("bench", "run the fixed benchmark suite and print a table");
   bench_cmd->add_option("--json", bench.json, "also write the results as JSON here");
@@ -220,6 +271,7 @@ int main(int argc, char** argv) {
   try {
     if (run_cmd->parsed()) return cmd_run(run);
     if (scenes_cmd->parsed()) return cmd_scenes();
+    if (tetmesh_cmd->parsed()) return cmd_tetmesh(tetmesh);
     if (bench_cmd->parsed()) return cmd_bench(bench);
   } catch (const taut::InputError& e) {
     return error_exit(e.where(), e.message(), 2);

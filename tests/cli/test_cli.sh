@@ -620,6 +620,34 @@ determinism rope rope --frames 5
 determinism hanging_cloth hanging_cloth --frames 3
 determinism mesh "$MESH_SCENE" --frames 5
 
+# ---------------------------------------------------------------------------------------------
+# 6. taut tetmesh: a closed OBJ surface tetrahedralised (docs/meshes.md); bad surfaces exit 2.
+# ---------------------------------------------------------------------------------------------
+new_case
+cube_obj() {  # the unit cube as 6 quads; $1: how many faces (6 closed, 5 open)
+  printf 'v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n'
+  printf 'f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n' | head -n "$1"
+}
+cube_obj 6 >cube.obj
+cube_obj 5 >open.obj
+if expect_ok "tetmesh cube.obj" -- tetmesh cube.obj m/cube.msh --max-edge 0.4; then
+  grep -qE '^taut: tetmesh: [0-9]+ tetrahedra, [0-9]+ vertices -> m/cube.msh$' stdout && pass ||
+    { fail "[tetmesh cube.obj] stdout does not say 'taut: tetmesh: N tetrahedra, M vertices -> m/cube.msh'"; show stdout; }
+  # our reader reads it back (converting it to TetGen), with the same counts
+  expect_ok "tetmesh .msh -> .node" -- tetmesh m/cube.msh m/cube.node &&
+    { [ -s m/cube.node ] && [ -s m/cube.ele ] && pass || fail "[tetmesh .msh -> .node] no m/cube.node + m/cube.ele"; }
+  ntet=$(awk '/^\$Elements/ { getline; print $2; exit }' m/cube.msh)
+  [ "$(awk 'NF && $1 !~ /^#/ { print $1; exit }' m/cube.ele)" = "$ntet" ] && pass ||
+    fail "[tetmesh round trip] .ele count differs from the .msh element count $ntet"
+fi
+NO_STD=1 expect_bad "tetmesh open surface" open.obj "surface is not closed" "has 1 triangle" -- tetmesh open.obj m/open.msh
+[ -e m/open.msh ] && fail "[tetmesh open surface] m/open.msh was written"
+NO_STD=1 expect_bad "tetmesh --max-edge 0" max-edge -- tetmesh cube.obj m/zero.msh --max-edge 0
+NO_STD=1 expect_bad "tetmesh bad output extension" out.vtk -- tetmesh cube.obj out.vtk
+printf '$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n$EndNodes\n$Elements\n1\n7 4 0 1 3 2 4\n$EndElements\n' >inv.msh
+NO_STD=1 expect_bad "tetmesh inverted element" "inv.msh:13" "element 7 is inverted" -- tetmesh inv.msh m/inv.node
+[ -e m/inv.node ] && fail "[tetmesh inverted element] m/inv.node was written"
+
 cd "$WORK" || exit 1
 if [ "$FAILS" -ne 0 ]; then
   echo "test_cli: $FAILS failure(s) (see FAIL lines above), $CHECKS checks passed" >&2
