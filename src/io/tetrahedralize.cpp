@@ -120,7 +120,8 @@ class SurfaceCheck {
                                        " is not connected to " + tri_name(0) + "); tetrahedralise one closed surface at a time");
   }
 
-  // Pairs of triangles that share no vertex and cross each other, found through a uniform grid.
+  // Pairs of triangles that cross each other, found through a uniform grid. Triangles sharing
+  // an edge are not tested (they could only overlap coplanar, folded back).
   void self_intersections(const Vec3& lo, const Vec3& hi) const {
     const std::size_t n = s_.triangles.size();
     const Vec3 size = (hi - lo).cwiseMax(Vec3::Constant(1e-300));
@@ -152,7 +153,7 @@ class SurfaceCheck {
             for (std::size_t u : it->second) {
               if (u <= t || seen[u] == t) continue;
               seen[u] = t;
-              if (share_vertex(t, u) || !triangles_cross(t, u)) continue;
+              if (!triangles_cross(t, u)) continue;
               throw InputError(at(t), "surface intersects itself: " + tri_name(t) + " crosses " + tri_name(u) +
                                           "; fix the surface so it bounds one volume");
             }
@@ -161,12 +162,6 @@ class SurfaceCheck {
   }
 
  private:
-  bool share_vertex(std::size_t t, std::size_t u) const {
-    for (Index a : s_.triangles[t])
-      for (Index b : s_.triangles[u])
-        if (a == b) return true;
-    return false;
-  }
 
   // Does segment pq pass through the interior of triangle abc (strictly, with a small margin)?
   static bool segment_crosses(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b, const Vec3& c) {
@@ -180,13 +175,22 @@ class SurfaceCheck {
     return (w0 > tol && w1 > tol && w2 > tol) || (w0 < -tol && w1 < -tol && w2 < -tol);
   }
 
+  // Non-coplanar triangles cross when an edge of one passes through the interior of the other.
+  // With one shared vertex, only the edges opposite it can (the others meet the plane there).
   bool triangles_cross(std::size_t t, std::size_t u) const {
     const auto& f = s_.triangles[t];
     const auto& g = s_.triangles[u];
     const auto& x = s_.vertices;
+    int shared = 0, fk = -1, gk = -1;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b)
+        if (f[a] == g[b]) { ++shared; fk = a; gk = b; }
+    if (shared >= 2) return false;
     for (int k = 0; k < 3; ++k) {
-      if (segment_crosses(x[f[k]], x[f[(k + 1) % 3]], x[g[0]], x[g[1]], x[g[2]])) return true;
-      if (segment_crosses(x[g[k]], x[g[(k + 1) % 3]], x[f[0]], x[f[1]], x[f[2]])) return true;
+      const bool f_edge = shared == 0 || k == (fk + 1) % 3;  // edge k..k+1 avoids the shared vertex
+      const bool g_edge = shared == 0 || k == (gk + 1) % 3;
+      if (f_edge && segment_crosses(x[f[k]], x[f[(k + 1) % 3]], x[g[0]], x[g[1]], x[g[2]])) return true;
+      if (g_edge && segment_crosses(x[g[k]], x[g[(k + 1) % 3]], x[f[0]], x[f[1]], x[f[2]])) return true;
     }
     return false;
   }
@@ -299,7 +303,10 @@ TetMesh tetrahedralize(const TriangleMesh& surface, double max_edge, const std::
       gmsh::finalize();
     } catch (...) {
     }
-    if (!failure.empty()) throw InputError(where, "Gmsh could not tetrahedralise the surface: " + failure);
+    if (!failure.empty())
+      throw InputError(where, "Gmsh could not tetrahedralise the surface: " + failure +
+                                  " (if parts of the surface are thinner than max_edge " + fmt(max_edge) +
+                                  ", a smaller max_edge may help)");
   }
 
   // Gmsh tags -> compact indices, only nodes some tet uses, in Gmsh's node order.

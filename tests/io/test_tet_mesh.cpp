@@ -456,9 +456,9 @@ TEST(Tetrahedralize, OpenSurfaceIsNamed) {
 }
 
 TEST(Tetrahedralize, SurfaceProblemsAreNamed) {
-  auto message = [](const TriangleMesh& s) {
+  auto message = [](const TriangleMesh& s, double max_edge = 0.2) {
     try {
-      tetrahedralize(s, 0.2, "s.obj");
+      tetrahedralize(s, max_edge, "s.obj");
     } catch (const InputError& e) {
       return std::string(e.what());
     }
@@ -483,6 +483,20 @@ TEST(Tetrahedralize, SurfaceProblemsAreNamed) {
     if (x == Vec3(1, 1, 1)) x = Vec3(-0.5, -0.4, -0.3);
   EXPECT_NE(message(crossed).find("surface intersects itself"), std::string::npos) << message(crossed);
 
+  // A valid but distorted cube whose remeshed patches collide when coarse: Gmsh 4.8.4 reports
+  // overlapping facets at max_edge 0.6 (and meshes it at 0.2). Its error becomes an InputError,
+  // and Gmsh stays usable afterwards.
+  TriangleMesh folded;
+  folded.vertices = {Vec3(0, 0, 0),  Vec3(1, 0, 0), Vec3(-0.547, 0.094, -0.671),  Vec3(0, 1, 0),
+                     Vec3(0, 0, 1),  Vec3(1, 0, 1), Vec3(-0.236, -0.547, -0.112), Vec3(-0.626, 2.422, 0.262)};
+  for (const auto& q : {std::array<Index, 4>{0, 3, 2, 1}, {4, 5, 6, 7}, {0, 1, 5, 4}, {1, 2, 6, 5}, {2, 3, 7, 6}, {3, 0, 4, 7}}) {
+    folded.triangles.push_back({q[0], q[1], q[2]});
+    folded.triangles.push_back({q[0], q[2], q[3]});
+  }
+  const std::string gmsh_error = message(folded, 0.6);
+  EXPECT_NE(gmsh_error.find("s.obj: Gmsh could not tetrahedralise the surface: "), std::string::npos) << gmsh_error;
+  EXPECT_NE(gmsh_error.find("a smaller max_edge may help"), std::string::npos) << gmsh_error;
+  EXPECT_EQ(message(folded, 0.2), "no error");
   EXPECT_NE(message(box_surface(Vec3(1, 1, 1), 1)).find("no error"), std::string::npos);
   try {
     tetrahedralize(box_surface(Vec3(1, 1, 1), 1), 1e-5, "s.obj");
