@@ -8,6 +8,7 @@
 #include <gmsh.h>
 
 #include <algorithm>
+#include <clocale>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -291,6 +292,9 @@ TetMesh tetrahedralize(const TriangleMesh& surface, double max_edge, const std::
   std::vector<double> coords;
   {
     std::lock_guard<std::mutex> lock(gmsh_mutex);
+    // gmsh::initialize sets the C locale from the environment; the caller's is put back below.
+    const char* locale_now = std::setlocale(LC_ALL, nullptr);
+    const std::string saved_locale = locale_now ? locale_now : "C";
     gmsh::initialize(0, nullptr, false);
     std::string failure;
     try {
@@ -303,6 +307,7 @@ TetMesh tetrahedralize(const TriangleMesh& surface, double max_edge, const std::
       gmsh::finalize();
     } catch (...) {
     }
+    std::setlocale(LC_ALL, saved_locale.c_str());
     if (!failure.empty())
       throw InputError(where, "Gmsh could not tetrahedralise the surface: " + failure +
                                   " (if parts of the surface are thinner than max_edge " + fmt(max_edge) +
