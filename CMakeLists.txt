@@ -45,7 +45,9 @@ if(TAUT_ARCH)
   include(CheckCXXCompilerFlag)
   check_cxx_compiler_flag("-march=${TAUT_ARCH}" TAUT_HAS_MARCH)
   if(TAUT_HAS_MARCH)
-    target_compile_options(taut PRIVATE -march=${TAUT_ARCH})
+    # PUBLIC: everything that includes taut's headers must agree with the library on Eigen's
+    # alignment (64 bytes with AVX-512), or inline Eigen code is an ODR violation.
+    target_compile_options(taut PUBLIC -march=${TAUT_ARCH})
   endif()
 endif()
 

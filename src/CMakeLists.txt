@@ -6,6 +6,7 @@ target_sources(taut PRIVATE
   collision/contacts.cpp
   solvers/registry.cpp
   solvers/pbd/position_based_solver.cpp
+  solvers/newton/newton_solver.cpp
   io/frame_writer.cpp
   io/obj.cpp
   io/ply.cpp
@@ -14,6 +15,7 @@ target_sources(taut PRIVATE
   io/stats.cpp
   diagnostics.cpp
   simulation.cpp
+  potential.cpp
   bench/bench_suite.cpp
 )
 

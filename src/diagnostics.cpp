@@ -6,6 +6,7 @@
 #include "elements/bending.hpp"
 #include "elements/distance.hpp"
 #include "elements/pin.hpp"
+#include "elements/tet_constraints.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -33,6 +34,25 @@ Real elastic_energy(const Model& model, const std::vector<Vec3>& x) {
   }
   for (std::size_t j = 0; j < model.pins.size(); ++j)
     e += Pin::value(x[model.pins.particle[j]], model.pins.target[j]).squaredNorm() / (2 * model.pins.compliance[j]);
+  // Solids: V psi(F) of their material (src/elements/tet.hpp), the same energy their constraints encode.
+  for (const auto& t : model.tets)
+    for (std::size_t j = 0; j < t.size(); ++j) {
+      const auto& p = t.particles[j];
+      const std::array<Vec3, 4> xe{x[p[0]], x[p[1]], x[p[2]], x[p[3]]};
+      const elements::Lame l{t.mu[j], t.lambda[j]};
+      switch (t.material) {
+        case SolidMaterial::stvk: e += elements::TetElement<elements::StVK>::energy(xe, t.rest_inverse[j], t.rest_volume[j], l); break;
+        case SolidMaterial::neo_hookean: e += elements::TetElement<elements::NeoHookean>::energy(xe, t.rest_inverse[j], t.rest_volume[j], l); break;
+        case SolidMaterial::corotated: e += elements::TetElement<elements::Corotated>::energy(xe, t.rest_inverse[j], t.rest_volume[j], l); break;
+      }
+    }
+  const auto& v = model.volume;
+  for (std::size_t j = 0; j < v.size(); ++j) {
+    if (v.compliance[j] == 0) continue;
+    const auto& p = v.particles[j];
+    const Real c = elements::VolumeConstraint::value(elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, v.rest_inverse[j]));
+    e += c * c / (2 * v.compliance[j]);
+  }
   return e;
 }
 
@@ -75,6 +95,13 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
     if (b.compliance[j] != 0) continue;
     const auto& p = b.particles[j];
     worst = std::max(worst, std::abs(Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], b.rest_angle[j])));
+  }
+  const auto& vol = model.volume;
+  for (std::size_t j = 0; j < vol.size(); ++j) {
+    if (vol.compliance[j] != 0) continue;
+    const auto& p = vol.particles[j];
+    worst = std::max(worst, std::abs(elements::VolumeConstraint::value(
+                                elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, vol.rest_inverse[j]))));
   }
   f.max_violation = std::max(worst, collision::max_penetration(model, x));
   f.residual = report.primal_residual;

@@ -74,7 +74,12 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
   std::vector<std::unique_ptr<FrameWriter>> writers = make_writers(options.formats);
   if (options.out_dir.empty()) writers.clear();
   const Model model = build_model(scene);
-  std::unique_ptr<Solver> solver = make_solver(scene.solver, model);
+  std::unique_ptr<Solver> solver;
+  try {
+    solver = make_solver(scene.solver, model);
+  } catch (const InputError& e) {  // a solver that cannot take this scene: name the scene file
+    throw InputError(scene.source + ":" + e.where(), e.message());
+  }
 
   StepOptions step;
   step.dt = scene.dt;

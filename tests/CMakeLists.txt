@@ -3,9 +3,11 @@ include(GoogleTest)
 
 add_executable(taut_tests
   elements/test_gradients.cpp
+  elements/test_tet.cpp
   solvers/test_projection.cpp
   solvers/test_physics.cpp
   solvers/test_schemes.cpp
+  solvers/test_solids.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
   io/test_frame_writers.cpp

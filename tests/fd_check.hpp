@@ -28,4 +28,22 @@ inline void expect_gradient_matches(const std::function<double(const Eigen::Vect
   EXPECT_GT((fd - analytic).norm(), 0.0) << "FD equals analytic bit for bit: suspicious";
 }
 
+/// Central differences of a vector function (e.g. an energy gradient) against its analytic
+/// Jacobian (e.g. the Hessian), column by column.
+inline void expect_jacobian_matches(const std::function<Eigen::VectorXd(const Eigen::VectorXd&)>& f,
+                                    const Eigen::MatrixXd& analytic, const Eigen::VectorXd& x0,
+                                    double rel_tol = 1e-6) {
+  ASSERT_GT(analytic.norm(), 1e-8) << "Jacobian is zero: the check would prove nothing";
+  const double eps = 1e-6;
+  Eigen::MatrixXd fd(analytic.rows(), x0.size());
+  for (Eigen::Index i = 0; i < x0.size(); ++i) {
+    Eigen::VectorXd xp = x0, xm = x0;
+    xp[i] += eps;
+    xm[i] -= eps;
+    fd.col(i) = (f(xp) - f(xm)) / (2 * eps);
+  }
+  EXPECT_LT((fd - analytic).norm(), rel_tol * analytic.norm()) << "analytic\n" << analytic << "\nfd\n" << fd;
+  EXPECT_GT((fd - analytic).norm(), 0.0) << "FD equals analytic bit for bit: suspicious";
+}
+
 }  // namespace taut::test

@@ -80,6 +80,7 @@ struct SolverDesc {
   int iterations = 10;
   int substeps = 1;
   Real relaxation = 1.0;         // factor omega on every correction (Jacobi: over valence)
+  Real tolerance = 1e-9;         // newton: stop at |grad G| <= tolerance |grad G(x_n)|
   bool primal_correction = false;  // XPBD: restore x = y + M^-1 grad C^T lambda each iteration
   // Chebyshev semi-iterative acceleration (Wang 2015): off, a given spectral radius rho in
   // (0, 1), or estimated (chebyshev_auto) from the decay of the first iterations' updates.

@@ -4,6 +4,7 @@
 #include <taut/error.hpp>
 #include <taut/io.hpp>
 #include <taut/model.hpp>
+#include <taut/potential.hpp>
 #include <taut/scene.hpp>
 #include <taut/simulation.hpp>
 #include <taut/solver.hpp>

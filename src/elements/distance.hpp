@@ -36,6 +36,22 @@ struct Distance {
     gb = -ga;
   }
 
+  /// Energy 1/2 C^2 / alpha and its derivatives in (x_a, x_b), for Newton-type solvers.
+  /// Hessian: (1/alpha) [n n^T + (C / |d|) (I - n n^T)] (x) [[1, -1], [-1, 1]]; with
+  /// `psd` the factor C/|d| is clamped at 0 (a compressed spring's negative curvature dropped).
+  static Real energy(const Vec3& xa, const Vec3& xb, Real rest_length, Real compliance) {
+    const Real c = value(xa, xb, rest_length);
+    return c * c / (2 * compliance);
+  }
+  static Mat3 hessian_block(const Vec3& xa, const Vec3& xb, Real rest_length, Real compliance, bool psd) {
+    const Vec3 d = xa - xb;
+    const Real len = d.norm();
+    const Vec3 n = d / len;
+    Real t = (len - rest_length) / len;
+    if (psd) t = std::max(t, Real(0));
+    return (n * n.transpose() + t * (Mat3::Identity() - n * n.transpose())) / compliance;
+  }
+
   /// One projection through the kernel; returns dlambda and the (unscaled) corrections.
   static Real project(const Vec3& xa, const Vec3& xb, Real wa, Real wb, Real rest_length, Real alpha_tilde,
                       Real lambda, Vec3& dxa, Vec3& dxb) {

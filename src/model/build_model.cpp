@@ -11,11 +11,14 @@
 #include <taut/state.hpp>
 
 #include "elements/bending.hpp"
+#include "elements/tet.hpp"
 #include "model/coloring.hpp"
 #include "model/mesh_topology.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <numbers>
 
 namespace taut {
@@ -114,6 +117,49 @@ ObjectGeometry make_mesh(const ObjectDesc& o, Real density, const std::string& w
   return g;
 }
 
+// A box of cells[0] x cells[1] x cells[2] cubes, each split into 5 tetrahedra; neighbouring
+// cubes alternate between the two mirror-image splits, so face diagonals match and the mesh has
+// no preferred direction (unlike the 6-tet Kuhn split along one diagonal).
+void make_box(const ObjectDesc& o, std::vector<Vec3>& position, std::vector<std::array<Index, 4>>& tets) {
+  const int nx = o.cells[0], ny = o.cells[1], nz = o.cells[2];
+  auto id = [&](int i, int j, int k) { return Index((k * (ny + 1) + j) * (nx + 1) + i); };
+  for (int k = 0; k <= nz; ++k)
+    for (int j = 0; j <= ny; ++j)
+      for (int i = 0; i <= nx; ++i)
+        position.push_back(o.center + Vec3((Real(i) / nx - Real(0.5)) * o.box_size[0],
+                                           (Real(j) / ny - Real(0.5)) * o.box_size[1],
+                                           (Real(k) / nz - Real(0.5)) * o.box_size[2]));
+  // Corner c = a + 2b + 4c' of a cube.
+  static constexpr int even[5][4] = {{0, 1, 2, 4}, {3, 2, 1, 7}, {5, 1, 4, 7}, {6, 4, 2, 7}, {1, 2, 4, 7}};
+  static constexpr int odd[5][4] = {{1, 0, 3, 5}, {2, 3, 0, 6}, {4, 5, 6, 0}, {7, 6, 5, 3}, {0, 3, 5, 6}};
+  for (int k = 0; k < nz; ++k)
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        Index corner[8];
+        for (int c = 0; c < 8; ++c) corner[c] = id(i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1));
+        const auto& split = (i + j + k) % 2 == 0 ? even : odd;
+        for (const auto& t : split) tets.push_back({corner[t[0]], corner[t[1]], corner[t[2]], corner[t[3]]});
+      }
+}
+
+// Boundary triangles (faces of exactly one tet), oriented outward, in a deterministic order.
+std::vector<std::array<Index, 3>> boundary_faces(const std::vector<std::array<Index, 4>>& tets) {
+  static constexpr int face[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};  // outward for positive tets
+  std::map<std::array<Index, 3>, std::pair<int, std::array<Index, 3>>> count;
+  for (const auto& t : tets)
+    for (const auto& f : face) {
+      std::array<Index, 3> tri{t[f[0]], t[f[1]], t[f[2]]};
+      std::array<Index, 3> key = tri;
+      std::sort(key.begin(), key.end());
+      auto [it, inserted] = count.try_emplace(key, 0, tri);
+      ++it->second.first;
+    }
+  std::vector<std::array<Index, 3>> out;
+  for (const auto& [key, value] : count)
+    if (value.first == 1) out.push_back(value.second);
+  return out;
+}
+
 }  // namespace
 
 const ObjectRange& Model::object_of(Index particle) const {
@@ -141,6 +187,22 @@ void prepare_batches(Model& model) {
     permute(model.bending.compliance, order);
     permute(model.bending.pbd_stiffness, order);
   }
+  for (auto& t : model.tets) {
+    const auto order = color_constraints(t.particles, model.particle_count(), t.color_begin, t.has_overflow);
+    permute(t.particles, order);
+    permute(t.rest_inverse, order);
+    permute(t.rest_volume, order);
+    permute(t.mu, order);
+    permute(t.lambda, order);
+  }
+  {
+    auto& v = model.volume;
+    const auto order = color_constraints(v.particles, model.particle_count(), v.color_begin, v.has_overflow);
+    permute(v.particles, order);
+    permute(v.rest_inverse, order);
+    permute(v.rest_volume, order);
+    permute(v.compliance, order);
+  }
   {
     std::vector<std::array<Index, 1>> single;
     for (Index i : model.pins.particle) single.push_back({i});
@@ -150,6 +212,122 @@ void prepare_batches(Model& model) {
     permute(model.pins.compliance, order);
   }
 
+}
+
+// Pins of one object (particles [base, base + count)): hard pins zero the inverse mass and move
+// the particle to its target; compliant ones become pin constraints.
+void apply_pins(Model& m, const ObjectDesc& o, const std::string& where, Index base, Index count) {
+    for (std::size_t pi = 0; pi < o.pins.size(); ++pi) {
+      const PinDesc& pin = o.pins[pi];
+      const std::string pwhere = where + ".pin" + (o.pins.size() > 1 ? "[" + std::to_string(pi) + "]" : "");
+      std::vector<Index> selected;
+      for (std::size_t k = 0; k < pin.indices.size(); ++k) {
+        if (pin.indices[k] >= count)
+          throw InputError(pwhere + ".indices[" + std::to_string(k) + "]",
+                           "particle index " + std::to_string(pin.indices[k]) + " is out of range (object '" +
+                               o.name + "' has " + std::to_string(count) + " particles)");
+        selected.push_back(pin.indices[k] + base);
+      }
+      if (pin.box_min) {
+        for (Index i = 0; i < count; ++i) {
+          const Vec3& x = m.rest_position[base + i];
+          if ((x.array() >= pin.box_min->array()).all() && (x.array() <= pin.box_max->array()).all())
+            selected.push_back(base + i);
+        }
+        if (selected.empty())
+          throw InputError(pwhere + ".box_min", "the pin box contains no particle of object '" + o.name + "'");
+      }
+      if (pin.target && selected.size() != 1)
+        throw InputError(pwhere + ".target", "a target point needs exactly one pinned particle (" +
+                                                 std::to_string(selected.size()) + " selected); use offset");
+      for (Index i : selected) {
+        const Vec3 target = pin.target ? *pin.target : Vec3(m.rest_position[i] + pin.offset);
+        if (pin.compliance == 0) {
+          m.inverse_mass[i] = 0;
+          m.rest_position[i] = target;
+          m.initial_velocity[i].setZero();
+        } else {
+          m.pins.particle.push_back(i);
+          m.pins.target.push_back(target);
+          m.pins.compliance.push_back(pin.compliance);
+        }
+      }
+    }
+}
+
+// Solids: a box or a tetrahedral mesh, lumped masses density * V / 4, one tet batch per material.
+void add_solid(Model& m, const ObjectDesc& o, const std::string& where) {
+  std::vector<Vec3> position;
+  std::vector<std::array<Index, 4>> tets;
+  if (o.type == ObjectType::box) {
+    make_box(o, position, tets);
+  } else {
+    TetMesh mesh = o.tetrahedralize_max_edge > 0 ? tetrahedralize(read_obj(o.file), o.tetrahedralize_max_edge, o.file)
+                                                 : read_tet_mesh(o.file);
+    for (auto& v : mesh.vertices) v = v.cwiseProduct(o.scale) + o.translate;
+    position = std::move(mesh.vertices);
+    tets = std::move(mesh.tets);
+  }
+  const MaterialDesc& mat = o.material;
+  const Real density = mat.density.value_or(1000);
+  const elements::Lame lame = elements::Lame::from_young_poisson(mat.young.value_or(1e5), mat.poisson.value_or(0.3));
+  const SolidMaterial kind = mat.model == "stvk" ? SolidMaterial::stvk
+                             : mat.model == "corotated" ? SolidMaterial::corotated
+                                                        : SolidMaterial::neo_hookean;
+  const std::size_t first = m.rest_position.size();
+  if (first + position.size() > std::size_t(std::numeric_limits<Index>::max()))
+    throw InputError(where, "too many particles for 32-bit indices");
+  const Index base = Index(first), count = Index(position.size());
+  std::vector<Real> mass(position.size(), 0);
+  auto batch = std::find_if(m.tets.begin(), m.tets.end(), [&](const TetBatch& b) { return b.material == kind; });
+  if (batch == m.tets.end()) {
+    m.tets.push_back(TetBatch{});
+    m.tets.back().material = kind;
+    batch = m.tets.end() - 1;
+  }
+  ObjectRange range;
+  range.name = o.name;
+  range.type = o.type;
+  range.first_particle = base;
+  range.particle_count = count;
+  for (std::size_t t = 0; t < tets.size(); ++t) {
+    auto& tet = tets[t];
+    Real v = elements::signed_volume(position[tet[0]], position[tet[1]], position[tet[2]], position[tet[3]]);
+    if (v < 0) {  // orient positively
+      std::swap(tet[2], tet[3]);
+      v = -v;
+    }
+    if (!(v > 0)) throw InputError(where, "tetrahedron " + std::to_string(t) + " has zero volume");
+    Mat3 Dm;
+    Dm << position[tet[1]] - position[tet[0]], position[tet[2]] - position[tet[0]], position[tet[3]] - position[tet[0]];
+    std::array<Index, 4> global{tet[0] + base, tet[1] + base, tet[2] + base, tet[3] + base};
+    batch->particles.push_back(global);
+    batch->rest_inverse.push_back(Dm.inverse());
+    batch->rest_volume.push_back(v);
+    batch->mu.push_back(lame.mu);
+    // Stable neo-Hookean linearises to mu |eps|^2 + (lambda - mu)/2 tr(eps)^2, so lambda =
+    // lambda_Lame + mu gives linear elasticity's (Y, nu) at small strain (Smith et al. 2018,
+    // sec. 3.4); it also keeps gamma = 1 + mu/lambda <= 2 for small nu.
+    batch->lambda.push_back(kind == SolidMaterial::neo_hookean ? lame.lambda + lame.mu : lame.lambda);
+    if (mat.volume_compliance) {
+      m.volume.particles.push_back(global);
+      m.volume.rest_inverse.push_back(Dm.inverse());
+      m.volume.rest_volume.push_back(v);
+      m.volume.compliance.push_back(*mat.volume_compliance / v);
+    }
+    for (Index i : tet) mass[i] += density * v / 4;
+    range.tetrahedra.push_back(global);
+  }
+  for (const auto& f : boundary_faces(tets)) range.triangles.push_back({f[0] + base, f[1] + base, f[2] + base});
+  for (Index i = 0; i < count; ++i) {
+    if (!(mass[i] > 0)) throw InputError(where, "vertex " + std::to_string(i) + " belongs to no tetrahedron");
+    m.rest_position.push_back(position[i]);
+    m.initial_velocity.push_back(o.velocity);
+    m.mass.push_back(mass[i]);
+    m.inverse_mass.push_back(1 / mass[i]);
+  }
+  apply_pins(m, o, where, base, count);
+  m.objects.push_back(std::move(range));
 }
 
 Model build_model(const SceneDesc& scene) {
@@ -164,11 +342,16 @@ Model build_model(const SceneDesc& scene) {
     const MaterialDesc& mat = o.material;
     const Real density = mat.density.value_or(o.type == ObjectType::rope ? 0.1 : 0.2);
 
+    if (o.type == ObjectType::box || (o.type == ObjectType::mesh && o.volumetric)) {
+      add_solid(m, o, where);
+      continue;
+    }
     ObjectGeometry g;
     switch (o.type) {
       case ObjectType::rope: g = make_rope(o, density); break;
       case ObjectType::cloth: g = make_cloth(o, density); break;
       case ObjectType::mesh: g = make_mesh(o, density, where); break;
+      case ObjectType::box: break;
     }
     const std::size_t first = m.rest_position.size();
     if (first + g.position.size() > std::size_t(std::numeric_limits<Index>::max()))
@@ -255,43 +438,7 @@ Model build_model(const SceneDesc& scene) {
       }
     }
 
-    // Pins.
-    for (std::size_t pi = 0; pi < o.pins.size(); ++pi) {
-      const PinDesc& pin = o.pins[pi];
-      const std::string pwhere = where + ".pin" + (o.pins.size() > 1 ? "[" + std::to_string(pi) + "]" : "");
-      std::vector<Index> selected;
-      for (std::size_t k = 0; k < pin.indices.size(); ++k) {
-        if (pin.indices[k] >= count)
-          throw InputError(pwhere + ".indices[" + std::to_string(k) + "]",
-                           "particle index " + std::to_string(pin.indices[k]) + " is out of range (object '" +
-                               o.name + "' has " + std::to_string(count) + " particles)");
-        selected.push_back(pin.indices[k] + base);
-      }
-      if (pin.box_min) {
-        for (Index i = 0; i < count; ++i) {
-          const Vec3& x = m.rest_position[base + i];
-          if ((x.array() >= pin.box_min->array()).all() && (x.array() <= pin.box_max->array()).all())
-            selected.push_back(base + i);
-        }
-        if (selected.empty())
-          throw InputError(pwhere + ".box_min", "the pin box contains no particle of object '" + o.name + "'");
-      }
-      if (pin.target && selected.size() != 1)
-        throw InputError(pwhere + ".target", "a target point needs exactly one pinned particle (" +
-                                                 std::to_string(selected.size()) + " selected); use offset");
-      for (Index i : selected) {
-        const Vec3 target = pin.target ? *pin.target : Vec3(m.rest_position[i] + pin.offset);
-        if (pin.compliance == 0) {
-          m.inverse_mass[i] = 0;
-          m.rest_position[i] = target;
-          m.initial_velocity[i].setZero();
-        } else {
-          m.pins.particle.push_back(i);
-          m.pins.target.push_back(target);
-          m.pins.compliance.push_back(pin.compliance);
-        }
-      }
-    }
+    apply_pins(m, o, where, base, count);
     m.objects.push_back(std::move(range));
   }
 

@@ -167,6 +167,21 @@ Real unit_interval(ObjectReader& r, const std::string& key, Real fallback) {
   return x;
 }
 
+MaterialDesc parse_solid_material(const json& j, const std::string& file, const std::string& path) {
+  ObjectReader r(j, file, path);
+  MaterialDesc m;
+  m.density = optional_positive(r, "density");
+  m.young = optional_positive(r, "young");
+  m.poisson = r.optional_number("poisson");
+  if (m.poisson) require(*m.poisson > -1 && *m.poisson < 0.5, r, "poisson", "must be in (-1, 0.5)");
+  m.model = r.string("model", m.model);
+  if (m.model != "stvk" && m.model != "neo-hookean" && m.model != "corotated")
+    r.fail("model", "unknown solid material '" + m.model + "' (expected stvk, neo-hookean or corotated)");
+  m.volume_compliance = optional_nonnegative(r, "volume_compliance");
+  r.finish("a solid material");
+  return m;
+}
+
 MaterialDesc parse_material(const json& j, const std::string& file, const std::string& path,
                             ObjectType type) {
   ObjectReader r(j, file, path);
@@ -231,8 +246,9 @@ ObjectDesc parse_object(const json& j, const std::string& file, const std::strin
   if (type == "rope") o.type = ObjectType::rope;
   else if (type == "cloth") o.type = ObjectType::cloth;
   else if (type == "mesh") o.type = ObjectType::mesh;
-  else if (type.empty()) r.fail("type", "missing (required): rope, cloth or mesh");
-  else r.fail("type", "unknown object type '" + type + "' (expected rope, cloth or mesh)");
+  else if (type == "box") o.type = ObjectType::box;
+  else if (type.empty()) r.fail("type", "missing (required): rope, cloth, mesh or box");
+  else r.fail("type", "unknown object type '" + type + "' (expected rope, cloth, mesh or box)");
   o.name = r.string("name", type + std::to_string(index));
   require(!o.name.empty() && o.name.find_first_of(" \t\r\n") == std::string::npos, r, "name",
           "must be a non-empty word without spaces");
@@ -277,9 +293,27 @@ ObjectDesc parse_object(const json& j, const std::string& file, const std::strin
       o.normal.normalize();
       break;
     }
+    case ObjectType::box: {
+      o.box_size = r.vec3("size", Vec3::Ones());
+      require(o.box_size.minCoeff() > 0, r, "size", "must be positive in every coordinate");
+      if (r.has("cells")) {
+        const json& c = r.at("cells");
+        const std::string cp = r.child_path("cells");
+        if (c.is_array() && c.size() == 3) {
+          for (int i = 0; i < 3; ++i) o.cells[i] = r.as_integer(c[i], cp + "[" + std::to_string(i) + "]", 1, 4096);
+        } else if (c.is_number()) {
+          o.cells[0] = o.cells[1] = o.cells[2] = r.as_integer(c, cp, 1, 4096);
+        } else {
+          r.fail("cells", "expected an integer or an array of 3 integers (cells per side)");
+        }
+        if (double(o.cells[0]) * o.cells[1] * o.cells[2] > 2e7) r.fail("cells", "too many cells (more than 2e7)");
+      }
+      o.center = r.vec3("center", Vec3::Zero());
+      break;
+    }
     case ObjectType::mesh: {
       const std::string f = r.string("file", "");
-      if (f.empty()) r.fail("file", "missing (required): path of an OBJ file");
+      if (f.empty()) r.fail("file", "missing (required): path of an OBJ, Gmsh .msh or TetGen .node/.ele file");
       std::filesystem::path p(f);
       if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
       o.file = p.lexically_normal().string();
@@ -288,16 +322,29 @@ ObjectDesc parse_object(const json& j, const std::string& file, const std::strin
       o.scale = r.scalar_or_vec3("scale", Vec3::Ones());
       require(o.scale.minCoeff() > 0, r, "scale", "must be positive");
       o.translate = r.vec3("translate", Vec3::Zero());
+      const std::string ext = std::filesystem::path(o.file).extension().string();
+      o.volumetric = ext == ".msh" || ext == ".node" || ext == ".ele";
+      if (r.has("tetrahedralize")) {
+        if (o.volumetric) r.fail("tetrahedralize", "only an OBJ surface can be tetrahedralised");
+        ObjectReader t(r.at("tetrahedralize"), file, r.child_path("tetrahedralize"));
+        o.tetrahedralize_max_edge = t.number("max_edge");
+        require(o.tetrahedralize_max_edge > 0, t, "max_edge", "must be positive (target edge length, m)");
+        t.finish("tetrahedralize");
+        o.volumetric = true;
+      }
       break;
     }
   }
-  if (o.type != ObjectType::rope) {
+  const bool solid = o.type == ObjectType::box || (o.type == ObjectType::mesh && o.volumetric);
+  if (o.type != ObjectType::rope && !solid) {
     const std::string b = r.string("bending", "dihedral");
     if (b == "dihedral") o.bending = BendingModel::dihedral;
     else if (b == "none") o.bending = BendingModel::none;
     else r.fail("bending", "unknown bending model '" + b + "' (expected dihedral or none)");
   }
-  if (r.has("material")) o.material = parse_material(r.at("material"), file, r.child_path("material"), o.type);
+  if (r.has("material"))
+    o.material = solid ? parse_solid_material(r.at("material"), file, r.child_path("material"))
+                       : parse_material(r.at("material"), file, r.child_path("material"), o.type);
   if (r.has("pin")) {
     const json& p = r.at("pin");
     const std::string pp = r.child_path("pin");
@@ -308,7 +355,7 @@ ObjectDesc parse_object(const json& j, const std::string& file, const std::strin
       o.pins.push_back(parse_pin(p, file, pp));
     }
   }
-  r.finish(type == "rope" ? "a rope" : type == "cloth" ? "a cloth" : "a mesh");
+  r.finish("a " + type);
   return o;
 }
 
@@ -363,6 +410,8 @@ SolverDesc parse_solver(const json& j, const std::string& file, const std::strin
   s.relaxation = r.number("relaxation", s.relaxation);
   require(s.relaxation > 0 && s.relaxation <= 2, r, "relaxation", "must be in (0, 2]");
   s.primal_correction = r.boolean("primal_correction", s.primal_correction);
+  s.tolerance = r.number("tolerance", s.tolerance);
+  require(s.tolerance > 0 && s.tolerance < 1, r, "tolerance", "must be in (0, 1) (relative |grad G|)");
   if (r.has("chebyshev")) {
     const json& c = r.at("chebyshev");
     if (c.is_boolean()) {

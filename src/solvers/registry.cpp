@@ -2,6 +2,7 @@
 #include <taut/error.hpp>
 #include <taut/solver.hpp>
 
+#include "solvers/newton/newton_solver.hpp"
 #include "solvers/pbd/position_based_solver.hpp"
 
 namespace taut {
@@ -10,6 +11,7 @@ std::vector<SolverInfo> solver_list() {
   return {
       {"pbd", "Position Based Dynamics (Mueller et al. 2007): hard projection, stiffness factor"},
       {"xpbd", "Extended PBD (Macklin et al. 2016): compliant constraints with multipliers"},
+      {"newton", "Newton on the implicit-Euler incremental potential G: the ground truth"},
   };
 }
 
@@ -20,6 +22,7 @@ std::vector<std::string> scheme_list() {
 std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model) {
   if (desc.name == "pbd") return std::make_unique<PositionBasedSolver>(PositionBasedKind::pbd, desc, model);
   if (desc.name == "xpbd") return std::make_unique<PositionBasedSolver>(PositionBasedKind::xpbd, desc, model);
+  if (desc.name == "newton") return std::make_unique<NewtonSolver>(desc, model);
   throw InputError("solver.name", "unknown solver '" + desc.name + "'");
 }
 

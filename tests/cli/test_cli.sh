@@ -199,12 +199,12 @@ scene "{\"objects\": [{\"type\": \"rope\", \"name\": \"a\"}, {\"type\": \"rope\"
 expect_bad "duplicate object name" scene.json "objects[1].name" -- run s/scene.json --frames 2
 
 # solver and scheme names
-scene "{\"solver\": {\"name\": \"newton\"}, \"objects\": [{$R}]}"
-expect_bad "unknown solver in the scene" scene.json "solver.name" newton -- run s/scene.json --frames 2
+scene "{\"solver\": {\"name\": \"no-such-solver\"}, \"objects\": [{$R}]}"
+expect_bad "unknown solver in the scene" scene.json "solver.name" no-such-solver -- run s/scene.json --frames 2
 scene "{\"solver\": {\"scheme\": \"red-black\"}, \"objects\": [{$R}]}"
 expect_bad "unknown scheme in the scene" scene.json "solver.scheme" red-black -- run s/scene.json --frames 2
 new_case
-expect_bad "unknown --solver" solver newton -- run rope --frames 2 --solver newton
+expect_bad "unknown --solver" solver no-such-solver -- run rope --frames 2 --solver no-such-solver
 new_case
 expect_bad "unknown --scheme" scheme foo -- run rope --frames 2 --scheme foo
 

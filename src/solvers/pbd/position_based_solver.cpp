@@ -14,6 +14,7 @@
 #include "elements/bending.hpp"
 #include "elements/distance.hpp"
 #include "elements/pin.hpp"
+#include "elements/tet_constraints.hpp"
 
 #include <omp.h>
 
@@ -139,6 +140,37 @@ void pin_block(const PinBatch& pins, Index begin, Index end, const Real* scale, 
   }
 }
 
+elements::TetMaterial tet_material(SolidMaterial m) {
+  return m == SolidMaterial::stvk ? elements::TetMaterial::stvk
+         : m == SolidMaterial::corotated ? elements::TetMaterial::corotated
+                                         : elements::TetMaterial::neo_hookean;
+}
+
+// Tetrahedra [begin, end) of one colour, one at a time (a block solve each).
+template <class Constraint>
+void tet_block(const TetBatch& t, Index begin, Index end, const Real* scale, Real* lambda, int stride, const Sweep& s) {
+  for (Index j = begin; j < end; ++j) {
+    const auto& p = t.particles[j];
+    const std::array<Vec3, 4> x{s.x[p[0]], s.x[p[1]], s.x[p[2]], s.x[p[3]]};
+    const Real w[4] = {s.w[p[0]], s.w[p[1]], s.w[p[2]], s.w[p[3]]};
+    std::array<Vec3, 4> dx;
+    Constraint::project(x, w, t.rest_inverse[j], t.rest_volume[j], {t.mu[j], t.lambda[j]}, s.inv_h2,
+                        lambda + std::size_t(j) * stride, scale[j], dx);
+    for (int k = 0; k < 4; ++k) s.out[p[k]] += dx[k];
+  }
+}
+
+void volume_block(const VolumeBatch& v, Index begin, Index end, const Real* scale, Real* lambda, const Sweep& s) {
+  for (Index j = begin; j < end; ++j) {
+    const auto& p = v.particles[j];
+    const std::array<Vec3, 4> x{s.x[p[0]], s.x[p[1]], s.x[p[2]], s.x[p[3]]};
+    const Real w[4] = {s.w[p[0]], s.w[p[1]], s.w[p[2]], s.w[p[3]]};
+    std::array<Vec3, 4> dx;
+    elements::VolumeConstraint::project(x, w, v.rest_inverse[j], v.compliance[j] * s.inv_h2, lambda[j], scale[j], dx);
+    for (int k = 0; k < 4; ++k) s.out[p[k]] += dx[k];
+  }
+}
+
 // Runs `block(begin, end)` over every colour of a batch. Parallel: called inside a parallel
 // region, each colour's blocks are shared among the threads (`omp for` ends with a barrier).
 // Serial: no OpenMP construct at all (small models would pay for its bookkeeping per colour).
@@ -204,12 +236,20 @@ PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDes
   scale_distance_.resize(model.distance.size());
   scale_bending_.resize(model.bending.size());
   scale_pin_.resize(model.pins.size());
+  for (const auto& t : model.tets) {
+    lambda_tets_.emplace_back(t.size() * std::size_t(elements::tet_lambda_stride(tet_material(t.material))));
+    scale_tets_.emplace_back(t.size());
+  }
+  lambda_volume_.resize(model.volume.size());
+  scale_volume_.resize(model.volume.size());
   if (desc.chebyshev) {
     for (int k = 0; k < 2; ++k) {
       cheb_x_[k].resize(n);
       cheb_pin_[k].resize(model.pins.size());
       cheb_distance_[k].resize(model.distance.size());
       cheb_bending_[k].resize(model.bending.size());
+      cheb_volume_[k].resize(model.volume.size());
+      cheb_tets_[k] = lambda_tets_;
     }
     cheb_rho_ = desc.chebyshev_auto ? 0 : desc.chebyshev_rho;
   }
@@ -236,6 +276,8 @@ void PositionBasedSolver::update_scales(const Model& model, int iterations) {
     for (const auto& p : model.distance.particles) for (Index i : p) ++valence[i];
     for (const auto& p : model.bending.particles) for (Index i : p) ++valence[i];
     for (Index i : model.pins.particle) ++valence[i];
+    for (const auto& t : model.tets) for (const auto& p : t.particles) for (Index i : p) ++valence[i];
+    for (const auto& p : model.volume.particles) for (Index i : p) ++valence[i];
   }
   auto factor = [&](Real k, const Index* p, int arity) {
     Real s = relaxation_ * (pbd ? 1 - std::pow(1 - k, Real(1) / iterations) : Real(1));
@@ -251,6 +293,9 @@ void PositionBasedSolver::update_scales(const Model& model, int iterations) {
   for (std::size_t j = 0; j < model.bending.size(); ++j)
     scale_bending_[j] = factor(model.bending.pbd_stiffness[j], model.bending.particles[j].data(), 4);
   for (std::size_t j = 0; j < model.pins.size(); ++j) scale_pin_[j] = factor(1, &model.pins.particle[j], 1);
+  for (std::size_t b = 0; b < model.tets.size(); ++b)
+    for (std::size_t j = 0; j < model.tets[b].size(); ++j) scale_tets_[b][j] = factor(1, model.tets[b].particles[j].data(), 4);
+  for (std::size_t j = 0; j < model.volume.size(); ++j) scale_volume_[j] = factor(1, model.volume.particles[j].data(), 4);
 }
 
 void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
@@ -272,6 +317,8 @@ void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
   std::fill(lambda_distance_.begin(), lambda_distance_.end(), Real(0));
   std::fill(lambda_bending_.begin(), lambda_bending_.end(), Real(0));
   std::fill(lambda_pin_.begin(), lambda_pin_.end(), Vec3::Zero());
+  for (auto& l : lambda_tets_) std::fill(l.begin(), l.end(), Real(0));
+  std::fill(lambda_volume_.begin(), lambda_volume_.end(), Real(0));
 }
 
 void PositionBasedSolver::iterate(const Model& model, std::vector<Vec3>& x, Real h, int threads) {
@@ -314,12 +361,35 @@ void PositionBasedSolver::sweep(const Model& model, std::vector<Vec3>& x, Real h
         [&](Index b, Index e) { bending_block<Real>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); });
   };
   auto pin = [&](Index b, Index e) { pin_block(model.pins, b, e, scale_pin_.data(), lambda_pin_.data(), s); };
+  auto solids = [&] {
+    for (std::size_t k = 0; k < model.tets.size(); ++k) {
+      const std::size_t bi = backward ? model.tets.size() - 1 - k : k;
+      const TetBatch& t = model.tets[bi];
+      const int stride = elements::tet_lambda_stride(tet_material(t.material));
+      Real* lam = lambda_tets_[bi].data();
+      const Real* sc = scale_tets_[bi].data();
+      auto run = [&](auto constraint) {
+        using C = decltype(constraint);
+        auto block = [&](Index b, Index e) { tet_block<C>(t, b, e, sc, lam, stride, s); };
+        for_each_color<Parallel>(t, backward, block, block);
+      };
+      switch (t.material) {
+        case SolidMaterial::stvk: run(elements::StvkConstraint{}); break;
+        case SolidMaterial::neo_hookean: run(elements::NeoHookeanConstraints{}); break;
+        case SolidMaterial::corotated: run(elements::CorotatedConstraints{}); break;
+      }
+    }
+    auto vol = [&](Index b, Index e) { volume_block(model.volume, b, e, scale_volume_.data(), lambda_volume_.data(), s); };
+    for_each_color<Parallel>(model.volume, backward, vol, vol);
+  };
   if (!backward) {
     distance();
     bending();
+    solids();
     for_each_color<Parallel>(model.pins, false, pin, pin);
   } else {
     for_each_color<Parallel>(model.pins, true, pin, pin);
+    solids();
     bending();
     distance();
   }
@@ -344,6 +414,8 @@ void PositionBasedSolver::chebyshev(const Model& model, std::vector<Vec3>& x, in
     cheb_distance_[1] = lambda_distance_;
     cheb_bending_[1] = lambda_bending_;
     cheb_pin_[1] = lambda_pin_;
+    cheb_volume_[1] = lambda_volume_;
+    cheb_tets_[1] = lambda_tets_;
     cheb_omega_ = 1;
     return;
   }
@@ -363,6 +435,8 @@ void PositionBasedSolver::chebyshev(const Model& model, std::vector<Vec3>& x, in
   extrapolate(lambda_distance_, cheb_distance_[0], cheb_distance_[1]);
   extrapolate(lambda_bending_, cheb_bending_[0], cheb_bending_[1]);
   extrapolate(lambda_pin_, cheb_pin_[0], cheb_pin_[1]);
+  extrapolate(lambda_volume_, cheb_volume_[0], cheb_volume_[1]);
+  for (std::size_t b = 0; b < lambda_tets_.size(); ++b) extrapolate(lambda_tets_[b], cheb_tets_[0][b], cheb_tets_[1][b]);
 }
 
 // chebyshev "auto": the spectral radius of the plain iteration, estimated once, at the first
@@ -391,6 +465,38 @@ void PositionBasedSolver::estimate_spectral_radius(const Model& model, std::vect
   std::fill(lambda_distance_.begin(), lambda_distance_.end(), Real(0));
   std::fill(lambda_bending_.begin(), lambda_bending_.end(), Real(0));
   std::fill(lambda_pin_.begin(), lambda_pin_.end(), Vec3::Zero());
+  for (auto& l : lambda_tets_) std::fill(l.begin(), l.end(), Real(0));
+  std::fill(lambda_volume_.begin(), lambda_volume_.end(), Real(0));
+}
+
+// Adds grad C^T lambda of every tetrahedron and volume constraint to f (per particle) and their
+// |C + alpha~ lambda|^2 to residual2.
+void PositionBasedSolver::add_solid_forces(const Model& model, const std::vector<Vec3>& x, Real inv_h2,
+                                           std::vector<Vec3>& f, Real& residual2) const {
+  for (std::size_t b = 0; b < model.tets.size(); ++b) {
+    const TetBatch& t = model.tets[b];
+    const auto material = tet_material(t.material);
+    const int stride = elements::tet_lambda_stride(material);
+    for (std::size_t j = 0; j < t.size(); ++j) {
+      const auto& p = t.particles[j];
+      std::array<Vec3, 4> g;
+      Real r2 = 0;
+      elements::tet_constraint_force(material, {x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, t.rest_inverse[j], t.rest_volume[j],
+                                     {t.mu[j], t.lambda[j]}, inv_h2, lambda_tets_[b].data() + j * stride, g, r2);
+      for (int k = 0; k < 4; ++k) f[p[k]] += g[k];
+      residual2 += r2;
+    }
+  }
+  const VolumeBatch& v = model.volume;
+  for (std::size_t j = 0; j < v.size(); ++j) {
+    const auto& p = v.particles[j];
+    const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, v.rest_inverse[j]);
+    const Mat3 C = elements::cofactor(F);
+    const auto b = elements::shape_gradients(v.rest_inverse[j]);
+    for (int k = 0; k < 4; ++k) f[p[k]] += lambda_volume_[j] * (C * b[k]);
+    const Real r = elements::VolumeConstraint::value(F) + v.compliance[j] * inv_h2 * lambda_volume_[j];
+    residual2 += r * r;
+  }
 }
 
 // x <- y + M^-1 grad C(x)^T lambda + (contact displacement): removes the primal residual that
@@ -416,6 +522,8 @@ void PositionBasedSolver::restore_primal(const Model& model, std::vector<Vec3>& 
     for (int k = 0; k < 4; ++k) f[p[k]] += lambda_bending_[j] * g[k];
   }
   for (std::size_t j = 0; j < model.pins.size(); ++j) f[model.pins.particle[j]] += lambda_pin_[j];
+  Real unused = 0;
+  add_solid_forces(model, x, 1 / (last_h_ * last_h_), f, unused);
   for (std::size_t i = 0; i < x.size(); ++i)
     if (w[i] > 0) x[i] = y_[i] + w[i] * f[i] + contact_dx_[i];
 }
@@ -448,14 +556,17 @@ void PositionBasedSolver::residuals(const Model& model, const State& state, Step
                    (xpbd ? Vec3(model.pins.compliance[j] * inv_h2 * lambda_pin_[j]) : Vec3::Zero());
     r2 += r.squaredNorm();
   }
+  // Solids: their residuals, and grad C^T lambda into g (negated below).
+  std::vector<Vec3>& g = accumulated_dx_;  // scratch, sized once
+  std::fill(g.begin(), g.end(), Vec3::Zero());
+  add_solid_forces(model, x, xpbd ? inv_h2 : 0, g, r2);
+  for (auto& gi : g) gi = -gi;
   report.constraint_residual = std::sqrt(r2);
   if (!xpbd) {
     report.primal_residual = report.constraint_residual;
     return;
   }
   // Primal residual g = M (x - y) - grad C^T lambda - M (contact displacement).
-  std::vector<Vec3>& g = accumulated_dx_;  // scratch, sized once
-  std::fill(g.begin(), g.end(), Vec3::Zero());
   for (std::size_t j = 0; j < d.size(); ++j) {
     const Index a = d.particles[j][0], b = d.particles[j][1];
     Vec3 ga, gb;
@@ -488,6 +599,7 @@ StepReport PositionBasedSolver::step(const Model& model, State& state, const Ste
   const int threads = std::max(1, std::min<int>(wanted, int(work / 4096)));
   const Real h = options.dt / substeps;
   update_scales(model, iterations);
+  last_h_ = h;
   StepReport report;
   auto& x = state.position;
   for (int s = 0; s < substeps; ++s) {
@@ -505,7 +617,6 @@ StepReport PositionBasedSolver::step(const Model& model, State& state, const Ste
     state.time += h;
   }
   report.iterations = iterations;
-  last_h_ = h;
   return report;
 }
 

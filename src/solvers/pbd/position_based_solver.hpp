@@ -42,6 +42,8 @@ class PositionBasedSolver final : public Solver {
   void estimate_spectral_radius(const Model& model, std::vector<Vec3>& x, Real h, int threads);
   void project_contacts(const Model& model, std::vector<Vec3>& x);
   void restore_primal(const Model& model, std::vector<Vec3>& x);
+  void add_solid_forces(const Model& model, const std::vector<Vec3>& x, Real inv_h2, std::vector<Vec3>& f,
+                        Real& residual2) const;
   void update_scales(const Model& model, int iterations);
 
   PositionBasedKind kind_;
@@ -56,11 +58,15 @@ class PositionBasedSolver final : public Solver {
   // Per-constraint factor on dlambda: PBD's iteration-corrected stiffness times, for Jacobi,
   // the relaxation omega over the constraint's largest particle valence.
   std::vector<Real> scale_distance_, scale_bending_, scale_pin_;
+  // Tetrahedra: per batch, multipliers (stride per material) and scales; volume constraints.
+  std::vector<std::vector<Real>> lambda_tets_, scale_tets_;
+  std::vector<Real> lambda_volume_, scale_volume_;
   int scales_for_iterations_ = -1;
   Real last_h_ = 0;  // substep of the last step, for residuals()
   // Chebyshev: the two previous iterates q_k, q_(k-1) of positions and multipliers.
   std::vector<Vec3> cheb_x_[2], cheb_pin_[2];
-  std::vector<Real> cheb_distance_[2], cheb_bending_[2];
+  std::vector<Real> cheb_distance_[2], cheb_bending_[2], cheb_volume_[2];
+  std::vector<std::vector<Real>> cheb_tets_[2];
   Real cheb_omega_ = 1, cheb_rho_ = 0;
   bool cheb_estimated_ = false;
 

@@ -1,0 +1,189 @@
+#pragma once
+// Tetrahedral energies written as compliant constraints (METHODS.md section 2), each with
+// 1/2 C^T alpha^-1 C = V psi (+ a constant), projected by XPBD (Macklin et al. 2016, eq. 18;
+// a vector constraint solves its small block system):
+//   StVK         C = Voigt(E) = (e00, e11, e22, 2e12, 2e02, 2e01),  alpha = (V K)^-1 (6 x 6)
+//   neo-Hookean  C_H = det F - gamma, alpha_H = 1/(lambda V);  C_D = |F|_F, alpha_D = 1/(mu V)
+//                (Macklin & Mueller 2021), projected one after the other
+//   corotated    C_dev = F - R (9 rows, R fixed while projecting), alpha = 1/(2 mu V);
+//                C_vol = tr(R^T F) - 3, alpha = 1/(lambda V)   (dpsi/dF is exact with R fixed)
+//   volume       C = det F - 1, alpha = volume_compliance / V
+// Each projection writes dx (unscaled) and adds to the element's multipliers `lambda`.
+#include "elements/tet.hpp"
+
+namespace taut::elements {
+
+using Vec6 = Eigen::Matrix<Real, 6, 1>;
+using Mat6 = Eigen::Matrix<Real, 6, 6>;
+
+/// Number of multipliers per element.
+inline int tet_lambda_stride(TetMaterial m) {
+  switch (m) {
+    case TetMaterial::stvk: return 6;
+    case TetMaterial::neo_hookean: return 2;
+    case TetMaterial::corotated: return 10;
+  }
+  return 0;
+}
+
+struct StvkConstraint {
+  static Vec6 value(const Mat3& F) {
+    const Mat3 E = Real(0.5) * (F.transpose() * F - Mat3::Identity());
+    Vec6 c;
+    c << E(0, 0), E(1, 1), E(2, 2), 2 * E(1, 2), 2 * E(0, 2), 2 * E(0, 1);
+    return c;
+  }
+  /// dC/dx_k (6 x 3) for node k with shape gradient b.
+  static Eigen::Matrix<Real, 6, 3> jacobian(const Mat3& F, const Vec3& b) {
+    Eigen::Matrix<Real, 6, 3> J;
+    const Vec3 f0 = F.col(0), f1 = F.col(1), f2 = F.col(2);
+    J.row(0) = b[0] * f0.transpose();
+    J.row(1) = b[1] * f1.transpose();
+    J.row(2) = b[2] * f2.transpose();
+    J.row(3) = (b[1] * f2 + b[2] * f1).transpose();
+    J.row(4) = (b[0] * f2 + b[2] * f0).transpose();
+    J.row(5) = (b[0] * f1 + b[1] * f0).transpose();
+    return J;
+  }
+  /// K^-1 for the Voigt strain of an isotropic material: normal block (1/Y)[1 -nu -nu; ...],
+  /// shear 1/mu.
+  static Mat6 inverse_stiffness(Lame l) {
+    const Real young = l.mu * (3 * l.lambda + 2 * l.mu) / (l.lambda + l.mu);
+    const Real nu = l.lambda / (2 * (l.lambda + l.mu));
+    Mat6 k = Mat6::Zero();
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) k(i, j) = (i == j ? 1 : -nu) / young;
+    for (int i = 3; i < 6; ++i) k(i, i) = 1 / l.mu;
+    return k;
+  }
+  static void project(const std::array<Vec3, 4>& x, const Real* w, const Mat3& B, Real volume, Lame l,
+                      Real inv_h2, Real* lambda, Real scale, std::array<Vec3, 4>& dx) {
+    const auto b = shape_gradients(B);
+    const Mat3 F = deformation_gradient(x, B);
+    const Vec6 c = value(F);
+    Eigen::Matrix<Real, 6, 3> J[4];
+    Mat6 A = inverse_stiffness(l) * (inv_h2 / volume);  // alpha~
+    Eigen::Map<Vec6> lam(lambda);
+    const Vec6 rhs = -c - A * lam;
+    for (int k = 0; k < 4; ++k) {
+      J[k] = jacobian(F, b[k]);
+      A += w[k] * J[k] * J[k].transpose();
+    }
+    Eigen::LDLT<Mat6> ldlt(A);
+    Vec6 dl = scale * ldlt.solve(rhs);
+    if (ldlt.info() != Eigen::Success || !dl.allFinite()) dl.setZero();
+    lam += dl;
+    for (int k = 0; k < 4; ++k) dx[k] = w[k] * J[k].transpose() * dl;
+  }
+};
+
+// One scalar constraint with gradients g_k: the XPBD update, applied to x in place.
+// `scale` is the scheme's factor on dlambda (PBD stiffness, relaxation, Jacobi valence).
+inline Real project_scalar(std::array<Vec3, 4>& x, const Real* w, const std::array<Vec3, 4>& g, Real c,
+                           Real alpha_tilde, Real& lambda, Real scale) {
+  Real denom = alpha_tilde;
+  for (int k = 0; k < 4; ++k) denom += w[k] * g[k].squaredNorm();
+  if (!(denom > 1e-300)) return 0;
+  const Real dl = scale * (-c - alpha_tilde * lambda) / denom;
+  lambda += dl;
+  for (int k = 0; k < 4; ++k) x[k] += (w[k] * dl) * g[k];
+  return dl;
+}
+
+struct NeoHookeanConstraints {
+  static void project(const std::array<Vec3, 4>& x0, const Real* w, const Mat3& B, Real volume, Lame l,
+                      Real inv_h2, Real* lambda, Real scale, std::array<Vec3, 4>& dx) {
+    const auto b = shape_gradients(B);
+    std::array<Vec3, 4> x = x0, g;
+    // Deviatoric C_D = |F|_F, then hydrostatic C_H = det F - gamma (Macklin & Mueller 2021, sec. 4).
+    Mat3 F = deformation_gradient(x, B);
+    const Real norm = F.norm();
+    if (norm > 1e-300) {
+      for (int k = 0; k < 4; ++k) g[k] = F * b[k] / norm;
+      project_scalar(x, w, g, norm, inv_h2 / (l.mu * volume), lambda[0], scale);
+    }
+    F = deformation_gradient(x, B);
+    const Mat3 C = cofactor(F);
+    for (int k = 0; k < 4; ++k) g[k] = C * b[k];
+    project_scalar(x, w, g, F.determinant() - NeoHookean::gamma(l), inv_h2 / (l.lambda * volume), lambda[1], scale);
+    for (int k = 0; k < 4; ++k) dx[k] = x[k] - x0[k];
+  }
+};
+
+struct CorotatedConstraints {
+  static void project(const std::array<Vec3, 4>& x0, const Real* w, const Mat3& B, Real volume, Lame l,
+                      Real inv_h2, Real* lambda, Real scale, std::array<Vec3, 4>& dx) {
+    const auto b = shape_gradients(B);
+    std::array<Vec3, 4> x = x0;
+    Mat3 F = deformation_gradient(x, B);
+    const Mat3 R = rotation_of(F);
+    // Deviatoric rows: dC_i/dx_k = e_i b_k^T, so the block is G (x) I with G = sum w_k b_k b_k^T
+    // and all three rows share one 3 x 3 solve.
+    const Real at = inv_h2 / (2 * l.mu * volume);
+    Mat3 G = at * Mat3::Identity();
+    for (int k = 0; k < 4; ++k) G += w[k] * b[k] * b[k].transpose();
+    Eigen::Map<Mat3> Lambda(lambda);  // rows: the multipliers of rows of F - R
+    const Mat3 rhs = -(F - R) - at * Lambda;
+    const Mat3 dL = scale * (rhs * G.inverse());  // G symmetric
+    if (dL.allFinite()) {
+      Lambda += dL;
+      for (int k = 0; k < 4; ++k) x[k] += w[k] * (dL * b[k]);
+    }
+    // Volume row, R kept: C = tr(R^T F) - 3, dC/dx_k = R b_k.
+    F = deformation_gradient(x, B);
+    std::array<Vec3, 4> g;
+    for (int k = 0; k < 4; ++k) g[k] = R * b[k];
+    project_scalar(x, w, g, (R.transpose() * F).trace() - 3, inv_h2 / (l.lambda * volume), lambda[9], scale);
+    for (int k = 0; k < 4; ++k) dx[k] = x[k] - x0[k];
+  }
+};
+
+struct VolumeConstraint {
+  static Real value(const Mat3& F) { return F.determinant() - 1; }
+  static void project(const std::array<Vec3, 4>& x0, const Real* w, const Mat3& B, Real alpha_tilde, Real& lambda,
+                      Real scale, std::array<Vec3, 4>& dx) {
+    const auto b = shape_gradients(B);
+    std::array<Vec3, 4> x = x0, g;
+    const Mat3 F = deformation_gradient(x, B);
+    const Mat3 C = cofactor(F);
+    for (int k = 0; k < 4; ++k) g[k] = C * b[k];
+    project_scalar(x, w, g, value(F), alpha_tilde, lambda, scale);
+    for (int k = 0; k < 4; ++k) dx[k] = x[k] - x0[k];
+  }
+};
+
+/// grad C^T lambda per node (the multipliers' force times h^2) and |C + alpha~ lambda|^2 of one
+/// element, for residuals and the primal restore.
+inline void tet_constraint_force(TetMaterial m, const std::array<Vec3, 4>& x, const Mat3& B, Real volume, Lame l,
+                                 Real inv_h2, const Real* lambda, std::array<Vec3, 4>& f, Real& residual2) {
+  const auto b = shape_gradients(B);
+  const Mat3 F = deformation_gradient(x, B);
+  switch (m) {
+    case TetMaterial::stvk: {
+      Eigen::Map<const Vec6> lam(lambda);
+      for (int k = 0; k < 4; ++k) f[k] = StvkConstraint::jacobian(F, b[k]).transpose() * lam;
+      residual2 = (StvkConstraint::value(F) + StvkConstraint::inverse_stiffness(l) * (inv_h2 / volume) * lam).squaredNorm();
+      break;
+    }
+    case TetMaterial::neo_hookean: {
+      const Real norm = F.norm();
+      const Mat3 C = cofactor(F);
+      for (int k = 0; k < 4; ++k) f[k] = lambda[0] * (norm > 0 ? Vec3(F * b[k] / norm) : Vec3::Zero()) + lambda[1] * (C * b[k]);
+      const Real rd = norm + inv_h2 / (l.mu * volume) * lambda[0];
+      const Real rh = F.determinant() - NeoHookean::gamma(l) + inv_h2 / (l.lambda * volume) * lambda[1];
+      residual2 = rd * rd + rh * rh;
+      break;
+    }
+    case TetMaterial::corotated: {
+      const Mat3 R = rotation_of(F);
+      Eigen::Map<const Mat3> Lambda(lambda);
+      for (int k = 0; k < 4; ++k) f[k] = Lambda * b[k] + lambda[9] * (R * b[k]);
+      residual2 = ((F - R) + inv_h2 / (2 * l.mu * volume) * Lambda).squaredNorm();
+      const Real rv = (R.transpose() * F).trace() - 3 + inv_h2 / (l.lambda * volume) * lambda[9];
+      residual2 += rv * rv;
+      break;
+    }
+  }
+}
+
+}  // namespace taut::elements

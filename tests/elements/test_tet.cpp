@@ -1,0 +1,178 @@
+// Tetrahedral materials: finite-difference checks of every energy gradient and Hessian and of
+// every constraint Jacobian, patch tests (rigid motion: no energy, no constraint, no force), and
+// the constraint forms' energies equal to the materials' (1/2 C^T alpha^-1 C = V psi).
+#include "elements/tet_constraints.hpp"
+#include "fd_check.hpp"
+
+#include <random>
+
+using namespace taut;
+using namespace taut::elements;
+
+namespace {
+
+const std::array<Vec3, 4> rest_tet = {Vec3(0, 0, 0), Vec3(1, 0.1, 0), Vec3(0.2, 0.9, 0.1), Vec3(0.1, 0.2, 1.1)};
+const Lame lame = Lame::from_young_poisson(1e3, 0.35);
+
+Mat3 rest_inverse() {
+  Mat3 Dm;
+  Dm << rest_tet[1] - rest_tet[0], rest_tet[2] - rest_tet[0], rest_tet[3] - rest_tet[0];
+  return Dm.inverse();
+}
+Real rest_volume() { return signed_volume(rest_tet[0], rest_tet[1], rest_tet[2], rest_tet[3]); }
+
+Eigen::VectorXd flatten(const std::array<Vec3, 4>& x) {
+  Eigen::VectorXd q(12);
+  for (int k = 0; k < 4; ++k) q.segment<3>(3 * k) = x[k];
+  return q;
+}
+std::array<Vec3, 4> unflatten(const Eigen::VectorXd& q) {
+  return {q.segment<3>(0), q.segment<3>(3), q.segment<3>(6), q.segment<3>(9)};
+}
+
+// A deformed state: rest shape, stretched, sheared, rotated and translated, plus noise.
+std::array<Vec3, 4> deformed(unsigned seed, double amount = 0.2) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0.0, amount);
+  std::array<Vec3, 4> x;
+  const Eigen::AngleAxisd rot(0.7, Vec3(1, 2, 3).normalized());
+  for (int k = 0; k < 4; ++k) x[k] = rot * rest_tet[k] + Vec3(0.3, -0.2, 0.5) + Vec3(g(rng), g(rng), g(rng));
+  return x;
+}
+
+template <class M>
+void check_material_derivatives() {
+  const Mat3 B = rest_inverse();
+  const Real V = rest_volume();
+  for (unsigned seed = 1; seed <= 4; ++seed) {
+    const Eigen::VectorXd q = flatten(deformed(seed));
+    auto energy = [&](const Eigen::VectorXd& y) { return TetElement<M>::energy(unflatten(y), B, V, lame); };
+    auto gradient = [&](const Eigen::VectorXd& y) -> Eigen::VectorXd { return TetElement<M>::gradient(unflatten(y), B, V, lame); };
+    test::expect_gradient_matches(energy, gradient(q), q, 1e-6);
+    test::expect_jacobian_matches(gradient, TetElement<M>::hessian(unflatten(q), B, V, lame), q, 1e-5);
+  }
+}
+
+template <class M>
+void check_patch() {
+  const Mat3 B = rest_inverse();
+  const Real V = rest_volume();
+  const Eigen::AngleAxisd rot(1.1, Vec3(-1, 0.5, 2).normalized());
+  std::array<Vec3, 4> x;
+  for (int k = 0; k < 4; ++k) x[k] = rot * rest_tet[k] + Vec3(3, -1, 2);
+  // Energy ~ mu V (1e2 here); round-off in F is ~1e-16, so 1e-10 bounds are many orders clear.
+  EXPECT_NEAR(TetElement<M>::energy(x, B, V, lame), 0.0, 1e-10);
+  EXPECT_LT(TetElement<M>::gradient(x, B, V, lame).norm(), 1e-10);
+  // The Hessian of a rigid motion annihilates the rigid modes (translation here).
+  Vec12 translate;
+  for (int k = 0; k < 4; ++k) translate.segment<3>(3 * k) = Vec3(1, 0, 0);
+  EXPECT_LT((TetElement<M>::hessian(x, B, V, lame) * translate).norm(), 1e-8);
+}
+
+}  // namespace
+
+TEST(TetMaterials, StvkDerivatives) { check_material_derivatives<StVK>(); }
+TEST(TetMaterials, NeoHookeanDerivatives) { check_material_derivatives<NeoHookean>(); }
+TEST(TetMaterials, CorotatedDerivatives) { check_material_derivatives<Corotated>(); }
+
+TEST(TetMaterials, NeoHookeanDerivativesWhenInverted) {
+  const Mat3 B = rest_inverse();
+  const Real V = rest_volume();
+  std::array<Vec3, 4> x = rest_tet;
+  x[3] = Vec3(0.3, 0.3, -0.6);  // through the opposite face: det F < 0
+  ASSERT_LT(deformation_gradient(x, B).determinant(), 0);
+  const Eigen::VectorXd q = flatten(x);
+  auto energy = [&](const Eigen::VectorXd& y) { return TetElement<NeoHookean>::energy(unflatten(y), B, V, lame); };
+  auto gradient = [&](const Eigen::VectorXd& y) -> Eigen::VectorXd { return TetElement<NeoHookean>::gradient(unflatten(y), B, V, lame); };
+  test::expect_gradient_matches(energy, gradient(q), q, 1e-6);
+  test::expect_jacobian_matches(gradient, TetElement<NeoHookean>::hessian(unflatten(q), B, V, lame), q, 1e-5);
+}
+
+TEST(TetMaterials, PatchTestRigidMotionsAreFree) {
+  check_patch<StVK>();
+  check_patch<NeoHookean>();
+  check_patch<Corotated>();
+  // Constraint forms: StVK's Green strain and corotated's F - R, tr(R^T F) - 3 vanish too.
+  const Mat3 B = rest_inverse();
+  const Eigen::AngleAxisd rot(1.1, Vec3(-1, 0.5, 2).normalized());
+  std::array<Vec3, 4> x;
+  for (int k = 0; k < 4; ++k) x[k] = rot * rest_tet[k] + Vec3(3, -1, 2);
+  const Mat3 F = deformation_gradient(x, B);
+  EXPECT_LT(StvkConstraint::value(F).norm(), 1e-14);
+  EXPECT_LT((F - rotation_of(F)).norm(), 1e-14);
+  EXPECT_LT(std::abs(VolumeConstraint::value(F)), 1e-14);
+}
+
+TEST(TetMaterials, PsdProjectionKeepsPsdPartAndRemovesNegative) {
+  const Mat3 B = rest_inverse();
+  const Real V = rest_volume();
+  std::array<Vec3, 4> x = rest_tet;
+  for (auto& p : x) p *= 0.6;  // strongly compressed StVK: indefinite Hessian
+  const Mat12 H = TetElement<StVK>::hessian(x, B, V, lame);
+  Eigen::SelfAdjointEigenSolver<Mat12> before(H);
+  ASSERT_LT(before.eigenvalues().minCoeff(), -1e-6) << "test needs an indefinite Hessian";
+  const Mat12 P = project_psd(H);
+  Eigen::SelfAdjointEigenSolver<Mat12> after(P);
+  EXPECT_GT(after.eigenvalues().minCoeff(), -1e-9 * before.eigenvalues().cwiseAbs().maxCoeff());
+  // The positive eigen-directions are untouched.
+  for (int i = 0; i < 12; ++i)
+    if (before.eigenvalues()[i] > 0) {
+      const Vec12 v = before.eigenvectors().col(i);
+      EXPECT_NEAR(v.dot(P * v), before.eigenvalues()[i], 1e-8 * before.eigenvalues().cwiseAbs().maxCoeff());
+    }
+}
+
+// dC/dx of the constraint forms against finite differences of C.
+TEST(TetConstraints, StvkJacobian) {
+  const Mat3 B = rest_inverse();
+  const auto b = shape_gradients(B);
+  const Eigen::VectorXd q = flatten(deformed(7));
+  auto c = [&](const Eigen::VectorXd& y) -> Eigen::VectorXd {
+    return StvkConstraint::value(deformation_gradient(unflatten(y), B));
+  };
+  const Mat3 F = deformation_gradient(unflatten(q), B);
+  Eigen::MatrixXd J(6, 12);
+  for (int k = 0; k < 4; ++k) J.block<6, 3>(0, 3 * k) = StvkConstraint::jacobian(F, b[k]);
+  test::expect_jacobian_matches(c, J, q, 1e-6);
+}
+
+// grad C^T lambda (tet_constraint_force) against finite differences of lambda . C(x), for
+// every material's constraint set, and 1/2 C^T alpha^-1 C = V psi + const.
+TEST(TetConstraints, ForcesAndEnergiesOfTheConstraintForms) {
+  const Mat3 B = rest_inverse();
+  const Real V = rest_volume();
+  const Eigen::VectorXd q = flatten(deformed(9, 0.1));
+  for (TetMaterial m : {TetMaterial::stvk, TetMaterial::neo_hookean, TetMaterial::corotated}) {
+    const int n = tet_lambda_stride(m);
+    std::vector<Real> lambda(n);
+    for (int i = 0; i < n; ++i) lambda[i] = 0.3 + 0.1 * i;
+    // lambda . C(x), with C assembled the same way the force uses it.
+    auto lambda_dot_c = [&](const Eigen::VectorXd& y) {
+      const Mat3 F = deformation_gradient(unflatten(y), B);
+      switch (m) {
+        case TetMaterial::stvk: return Eigen::Map<const Vec6>(lambda.data()).dot(StvkConstraint::value(F));
+        case TetMaterial::neo_hookean: return lambda[0] * F.norm() + lambda[1] * (F.determinant() - NeoHookean::gamma(lame));
+        case TetMaterial::corotated: {
+          // R held at its value at q: the constraint gradient is taken with R fixed.
+          const Mat3 R = rotation_of(deformation_gradient(unflatten(q), B));
+          return (Eigen::Map<const Mat3>(lambda.data()).array() * (F - R).array()).sum() +
+                 lambda[9] * ((R.transpose() * F).trace() - 3);
+        }
+      }
+      return 0.0;
+    };
+    std::array<Vec3, 4> f;
+    Real r2 = 0;
+    tet_constraint_force(m, unflatten(q), B, V, lame, 0.0, lambda.data(), f, r2);
+    test::expect_gradient_matches(lambda_dot_c, flatten(f), q, 1e-6);
+  }
+  // Energies: StVK exactly, neo-Hookean up to the constant mu^2/(2 lambda) + 3 mu / 2 per volume.
+  const Mat3 F = deformation_gradient(unflatten(q), B);
+  const Vec6 c = StvkConstraint::value(F);
+  const Mat6 alpha = StvkConstraint::inverse_stiffness(lame) / V;
+  EXPECT_NEAR(0.5 * c.dot(alpha.inverse() * c), V * StVK::psi(F, lame), 1e-9 * V * StVK::psi(F, lame));
+  const Real cd = F.norm(), ch = F.determinant() - NeoHookean::gamma(lame);
+  const Real constraint_energy = 0.5 * cd * cd * lame.mu * V + 0.5 * ch * ch * lame.lambda * V;
+  const Real offset = V * (1.5 * lame.mu + lame.mu * lame.mu / (2 * lame.lambda));
+  EXPECT_NEAR(constraint_energy - offset, V * NeoHookean::psi(F, lame), 1e-9 * constraint_energy);
+}
