@@ -55,6 +55,7 @@ endif()
 # `taut run scenes/rope.json` read the same text.
 file(GLOB TAUT_SCENE_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scenes/*.json)
 list(SORT TAUT_SCENE_FILES)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${TAUT_SCENE_FILES})  # re-embed on edit
 set(TAUT_SCENE_ENTRIES "")
 foreach(f IN LISTS TAUT_SCENE_FILES)
   get_filename_component(n ${f} NAME_WE)
@@ -64,6 +65,10 @@ endforeach()
 configure_file(${PROJECT_SOURCE_DIR}/src/scene/builtin_scenes.cpp.in
   ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp @ONLY)
 target_sources(taut PRIVATE ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp)
+# Where built-in scenes find their mesh files (scenes/*.obj): the source tree; an installed
+# build reads them from share/taut/scenes.
+set(TAUT_SCENE_DIR "${PROJECT_SOURCE_DIR}/scenes" CACHE PATH "mesh files of the built-in scenes")
+target_compile_definitions(taut PRIVATE TAUT_SCENE_DIR="${TAUT_SCENE_DIR}")
 
 add_subdirectory(src)
 
@@ -85,6 +90,7 @@ include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 install(TARGETS taut EXPORT tautTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/taut DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY scenes/ DESTINATION ${CMAKE_INSTALL_DATADIR}/taut/scenes)
 install(EXPORT tautTargets NAMESPACE taut:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/taut)
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/tautConfigVersion.cmake
   COMPATIBILITY SameMajorVersion)

@@ -501,8 +501,9 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
 }
 
 SceneDesc load_scene(const std::string& file_or_name, const std::vector<std::string>& overrides) {
+  // Built-in scenes resolve their mesh files against the scenes/ folder they came from.
   for (const auto& b : builtin_scenes()) {
-    if (file_or_name == b.name) return parse_scene(b.json, "builtin:" + file_or_name, "", overrides);
+    if (file_or_name == b.name) return parse_scene(b.json, "builtin:" + file_or_name, TAUT_SCENE_DIR, overrides);
   }
   std::ifstream in(file_or_name, std::ios::binary);
   if (!in) {

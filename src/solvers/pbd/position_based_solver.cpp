@@ -225,6 +225,11 @@ IterationScheme parse_scheme(const std::string& name) {
 PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDesc& desc, const Model& model)
     : kind_(kind), scheme_(parse_scheme(desc.scheme)), relaxation_(desc.relaxation),
       primal_correction_(desc.primal_correction && kind == PositionBasedKind::xpbd), desc_(desc) {
+  if (kind == PositionBasedKind::pbd)
+    for (const auto& t : model.tets)
+      if (t.material == SolidMaterial::neo_hookean)
+        throw InputError("solver.name", "pbd projects constraints as hard, and neo-Hookean's pair cannot both hold "
+                                        "(|F| = 0 and det F = gamma); use xpbd, or a stvk/corotated material");
   const std::size_t n = model.particle_count();
   x_start_.resize(n);
   y_.resize(n);
@@ -319,6 +324,12 @@ void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
   std::fill(lambda_pin_.begin(), lambda_pin_.end(), Vec3::Zero());
   for (auto& l : lambda_tets_) std::fill(l.begin(), l.end(), Real(0));
   std::fill(lambda_volume_.begin(), lambda_volume_.end(), Real(0));
+  // Note: the neo-Hookean pair is not zero at rest (C_D = sqrt(3), C_H = 1 - gamma); from
+  // lambda = 0 it needs iterations to build the balancing multipliers, and plain XPBD diverges
+  // once (c h / dx)^2 exceeds ~1 (c = sqrt(mu / rho), the shear wave speed): use substeps.
+  // (Starting from the rest-balanced multipliers biases deformed equilibria by a force of the
+  // elastic force's order; adding their displacement is unstable in the same regime. Measured,
+  // docs/solvers.md.)
 }
 
 void PositionBasedSolver::iterate(const Model& model, std::vector<Vec3>& x, Real h, int threads) {
