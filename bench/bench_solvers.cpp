@@ -77,8 +77,35 @@ void BM_BendingKernel(benchmark::State& st) {
   st.counters["projections/s"] = benchmark::Counter(double(b.size()), benchmark::Counter::kIsIterationInvariantRate);
 }
 
+// One XPBD iteration over the tetrahedra of a 20 x 20 x 20-cell box (40 000 tets), per material
+// and scheme, in tetrahedron projections per second.
+void BM_TetIteration(benchmark::State& st, std::string material, std::string scheme) {
+  const taut::SceneDesc scene = taut::load_scene(
+      "jelly", {"objects.0.cells=[20,20,20]", "objects.0.material.model=\"" + material + "\"",
+                "solver.scheme=\"" + scheme + "\"", "colliders=[]"});
+  const taut::Model model = taut::build_model(scene);
+  auto base = taut::make_solver(scene.solver, model);
+  auto& pbs = dynamic_cast<taut::PositionBasedSolver&>(*base);
+  taut::State state = taut::initial_state(model);
+  taut::StepOptions options;
+  options.dt = scene.dt;
+  options.iterations = 1;
+  options.threads = 1;
+  for (int k = 0; k < 3; ++k) pbs.step(model, state, options);
+  for (auto _ : st) {
+    pbs.iterate(model, state.position, scene.dt, 1);
+    benchmark::ClobberMemory();
+  }
+  st.counters["tets/s"] = benchmark::Counter(double(model.tets[0].size()), benchmark::Counter::kIsIterationInvariantRate);
+}
+
 }  // namespace
 
+BENCHMARK_CAPTURE(BM_TetIteration, stvk_gauss_seidel, "stvk", "gauss-seidel")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TetIteration, neo_hookean_gauss_seidel, "neo-hookean", "gauss-seidel")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TetIteration, corotated_gauss_seidel, "corotated", "gauss-seidel")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TetIteration, neo_hookean_jacobi, "neo-hookean", "jacobi")->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TetIteration, neo_hookean_symmetric, "neo-hookean", "symmetric-gauss-seidel")->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Iteration, xpbd_gauss_seidel, "xpbd", "gauss-seidel")->Arg(32)->Arg(128)->Arg(512)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Iteration, xpbd_jacobi, "xpbd", "jacobi")->Arg(32)->Arg(128)->Arg(512)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Iteration, pbd_gauss_seidel, "pbd", "gauss-seidel")->Arg(32)->Arg(128)->Arg(512)->Unit(benchmark::kMicrosecond);

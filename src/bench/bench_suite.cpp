@@ -30,6 +30,16 @@ std::vector<BenchCase> default_bench_suite() {
                     "solver.scheme=\"colored-gauss-seidel\""};
   rope.frames = 120;
   suite.push_back(rope);
+  BenchCase beam;
+  beam.name = "tet beam (corotated)";
+  beam.scene = "beam";
+  beam.frames = 60;
+  suite.push_back(beam);
+  BenchCase jelly;
+  jelly.name = "tet jelly dropped (NH)";
+  jelly.scene = "jelly";
+  jelly.frames = 60;
+  suite.push_back(jelly);
   return suite;
 }
 
@@ -57,7 +67,8 @@ BenchResult run_bench_case(const BenchCase& bench, int threads) {
   BenchResult r;
   r.bench = bench;
   r.particles = model.particle_count();
-  r.constraints = model.distance.size() + model.bending.size() + model.pins.size();
+  r.constraints = model.distance.size() + model.bending.size() + model.pins.size() + model.volume.size();
+  for (const auto& t : model.tets) r.constraints += t.size();
   r.iterations = options.iterations;
   r.substeps = options.substeps;
   r.threads = threads > 0 ? threads : omp_get_max_threads();

@@ -4,6 +4,8 @@
 
 #include "solvers/newton/newton_solver.hpp"
 #include "solvers/pbd/position_based_solver.hpp"
+#include "solvers/projective/projective_solver.hpp"
+#include "solvers/quasi_newton/quasi_newton_solver.hpp"
 
 namespace taut {
 
@@ -12,6 +14,8 @@ std::vector<SolverInfo> solver_list() {
       {"pbd", "Position Based Dynamics (Mueller et al. 2007): hard projection, stiffness factor"},
       {"xpbd", "Extended PBD (Macklin et al. 2016): compliant constraints with multipliers"},
       {"newton", "Newton on the implicit-Euler incremental potential G: the ground truth"},
+      {"projective", "Projective dynamics (Bouaziz et al. 2014): local projections, prefactored global solve"},
+      {"quasi-newton", "L-BFGS on G with the projective-dynamics matrix as initial Hessian (Liu et al. 2017)"},
   };
 }
 
@@ -23,6 +27,8 @@ std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model) 
   if (desc.name == "pbd") return std::make_unique<PositionBasedSolver>(PositionBasedKind::pbd, desc, model);
   if (desc.name == "xpbd") return std::make_unique<PositionBasedSolver>(PositionBasedKind::xpbd, desc, model);
   if (desc.name == "newton") return std::make_unique<NewtonSolver>(desc, model);
+  if (desc.name == "projective") return std::make_unique<ProjectiveSolver>(desc, model);
+  if (desc.name == "quasi-newton") return std::make_unique<QuasiNewtonSolver>(desc, model);
   throw InputError("solver.name", "unknown solver '" + desc.name + "'");
 }
 

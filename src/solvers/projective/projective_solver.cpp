@@ -1,0 +1,137 @@
+#include "solvers/projective/projective_solver.hpp"
+
+#include <taut/error.hpp>
+
+#include "elements/tet.hpp"
+
+#include <omp.h>
+
+namespace taut {
+
+namespace {
+
+// The local step of one corotated tetrahedron: w_dev R + w_vol P with R = rotation_of(F) (the
+// energy's own polar decomposition) and P = U diag(s + c) V^T = F + c R, c = (3 - tr(R^T F))/3.
+Mat3 corotated_projection(const Mat3& F, Real w_dev, Real w_vol) {
+  const Mat3 R = elements::rotation_of(F);
+  if (w_vol <= 0) return w_dev * R;
+  const Real c = (3 - (R.transpose() * F).trace()) / 3;
+  return w_dev * R + w_vol * (F + c * R);
+}
+
+}  // namespace
+
+ProjectiveSolver::ProjectiveSolver(const SolverDesc& desc, const Model& model)
+    : potential_(model), system_(model, ProjectiveWeights{}) {
+  (void)desc;
+  std::string reason;
+  if (!potential_.is_energy(reason)) throw InputError("solver.name", "projective needs a scene that is all energy; this one has " + reason);
+  if (model.bending.size() > 0)
+    throw InputError("solver.name", "projective: dihedral bending is not of projective form and is not supported; "
+                                    "give the cloth \"bending\": \"none\", or use quasi-newton or newton");
+  if (model.volume.size() > 0)
+    throw InputError("solver.name", "projective: volume constraints (volume_compliance) are not supported; "
+                                    "use quasi-newton or newton");
+  for (const auto& t : model.tets)
+    if (t.material != SolidMaterial::corotated)
+      throw InputError("solver.name", std::string("projective: ") +
+                                          (t.material == SolidMaterial::stvk ? "stvk" : "neo-hookean") +
+                                          " tetrahedra are not of projective form (projective dynamics takes the "
+                                          "corotated material only); use quasi-newton or newton");
+  x_start_.resize(model.particle_count());
+  tet_projection_.resize(model.tets.size());
+  for (std::size_t b = 0; b < model.tets.size(); ++b) tet_projection_[b].resize(model.tets[b].size());
+  rhs0_.resize(system_.free_count(), 3);
+  rhs_.resize(system_.free_count(), 3);
+  solution_.resize(system_.free_count(), 3);
+  g_.resize(potential_.dofs());
+}
+
+StepReport ProjectiveSolver::step(const Model& model, State& state, const StepOptions& options) {
+  const int substeps = std::max(1, options.substeps);
+  const Real h = options.dt / substeps;
+  const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
+  system_.factor(h);
+  auto& x = state.position;
+  StepReport report;
+  for (int s = 0; s < substeps; ++s) {
+    // Predict: y, and the constant part of the global step's right-hand side,
+    // M y/h^2 + sum k target (pins) - (pinned particles' couplings).
+    potential_.set_step(state, h);
+    const auto& y = potential_.inertial_target();
+    for (std::size_t i = 0; i < x.size(); ++i) x_start_[i] = x[i];
+    for (std::size_t i = 0; i < x.size(); ++i)
+      if (const Index f = system_.free_index(Index(i)); f >= 0) rhs0_.row(f) = model.mass[i] / (h * h) * y[i].transpose();
+    for (std::size_t j = 0; j < model.pins.size(); ++j)
+      if (const Index f = system_.free_index(model.pins.particle[j]); f >= 0)
+        rhs0_.row(f) += model.pins.target[j].transpose() / model.pins.compliance[j];
+    system_.couple_pinned(model, x, rhs0_);
+    if (guess_ == InitialGuess::inertial_target) x = y;
+    if (observer_) observer_(0, x);
+    // Solve: local projections and the prefactored global step.
+    for (int it = 1; it <= options.iterations; ++it) {
+      iterate(model, x, threads);
+      if (observer_) observer_(it, x);
+    }
+    // Velocities.
+    for (std::size_t i = 0; i < x.size(); ++i)
+      state.velocity[i] = system_.free_index(Index(i)) < 0 ? Vec3::Zero() : Vec3((x[i] - x_start_[i]) / h);
+    state.time += h;
+    report.iterations = options.iterations;
+  }
+  return report;
+}
+
+void ProjectiveSolver::iterate(const Model& model, std::vector<Vec3>& x, int threads) {
+  rhs_ = rhs0_;
+  // Local step. Springs: p = l0 (x_a - x_b)/|x_a - x_b| (Liu et al. 2013, eq. 12).
+  const auto& d = model.distance;
+  for (std::size_t j = 0; j < d.size(); ++j) {
+    const Index a = d.particles[j][0], b = d.particles[j][1];
+    Vec3 e = x[a] - x[b];
+    const Real len = e.norm();
+    if (len > 0)
+      e /= len;
+    else  // coincident ends: any direction is a projection; take the rest direction
+      e = (model.rest_position[a] - model.rest_position[b]).normalized();
+    const Vec3 p = (d.rest_length[j] / d.compliance[j]) * e;
+    if (const Index f = system_.free_index(a); f >= 0) rhs_.row(f) += p.transpose();
+    if (const Index f = system_.free_index(b); f >= 0) rhs_.row(f) -= p.transpose();
+  }
+  // Tetrahedra (Bouaziz et al. 2014, sec. 5.3): each element independent, then gathered serially.
+  for (std::size_t bi = 0; bi < model.tets.size(); ++bi) {
+    const auto& t = model.tets[bi];
+    auto& P = tet_projection_[bi];
+    const auto n = std::ptrdiff_t(t.size());
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && n > 512)
+    for (std::ptrdiff_t j = 0; j < n; ++j) {
+      const auto& p = t.particles[std::size_t(j)];
+      const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, t.rest_inverse[std::size_t(j)]);
+      const Real V = t.rest_volume[std::size_t(j)];
+      P[std::size_t(j)] = corotated_projection(F, 2 * t.mu[std::size_t(j)] * V, 3 * t.lambda[std::size_t(j)] * V);
+    }
+    for (std::size_t j = 0; j < t.size(); ++j) {
+      const auto b = elements::shape_gradients(t.rest_inverse[j]);
+      for (int k = 0; k < 4; ++k)
+        if (const Index f = system_.free_index(t.particles[j][k]); f >= 0) rhs_.row(f) += (P[j] * b[k]).transpose();
+    }
+  }
+  // Global step.
+  system_.solve(rhs_, solution_);
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (const Index f = system_.free_index(Index(i)); f >= 0) x[i] = solution_.row(f).transpose();
+}
+
+void ProjectiveSolver::residuals(const Model& model, const State& state, StepReport& report) {
+  (void)model;
+  if (potential_.step_size() <= 0) return;  // no step yet
+  const Real g0 = std::sqrt([&] {
+    potential_.gradient(x_start_, g_);
+    return g_.squaredNorm();
+  }());
+  potential_.gradient(state.position, g_);
+  report.primal_residual = g_.norm();
+  report.constraint_residual = g0 > 0 ? report.primal_residual / g0 : 0;
+}
+
+}  // namespace taut
