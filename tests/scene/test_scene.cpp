@@ -1,1 +1,48 @@
+// Scene parsing through the API: JSON paths in errors, overrides, defaults.
+#include "test_util.hpp"
+
 #include <gtest/gtest.h>
+
+using namespace taut;
+
+namespace {
+std::string where_of(const std::string& json, const std::vector<std::string>& overrides = {}) {
+  try {
+    test::scene_from_json(json, overrides);
+  } catch (const InputError& e) {
+    return e.where();
+  }
+  return "no error";
+}
+const char* rope = R"({"type": "rope", "material": {"density": 0.1}})";
+}  // namespace
+
+TEST(Scene, ErrorsNameTheJsonPath) {
+  EXPECT_EQ(where_of(std::string(R"({"objects": [)") + rope + R"(, {"type": "cloth", "material": {"poisson": 0.7}}]})"),
+            "test.json:objects[1].material.poisson");
+  EXPECT_EQ(where_of(std::string(R"({"solver": {"iterations": 0}, "objects": [)") + rope + "]}"), "test.json:solver.iterations");
+  EXPECT_EQ(where_of(std::string(R"({"objects": [)") + rope + R"(], "gravity": [0, 1]})"), "test.json:gravity");
+  EXPECT_EQ(where_of(std::string(R"({"objects": [)") + rope + R"(], "colour": 1})"), "test.json:colour");
+  EXPECT_EQ(where_of(R"({"objects": [{"type": "rope",)"), "test.json:1:30");  // end of input, one past the last character
+}
+
+TEST(Scene, OverridesAreValidatedLikeTheFile) {
+  const std::string json = std::string(R"({"objects": [)") + rope + "]}";
+  const SceneDesc s = test::scene_from_json(json, {"solver.iterations=7", "objects.0.segments=3", "name=renamed"});
+  EXPECT_EQ(s.solver.iterations, 7);
+  EXPECT_EQ(s.objects[0].segments, 3);
+  EXPECT_EQ(s.name, "renamed");
+  EXPECT_EQ(where_of(json, {"objects.0.segments=-1"}), "test.json:objects[0].segments");
+  EXPECT_EQ(where_of(json, {"objects.3.segments=2"}), "--set objects.3.segments");
+}
+
+TEST(Scene, ClothGridAndMassesFollowTheScene) {
+  const Model m = build_model(test::scene_from_json(R"({"objects": [{"type": "cloth", "size": [2, 1],
+      "resolution": [5, 3], "material": {"density": 0.3}}]})"));
+  ASSERT_EQ(m.particle_count(), 15u);
+  double mass = 0;
+  for (double x : m.mass) mass += x;
+  EXPECT_NEAR(mass, 0.3 * 2 * 1, 1e-12);  // density per area times area
+  // 4 x 2 quads: 8 x 2 triangles, edges = 4*3 + 5*2 + 8 diagonals = 30, interior hinges = 30 - 12 boundary.
+  EXPECT_EQ(m.distance.size(), 30u);
+}
