@@ -12,6 +12,7 @@ packages=(
   libgtest-dev           # unit and physics tests (built with the project)
   libbenchmark-dev       # Google Benchmark programs under bench/
   libgmsh-dev            # Gmsh C++ API: tetrahedralises closed surfaces (docs/meshes.md)
+  gnuplot-nox            # taut compare draws its plots with gnuplot (docs/solvers.md)
 )
 if [ "${1:-}" = "--test" ]; then
   packages+=(

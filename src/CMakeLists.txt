@@ -29,3 +29,6 @@ find_path(GMSH_INCLUDE_DIR gmsh.h REQUIRED)
 target_sources(taut PRIVATE io/tet_mesh.cpp io/tetrahedralize.cpp)
 set_source_files_properties(io/tetrahedralize.cpp PROPERTIES INCLUDE_DIRECTORIES ${GMSH_INCLUDE_DIR})
 target_link_libraries(taut PRIVATE ${GMSH_LIB})
+
+# taut compare: every solver against the reference, step by step (include/taut/compare.hpp).
+target_sources(taut PRIVATE compare/compare.cpp)

@@ -13,6 +13,7 @@ add_executable(taut_tests
   io/test_obj.cpp
   io/test_frame_writers.cpp
   io/test_tet_mesh.cpp
+  compare/test_compare.cpp
 )
 # Tests reach internals (kernels, solver classes) through src/, on purpose and only here.
 target_include_directories(taut_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
@@ -24,6 +25,12 @@ gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_contract
   COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
           bash ${PROJECT_SOURCE_DIR}/tests/cli/test_cli.sh)
+
+# taut compare: files, plots, agreement with separate `taut run` calls, bad options.
+add_test(NAME cli_compare
+  COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
+          bash ${PROJECT_SOURCE_DIR}/tests/cli/test_compare.sh)
+set_tests_properties(cli_compare PROPERTIES TIMEOUT 300)
 
 add_executable(taut_no_allocation_test solvers/test_no_allocation.cpp)
 target_link_libraries(taut_no_allocation_test PRIVATE taut::taut taut_warnings)

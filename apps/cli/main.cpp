@@ -1,8 +1,10 @@
 // The `taut` command line (INTERFACE.md). Subcommands only parse and dispatch.
+#include <taut/compare.hpp>
 #include <taut/taut.hpp>
 
 #include <CLI/CLI.hpp>
 
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -11,6 +13,8 @@
 #include <iostream>
 #include <optional>
 #include <sstream>
+
+#include <unistd.h>
 
 namespace {
 
@@ -209,6 +213,92 @@ int cmd_tetmesh(const TetmeshArgs& a) {
   return 0;
 }
 
+struct CompareArgs {
+  std::string scene;
+  std::string solvers = "all";
+  std::string reference = "newton";
+  int frames = 10;
+  std::string iterations = "1,2,5,10,20,50,100";
+  std::optional<std::string> out;
+  std::optional<int> threads;
+  std::vector<std::string> sets;
+  bool quiet = false;
+};
+
+// "5,20,200" -> {5, 20, 200}: every item a positive integer, nothing else.
+std::vector<int> parse_iterations(const std::string& list) {
+  std::vector<int> out;
+  for (const auto& item : split_list(list)) {
+    int k = 0;
+    const auto [end, ec] = std::from_chars(item.data(), item.data() + item.size(), k);
+    if (ec != std::errc() || end != item.data() + item.size() || k < 1)
+      throw taut::InputError("--iterations", "'" + item + "' is not a positive integer (give a comma list like 5,20,200)");
+    out.push_back(k);
+  }
+  if (out.empty()) throw taut::InputError("--iterations", "give at least one iteration count (a comma list like 5,20,200)");
+  return out;
+}
+
+// `taut compare SCENE`: every solver against the reference, step by step (docs/solvers.md).
+int cmd_compare(const CompareArgs& a) {
+  if (a.out && std::filesystem::exists(*a.out) && !std::filesystem::is_directory(*a.out))
+    throw taut::InputError("--out " + *a.out, "exists and is not a directory");
+  taut::CompareOptions options;
+  options.scene = a.scene;
+  options.overrides = a.sets;
+  options.solvers = split_list(a.solvers);
+  if (options.solvers.empty()) throw taut::InputError("--solvers", "give at least one solver name (or all)");
+  options.reference = a.reference;
+  options.frames = a.frames;
+  options.iterations = parse_iterations(a.iterations);
+  options.threads = a.threads.value_or(0);
+  bool progress_shown = false;
+  if (!a.quiet && isatty(fileno(stderr)))  // a progress line rewritten in place: terminals only
+    options.progress = [&](const std::string& what) {
+      std::fprintf(stderr, "\r\033[Ktaut: compare: %s", what.c_str());
+      std::fflush(stderr);
+      progress_shown = true;
+    };
+  const taut::CompareResult result = taut::run_compare(options);
+  if (progress_shown) std::fprintf(stderr, "\r\033[K");
+  const std::string dir = a.out ? *a.out : "out/" + result.scene.name + "/compare";
+  const std::string plot_warning = taut::write_compare(result, dir);
+  for (const auto& w : result.warnings) std::fprintf(stderr, "taut: warning: compare: %s\n", w.c_str());
+  if (!plot_warning.empty()) std::fprintf(stderr, "taut: warning: compare: %s\n", plot_warning.c_str());
+  if (a.quiet) return 0;
+  for (const auto& n : result.notes) std::printf("taut: compare: note: %s\n", n.c_str());
+  std::printf("taut: compare: %s: %d frame(s) of dt %.6g s, reference %s (at most %d iterations, tolerance %.3g)\n",
+              result.scene.name.c_str(), result.scene.frames, result.scene.dt, result.reference.c_str(),
+              result.scene.solver.iterations, result.scene.solver.tolerance);
+  const auto summary = taut::compare_summary(result);
+  std::printf("%-20s %6s %12s %14s %14s\n", "solver", "iters", "median ms", "rel_error", "|grad G|");
+  for (const auto& s : summary) {
+    auto num = [](const std::optional<double>& v, const char* fmt) {
+      char buf[32];
+      if (!v) return std::string("-");
+      std::snprintf(buf, sizeof buf, fmt, *v);
+      return std::string(buf);
+    };
+    std::printf("%-20s %6d %12s %14s %14s%s\n", s.solver.c_str(), s.iterations, num(s.median_wall_ms, "%.4g").c_str(),
+                num(s.median_rel_error, "%.3e").c_str(), num(s.median_grad_norm, "%.3e").c_str(),
+                s.failed_frames ? (" (" + std::to_string(s.failed_frames) + " frame(s) failed)").c_str() : "");
+  }
+  std::printf("fewest iterations to a median relative error of 1%% / 0.01%%:\n");
+  const auto reach = taut::compare_thresholds(summary, {1e-2, 1e-4});
+  for (std::size_t i = 0; i + 1 < reach.size(); i += 2) {
+    auto cell = [&](const taut::CompareThreshold& t) {
+      char buf[64];
+      if (!t.iterations) std::snprintf(buf, sizeof buf, "not within %d", result.iterations.back());
+      else std::snprintf(buf, sizeof buf, "%d (%.4g ms)", *t.iterations, t.wall_ms.value_or(0));
+      return std::string(buf);
+    };
+    std::printf("  %-20s %-24s %s\n", reach[i].solver.c_str(), cell(reach[i]).c_str(), cell(reach[i + 1]).c_str());
+  }
+  std::printf("taut: compare: -> %s/ (compare.csv, summary.csv, reference.csv, plots.gp%s)\n", dir.c_str(),
+              plot_warning.empty() ? ", error_vs_iterations.png, error_vs_time.png" : "");
+  return 0;
+}
+
 int cmd_scenes() {
   for (const auto& s : taut::list_builtin_scenes()) std::printf("%-16s %s\n", s.name.c_str(), s.description.c_str());
   return 0;
@@ -249,6 +339,22 @@ int main(int argc, char** argv) {
   tetmesh_cmd->add_option("in", tetmesh.in, "closed triangle surface (.obj) or tetrahedral mesh (.msh, .node, .ele)")->required();
   tetmesh_cmd->add_option("out", tetmesh.out, "output mesh: .msh (Gmsh ASCII 4.1) or .node (TetGen .node + .ele)")->required();
   tetmesh_cmd->add_option("--max-edge", tetmesh.max_edge, "target tetrahedron edge length (default: bounding-box diagonal / 10)");
+  CompareArgs compare;
+  CLI::App* compare_cmd = app.add_subcommand(
+      "compare", "measure solvers against a reference (newton) step by step: CSV and log-log plots (docs/solvers.md)");
+  compare_cmd->add_option("scene", compare.scene, "scene file or built-in scene name")->required();
+  std::string solvers_help = "comma list of solvers to compare; all (default): those that accept the scene; -NAME leaves one out of all; available:";
+  for (const auto& s : taut::solver_list()) solvers_help += " " + s.name;
+  compare_cmd->add_option("--solvers", compare.solvers, solvers_help);
+  compare_cmd->add_option("--reference", compare.reference,
+                          "ground-truth solver (default newton; its iterations and tolerance come from the scene: "
+                          "--set solver.iterations=..., --set solver.tolerance=...)");
+  compare_cmd->add_option("--frames", compare.frames, "frames measured (default 10): each one step from the reference's state");
+  compare_cmd->add_option("--iterations", compare.iterations, "comma list of iteration budgets (default 1,2,5,10,20,50,100)");
+  compare_cmd->add_option("--out", compare.out, "write compare.csv, the plots and more here (default: out/<scene name>/compare/)");
+  compare_cmd->add_option("--threads", compare.threads, "worker threads (default: all cores)");
+  compare_cmd->add_option("--set", compare.sets, "override a scene field: PATH=VALUE (repeatable)");
+  compare_cmd->add_flag("--quiet", compare.quiet, "no progress output and no table (warnings still go to stderr)");
   BenchArgs bench;
   CLI::App* bench_cmd = app.add_subcommand("bench", "run the fixed benchmark suite and print a table");
   bench_cmd->add_option("--json", bench.json, "also write the results as JSON here");
@@ -273,6 +379,7 @@ int main(int argc, char** argv) {
     if (scenes_cmd->parsed()) return cmd_scenes();
     if (tetmesh_cmd->parsed()) return cmd_tetmesh(tetmesh);
     if (bench_cmd->parsed()) return cmd_bench(bench);
+    if (compare_cmd->parsed()) return cmd_compare(compare);
   } catch (const taut::InputError& e) {
     return error_exit(e.where(), e.message(), 2);
   } catch (const std::filesystem::filesystem_error& e) {

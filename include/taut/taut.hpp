@@ -12,3 +12,4 @@
 #include <taut/types.hpp>
 #include <taut/version.hpp>
 #include <taut/bench.hpp>
+#include <taut/compare.hpp>

@@ -1,0 +1,144 @@
+// taut compare (include/taut/compare.hpp): the measurements themselves, on a small compliant
+// rope, and the validation that precedes them.
+#include <taut/compare.hpp>
+#include <taut/taut.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+
+namespace taut {
+namespace {
+
+CompareOptions small_rope(std::vector<std::string> solvers, std::vector<int> iterations) {
+  CompareOptions o;
+  o.scene = "rope";
+  o.overrides = {"objects.0.segments=8"};
+  o.solvers = std::move(solvers);
+  o.iterations = std::move(iterations);
+  o.frames = 3;
+  return o;
+}
+
+const CompareRow& row_of(const CompareResult& r, const std::string& solver, int k, int frame) {
+  for (const auto& row : r.rows)
+    if (row.solver == solver && row.iterations == k && row.frame == frame) return row;
+  throw std::runtime_error("no row " + solver + " " + std::to_string(k) + " " + std::to_string(frame));
+}
+
+TEST(Compare, XpbdErrorDecreasesWithIterations) {
+  const CompareResult r = run_compare(small_rope({"xpbd"}, {5, 20, 200}));
+  ASSERT_EQ(r.rows.size(), 9u);
+  EXPECT_EQ(r.scene.solver.substeps, 1);  // the rope scene's 2 substeps are overridden
+  for (int f = 1; f <= 3; ++f) {
+    const CompareRow& a = row_of(r, "xpbd", 5, f);
+    const CompareRow& b = row_of(r, "xpbd", 20, f);
+    const CompareRow& c = row_of(r, "xpbd", 200, f);
+    ASSERT_TRUE(a.rel_error && b.rel_error && c.rel_error);
+    EXPECT_LT(*b.rel_error, *a.rel_error) << "frame " << f;
+    EXPECT_LT(*c.rel_error, 0.5 * *a.rel_error) << "frame " << f;
+    EXPECT_LT(*c.grad_norm, *a.grad_norm) << "frame " << f;
+    EXPECT_GT(a.wall_ms, 0.0);
+  }
+}
+
+TEST(Compare, ReferenceAgainstItselfIsExact) {
+  // The rope scene says 20 iterations: the compared newton gets the same budget and tolerance.
+  const CompareResult r = run_compare(small_rope({"newton"}, {20}));
+  const Model model = build_model(r.scene);
+  IncrementalPotential G(model);
+  ASSERT_EQ(r.rows.size(), 3u);
+  for (const auto& row : r.rows) {
+    ASSERT_TRUE(row.rel_error && row.grad_norm && row.G);
+    EXPECT_LT(*row.rel_error, 1e-9) << "frame " << row.frame;
+    const State& start = r.reference_states.at(std::size_t(row.frame - 1));
+    G.set_step(start, r.scene.dt);
+    const double g0 = G.gradient_norm(start.position);
+    EXPECT_LE(*row.grad_norm, 1e-8 * g0) << "frame " << row.frame;
+    const auto& ref = r.reference_frames.at(std::size_t(row.frame - 1));
+    ASSERT_TRUE(ref.relative_gradient.has_value());
+    EXPECT_LE(*ref.relative_gradient, r.scene.solver.tolerance);
+  }
+  EXPECT_TRUE(r.warnings.empty()) << r.warnings.front();
+}
+
+TEST(Compare, ReferenceMinimisesG) {
+  // Every registered solver that takes the scene, at small and large budgets: none gets below
+  // the reference's G of the same frame (x* minimises G).
+  const CompareResult r = run_compare(small_rope({"all"}, {1, 5, 50}));
+  ASSERT_GE(r.solvers.size(), 3u);  // pbd, xpbd, newton at least
+  std::size_t checked = 0;
+  for (const auto& row : r.rows) {
+    if (!row.G) continue;
+    const auto& ref = r.reference_frames.at(std::size_t(row.frame - 1));
+    ASSERT_TRUE(ref.G.has_value());
+    EXPECT_LE(*ref.G, *row.G + 1e-12 * std::abs(*ref.G)) << row.solver << " k=" << row.iterations << " frame " << row.frame;
+    ++checked;
+  }
+  EXPECT_GE(checked, 3 * 3 * 3u);
+}
+
+TEST(Compare, SummaryAndThresholds) {
+  const CompareResult r = run_compare(small_rope({"xpbd", "newton"}, {200, 5}));
+  EXPECT_EQ(r.iterations, (std::vector<int>{5, 200}));  // sorted
+  const auto summary = compare_summary(r);
+  ASSERT_EQ(summary.size(), 4u);
+  for (const auto& s : summary) {
+    EXPECT_EQ(s.failed_frames, 0);
+    ASSERT_TRUE(s.median_rel_error && s.median_wall_ms);
+  }
+  const auto reach = compare_thresholds(summary, {1e-2, 1e-12});
+  ASSERT_EQ(reach.size(), 4u);
+  EXPECT_EQ(reach[2].solver, "newton");
+  ASSERT_TRUE(reach[2].iterations.has_value());
+  const std::string csv = compare_csv(r);
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), "solver,iterations,frame,wall_ms,rel_error,grad_norm,G,max_violation");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 1 + 2 * 2 * 3);
+  EXPECT_EQ(csv.find("nan"), std::string::npos);
+  const std::string gp = compare_gnuplot_script(r);
+  EXPECT_NE(gp.find("error_vs_iterations.png"), std::string::npos);
+  EXPECT_NE(gp.find("error_vs_time.png"), std::string::npos);
+  EXPECT_NE(gp.find("'xpbd'"), std::string::npos);
+}
+
+TEST(Compare, AllAndExclusions) {
+  const CompareResult r = run_compare(small_rope({"all", "-newton"}, {2}));
+  EXPECT_EQ(std::count(r.solvers.begin(), r.solvers.end(), "newton"), 0);
+  EXPECT_EQ(std::count(r.solvers.begin(), r.solvers.end(), "xpbd"), 1);
+  const CompareResult q = run_compare(small_rope({"-pbd"}, {2}));
+  EXPECT_EQ(std::count(q.solvers.begin(), q.solvers.end(), "pbd"), 0);
+  EXPECT_EQ(std::count(q.solvers.begin(), q.solvers.end(), "newton"), 1);
+}
+
+// Runs `options` expecting an InputError whose `where` and message contain the given texts.
+void expect_input_error(const CompareOptions& options, const std::string& where, const std::string& text) {
+  try {
+    run_compare(options);
+    ADD_FAILURE() << "no InputError (expected " << where << ": ..." << text << "...)";
+  } catch (const InputError& e) {
+    EXPECT_NE(e.where().find(where), std::string::npos) << e.what();
+    EXPECT_NE(e.message().find(text), std::string::npos) << e.what();
+  }
+}
+
+TEST(Compare, Validation) {
+  expect_input_error(small_rope({"xpbd", "nope"}, {5}), "--solvers", "available: pbd, xpbd");
+  expect_input_error(small_rope({"xpbd"}, {5, 0}), "--iterations", "positive");
+  auto o = small_rope({"xpbd"}, {5});
+  o.frames = 0;
+  expect_input_error(o, "--frames", ">= 1");
+  o = small_rope({"xpbd"}, {5});
+  o.reference = "nope";
+  expect_input_error(o, "--reference", "available");
+  o = small_rope({"xpbd"}, {5});
+  o.overrides.push_back("solver.substeps=3");
+  expect_input_error(o, "solver.substeps", "substeps 1");
+  // A hard (inextensible) rope: Newton cannot be the ground truth; the message says what to do.
+  o = small_rope({"xpbd"}, {5});
+  o.overrides.push_back(R"(objects.0.material={"density": 0.1})");  // no young: inextensible
+  expect_input_error(o, "--reference newton", "compliance");
+}
+
+}  // namespace
+}  // namespace taut
