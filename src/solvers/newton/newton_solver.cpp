@@ -45,13 +45,20 @@ StepReport NewtonSolver::step(const Model& model, State& state, const StepOption
       // Backtracking line search on G (Armijo, c = 1e-4).
       const Real slope = g_.dot(d_);
       Real step = 1;
+      bool decreased = false;
       for (int ls = 0; ls < 40; ++ls, step *= Real(0.5)) {
         for (std::size_t i = 0; i < x.size(); ++i) {
           const Index k = potential_.dof(Index(i));
           trial_[i] = k < 0 ? x[i] : Vec3(x[i] + step * d_.segment<3>(k));
         }
-        if (potential_.value(trial_) <= G + Real(1e-4) * step * slope || step < 1e-12) break;
+        if (potential_.value(trial_) <= G + Real(1e-4) * step * slope) {
+          decreased = true;
+          break;
+        }
       }
+      // No decrease even at tiny steps: G is at its round-off floor; further iterations would
+      // only repeat the factorisation and the line search.
+      if (!decreased) break;
       x.swap(trial_);
       G = potential_.hessian(x, g_, triplets_);
     }
