@@ -197,6 +197,42 @@ TEST(QuasiNewton, FewerIterationsThanProjectiveOnSprings) {
   EXPECT_LT(nq, np);
 }
 
+// Both solvers start a substep from whichever of x_n and y has the lower G (docs/solvers.md,
+// "Start point"): y for a rope falling from rest, x_n for the cloth hanging near equilibrium.
+TEST(Projective, StartsFromTheLowerPotentialOfPreviousPositionAndInertialTarget) {
+  const char* rope = R"({"dt": 0.016666666666666666, "objects": [{"type": "rope", "start": [0, 2, 0], "end": [1, 2, 0],
+    "segments": 20, "material": {"density": 0.1, "young": 1e5, "radius": 0.005}, "pin": {"indices": [0]}}]})";
+  std::vector<bool> from_y;
+  for (auto [json, frames] : {std::pair<const char*, int>{rope, 0}, {spring_cloth, 10}}) {
+    const SceneDesc scene = test::scene_from_json(json);
+    const Model model = build_model(scene);
+    const State start = moving_state(model, scene, frames);
+    IncrementalPotential G(model);
+    G.set_step(start, scene.dt);
+    const Real G_x = G.value(start.position), G_y = G.value(G.inertial_target());
+    ASSERT_NE(G_x, G_y);
+    from_y.push_back(G_y < G_x);
+    auto check = [&](auto& solver) {
+      Real G0 = 0;
+      solver.set_observer([&](int k, const std::vector<Vec3>& x) {
+        if (k == 0) G0 = G.value(x);
+      });
+      State s = start;
+      StepOptions options;
+      options.dt = scene.dt;
+      options.iterations = 1;
+      solver.step(model, s, options);
+      EXPECT_EQ(G0, std::min(G_x, G_y)) << solver.name() << " " << json;
+    };
+    ProjectiveSolver pd(scene.solver, model);
+    QuasiNewtonSolver qn(scene.solver, model);
+    check(pd);
+    check(qn);
+  }
+  EXPECT_TRUE(from_y[0]) << "the falling rope starts from y";
+  EXPECT_FALSE(from_y[1]) << "the hanging cloth starts from x_n";
+}
+
 // Energies that are not of projective form are refused, not ignored.
 TEST(Projective, RefusesEnergiesNotOfProjectiveForm) {
   auto refuses = [](const std::string& json, const std::string& name) {

@@ -66,7 +66,9 @@ StepReport ProjectiveSolver::step(const Model& model, State& state, const StepOp
       if (const Index f = system_.free_index(model.pins.particle[j]); f >= 0)
         rhs0_.row(f) += model.pins.target[j].transpose() / model.pins.compliance[j];
     system_.couple_pinned(model, x, rhs0_);
-    if (guess_ == InitialGuess::inertial_target) x = y;
+    if (guess_ == InitialGuess::inertial_target ||
+        (guess_ == InitialGuess::lower_potential && potential_.gradient(y, g_) < potential_.gradient(x, g_)))
+      x = y;
     if (observer_) observer_(0, x);
     // Solve: local projections and the prefactored global step.
     for (int it = 1; it <= options.iterations; ++it) {

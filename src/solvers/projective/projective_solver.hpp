@@ -13,8 +13,10 @@
 //     (F = U diag(s) V^T with rotations U, V and signed singular values s, sum s = tr(R^T F)):
 //     the nearest matrix whose signed singular values sum to 3, and 3 lambda V/2 |F - P|^2 =
 //     lambda V/2 tr(R^T F - I)^2, corotated's volume term.
-// Not of projective form, refused at construction (InputError naming solver.name): dihedral
-// bending, StVK and neo-Hookean tetrahedra, volume constraints, hard constraints, colliders.
+// Each substep starts from whichever of x_n and y has the lower G (docs/solvers.md, "Start
+// point"). Not of projective form, refused at construction (InputError naming solver.name):
+// dihedral bending, StVK and neo-Hookean tetrahedra, volume constraints, hard constraints,
+// colliders.
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 #include <taut/solver.hpp>
@@ -47,7 +49,7 @@ class ProjectiveSolver final : public Solver {
 
   IncrementalPotential potential_;
   ProjectiveSystem system_;
-  InitialGuess guess_ = InitialGuess::previous_position;
+  InitialGuess guess_ = InitialGuess::lower_potential;
   std::function<void(int, const std::vector<Vec3>&)> observer_;
   // Scratch, sized once.
   std::vector<Vec3> x_start_;

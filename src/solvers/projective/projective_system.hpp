@@ -23,8 +23,8 @@ struct ProjectiveWeights {
   bool volume = false;  // volume constraints (C = det F - 1) with weight 1/alpha
 };
 
-/// Where a substep's iterations start.
-enum class InitialGuess { previous_position, inertial_target };
+/// Where a substep's iterations start: x_n, y, or whichever of the two has the lower G.
+enum class InitialGuess { previous_position, inertial_target, lower_potential };
 
 class ProjectiveSystem {
  public:

@@ -49,10 +49,14 @@ StepReport QuasiNewtonSolver::step(const Model& model, State& state, const StepO
     int evaluations = 1;
     // The tolerance's scale: the net force at x_n (as Newton), whatever the start.
     const Real g0 = std::max(g_.norm(), Real(1e-300));
-    if (guess_ == InitialGuess::inertial_target) {
-      x = potential_.inertial_target();
-      G = potential_.gradient(x, g_);
+    if (guess_ != InitialGuess::previous_position) {
+      const Real G_y = potential_.gradient(potential_.inertial_target(), g_trial_);
       ++evaluations;
+      if (guess_ == InitialGuess::inertial_target || G_y < G) {
+        x = potential_.inertial_target();
+        G = G_y;
+        g_.swap(g_trial_);
+      }
     }
     if (observer_) observer_(0, x);
     int stored = 0, newest = -1, it = 0;

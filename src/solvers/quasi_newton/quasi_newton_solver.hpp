@@ -8,9 +8,10 @@
 // two-loop recursion (Nocedal & Wright, algorithm 7.4), and a backtracking Armijo line search on
 // G. Weights: springs and pins k = 1/alpha, tetrahedra (2 mu + lambda) V, volume constraints
 // 1/alpha; bending is left out of S (L-BFGS learns it from gradients). With an empty history
-// the step is PD's x <- x - S^-1 grad G. Stops when |grad G| <= tolerance |grad G(x_n)| or
-// after `iterations` updates per substep. Hard constraints and colliders are refused
-// (InputError naming solver.name), as for Newton.
+// the step is PD's x <- x - S^-1 grad G. Each substep starts from whichever of x_n and y has
+// the lower G, and stops when |grad G| <= tolerance |grad G(x_n)| or after `iterations`
+// updates. Hard constraints and colliders are refused (InputError naming solver.name), as for
+// Newton.
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 #include <taut/solver.hpp>
@@ -46,7 +47,7 @@ class QuasiNewtonSolver final : public Solver {
   int history_;
   IncrementalPotential potential_;
   ProjectiveSystem system_;
-  InitialGuess guess_ = InitialGuess::previous_position;
+  InitialGuess guess_ = InitialGuess::lower_potential;
   std::function<void(int, const std::vector<Vec3>&)> observer_;
   // Scratch, sized once.
   std::vector<Vec3> x_start_, trial_;
