@@ -37,6 +37,15 @@ std::map<std::string, std::size_t> color_counts(const Model& model) {
   return c;
 }
 
+StepOptions step_options(const SceneDesc& scene, int threads) {
+  StepOptions step;
+  step.dt = scene.dt;
+  step.substeps = scene.solver.substeps;
+  step.iterations = scene.solver.iterations;
+  step.threads = threads;
+  return step;
+}
+
 namespace {
 
 // One writer per requested format, each name once. Unknown names fail here, before anything
@@ -81,11 +90,7 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
     throw InputError(scene.source + ":" + e.where(), e.message());
   }
 
-  StepOptions step;
-  step.dt = scene.dt;
-  step.substeps = scene.solver.substeps;
-  step.iterations = scene.solver.iterations;
-  step.threads = options.threads > 0 ? options.threads : omp_get_max_threads();
+  const StepOptions step = step_options(scene, options.threads > 0 ? options.threads : omp_get_max_threads());
 
   info.scene = scene.name;
   info.solver = scene.solver;

@@ -17,10 +17,7 @@ State simulate(const SceneDesc& scene, F&& each) {
   const Model model = build_model(scene);
   auto solver = make_solver(scene.solver, model);
   State state = initial_state(model);
-  StepOptions options;
-  options.dt = scene.dt;
-  options.substeps = scene.solver.substeps;
-  options.iterations = scene.solver.iterations;
+  const StepOptions options = step_options(scene);
   for (int f = 1; f <= scene.frames; ++f) {
     solver->step(model, state, options);
     state.frame = f;

@@ -37,6 +37,10 @@ struct RunOptions {
   std::function<void(const State&, const FrameDiagnostics&)> on_frame;
 };
 
+/// A scene's step options: dt, substeps and iterations from its solver block; `threads` as given
+/// (0: all cores).
+StepOptions step_options(const SceneDesc& scene, int threads = 0);
+
 /// Constraint counts by type, for stats and benchmarks.
 std::map<std::string, std::size_t> constraint_counts(const Model& model);
 /// Colours (parallel groups) per batch.

@@ -48,11 +48,7 @@ BenchResult run_bench_case(const BenchCase& bench, int threads) {
   const Model model = build_model(scene);
   auto solver = make_solver(scene.solver, model);
   State state = initial_state(model);
-  StepOptions options;
-  options.dt = scene.dt;
-  options.substeps = scene.solver.substeps;
-  options.iterations = scene.solver.iterations;
-  options.threads = threads;
+  const StepOptions options = step_options(scene, threads);
   std::vector<double> ms;
   StepReport report;
   for (int f = 1; f <= bench.frames; ++f) {
