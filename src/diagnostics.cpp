@@ -5,6 +5,7 @@
 #include "collision/contacts.hpp"
 #include "elements/bending.hpp"
 #include "elements/distance.hpp"
+#include "elements/membrane.hpp"
 #include "elements/pin.hpp"
 #include "elements/tet_constraints.hpp"
 
@@ -34,6 +35,12 @@ Real elastic_energy(const Model& model, const std::vector<Vec3>& x) {
   }
   for (std::size_t j = 0; j < model.pins.size(); ++j)
     e += Pin::value(x[model.pins.particle[j]], model.pins.target[j]).squaredNorm() / (2 * model.pins.compliance[j]);
+  const auto& mb = model.membranes;
+  for (std::size_t j = 0; j < mb.size(); ++j) {
+    const auto& p = mb.particles[j];
+    e += elements::Membrane::energy({x[p[0]], x[p[1]], x[p[2]]}, elements::Membrane::rest_matrix(mb.rest_inverse[j]),
+                                    mb.measure[j], {mb.mu[j], mb.lambda[j]});
+  }
   // Solids: V psi(F) of their material (src/elements/tet.hpp), the same energy their constraints encode.
   for (const auto& t : model.tets)
     for (std::size_t j = 0; j < t.size(); ++j) {

@@ -3,6 +3,7 @@
 
 #include "elements/bending.hpp"
 #include "elements/distance.hpp"
+#include "elements/membrane.hpp"
 #include "elements/tet.hpp"
 #include "elements/tet_constraints.hpp"
 
@@ -122,6 +123,22 @@ Real IncrementalPotential::assemble(const std::vector<Vec3>& x, Eigen::VectorXd*
     energy += Real(0.5) * k * c.squaredNorm();
     add_grad(i, k * c);
     if (hessian) add_block(i, i, k * Mat3::Identity());
+  }
+  // Membranes: A t psi(F), its gradient and PSD-projected Hessian.
+  const auto& mb = model.membranes;
+  for (std::size_t j = 0; j < mb.size(); ++j) {
+    const auto& p = mb.particles[j];
+    const std::array<Vec3, 3> xe{x[p[0]], x[p[1]], x[p[2]]};
+    const elements::Mat2 B = elements::Membrane::rest_matrix(mb.rest_inverse[j]);
+    const elements::Lame l{mb.mu[j], mb.lambda[j]};
+    energy += elements::Membrane::energy(xe, B, mb.measure[j], l);
+    const elements::Vec9 ge = elements::Membrane::gradient(xe, B, mb.measure[j], l);
+    for (int a = 0; a < 3; ++a) add_grad(p[a], ge.segment<3>(3 * a));
+    if (hessian) {
+      const elements::Mat9 He = elements::project_psd(elements::Membrane::hessian(xe, B, mb.measure[j], l));
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) add_block(p[a], p[b], He.block<3, 3>(3 * a, 3 * b));
+    }
   }
   // Tetrahedra: V psi(F), its gradient and the PSD-projected Hessian of its material.
   for (const auto& t : model.tets) {

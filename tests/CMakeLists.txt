@@ -4,10 +4,12 @@ include(GoogleTest)
 add_executable(taut_tests
   elements/test_gradients.cpp
   elements/test_tet.cpp
+  elements/test_membrane.cpp
   solvers/test_projection.cpp
   solvers/test_physics.cpp
   solvers/test_schemes.cpp
   solvers/test_solids.cpp
+  solvers/test_membrane_cloth.cpp
   solvers/test_projective.cpp
   scene/test_scene.cpp
   io/test_obj.cpp

@@ -63,6 +63,22 @@ struct TetBatch {
   std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
 };
 
+/// Triangle membranes, St. Venant-Kirchhoff in plane stress (src/elements/membrane.hpp): the
+/// cloth alternative to stretch springs. Per element: B = Dm^-1 in the rest triangle's frame,
+/// measure = rest area x thickness (m^3), plane-stress Lame parameters. XPBD projects
+/// C = (e00, e11, 2 e01) as one block with alpha = (A t K)^-1.
+struct MembraneBatch {
+  std::vector<std::array<Index, 3>> particles;         // (n x 3)
+  std::vector<std::array<Real, 4>> rest_inverse;       // (n) Dm^-1, column-major 2 x 2
+  std::vector<Real> measure;                           // (n) A t, m^3
+  std::vector<Real> mu, lambda;                        // (n) Pa, lambda = Y nu / (1 - nu^2)
+  std::vector<Real> pbd_stiffness;                     // (n) PBD factor k (the cloth's stretch k)
+  std::vector<Index> color_begin;
+  bool has_overflow = false;
+  std::size_t size() const { return particles.size(); }
+  std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
+};
+
 /// Volume preservation, C = det F - 1 per tetrahedron, compliance alpha = volume_compliance / V.
 struct VolumeBatch {
   std::vector<std::array<Index, 4>> particles;
@@ -104,6 +120,7 @@ struct Model {
   DistanceBatch distance;
   BendingBatch bending;
   PinBatch pins;
+  MembraneBatch membranes;
   std::vector<TetBatch> tets;  // one batch per solid material in use
   VolumeBatch volume;
   std::vector<Collider> colliders;

@@ -19,6 +19,9 @@ struct MaterialDesc {
   std::optional<Real> stretch_compliance;  // m/N, for C = |x_i - x_j| - rest_length
   std::optional<Real> bend_compliance;     // 1/(N m), for C = theta - theta_rest
   Real pbd_stretch_stiffness = 1.0;        // PBD stiffness factor k in [0, 1] (Mueller 2007)
+  // Cloth/mesh stretch: springs on the edges (false) or St. Venant-Kirchhoff triangle
+  // membranes with young, poisson, thickness (true; scene key "stretch": "membrane").
+  bool membrane = false;
   // Solids (box, tetrahedral meshes).
   std::string model = "neo-hookean";        // stvk | neo-hookean | corotated
   std::optional<Real> volume_compliance;    // 1/Pa: adds C = det F - 1, alpha = this / V; 0 = hard

@@ -182,9 +182,10 @@ struct TetElement {
 
 /// The nearest positive semi-definite matrix: negative eigenvalues clamped to zero (Teran et al.
 /// 2005 do it per element; Newton then has a descent direction).
-inline Mat12 project_psd(const Mat12& H) {
-  Eigen::SelfAdjointEigenSolver<Mat12> eig(H);
-  const Eigen::Matrix<Real, 12, 1> d = eig.eigenvalues().cwiseMax(Real(0));
+template <int N>
+Eigen::Matrix<Real, N, N> project_psd(const Eigen::Matrix<Real, N, N>& H) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Real, N, N>> eig(H);
+  const Eigen::Matrix<Real, N, 1> d = eig.eigenvalues().cwiseMax(Real(0));
   return eig.eigenvectors() * d.asDiagonal() * eig.eigenvectors().transpose();
 }
 

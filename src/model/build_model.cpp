@@ -11,6 +11,7 @@
 #include <taut/state.hpp>
 
 #include "elements/bending.hpp"
+#include "elements/membrane.hpp"
 #include "elements/tet.hpp"
 #include "model/coloring.hpp"
 #include "model/mesh_topology.hpp"
@@ -186,6 +187,16 @@ void prepare_batches(Model& model) {
     permute(model.bending.rest_angle, order);
     permute(model.bending.compliance, order);
     permute(model.bending.pbd_stiffness, order);
+  }
+  {
+    auto& t = model.membranes;
+    const auto order = color_constraints(t.particles, model.particle_count(), t.color_begin, t.has_overflow);
+    permute(t.particles, order);
+    permute(t.rest_inverse, order);
+    permute(t.measure, order);
+    permute(t.mu, order);
+    permute(t.lambda, order);
+    permute(t.pbd_stiffness, order);
   }
   for (auto& t : model.tets) {
     const auto order = color_constraints(t.particles, model.particle_count(), t.color_begin, t.has_overflow);
@@ -398,7 +409,27 @@ Model build_model(const SceneDesc& scene) {
       }
     } else {
       const SurfaceTopology topo = surface_topology(g.triangles, g.position);
-      for (std::size_t e = 0; e < topo.edges.size(); ++e) {
+      if (mat.membrane) {
+        // St. Venant-Kirchhoff membranes replace the edge springs (parse_material requires
+        // young and thickness).
+        const elements::Lame lame = elements::Membrane::plane_stress(*mat.young, mat.poisson.value_or(0.3));
+        for (const auto& t : g.triangles) {
+          const std::array<Index, 3> p{t[0] + base, t[1] + base, t[2] + base};
+          Real area = 0;
+          const elements::Mat2 B = elements::Membrane::rest_inverse(m.rest_position[p[0]], m.rest_position[p[1]],
+                                                                    m.rest_position[p[2]], area);
+          if (!(area > 0) || !B.allFinite())
+            throw InputError(where, "triangle (" + std::to_string(t[0]) + ", " + std::to_string(t[1]) + ", " +
+                                        std::to_string(t[2]) + ") has zero area");
+          m.membranes.particles.push_back(p);
+          m.membranes.rest_inverse.push_back({B(0, 0), B(1, 0), B(0, 1), B(1, 1)});
+          m.membranes.measure.push_back(area * *mat.thickness);
+          m.membranes.mu.push_back(lame.mu);
+          m.membranes.lambda.push_back(lame.lambda);
+          m.membranes.pbd_stiffness.push_back(mat.pbd_stretch_stiffness);
+        }
+      }
+      for (std::size_t e = 0; !mat.membrane && e < topo.edges.size(); ++e) {
         const Index a = topo.edges[e][0] + base, b = topo.edges[e][1] + base;
         const Real rest = (m.rest_position[a] - m.rest_position[b]).norm();
         if (!(rest > 0))

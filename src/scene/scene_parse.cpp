@@ -196,6 +196,14 @@ MaterialDesc parse_material(const json& j, const std::string& file, const std::s
     m.poisson = r.optional_number("poisson");
     if (m.poisson) require(*m.poisson > -1 && *m.poisson < 0.5, r, "poisson", "must be in (-1, 0.5)");
     m.thickness = optional_positive(r, "thickness");
+    const std::string stretch = r.string("stretch", "springs");
+    if (stretch != "springs" && stretch != "membrane")
+      r.fail("stretch", "unknown stretch model '" + stretch + "' (expected springs or membrane)");
+    m.membrane = stretch == "membrane";
+    if (m.membrane && !m.young) r.fail("stretch", "a membrane needs young (and thickness)");
+    if (m.membrane && !m.thickness) r.fail("stretch", "a membrane needs thickness");
+    if (m.membrane && m.stretch_compliance)
+      r.fail("stretch_compliance", "a membrane's compliance comes from young, poisson and thickness; remove it");
     m.bending_stiffness = optional_nonnegative(r, "bending_stiffness");
     m.bend_compliance = optional_nonnegative(r, "bend_compliance");
     if (r.has("pbd_bend_stiffness")) {

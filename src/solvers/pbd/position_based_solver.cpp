@@ -13,6 +13,7 @@
 #include "collision/contacts.hpp"
 #include "elements/bending.hpp"
 #include "elements/distance.hpp"
+#include "elements/membrane.hpp"
 #include "elements/pin.hpp"
 #include "elements/tet_constraints.hpp"
 
@@ -160,6 +161,19 @@ void tet_block(const TetBatch& t, Index begin, Index end, const Real* scale, Rea
   }
 }
 
+// Membranes [begin, end) of one colour, one 3 x 3 block solve each.
+void membrane_block(const MembraneBatch& t, Index begin, Index end, const Real* scale, Real* lambda, const Sweep& s) {
+  for (Index j = begin; j < end; ++j) {
+    const auto& p = t.particles[j];
+    const std::array<Vec3, 3> x{s.x[p[0]], s.x[p[1]], s.x[p[2]]};
+    const Real w[3] = {s.w[p[0]], s.w[p[1]], s.w[p[2]]};
+    std::array<Vec3, 3> dx;
+    elements::Membrane::project(x, w, elements::Membrane::rest_matrix(t.rest_inverse[j]), t.measure[j],
+                                {t.mu[j], t.lambda[j]}, s.inv_h2, lambda + 3 * std::size_t(j), scale[j], dx);
+    for (int k = 0; k < 3; ++k) s.out[p[k]] += dx[k];
+  }
+}
+
 void volume_block(const VolumeBatch& v, Index begin, Index end, const Real* scale, Real* lambda, const Sweep& s) {
   for (Index j = begin; j < end; ++j) {
     const auto& p = v.particles[j];
@@ -247,6 +261,8 @@ PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDes
   }
   lambda_volume_.resize(model.volume.size());
   scale_volume_.resize(model.volume.size());
+  lambda_membrane_.resize(3 * model.membranes.size());
+  scale_membrane_.resize(model.membranes.size());
   if (desc.chebyshev) {
     for (int k = 0; k < 2; ++k) {
       cheb_x_[k].resize(n);
@@ -254,6 +270,7 @@ PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDes
       cheb_distance_[k].resize(model.distance.size());
       cheb_bending_[k].resize(model.bending.size());
       cheb_volume_[k].resize(model.volume.size());
+      cheb_membrane_[k].resize(lambda_membrane_.size());
       cheb_tets_[k] = lambda_tets_;
     }
     cheb_rho_ = desc.chebyshev_auto ? 0 : desc.chebyshev_rho;
@@ -283,6 +300,7 @@ void PositionBasedSolver::update_scales(const Model& model, int iterations) {
     for (Index i : model.pins.particle) ++valence[i];
     for (const auto& t : model.tets) for (const auto& p : t.particles) for (Index i : p) ++valence[i];
     for (const auto& p : model.volume.particles) for (Index i : p) ++valence[i];
+    for (const auto& p : model.membranes.particles) for (Index i : p) ++valence[i];
   }
   auto factor = [&](Real k, const Index* p, int arity) {
     Real s = relaxation_ * (pbd ? 1 - std::pow(1 - k, Real(1) / iterations) : Real(1));
@@ -301,6 +319,8 @@ void PositionBasedSolver::update_scales(const Model& model, int iterations) {
   for (std::size_t b = 0; b < model.tets.size(); ++b)
     for (std::size_t j = 0; j < model.tets[b].size(); ++j) scale_tets_[b][j] = factor(1, model.tets[b].particles[j].data(), 4);
   for (std::size_t j = 0; j < model.volume.size(); ++j) scale_volume_[j] = factor(1, model.volume.particles[j].data(), 4);
+  for (std::size_t j = 0; j < model.membranes.size(); ++j)
+    scale_membrane_[j] = factor(model.membranes.pbd_stiffness[j], model.membranes.particles[j].data(), 3);
 }
 
 void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
@@ -324,6 +344,7 @@ void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
   std::fill(lambda_pin_.begin(), lambda_pin_.end(), Vec3::Zero());
   for (auto& l : lambda_tets_) std::fill(l.begin(), l.end(), Real(0));
   std::fill(lambda_volume_.begin(), lambda_volume_.end(), Real(0));
+  std::fill(lambda_membrane_.begin(), lambda_membrane_.end(), Real(0));
   // Note: the neo-Hookean pair is not zero at rest (C_D = sqrt(3), C_H = 1 - gamma); from
   // lambda = 0 it needs iterations to build the balancing multipliers, and plain XPBD diverges
   // once (c h / dx)^2 exceeds ~1 (c = sqrt(mu / rho), the shear wave speed): use substeps.
@@ -372,6 +393,12 @@ void PositionBasedSolver::sweep(const Model& model, std::vector<Vec3>& x, Real h
         [&](Index b, Index e) { bending_block<Real>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); });
   };
   auto pin = [&](Index b, Index e) { pin_block(model.pins, b, e, scale_pin_.data(), lambda_pin_.data(), s); };
+  auto membrane = [&] {
+    auto block = [&](Index b, Index e) {
+      membrane_block(model.membranes, b, e, scale_membrane_.data(), lambda_membrane_.data(), s);
+    };
+    for_each_color<Parallel>(model.membranes, backward, block, block);
+  };
   auto solids = [&] {
     for (std::size_t k = 0; k < model.tets.size(); ++k) {
       const std::size_t bi = backward ? model.tets.size() - 1 - k : k;
@@ -395,6 +422,7 @@ void PositionBasedSolver::sweep(const Model& model, std::vector<Vec3>& x, Real h
   };
   if (!backward) {
     distance();
+    membrane();
     bending();
     solids();
     for_each_color<Parallel>(model.pins, false, pin, pin);
@@ -402,6 +430,7 @@ void PositionBasedSolver::sweep(const Model& model, std::vector<Vec3>& x, Real h
     for_each_color<Parallel>(model.pins, true, pin, pin);
     solids();
     bending();
+    membrane();
     distance();
   }
   if (jacobi) for_each_index<Parallel>(n, [&](Index i) { x[i] += accumulated_dx_[i]; });
@@ -427,6 +456,7 @@ void PositionBasedSolver::chebyshev(const Model& model, std::vector<Vec3>& x, in
     cheb_pin_[1] = lambda_pin_;
     cheb_volume_[1] = lambda_volume_;
     cheb_tets_[1] = lambda_tets_;
+    cheb_membrane_[1] = lambda_membrane_;
     cheb_omega_ = 1;
     return;
   }
@@ -447,6 +477,7 @@ void PositionBasedSolver::chebyshev(const Model& model, std::vector<Vec3>& x, in
   extrapolate(lambda_bending_, cheb_bending_[0], cheb_bending_[1]);
   extrapolate(lambda_pin_, cheb_pin_[0], cheb_pin_[1]);
   extrapolate(lambda_volume_, cheb_volume_[0], cheb_volume_[1]);
+  extrapolate(lambda_membrane_, cheb_membrane_[0], cheb_membrane_[1]);
   for (std::size_t b = 0; b < lambda_tets_.size(); ++b) extrapolate(lambda_tets_[b], cheb_tets_[0][b], cheb_tets_[1][b]);
 }
 
@@ -478,12 +509,24 @@ void PositionBasedSolver::estimate_spectral_radius(const Model& model, std::vect
   std::fill(lambda_pin_.begin(), lambda_pin_.end(), Vec3::Zero());
   for (auto& l : lambda_tets_) std::fill(l.begin(), l.end(), Real(0));
   std::fill(lambda_volume_.begin(), lambda_volume_.end(), Real(0));
+  std::fill(lambda_membrane_.begin(), lambda_membrane_.end(), Real(0));
 }
 
-// Adds grad C^T lambda of every tetrahedron and volume constraint to f (per particle) and their
-// |C + alpha~ lambda|^2 to residual2.
+// Adds grad C^T lambda of every membrane, tetrahedron and volume constraint to f (per particle)
+// and their |C + alpha~ lambda|^2 to residual2.
 void PositionBasedSolver::add_solid_forces(const Model& model, const std::vector<Vec3>& x, Real inv_h2,
                                            std::vector<Vec3>& f, Real& residual2) const {
+  const MembraneBatch& mb = model.membranes;
+  for (std::size_t j = 0; j < mb.size(); ++j) {
+    const auto& p = mb.particles[j];
+    std::array<Vec3, 3> g;
+    Real r2 = 0;
+    elements::Membrane::constraint_force({x[p[0]], x[p[1]], x[p[2]]}, elements::Membrane::rest_matrix(mb.rest_inverse[j]),
+                                         mb.measure[j], {mb.mu[j], mb.lambda[j]}, inv_h2, lambda_membrane_.data() + 3 * j,
+                                         g, r2);
+    for (int k = 0; k < 3; ++k) f[p[k]] += g[k];
+    residual2 += r2;
+  }
   for (std::size_t b = 0; b < model.tets.size(); ++b) {
     const TetBatch& t = model.tets[b];
     const auto material = tet_material(t.material);
@@ -605,7 +648,8 @@ StepReport PositionBasedSolver::step(const Model& model, State& state, const Ste
   const int iterations = std::max(1, options.iterations);
   // Threads pay a barrier per colour: below ~4k constraints per thread they cost more than
   // they save, so small models run on fewer threads (results do not depend on the count).
-  const std::size_t work = model.distance.size() + model.bending.size() + model.particle_count();
+  std::size_t work = model.distance.size() + model.bending.size() + model.particle_count() + 4 * model.membranes.size();
+  for (const auto& t : model.tets) work += 8 * t.size();
   const int wanted = options.threads > 0 ? options.threads : omp_get_max_threads();
   const int threads = std::max(1, std::min<int>(wanted, int(work / 4096)));
   const Real h = options.dt / substeps;

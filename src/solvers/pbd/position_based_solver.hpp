@@ -61,11 +61,12 @@ class PositionBasedSolver final : public Solver {
   // Tetrahedra: per batch, multipliers (stride per material) and scales; volume constraints.
   std::vector<std::vector<Real>> lambda_tets_, scale_tets_;
   std::vector<Real> lambda_volume_, scale_volume_;
+  std::vector<Real> lambda_membrane_, scale_membrane_;  // 3 multipliers per membrane
   int scales_for_iterations_ = -1;
   Real last_h_ = 0;  // substep of the last step, for residuals()
   // Chebyshev: the two previous iterates q_k, q_(k-1) of positions and multipliers.
   std::vector<Vec3> cheb_x_[2], cheb_pin_[2];
-  std::vector<Real> cheb_distance_[2], cheb_bending_[2], cheb_volume_[2];
+  std::vector<Real> cheb_distance_[2], cheb_bending_[2], cheb_volume_[2], cheb_membrane_[2];
   std::vector<std::vector<Real>> cheb_tets_[2];
   Real cheb_omega_ = 1, cheb_rho_ = 0;
   bool cheb_estimated_ = false;

@@ -29,6 +29,9 @@ ProjectiveSolver::ProjectiveSolver(const SolverDesc& desc, const Model& model)
   if (model.bending.size() > 0)
     throw InputError("solver.name", "projective: dihedral bending is not of projective form and is not supported; "
                                     "give the cloth \"bending\": \"none\", or use quasi-newton or newton");
+  if (model.membranes.size() > 0)
+    throw InputError("solver.name", "projective: St. Venant-Kirchhoff membranes are not of projective form; give the "
+                                    "cloth stretch springs, or use quasi-newton or newton");
   if (model.volume.size() > 0)
     throw InputError("solver.name", "projective: volume constraints (volume_compliance) are not supported; "
                                     "use quasi-newton or newton");

@@ -2,6 +2,7 @@
 
 #include <taut/error.hpp>
 
+#include "elements/membrane.hpp"
 #include "elements/tet.hpp"
 
 #include <Eigen/OrderingMethods>
@@ -34,6 +35,15 @@ void for_each_entry(const Model& model, const ProjectiveWeights& weights, F&& f)
   for (const auto& t : model.tets)
     for (std::size_t j = 0; j < t.size(); ++j)
       tet(t.particles[j], t.rest_inverse[j], (weights.tet_mu * t.mu[j] + weights.tet_lambda * t.lambda[j]) * t.rest_volume[j]);
+  // Membranes: the triangle's Laplacian with the tets' Lame weighting (the initial Hessian of
+  // quasi-newton; projective itself refuses membranes).
+  const auto& mb = model.membranes;
+  for (std::size_t j = 0; j < mb.size(); ++j) {
+    const auto b = elements::Membrane::shape_gradients(elements::Membrane::rest_matrix(mb.rest_inverse[j]));
+    const Real w = (weights.tet_mu * mb.mu[j] + weights.tet_lambda * mb.lambda[j]) * mb.measure[j];
+    for (int k = 0; k < 3; ++k)
+      for (int l = 0; l < 3; ++l) f(mb.particles[j][k], mb.particles[j][l], w * b[k].dot(b[l]));
+  }
   if (weights.volume)
     for (std::size_t j = 0; j < model.volume.size(); ++j)
       tet(model.volume.particles[j], model.volume.rest_inverse[j], 1 / model.volume.compliance[j]);
