@@ -46,3 +46,28 @@ TEST(Scene, ClothGridAndMassesFollowTheScene) {
   // 4 x 2 quads: 8 x 2 triangles, edges = 4*3 + 5*2 + 8 diagonals = 30, interior hinges = 30 - 12 boundary.
   EXPECT_EQ(m.distance.size(), 30u);
 }
+
+// "stretch": "membrane" needs young and thickness and refuses a stretch compliance; errors name
+// the key. Projective dynamics refuses membranes by name.
+TEST(Scene, MembraneStretchIsValidated) {
+  auto cloth = [](const std::string& material) {
+    return R"({"objects": [{"type": "cloth", "resolution": [3, 3], "bending": "none", "material": )" + material + "}]}";
+  };
+  EXPECT_EQ(where_of(cloth(R"({"stretch": "membrane", "thickness": 0.001})")), "test.json:objects[0].material.stretch");
+  EXPECT_EQ(where_of(cloth(R"({"stretch": "membrane", "young": 1e5})")), "test.json:objects[0].material.stretch");
+  EXPECT_EQ(where_of(cloth(R"({"stretch": "membrane", "young": 1e5, "thickness": 0.001, "stretch_compliance": 1})")),
+            "test.json:objects[0].material.stretch_compliance");
+  EXPECT_EQ(where_of(cloth(R"({"stretch": "fem"})")), "test.json:objects[0].material.stretch");
+  const SceneDesc s = test::scene_from_json(cloth(R"({"stretch": "membrane", "young": 1e5, "thickness": 0.001})"));
+  const Model m = build_model(s);
+  EXPECT_EQ(m.membranes.size(), 8u);  // 2 x 2 cells, 2 triangles each
+  EXPECT_EQ(m.distance.size(), 0u);
+  SolverDesc projective;
+  projective.name = "projective";
+  try {
+    make_solver(projective, m);
+    ADD_FAILURE() << "projective accepted membranes";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("membranes"), std::string::npos) << e.what();
+  }
+}
