@@ -13,6 +13,7 @@ packages=(
   libbenchmark-dev       # Google Benchmark programs under bench/
   libgmsh-dev            # Gmsh C++ API: tetrahedralises closed surfaces (docs/meshes.md)
   gnuplot-nox            # taut compare draws its plots with gnuplot (docs/solvers.md)
+  libbullet-dev          # taut bench --peer bullet: Bullet's soft body timed on the same cloth (optional at build)
 )
 if [ "${1:-}" = "--test" ]; then
   packages+=(

@@ -4,6 +4,10 @@
 
 #include <CLI/CLI.hpp>
 
+#ifdef TAUT_HAS_BULLET
+#include "bullet_peer.hpp"
+#endif
+
 #include <charconv>
 #include <chrono>
 #include <cmath>
@@ -126,11 +130,27 @@ struct BenchArgs {
   std::optional<int> threads;
   std::string cases;  // comma list of case-name prefixes, empty: all
   bool quick = false;
+  std::optional<std::string> peer;  // "bullet": time Bullet's soft body on the same cloth
 };
+
+// bench_cloth N from a case's overrides ("objects.0.resolution=[N,N]"), 0 if not a cloth case.
+int bench_cloth_size(const taut::BenchCase& c) {
+  if (c.scene != "bench_cloth") return 0;
+  for (const auto& o : c.overrides)
+    if (o.rfind("objects.0.resolution=[", 0) == 0) return std::atoi(o.c_str() + 22);
+  return 100;
+}
 
 int cmd_bench(const BenchArgs& a) {
   if (a.threads && *a.threads < 0) throw taut::InputError("--threads", "must be >= 0 (0: all cores)");
   if (a.json) check_output_file("--json", *a.json);
+  if (a.peer) {
+    if (*a.peer != "bullet") throw taut::InputError("--peer", "unknown peer '" + *a.peer + "' (expected bullet)");
+#ifndef TAUT_HAS_BULLET
+    throw taut::InputError("--peer", "this taut was built without Bullet: install libbullet-dev "
+                                     "(scripts/install-deps.sh does) and rebuild");
+#endif
+  }
   std::vector<taut::BenchCase> suite = taut::default_bench_suite();
   if (!a.cases.empty()) {
     const auto wanted = split_list(a.cases);
@@ -147,10 +167,31 @@ int cmd_bench(const BenchArgs& a) {
               "(min-max)", "proj/s", "edge strain");
   std::vector<taut::BenchResult> results;
   for (const auto& c : suite) {
-    const taut::BenchResult r = taut::run_bench_case(c, a.threads.value_or(0));
+    taut::BenchResult r = taut::run_bench_case(c, a.threads.value_or(0));
     std::printf("%-22s %9zu %6d %4d %10.3f %4.2f-%-5.2f %12.4g %11.3e\n", c.name.c_str(), r.particles, r.iterations,
                 r.threads, r.ms_per_step, r.ms_per_step_min, r.ms_per_step_max, r.projections_per_s, r.mean_edge_strain);
     std::fflush(stdout);
+#ifdef TAUT_HAS_BULLET
+    // Bullet's soft body is single-threaded; N = 1024 (1M particles) is left out as too slow.
+    if (const int n = bench_cloth_size(c); a.peer && n > 0 && n <= 256) {
+      const taut_cli::PeerResult p = taut_cli::run_bullet_cloth(n, c.frames, c.warmup);
+      taut::PeerTiming t;
+      t.engine = std::string("bullet ") + TAUT_BULLET_VERSION + " soft body (float)";
+      t.particles = p.particles;
+      t.constraints = p.links;
+      t.iterations = 5;
+      t.ms_per_step = p.ms_per_step;
+      t.ms_per_step_min = p.ms_per_step_min;
+      t.ms_per_step_max = p.ms_per_step_max;
+      t.mean_edge_strain = p.mean_edge_strain;
+      const double links_per_s = p.ms_per_step > 0 ? double(p.links) * 5 / (p.ms_per_step / 1000) : 0;
+      std::printf("%-22s %9zu %6d %4d %10.3f %4.2f-%-5.2f %12.4g %11.3e  (bullet/taut %.2fx)\n", "  peer: bullet",
+                  p.particles, 5, 1, p.ms_per_step, p.ms_per_step_min, p.ms_per_step_max, links_per_s,
+                  p.mean_edge_strain, r.ms_per_step > 0 ? p.ms_per_step / r.ms_per_step : 0.0);
+      std::fflush(stdout);
+      r.peer = t;
+    }
+#endif
     results.push_back(r);
   }
   const taut::MachineBounds bounds = taut::measure_machine_bounds();
@@ -361,6 +402,8 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--threads", bench.threads, "worker threads (default: all cores)");
   bench_cmd->add_option("--cases", bench.cases, "comma list of case-name prefixes (e.g. 'bench_cloth N=100,rope')");
   bench_cmd->add_flag("--quick", bench.quick, "few steps per case (a smoke test, not a measurement)");
+  bench_cmd->add_option("--peer", bench.peer,
+                        "also time another engine on the same cloth in the same run: bullet (bench_cloth N <= 256)");
 
   try {
     app.parse(argc, argv);

@@ -2,6 +2,7 @@
 // The fixed benchmark suite behind `taut bench`: per case, milliseconds per step (median over
 // steps), projections per second and the state after settling; plus this machine's memory
 // bandwidth (STREAM triad) and arithmetic peak, and the bounds they put on XPBD projections.
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,15 @@ struct BenchCase {
   int warmup = 5;
 };
 
+/// Another engine timed on the same problem in the same run (`taut bench --peer`).
+struct PeerTiming {
+  std::string engine;              // e.g. "bullet 3.24 soft body"
+  std::size_t particles = 0, constraints = 0;
+  int iterations = 0;
+  double ms_per_step = 0, ms_per_step_min = 0, ms_per_step_max = 0;
+  double mean_edge_strain = 0;
+};
+
 struct BenchResult {
   BenchCase bench;
   std::size_t particles = 0, constraints = 0;
@@ -24,6 +34,7 @@ struct BenchResult {
   double projections_per_s = 0;    // constraints x iterations x substeps / step time
   double mean_edge_strain = 0;     // after the last frame
   double max_violation = 0;
+  std::optional<PeerTiming> peer;  // set by the CLI for --peer
 };
 
 struct MachineBounds {

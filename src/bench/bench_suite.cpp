@@ -130,7 +130,7 @@ MachineBounds measure_machine_bounds() {
 std::string bench_json(const std::vector<BenchResult>& results, const MachineBounds& bounds, const std::string& machine) {
   using nlohmann::json;
   json cases = json::array();
-  for (const auto& r : results)
+  for (const auto& r : results) {
     cases.push_back({{"name", r.bench.name},
                      {"scene", r.bench.scene},
                      {"overrides", r.bench.overrides},
@@ -146,6 +146,17 @@ std::string bench_json(const std::vector<BenchResult>& results, const MachineBou
                      {"projections_per_s", r.projections_per_s},
                      {"mean_edge_strain", r.mean_edge_strain},
                      {"max_violation", r.max_violation}});
+    if (r.peer)
+      cases.back()["peer"] = {{"engine", r.peer->engine},
+                              {"particles", r.peer->particles},
+                              {"constraints", r.peer->constraints},
+                              {"iterations", r.peer->iterations},
+                              {"ms_per_step_median", r.peer->ms_per_step},
+                              {"ms_per_step_min", r.peer->ms_per_step_min},
+                              {"ms_per_step_max", r.peer->ms_per_step_max},
+                              {"mean_edge_strain", r.peer->mean_edge_strain},
+                              {"peer_over_taut_ms", r.ms_per_step > 0 ? r.peer->ms_per_step / r.ms_per_step : 0.0}};
+  }
   json j = {{"machine", machine},
             {"version", version()},
             {"triad_gb_per_s", bounds.triad_gb_per_s},

@@ -648,6 +648,27 @@ printf '$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1
 NO_STD=1 expect_bad "tetmesh inverted element" "inv.msh:13" "element 7 is inverted" -- tetmesh inv.msh m/inv.node
 [ -e m/inv.node ] && fail "[tetmesh inverted element] m/inv.node was written"
 
+# taut bench --peer bullet: Bullet's soft body on the same cloth, in the same JSON (Bullet is
+# installed by scripts/install-deps.sh; a build without it must refuse --peer with exit 2).
+new_case
+NO_STD=1 expect_bad "bench --peer unknown" "--peer" "unknown peer 'havok'" -- bench --peer havok --quick
+if grep -q "TAUT_HAS_BULLET" "$SRC/apps/cli/CMakeLists.txt" && "$TAUT" bench --peer bullet --cases x 2>&1 | grep -q "no benchmark case"; then
+  if expect_ok "bench --peer bullet" -- bench --cases "bench_cloth N=64" --peer bullet --quick --threads 1 --json b.json; then
+    grep -q "peer: bullet" stdout && pass || { fail "[bench --peer bullet] no peer row in the table"; show stdout; }
+    python3 - b.json <<'PY' && pass || fail "[bench --peer bullet] JSON peer fields"
+import json, math, sys
+c = json.load(open(sys.argv[1]))["cases"][0]
+p = c["peer"]
+assert p["engine"].startswith("bullet"), p
+assert p["particles"] == c["particles"] == 4096, (p, c["particles"])
+assert p["ms_per_step_median"] > 0 and math.isfinite(p["mean_edge_strain"]), p
+assert abs(p["peer_over_taut_ms"] - p["ms_per_step_median"] / c["ms_per_step_median"]) < 1e-9 * p["peer_over_taut_ms"]
+PY
+  fi
+else
+  NO_STD=1 expect_bad "bench --peer bullet without Bullet" "built without Bullet" -- bench --peer bullet --quick
+fi
+
 cd "$WORK" || exit 1
 if [ "$FAILS" -ne 0 ]; then
   echo "test_cli: $FAILS failure(s) (see FAIL lines above), $CHECKS checks passed" >&2
