@@ -7,6 +7,8 @@ target_sources(taut PRIVATE
   solvers/registry.cpp
   solvers/pbd/position_based_solver.cpp
   solvers/newton/newton_solver.cpp
+  solvers/hard_constraints.cpp
+  solvers/fast_projection/fast_projection_solver.cpp
   solvers/projective/projective_system.cpp
   solvers/projective/projective_solver.cpp
   solvers/quasi_newton/quasi_newton_solver.cpp

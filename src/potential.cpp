@@ -85,6 +85,7 @@ Real IncrementalPotential::assemble(const std::vector<Vec3>& x, Eigen::VectorXd*
   // Springs.
   const auto& d = model.distance;
   for (std::size_t j = 0; j < d.size(); ++j) {
+    if (d.compliance[j] == 0) continue;  // hard: a constraint, not an energy (see the header)
     const Index a = d.particles[j][0], b = d.particles[j][1];
     const Real c = Distance::value(x[a], x[b], d.rest_length[j]);
     energy += c * c / (2 * d.compliance[j]);
@@ -103,6 +104,7 @@ Real IncrementalPotential::assemble(const std::vector<Vec3>& x, Eigen::VectorXd*
   // Bending: exact gradient, Gauss-Newton Hessian (1/alpha) grad theta grad theta^T (PSD).
   const auto& bb = model.bending;
   for (std::size_t j = 0; j < bb.size(); ++j) {
+    if (bb.compliance[j] == 0) continue;
     const auto& p = bb.particles[j];
     Vec3 gr[4];
     Bending::gradient(x[p[0]], x[p[1]], x[p[2]], x[p[3]], gr[0], gr[1], gr[2], gr[3]);
@@ -151,6 +153,7 @@ Real IncrementalPotential::assemble(const std::vector<Vec3>& x, Eigen::VectorXd*
   // Compliant volume constraints: exact gradient, Gauss-Newton Hessian.
   const auto& v = model.volume;
   for (std::size_t j = 0; j < v.size(); ++j) {
+    if (v.compliance[j] == 0) continue;
     const auto& p = v.particles[j];
     const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, v.rest_inverse[j]);
     const Mat3 C = elements::cofactor(F);

@@ -3,7 +3,8 @@
 //   y = x_n + h v_n' + h^2 g  (v_n' = exp(-c h) v_n, the damped velocity),
 //   G(x) = 1/(2 h^2) |x - y|_M^2 + E(x)
 // over the free particles, with E the sum of every compliant element's energy (springs,
-// bending, compliant pins, tetrahedra, volume). The Newton solver minimises it; `taut compare`
+// bending, compliant pins, tetrahedra, volume). Hard constraints (compliance 0) are not in E:
+// they are the constraints C(x) = 0 of newton's SQP (src/solvers/hard_constraints.hpp). The Newton solver minimises it; `taut compare`
 // and the tests measure every solver's step against it.
 #include <taut/model.hpp>
 #include <taut/state.hpp>

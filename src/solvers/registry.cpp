@@ -2,6 +2,7 @@
 #include <taut/error.hpp>
 #include <taut/solver.hpp>
 
+#include "solvers/fast_projection/fast_projection_solver.hpp"
 #include "solvers/newton/newton_solver.hpp"
 #include "solvers/pbd/position_based_solver.hpp"
 #include "solvers/projective/projective_solver.hpp"
@@ -13,9 +14,10 @@ std::vector<SolverInfo> solver_list() {
   return {
       {"pbd", "Position Based Dynamics (Mueller et al. 2007): hard projection, stiffness factor"},
       {"xpbd", "Extended PBD (Macklin et al. 2016): compliant constraints with multipliers"},
-      {"newton", "Newton on the implicit-Euler incremental potential G: the ground truth"},
+      {"newton", "Newton on the implicit-Euler incremental potential G (SQP with hard constraints): the ground truth"},
       {"projective", "Projective dynamics (Bouaziz et al. 2014): local projections, prefactored global solve"},
       {"quasi-newton", "L-BFGS on G with the projective-dynamics matrix as initial Hessian (Liu et al. 2017)"},
+      {"fast-projection", "Fast projection (Goldenthal et al. 2007): hard constraints, one Schur-complement solve per iteration"},
   };
 }
 
@@ -29,6 +31,7 @@ std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model) 
   if (desc.name == "newton") return std::make_unique<NewtonSolver>(desc, model);
   if (desc.name == "projective") return std::make_unique<ProjectiveSolver>(desc, model);
   if (desc.name == "quasi-newton") return std::make_unique<QuasiNewtonSolver>(desc, model);
+  if (desc.name == "fast-projection") return std::make_unique<FastProjectionSolver>(desc, model);
   throw InputError("solver.name", "unknown solver '" + desc.name + "'");
 }
 

@@ -134,10 +134,26 @@ TEST(Compare, Validation) {
   o = small_rope({"xpbd"}, {5});
   o.overrides.push_back("solver.substeps=3");
   expect_input_error(o, "solver.substeps", "substeps 1");
-  // A hard (inextensible) rope: Newton cannot be the ground truth; the message says what to do.
+  // Colliders: contacts are inequalities, Newton cannot be the ground truth; the message says so.
   o = small_rope({"xpbd"}, {5});
+  o.overrides.push_back(R"(colliders=[{"type": "plane", "point": [0, 0, 0]}])");
+  expect_input_error(o, "--reference newton", "collider");
+}
+
+// A hard (inextensible) rope: Newton's SQP step is the reference; it satisfies C to round-off,
+// and fast projection and PBD at many iterations land on the same manifold close to it.
+TEST(Compare, HardRopeAgainstSqpNewton) {
+  auto o = small_rope({"fast-projection", "pbd"}, {1, 50});
   o.overrides.push_back(R"(objects.0.material={"density": 0.1})");  // no young: inextensible
-  expect_input_error(o, "--reference newton", "compliance");
+  const CompareResult r = run_compare(o);
+  for (const auto& f : r.reference_frames) EXPECT_LT(f.max_violation, 1e-10) << "frame " << f.frame;
+  for (int f = 1; f <= 3; ++f) {
+    const CompareRow& fp = row_of(r, "fast-projection", 50, f);
+    ASSERT_TRUE(fp.rel_error && fp.max_violation);
+    EXPECT_LT(*fp.max_violation, 1e-10) << "frame " << f;
+    EXPECT_LT(*fp.rel_error, 0.05) << "frame " << f;
+    EXPECT_LE(*fp.max_violation, *row_of(r, "fast-projection", 1, f).max_violation) << "frame " << f;
+  }
 }
 
 }  // namespace

@@ -2,21 +2,177 @@
 
 #include <taut/error.hpp>
 
+#include <algorithm>
 #include <cmath>
 
 namespace taut {
 
 NewtonSolver::NewtonSolver(const SolverDesc& desc, const Model& model)
-    : tolerance_(desc.tolerance), max_iterations_(desc.iterations), potential_(model) {
-  // Newton minimises an energy: every constraint must be compliant (hard ones need the KKT
-  // system) and contacts are not energies.
-  std::string reason;
-  if (!potential_.is_energy(reason)) throw InputError("solver.name", "newton needs a scene that is all energy; this one has " + reason);
+    : tolerance_(desc.tolerance), max_iterations_(desc.iterations), potential_(model), constraints_(model, potential_) {
+  // Hard constraints are equality constraints of the SQP below; contacts would be inequalities.
+  if (!model.colliders.empty())
+    throw InputError("solver.name",
+                     "newton does not take colliders (contacts are inequality constraints; it solves energies and "
+                     "hard equality constraints): remove the colliders or use pbd/xpbd");
+  const Eigen::Index n = potential_.dofs(), m = constraints_.size();
   x_start_.resize(model.particle_count());
   trial_.resize(model.particle_count());
-  g_.resize(potential_.dofs());
-  d_.resize(potential_.dofs());
-  H_.resize(potential_.dofs(), potential_.dofs());
+  soc_.resize(model.particle_count());
+  g_.resize(n);
+  d_.resize(n);
+  H_.resize(n + m, n + m);
+  lambda_.setZero(m);
+  c_.resize(m);
+  c_trial_.resize(m);
+  grad_l_.resize(n);
+  rhs_.resize(n + m);
+  sol_.resize(n + m);
+  residual_.resize(n + m);
+  correction_.resize(n + m);
+  regularisation_.resize(m);
+}
+
+void NewtonSolver::trial_point(const std::vector<Vec3>& x, Real step, std::vector<Vec3>& out) const {
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const Index k = potential_.dof(Index(i));
+    out[i] = k < 0 ? x[i] : Vec3(x[i] + step * d_.segment<3>(k));
+  }
+}
+
+int NewtonSolver::minimise(std::vector<Vec3>& x) {
+  Real G = potential_.hessian(x, g_, triplets_);
+  const Real g0 = std::max(g_.norm(), Real(1e-300));
+  start_gradient_ = g0;
+  int it = 0;
+  for (; it < max_iterations_ && g_.norm() > tolerance_ * g0; ++it) {
+    H_.setFromTriplets(triplets_.begin(), triplets_.end());
+    if (!pattern_analyzed_) {
+      ldlt_.analyzePattern(H_);
+      pattern_analyzed_ = true;
+    }
+    ldlt_.factorize(H_);
+    if (ldlt_.info() == Eigen::Success) d_ = ldlt_.solve(-g_);
+    if (ldlt_.info() != Eigen::Success || !d_.allFinite()) d_ = -g_;  // PSD + M/h^2 makes this rare
+    // Backtracking line search on G (Armijo, c = 1e-4).
+    const Real slope = g_.dot(d_);
+    Real step = 1;
+    bool decreased = false;
+    for (int ls = 0; ls < 40; ++ls, step *= Real(0.5)) {
+      trial_point(x, step, trial_);
+      if (potential_.value(trial_) <= G + Real(1e-4) * step * slope) {
+        decreased = true;
+        break;
+      }
+    }
+    // No decrease even at tiny steps: G is at its round-off floor; further iterations would
+    // only repeat the factorisation and the line search.
+    if (!decreased) break;
+    x.swap(trial_);
+    G = potential_.hessian(x, g_, triplets_);
+  }
+  last_gradient_ = g_.norm();
+  last_violation_ = 0;
+  return it;
+}
+
+// K sol = rhs with K the regularised (quasi-definite) KKT matrix in H_, then two steps of
+// iterative refinement against the unregularised one (K + diag(0, D)).
+void NewtonSolver::solve_kkt(const Eigen::VectorXd& rhs, Eigen::VectorXd& sol) {
+  const Eigen::Index m = constraints_.size();
+  sol = ldlt_.solve(rhs);
+  for (int pass = 0; pass < 2; ++pass) {
+    residual_.noalias() = H_ * sol;
+    residual_.tail(m) += regularisation_.cwiseProduct(sol.tail(m));
+    residual_ = rhs - residual_;
+    correction_ = ldlt_.solve(residual_);
+    sol += correction_;
+  }
+}
+
+int NewtonSolver::minimise_constrained(std::vector<Vec3>& x) {
+  const Eigen::Index n = potential_.dofs(), m = constraints_.size();
+  const Real h = potential_.step_size();
+  lambda_.setZero();
+  Real G = potential_.hessian(x, g_, triplets_);
+  constraints_.evaluate(x, c_, true);
+  const Real g0 = std::max(g_.norm(), Real(1e-300));
+  start_gradient_ = g0;
+  auto lagrangian_gradient = [&] {
+    grad_l_ = g_;
+    constraints_.add_jacobian_transpose(lambda_, grad_l_);
+  };
+  lagrangian_gradient();
+  Real mu = 0;  // l1 merit penalty, non-decreasing within the step
+  int it = 0;
+  for (; it < max_iterations_; ++it) {
+    if (grad_l_.norm() <= tolerance_ * g0 && constraints_.max_scaled(c_) <= tolerance_) break;
+    // KKT matrix [H + curvature, J^T; J, -D], D_j = 1e-8 h^2 (J M^-1 J^T)_jj: 1e-8 of the Schur
+    // complement's diagonal for H ~ M/h^2, so each refinement pass gains about 8 digits.
+    constraints_.add_curvature(x, lambda_, triplets_);
+    constraints_.add_jacobian_triplets(n, triplets_);
+    for (Eigen::Index j = 0; j < m; ++j) {
+      const Real s = h * h * constraints_.schur_diagonal(j);
+      regularisation_[j] = s > 0 ? Real(1e-8) * s : Real(1);
+      triplets_.emplace_back(n + j, n + j, -regularisation_[j]);
+    }
+    H_.setFromTriplets(triplets_.begin(), triplets_.end());
+    if (!pattern_analyzed_) {
+      ldlt_.analyzePattern(H_);
+      pattern_analyzed_ = true;
+    }
+    ldlt_.factorize(H_);
+    if (ldlt_.info() != Eigen::Success) break;
+    rhs_.head(n) = -grad_l_;
+    rhs_.tail(m) = -c_;
+    solve_kkt(rhs_, sol_);
+    if (!sol_.allFinite()) break;
+    d_ = sol_.head(n);
+    // Penalty above the new multipliers: then the step is a descent direction of the merit,
+    // D = grad G.dx - mu |C|_1 <= -dx^T H dx - (mu - |lambda+|_inf) |C|_1 (N&W eq. 18.36).
+    mu = std::max(mu, 2 * (lambda_ + sol_.tail(m)).lpNorm<Eigen::Infinity>());
+    const Real c1 = c_.lpNorm<1>();
+    const Real phi0 = G + mu * c1;
+    const Real slope = g_.dot(d_) - mu * c1;
+    auto merit = [&](const std::vector<Vec3>& p, Real& Gp) {
+      Gp = potential_.value(p);
+      constraints_.evaluate(p, c_trial_, false);
+      return Gp + mu * c_trial_.lpNorm<1>();
+    };
+    Real step = 1, G_new = 0;
+    bool accepted = false;
+    trial_point(x, 1, trial_);
+    if (merit(trial_, G_new) <= phi0 + Real(1e-4) * slope) {
+      accepted = true;
+    } else {
+      // Second-order correction: the least-H-norm d with J d = -C(x + dx), same factorisation.
+      rhs_.head(n).setZero();
+      rhs_.tail(m) = -c_trial_;
+      solve_kkt(rhs_, correction_);
+      for (std::size_t i = 0; i < x.size(); ++i) {
+        const Index k = potential_.dof(Index(i));
+        soc_[i] = k < 0 ? trial_[i] : Vec3(trial_[i] + correction_.segment<3>(k));
+      }
+      if (correction_.allFinite() && merit(soc_, G_new) <= phi0 + Real(1e-4) * slope) {
+        accepted = true;
+        trial_.swap(soc_);
+      } else {
+        for (int ls = 1; ls < 40 && !accepted; ++ls) {
+          step *= Real(0.5);
+          trial_point(x, step, trial_);
+          accepted = merit(trial_, G_new) <= phi0 + Real(1e-4) * step * slope;
+        }
+      }
+    }
+    if (!accepted) break;  // the merit is at its round-off floor
+    x.swap(trial_);
+    lambda_ += step * sol_.tail(m);
+    G = potential_.hessian(x, g_, triplets_);
+    constraints_.evaluate(x, c_, true);
+    lagrangian_gradient();
+  }
+  last_gradient_ = grad_l_.norm();
+  last_violation_ = m > 0 ? c_.lpNorm<Eigen::Infinity>() : 0;
+  return it;
 }
 
 StepReport NewtonSolver::step(const Model& model, State& state, const StepOptions& options) {
@@ -30,47 +186,16 @@ StepReport NewtonSolver::step(const Model& model, State& state, const StepOption
     // |grad G(x_n)| (the net force at the start) sets the tolerance's scale.
     potential_.set_step(state, h);
     for (std::size_t i = 0; i < x.size(); ++i) x_start_[i] = x[i];
-    Real G = potential_.hessian(x, g_, triplets_);
-    const Real g0 = std::max(g_.norm(), Real(1e-300));
-    int it = 0;
-    for (; it < max_iterations_ && g_.norm() > tolerance_ * g0; ++it) {
-      H_.setFromTriplets(triplets_.begin(), triplets_.end());
-      if (!pattern_analyzed_) {
-        ldlt_.analyzePattern(H_);
-        pattern_analyzed_ = true;
-      }
-      ldlt_.factorize(H_);
-      if (ldlt_.info() == Eigen::Success) d_ = ldlt_.solve(-g_);
-      if (ldlt_.info() != Eigen::Success || !d_.allFinite()) d_ = -g_;  // PSD + M/h^2 makes this rare
-      // Backtracking line search on G (Armijo, c = 1e-4).
-      const Real slope = g_.dot(d_);
-      Real step = 1;
-      bool decreased = false;
-      for (int ls = 0; ls < 40; ++ls, step *= Real(0.5)) {
-        for (std::size_t i = 0; i < x.size(); ++i) {
-          const Index k = potential_.dof(Index(i));
-          trial_[i] = k < 0 ? x[i] : Vec3(x[i] + step * d_.segment<3>(k));
-        }
-        if (potential_.value(trial_) <= G + Real(1e-4) * step * slope) {
-          decreased = true;
-          break;
-        }
-      }
-      // No decrease even at tiny steps: G is at its round-off floor; further iterations would
-      // only repeat the factorisation and the line search.
-      if (!decreased) break;
-      x.swap(trial_);
-      G = potential_.hessian(x, g_, triplets_);
-    }
+    const int it = constraints_.empty() ? minimise(x) : minimise_constrained(x);
     last_iterations_ = it;
-    last_gradient_ = g_.norm();
     for (std::size_t i = 0; i < x.size(); ++i) {
       v[i] = potential_.dof(Index(i)) < 0 ? Vec3::Zero() : Vec3((x[i] - x_start_[i]) / h);
     }
     state.time += h;
     report.iterations = it;
-    report.primal_residual = g_.norm();
-    report.constraint_residual = g_.norm() / g0;
+    report.primal_residual = last_gradient_;
+    // Unconstrained: |grad G| relative to the start; constrained: max |C| (constraint units).
+    report.constraint_residual = constraints_.empty() ? last_gradient_ / start_gradient_ : last_violation_;
   }
   (void)model;
   return report;
@@ -80,6 +205,7 @@ void NewtonSolver::residuals(const Model& model, const State& state, StepReport&
   (void)model;
   (void)state;
   report.primal_residual = last_gradient_;
+  report.constraint_residual = constraints_.empty() ? report.constraint_residual : last_violation_;
 }
 
 }  // namespace taut

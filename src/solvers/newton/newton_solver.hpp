@@ -1,15 +1,31 @@
 #pragma once
 // Newton's method on the incremental potential (METHODS.md sections 1 and 6): the ground truth
 // every other solver is measured against.
-//   G(x) = 1/(2 h^2) |x - y|_M^2 + E(x),  x_(n+1) = argmin G
+//   G(x) = 1/(2 h^2) |x - y|_M^2 + E(x),  x_(n+1) = argmin G  [s.t. C(x) = 0]
 // Each iteration: assemble grad G and the sparse Hessian M/h^2 + sum of element Hessians (each
 // projected to PSD: tetrahedra by eigenvalue clamping, springs analytically; bending by its
 // Gauss-Newton term), solve with a sparse LDL^T, backtrack on G (Armijo). Stops when
 // |grad G| <= tolerance * |grad G(x_n)| (the start: x_n, not y) or after max_iterations.
+//
+// With hard constraints (compliance 0) the step is the equality-constrained problem
+// min G s.t. C(x) = 0, solved by SQP (Nocedal & Wright 2006, ch. 18): each iteration solves the
+// KKT system of the Lagrangian L = G + lambda^T C,
+//   [H   J^T] [dx]       [grad G + J^T lambda]
+//   [J  -D  ] [dl]  = -  [C                  ],   lambda += dl,
+// H = PSD-projected Hessian of G + the constraint curvature sum lambda_j grad^2 C_j, each row's
+// term projected to PSD (HardConstraints::add_curvature), D a small diagonal regularisation
+// that makes the matrix quasi-definite (Vanderbei 1995), so that SimplicialLDLT factors it in
+// any ordering; iterative refinement against D = 0 removes its effect on the step, and the
+// fixed point (dl = 0) is C = 0 regardless. Line search on the l1 merit G + mu |C|_1 with a
+// second-order correction against the Maratos effect (N&W sec. 15.4-15.6, 18.3). Stops when
+// |grad_x L| <= tolerance |grad G(x_n)| and max |C_j| / scale_j <= tolerance (scale: rest
+// length for distance rows, 1 otherwise). Colliders are refused.
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 #include <taut/solver.hpp>
 #include <taut/state.hpp>
+
+#include "solvers/hard_constraints.hpp"
 
 #include <Eigen/Sparse>
 
@@ -19,23 +35,34 @@ class NewtonSolver final : public Solver {
  public:
   NewtonSolver(const SolverDesc& desc, const Model& model);
   std::string name() const override { return "newton"; }
-  std::string residual_name() const override { return "grad_G"; }
+  std::string residual_name() const override { return constraints_.empty() ? "grad_G" : "grad_L"; }
   StepReport step(const Model& model, State& state, const StepOptions& options) override;
   void residuals(const Model& model, const State& state, StepReport& report) override;
   int last_newton_iterations() const { return last_iterations_; }
+  /// Multipliers of the hard constraints after the last substep (N for distance rows).
+  const Eigen::VectorXd& multipliers() const { return lambda_; }
+  const HardConstraints& constraints() const { return constraints_; }
 
  private:
+  int minimise(std::vector<Vec3>& x);             // unconstrained Newton; returns iterations
+  int minimise_constrained(std::vector<Vec3>& x);  // SQP
+  void solve_kkt(const Eigen::VectorXd& rhs, Eigen::VectorXd& sol);
+  void trial_point(const std::vector<Vec3>& x, Real step, std::vector<Vec3>& out) const;
+
   Real tolerance_;
   int max_iterations_;
   IncrementalPotential potential_;
-  std::vector<Vec3> x_start_, trial_;
+  HardConstraints constraints_;
+  std::vector<Vec3> x_start_, trial_, soc_;
   std::vector<Eigen::Triplet<Real>> triplets_;
   Eigen::SparseMatrix<Real> H_;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<Real>> ldlt_;
   bool pattern_analyzed_ = false;
   Eigen::VectorXd g_, d_;
+  // SQP scratch: n DOFs + m constraint rows.
+  Eigen::VectorXd lambda_, c_, c_trial_, grad_l_, rhs_, sol_, residual_, correction_, regularisation_;
   int last_iterations_ = 0;
-  Real last_gradient_ = 0;
+  Real last_gradient_ = 0, last_violation_ = 0, start_gradient_ = 1;
 };
 
 }  // namespace taut

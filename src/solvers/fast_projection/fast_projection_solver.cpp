@@ -1,0 +1,136 @@
+#include "solvers/fast_projection/fast_projection_solver.hpp"
+
+#include <taut/error.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+namespace taut {
+
+namespace {
+// What fast projection cannot take: it projects onto C = 0 and knows no energies or contacts.
+std::string unsupported(const Model& model) {
+  auto positive = [](const std::vector<Real>& a) { return std::any_of(a.begin(), a.end(), [](Real v) { return v > 0; }); };
+  if (positive(model.distance.compliance)) return "compliant stretch (stretch_compliance > 0 or young)";
+  if (positive(model.bending.compliance)) return "compliant bending";
+  if (positive(model.volume.compliance)) return "compliant volume constraints";
+  if (model.pins.size() > 0) return "compliant pins";
+  if (!model.tets.empty()) return "elastic solids (tetrahedra)";
+  if (!model.colliders.empty()) return "colliders";
+  return "";
+}
+}  // namespace
+
+FastProjectionSolver::FastProjectionSolver(const SolverDesc& desc, const Model& model)
+    : tolerance_(desc.tolerance), max_iterations_(desc.iterations), model_(model), potential_(model),
+      constraints_(model, potential_) {
+  const std::string what = unsupported(model);
+  if (!what.empty())
+    throw InputError("solver.name", "fast-projection takes hard constraints only (Goldenthal et al. 2007); this scene has " +
+                                        what + ": use newton (SQP with energies) or xpbd");
+  // The pattern of J W J^T: rows a, b are coupled through every free particle they share.
+  const Eigen::Index m = constraints_.size();
+  std::vector<std::vector<std::pair<Index, int>>> incident(model.particle_count());
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const auto& r = constraints_.row(j);
+    for (int k = 0; k < r.arity; ++k)
+      if (model.inverse_mass[r.particle[k]] > 0) incident[r.particle[k]].push_back({Index(j), k});
+  }
+  std::vector<Eigen::Triplet<Real>> pattern;
+  for (std::size_t p = 0; p < incident.size(); ++p)
+    for (const auto& [a, sa] : incident[p])
+      for (const auto& [b, sb] : incident[p]) {
+        pattern.emplace_back(a, b, 1);
+        contributions_.push_back({0, a, b, sa, sb, model.inverse_mass[p]});
+      }
+  for (Eigen::Index j = 0; j < m; ++j) pattern.emplace_back(j, j, 1);  // every row has a pivot
+  A_.resize(m, m);
+  A_.setFromTriplets(pattern.begin(), pattern.end());
+  A_.makeCompressed();
+  auto index_of = [&](Index r, Index c) {
+    const auto* begin = A_.innerIndexPtr() + A_.outerIndexPtr()[c];
+    const auto* end = A_.innerIndexPtr() + A_.outerIndexPtr()[c + 1];
+    return Index(std::lower_bound(begin, end, r) - A_.innerIndexPtr());
+  };
+  for (auto& e : contributions_) e.value = index_of(e.a, e.b);
+  diagonal_.resize(std::size_t(m));
+  for (Eigen::Index j = 0; j < m; ++j) diagonal_[std::size_t(j)] = index_of(Index(j), Index(j));
+  c_.resize(m);
+  dl_.resize(m);
+  x_start_.resize(model.particle_count());
+  history_.reserve(std::size_t(std::max(1, max_iterations_)) + 1);
+}
+
+void FastProjectionSolver::assemble() {
+  const Real shift = 1e-10;
+  Real* v = A_.valuePtr();
+  std::fill(v, v + A_.nonZeros(), Real(0));
+  for (const auto& e : contributions_)
+    v[e.value] += e.w * constraints_.gradient(e.a, e.slot_a).dot(constraints_.gradient(e.b, e.slot_b));
+  // A row whose gradient vanishes (a degenerate element) or rows that are dependent (a flat
+  // triangle mesh, whose in-plane edges cannot all be independent) make A singular; a 1e-10
+  // relative shift keeps the factorisation defined and moves no fixed point (C = 0 there).
+  for (Index d : diagonal_) v[d] = v[d] > 0 ? v[d] * (1 + shift) : Real(1);
+}
+
+StepReport FastProjectionSolver::step(const Model& model, State& state, const StepOptions& options) {
+  (void)model;
+  const int substeps = std::max(1, options.substeps);
+  const Real h = options.dt / substeps;
+  auto& x = state.position;
+  auto& v = state.velocity;
+  StepReport report;
+  const Eigen::Index m = constraints_.size();
+  for (int s = 0; s < substeps; ++s) {
+    potential_.set_step(state, h);
+    for (std::size_t i = 0; i < x.size(); ++i) x_start_[i] = x[i];
+    const auto& y = potential_.inertial_target();
+    for (std::size_t i = 0; i < x.size(); ++i) x[i] = y[i];  // pinned: y = x_n
+    history_.clear();
+    int it = 0;
+    constraints_.evaluate(x, c_, true);
+    Real relative = constraints_.max_scaled(c_);
+    history_.push_back(relative);
+    for (; it < max_iterations_ && relative > tolerance_ && m > 0; ++it) {
+      assemble();
+      if (!pattern_analyzed_) {
+        ldlt_.analyzePattern(A_);
+        pattern_analyzed_ = true;
+      }
+      ldlt_.factorize(A_);
+      if (ldlt_.info() != Eigen::Success) break;
+      dl_ = ldlt_.solve(c_);
+      if (!dl_.allFinite()) break;
+      // x -= W J^T dl (Goldenthal et al. 2007, Algorithm 1, line 5).
+      for (Eigen::Index j = 0; j < m; ++j) {
+        const auto& r = constraints_.row(j);
+        for (int k = 0; k < r.arity; ++k) {
+          const Index p = r.particle[k];
+          x[p] -= (model_.inverse_mass[p] * dl_[j]) * constraints_.gradient(j, k);
+        }
+      }
+      constraints_.evaluate(x, c_, true);
+      relative = constraints_.max_scaled(c_);
+      history_.push_back(relative);
+    }
+    for (std::size_t i = 0; i < x.size(); ++i)
+      v[i] = model_.inverse_mass[i] > 0 ? Vec3((x[i] - x_start_[i]) / h) : Vec3::Zero();
+    state.time += h;
+    last_iterations_ = it;
+    last_relative_ = relative;
+    last_violation_ = m > 0 ? c_.lpNorm<Eigen::Infinity>() : 0;
+    report.iterations = it;
+    report.primal_residual = last_relative_;
+    report.constraint_residual = last_violation_;
+  }
+  return report;
+}
+
+void FastProjectionSolver::residuals(const Model& model, const State& state, StepReport& report) {
+  (void)model;
+  (void)state;
+  report.primal_residual = last_relative_;
+  report.constraint_residual = last_violation_;
+}
+
+}  // namespace taut
