@@ -46,6 +46,9 @@ cases=(
   "beam_E1e7|$BEAM|objects.0.material.young=1e7"
   "beam_E1e9|$BEAM|objects.0.material.young=1e9"
   "beam_neo-hookean_E1e7|$BEAM|objects.0.material.young=1e7 objects.0.material.model=neo-hookean"
+  # Hard constraints (compliance 0): the reference is SQP Newton; fast-projection joins `all`.
+  'rope_hard|rope|objects.0.material={"density":0.1}'
+  'cloth_hard_10x10|hanging_cloth|objects.0.resolution=[10,10] objects.0.material={"density":0.2}'
 )
 echo "| case | solver | 1%: iterations | 1%: ms/step | 0.01%: iterations | 0.01%: ms/step | error at $(echo $KS | tr , '\n' | tail -n 1) (newton: 20) iterations |"
 echo "|---|---|---:|---:|---:|---:|---:|"
