@@ -11,6 +11,7 @@ add_executable(taut_tests
   solvers/test_solids.cpp
   solvers/test_membrane_cloth.cpp
   solvers/test_projective.cpp
+  solvers/test_constrained.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
   io/test_frame_writers.cpp
