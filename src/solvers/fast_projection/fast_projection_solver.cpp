@@ -16,6 +16,7 @@ std::string unsupported(const Model& model) {
   if (positive(model.volume.compliance)) return "compliant volume constraints";
   if (model.pins.size() > 0) return "compliant pins";
   if (!model.tets.empty()) return "elastic solids (tetrahedra)";
+  if (model.membranes.size() > 0) return "St. Venant-Kirchhoff membranes (an energy)";
   if (!model.colliders.empty()) return "colliders";
   return "";
 }
