@@ -10,6 +10,8 @@ target_sources(taut PRIVATE
   solvers/projective/projective_system.cpp
   solvers/projective/projective_solver.cpp
   solvers/quasi_newton/quasi_newton_solver.cpp
+  solvers/vbd/vbd_solver.cpp
+  solvers/stable_constrained/stable_constrained_solver.cpp
   io/frame_writer.cpp
   io/obj.cpp
   io/ply.cpp

@@ -54,18 +54,179 @@ Real IncrementalPotential::gradient_norm(const std::vector<Vec3>& x) const {
   return g.norm();
 }
 
+std::vector<ElementRef> IncrementalPotential::elements() const {
+  std::vector<ElementRef> e;
+  for (std::size_t j = 0; j < model_.distance.size(); ++j) e.push_back({ElementKind::spring, 0, Index(j)});
+  for (std::size_t j = 0; j < model_.bending.size(); ++j) e.push_back({ElementKind::bending, 0, Index(j)});
+  for (std::size_t j = 0; j < model_.pins.size(); ++j) e.push_back({ElementKind::pin, 0, Index(j)});
+  for (std::size_t b = 0; b < model_.tets.size(); ++b)
+    for (std::size_t j = 0; j < model_.tets[b].size(); ++j) e.push_back({ElementKind::tet, std::uint32_t(b), Index(j)});
+  for (std::size_t j = 0; j < model_.volume.size(); ++j) e.push_back({ElementKind::volume, 0, Index(j)});
+  return e;
+}
+
+int IncrementalPotential::element_particles(ElementRef e, Index* p) const {
+  auto copy = [&](const auto& a) {
+    for (std::size_t k = 0; k < a.size(); ++k) p[k] = a[k];
+    return int(a.size());
+  };
+  switch (e.kind) {
+    case ElementKind::spring: return copy(model_.distance.particles[e.index]);
+    case ElementKind::bending: return copy(model_.bending.particles[e.index]);
+    case ElementKind::pin: p[0] = model_.pins.particle[e.index]; return 1;
+    case ElementKind::tet: return copy(model_.tets[e.batch].particles[e.index]);
+    case ElementKind::volume: return copy(model_.volume.particles[e.index]);
+  }
+  return 0;
+}
+
+namespace {
+
+// Calls f(material tag) for a tet batch's material.
+template <class F>
+decltype(auto) with_material(SolidMaterial m, F&& f) {
+  switch (m) {
+    case SolidMaterial::stvk: return f(elements::StVK{});
+    case SolidMaterial::neo_hookean: return f(elements::NeoHookean{});
+    case SolidMaterial::corotated: break;
+  }
+  return f(elements::Corotated{});
+}
+
+}  // namespace
+
+Real IncrementalPotential::element_energy(ElementRef e, const std::vector<Vec3>& x) const {
+  return element_terms(e, x, nullptr, nullptr);
+}
+
+Real IncrementalPotential::element_terms(ElementRef e, const std::vector<Vec3>& x, Vec3* grad, Mat3* hess,
+                                         bool psd) const {
+  const Model& model = model_;
+  const Index j = e.index;
+  switch (e.kind) {
+    case ElementKind::spring: {
+      const auto& d = model.distance;
+      const Index a = d.particles[j][0], b = d.particles[j][1];
+      const Real alpha = d.compliance[j];
+      const Real c = Distance::value(x[a], x[b], d.rest_length[j]);
+      if (grad) {
+        Distance::gradient(x[a], x[b], grad[0], grad[1]);
+        grad[0] *= c / alpha;
+        grad[1] *= c / alpha;
+      }
+      if (hess) {
+        const Mat3 K = Distance::hessian_block(x[a], x[b], d.rest_length[j], alpha, psd);
+        hess[0] = hess[3] = K;
+        hess[1] = hess[2] = -K;
+      }
+      return c * c / (2 * alpha);
+    }
+    case ElementKind::bending: {
+      // Exact gradient, Gauss-Newton Hessian (1/alpha) grad theta grad theta^T (PSD).
+      const auto& bb = model.bending;
+      const auto& p = bb.particles[j];
+      const Real c = Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], bb.rest_angle[j]);
+      const Real k = 1 / bb.compliance[j];
+      if (grad || hess) {
+        Vec3 gr[4];
+        Bending::gradient(x[p[0]], x[p[1]], x[p[2]], x[p[3]], gr[0], gr[1], gr[2], gr[3]);
+        for (int a = 0; a < 4; ++a) {
+          if (grad) grad[a] = k * c * gr[a];
+          if (hess)
+            for (int b = 0; b < 4; ++b) hess[4 * a + b] = k * gr[a] * gr[b].transpose();
+        }
+      }
+      return Real(0.5) * k * c * c;
+    }
+    case ElementKind::pin: {
+      const Index i = model.pins.particle[j];
+      const Real k = 1 / model.pins.compliance[j];
+      const Vec3 c = x[i] - model.pins.target[j];
+      if (grad) grad[0] = k * c;
+      if (hess) hess[0] = k * Mat3::Identity();
+      return Real(0.5) * k * c.squaredNorm();
+    }
+    case ElementKind::tet: {
+      // V psi(F), its gradient and the (PSD-projected) Hessian of its material.
+      const auto& t = model.tets[e.batch];
+      const auto& p = t.particles[j];
+      const std::array<Vec3, 4> xe{x[p[0]], x[p[1]], x[p[2]], x[p[3]]};
+      const elements::Lame l{t.mu[j], t.lambda[j]};
+      return with_material(t.material, [&](auto material) {
+        using M = elements::TetElement<decltype(material)>;
+        if (grad) {
+          const elements::Vec12 ge = M::gradient(xe, t.rest_inverse[j], t.rest_volume[j], l);
+          for (int a = 0; a < 4; ++a) grad[a] = ge.segment<3>(3 * a);
+        }
+        if (hess) {
+          elements::Mat12 He = M::hessian(xe, t.rest_inverse[j], t.rest_volume[j], l);
+          if (psd) He = elements::project_psd(He);
+          for (int a = 0; a < 4; ++a)
+            for (int b = 0; b < 4; ++b) hess[4 * a + b] = He.block<3, 3>(3 * a, 3 * b);
+        }
+        return M::energy(xe, t.rest_inverse[j], t.rest_volume[j], l);
+      });
+    }
+    case ElementKind::volume: {
+      // Compliant volume constraint: exact gradient, Gauss-Newton Hessian.
+      const auto& v = model.volume;
+      const auto& p = v.particles[j];
+      const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, v.rest_inverse[j]);
+      const Real c = F.determinant() - 1, k = 1 / v.compliance[j];
+      if (grad || hess) {
+        const Mat3 C = elements::cofactor(F);
+        const auto b = elements::shape_gradients(v.rest_inverse[j]);
+        Vec3 gr[4];
+        for (int a = 0; a < 4; ++a) gr[a] = C * b[a];
+        for (int a = 0; a < 4; ++a) {
+          if (grad) grad[a] = k * c * gr[a];
+          if (hess)
+            for (int b2 = 0; b2 < 4; ++b2) hess[4 * a + b2] = k * gr[a] * gr[b2].transpose();
+        }
+      }
+      return Real(0.5) * k * c * c;
+    }
+  }
+  return 0;
+}
+
+void IncrementalPotential::vertex_terms(ElementRef e, int local, const std::vector<Vec3>& x, Vec3& grad,
+                                        Mat3& hess) const {
+  if (e.kind == ElementKind::tet) {
+    // The exact 3 x 3 block (3 stress differentials, not 12) clamped to PSD.
+    const auto& t = model_.tets[e.batch];
+    const Index j = e.index;
+    const auto& p = t.particles[j];
+    const std::array<Vec3, 4> xe{x[p[0]], x[p[1]], x[p[2]], x[p[3]]};
+    const elements::Lame l{t.mu[j], t.lambda[j]};
+    with_material(t.material, [&](auto material) {
+      using M = elements::TetElement<decltype(material)>;
+      const Mat3 F = elements::deformation_gradient(xe, t.rest_inverse[j]);
+      grad = t.rest_volume[j] * (decltype(material)::stress(F, l) * elements::shape_gradients(t.rest_inverse[j])[local]);
+      hess = elements::project_psd(M::vertex_hessian(xe, t.rest_inverse[j], t.rest_volume[j], l, local));
+      return 0;
+    });
+    return;
+  }
+  // The other elements are cheap: their full pieces, one row of blocks kept.
+  Vec3 g[4];
+  Mat3 H[16];
+  element_terms(e, x, g, H);
+  const int n = e.kind == ElementKind::spring ? 2 : e.kind == ElementKind::pin ? 1 : 4;
+  grad = g[local];
+  hess = H[local * n + local];
+}
+
 Real IncrementalPotential::assemble(const std::vector<Vec3>& x, Eigen::VectorXd* gp,
                                    std::vector<Eigen::Triplet<Real>>* triplets) const {
   const Model& model = model_;
   const bool hessian = triplets != nullptr;
-  Eigen::VectorXd scratch;
-  Eigen::VectorXd& g = gp ? *gp : scratch;
-  g.setZero(dofs_);
+  if (gp) gp->setZero(dofs_);
   if (hessian) triplets->clear();
   Real energy = 0;
   const Real inv_h2 = 1 / (h_ * h_);
   auto add_grad = [&](Index particle, const Vec3& v) {
-    if (dof_[particle] >= 0) g.segment<3>(dof_[particle]) += v;
+    if (gp && dof_[particle] >= 0) gp->segment<3>(dof_[particle]) += v;
   };
   auto add_block = [&](Index a, Index b, const Mat3& K) {
     if (dof_[a] < 0 || dof_[b] < 0) return;
@@ -82,90 +243,25 @@ Real IncrementalPotential::assemble(const std::vector<Vec3>& x, Eigen::VectorXd*
     add_grad(Index(i), m * inv_h2 * (x[i] - y_[i]));
     if (hessian) add_block(Index(i), Index(i), m * inv_h2 * Mat3::Identity());
   }
-  // Springs.
-  const auto& d = model.distance;
-  for (std::size_t j = 0; j < d.size(); ++j) {
-    const Index a = d.particles[j][0], b = d.particles[j][1];
-    const Real c = Distance::value(x[a], x[b], d.rest_length[j]);
-    energy += c * c / (2 * d.compliance[j]);
-    Vec3 ga, gb;
-    Distance::gradient(x[a], x[b], ga, gb);
-    add_grad(a, (c / d.compliance[j]) * ga);
-    add_grad(b, (c / d.compliance[j]) * gb);
-    if (hessian) {
-      const Mat3 K = Distance::hessian_block(x[a], x[b], d.rest_length[j], d.compliance[j], true);
-      add_block(a, a, K);
-      add_block(b, b, K);
-      add_block(a, b, -K);
-      add_block(b, a, -K);
-    }
-  }
-  // Bending: exact gradient, Gauss-Newton Hessian (1/alpha) grad theta grad theta^T (PSD).
-  const auto& bb = model.bending;
-  for (std::size_t j = 0; j < bb.size(); ++j) {
-    const auto& p = bb.particles[j];
-    Vec3 gr[4];
-    Bending::gradient(x[p[0]], x[p[1]], x[p[2]], x[p[3]], gr[0], gr[1], gr[2], gr[3]);
-    const Real c = Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], bb.rest_angle[j]);
-    const Real k = 1 / bb.compliance[j];
-    energy += Real(0.5) * k * c * c;
-    for (int a = 0; a < 4; ++a) add_grad(p[a], k * c * gr[a]);
+  // Every element through its pieces (element_terms).
+  auto add = [&](ElementRef e) {
+    Index p[4];
+    Vec3 ge[4];
+    Mat3 He[16];
+    const int n = element_particles(e, p);
+    energy += element_terms(e, x, gp ? ge : nullptr, hessian ? He : nullptr);
+    if (gp)
+      for (int a = 0; a < n; ++a) add_grad(p[a], ge[a]);
     if (hessian)
-      for (int a = 0; a < 4; ++a)
-        for (int b = 0; b < 4; ++b) add_block(p[a], p[b], k * gr[a] * gr[b].transpose());
-  }
-  // Compliant pins.
-  for (std::size_t j = 0; j < model.pins.size(); ++j) {
-    const Index i = model.pins.particle[j];
-    const Real k = 1 / model.pins.compliance[j];
-    const Vec3 c = x[i] - model.pins.target[j];
-    energy += Real(0.5) * k * c.squaredNorm();
-    add_grad(i, k * c);
-    if (hessian) add_block(i, i, k * Mat3::Identity());
-  }
-  // Tetrahedra: V psi(F), its gradient and the PSD-projected Hessian of its material.
-  for (const auto& t : model.tets) {
-    for (std::size_t j = 0; j < t.size(); ++j) {
-      const auto& p = t.particles[j];
-      const std::array<Vec3, 4> xe{x[p[0]], x[p[1]], x[p[2]], x[p[3]]};
-      const elements::Lame l{t.mu[j], t.lambda[j]};
-      elements::Vec12 ge;
-      elements::Mat12 He;
-      auto eval = [&](auto material) {
-        using M = elements::TetElement<decltype(material)>;
-        energy += M::energy(xe, t.rest_inverse[j], t.rest_volume[j], l);
-        ge = M::gradient(xe, t.rest_inverse[j], t.rest_volume[j], l);
-        if (hessian) He = elements::project_psd(M::hessian(xe, t.rest_inverse[j], t.rest_volume[j], l));
-      };
-      switch (t.material) {
-        case SolidMaterial::stvk: eval(elements::StVK{}); break;
-        case SolidMaterial::neo_hookean: eval(elements::NeoHookean{}); break;
-        case SolidMaterial::corotated: eval(elements::Corotated{}); break;
-      }
-      for (int a = 0; a < 4; ++a) add_grad(p[a], ge.segment<3>(3 * a));
-      if (hessian)
-        for (int a = 0; a < 4; ++a)
-          for (int b = 0; b < 4; ++b) add_block(p[a], p[b], He.block<3, 3>(3 * a, 3 * b));
-    }
-  }
-  // Compliant volume constraints: exact gradient, Gauss-Newton Hessian.
-  const auto& v = model.volume;
-  for (std::size_t j = 0; j < v.size(); ++j) {
-    const auto& p = v.particles[j];
-    const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, v.rest_inverse[j]);
-    const Mat3 C = elements::cofactor(F);
-    const auto b = elements::shape_gradients(v.rest_inverse[j]);
-    const Real c = F.determinant() - 1, k = 1 / v.compliance[j];
-    energy += Real(0.5) * k * c * c;
-    Vec3 gr[4];
-    for (int a = 0; a < 4; ++a) {
-      gr[a] = C * b[a];
-      add_grad(p[a], k * c * gr[a]);
-    }
-    if (hessian)
-      for (int a = 0; a < 4; ++a)
-        for (int bb2 = 0; bb2 < 4; ++bb2) add_block(p[a], p[bb2], k * gr[a] * gr[bb2].transpose());
-  }
+      for (int a = 0; a < n; ++a)
+        for (int b = 0; b < n; ++b) add_block(p[a], p[b], He[a * n + b]);
+  };
+  for (std::size_t j = 0; j < model.distance.size(); ++j) add({ElementKind::spring, 0, Index(j)});
+  for (std::size_t j = 0; j < model.bending.size(); ++j) add({ElementKind::bending, 0, Index(j)});
+  for (std::size_t j = 0; j < model.pins.size(); ++j) add({ElementKind::pin, 0, Index(j)});
+  for (std::size_t b = 0; b < model.tets.size(); ++b)
+    for (std::size_t j = 0; j < model.tets[b].size(); ++j) add({ElementKind::tet, std::uint32_t(b), Index(j)});
+  for (std::size_t j = 0; j < model.volume.size(); ++j) add({ElementKind::volume, 0, Index(j)});
   return energy;
 }
 

@@ -9,6 +9,8 @@ add_executable(taut_tests
   solvers/test_schemes.cpp
   solvers/test_solids.cpp
   solvers/test_projective.cpp
+  solvers/test_vbd.cpp
+  solvers/test_stable_constrained.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
   io/test_frame_writers.cpp

@@ -10,7 +10,20 @@
 
 #include <Eigen/Sparse>
 
+#include <cstdint>
+#include <vector>
+
 namespace taut {
+
+/// One element of E: its batch kind, its tet batch (0 for the others) and its entry. Every
+/// solver that works element by element (Newton's assembly, VBD's vertex blocks,
+/// stable-constrained's KKT system) reads the elements' pieces through IncrementalPotential.
+enum class ElementKind : std::uint8_t { spring, bending, pin, tet, volume };
+struct ElementRef {
+  ElementKind kind;
+  std::uint32_t batch;
+  Index index;
+};
 
 class IncrementalPotential {
  public:
@@ -30,6 +43,22 @@ class IncrementalPotential {
   Real hessian(const std::vector<Vec3>& x, Eigen::VectorXd& g, std::vector<Eigen::Triplet<Real>>& triplets) const;
   /// |grad G(x)|.
   Real gradient_norm(const std::vector<Vec3>& x) const;
+
+  /// Every element of E (springs, bending, pins, tetrahedra, volume), in assembly order.
+  std::vector<ElementRef> elements() const;
+  /// The particles of an element (its arity: 2, 4, 1, 4, 4 in ElementKind's order) into p.
+  int element_particles(ElementRef e, Index* p) const;
+  /// E_e(x).
+  Real element_energy(ElementRef e, const std::vector<Vec3>& x) const;
+  /// E_e(x), its gradient per particle (grad[arity], optional) and its Hessian blocks
+  /// (hess[a * arity + b] = d2E_e/dx_a dx_b, optional). `psd`: each block as Newton assembles it
+  /// (tetrahedra eigenvalue-clamped, springs' compressive term dropped); otherwise exact for
+  /// springs and tetrahedra. Bending and volume: always the Gauss-Newton term (PSD).
+  Real element_terms(ElementRef e, const std::vector<Vec3>& x, Vec3* grad, Mat3* hess, bool psd = true) const;
+  /// dE_e/dx_a and a PSD approximation of d2E_e/dx_a2 for the element's particle `local` (VBD,
+  /// Chen et al. 2024, eq. 8): springs and pins exact (springs clamped as in element_terms),
+  /// bending and volume Gauss-Newton, tetrahedra the exact 3 x 3 block eigenvalue-clamped.
+  void vertex_terms(ElementRef e, int local, const std::vector<Vec3>& x, Vec3& grad, Mat3& hess) const;
 
   Eigen::Index dofs() const { return dofs_; }
   /// First DOF of a particle, -1 if pinned.

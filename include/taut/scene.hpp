@@ -88,6 +88,10 @@ struct SolverDesc {
   bool chebyshev_auto = false;
   Real chebyshev_rho = 0.0;
   int chebyshev_delay = 2;  // plain iterations before acceleration starts (and for the estimate)
+  // vbd: where a substep starts ("previous" x_n, "inertia" y, "lower-potential" the lower-G of
+  // the two, "adaptive" Chen et al. 2024 sec. 3.7) and whether each vertex step backtracks on G.
+  std::string initial_guess = "lower-potential";
+  bool line_search = true;
 };
 
 struct SceneDesc {

@@ -52,6 +52,16 @@ struct Distance {
     return (n * n.transpose() + t * (Mat3::Identity() - n * n.transpose())) / compliance;
   }
 
+  /// d2C/dx_a2 = (I - n n^T) / |d| (= d2C/dx_b2 = -d2C/dx_a dx_b): exact, for the geometric
+  /// stiffness lambda d2C (Tournier et al. 2015). Zero for a zero-length constraint.
+  static Mat3 constraint_hessian_block(const Vec3& xa, const Vec3& xb) {
+    const Vec3 d = xa - xb;
+    const Real len = d.norm();
+    if (!(len > 0)) return Mat3::Zero();
+    const Vec3 n = d / len;
+    return (Mat3::Identity() - n * n.transpose()) / len;
+  }
+
   /// One projection through the kernel; returns dlambda and the (unscaled) corrections.
   static Real project(const Vec3& xa, const Vec3& xb, Real wa, Real wb, Real rest_length, Real alpha_tilde,
                       Real lambda, Vec3& dxa, Vec3& dxb) {

@@ -178,13 +178,32 @@ struct TetElement {
       }
     return Real(0.5) * (H + H.transpose());  // exact symmetry against round-off
   }
+  /// d2E/dx_a2 (3 x 3), node a's diagonal block, from dP in its 3 directions only.
+  static Mat3 vertex_hessian(const std::array<Vec3, 4>& x, const Mat3& B, Real volume, Lame l, int a) {
+    const Mat3 F = deformation_gradient(x, B);
+    const Vec3 b = shape_gradients(B)[a];
+    Mat3 H;
+    for (int c = 0; c < 3; ++c) H.col(c) = volume * Material::stress_differential(F, Vec3::Unit(c) * b.transpose(), l) * b;
+    return Real(0.5) * (H + H.transpose());
+  }
 };
+
+/// Second derivative of det F in nodes a and c (F = sum_k x_k b_k^T):
+///   d2(det F)/dx_a dx_c = -[F (b_a x b_c)]_x   (the cross-product matrix, with a minus sign),
+/// from d2 det/dF_ij dF_kl = eps_ikm eps_jln F_mn. Exact; zero on the diagonal (a = c).
+inline Mat3 det_hessian_block(const Mat3& F, const Vec3& ba, const Vec3& bc) {
+  const Vec3 w = F * ba.cross(bc);
+  Mat3 W;
+  W << 0, w[2], -w[1], -w[2], 0, w[0], w[1], -w[0], 0;
+  return W;
+}
 
 /// The nearest positive semi-definite matrix: negative eigenvalues clamped to zero (Teran et al.
 /// 2005 do it per element; Newton then has a descent direction).
-inline Mat12 project_psd(const Mat12& H) {
-  Eigen::SelfAdjointEigenSolver<Mat12> eig(H);
-  const Eigen::Matrix<Real, 12, 1> d = eig.eigenvalues().cwiseMax(Real(0));
+template <int N>
+inline Eigen::Matrix<Real, N, N> project_psd(const Eigen::Matrix<Real, N, N>& H) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Real, N, N>> eig(H);
+  const Eigen::Matrix<Real, N, 1> d = eig.eigenvalues().cwiseMax(Real(0));
   return eig.eigenvectors() * d.asDiagonal() * eig.eigenvectors().transpose();
 }
 

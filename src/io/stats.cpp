@@ -24,6 +24,8 @@ std::string stats_json(const RunInfo& run) {
                  {"threads", run.options.threads},
                  {"chebyshev", run.solver.chebyshev ? (run.solver.chebyshev_auto ? json("auto") : json(run.solver.chebyshev_rho)) : json(false)},
                  {"chebyshev_delay", run.solver.chebyshev_delay},
+                 {"initial_guess", run.solver.initial_guess},
+                 {"line_search", run.solver.line_search},
                  {"residual", run.residual_name}};
   json constraints = json::object();
   for (const auto& [k, v] : run.constraint_counts) constraints[k] = v;

@@ -428,6 +428,12 @@ SolverDesc parse_solver(const json& j, const std::string& file, const std::strin
     }
   }
   s.chebyshev_delay = r.integer("chebyshev_delay", s.chebyshev_delay, 1, 1000);
+  s.initial_guess = r.string("initial_guess", s.initial_guess);
+  if (s.initial_guess != "previous" && s.initial_guess != "inertia" && s.initial_guess != "lower-potential" &&
+      s.initial_guess != "adaptive")
+    r.fail("initial_guess", "unknown initial guess '" + s.initial_guess +
+                                "' (expected one of: previous, inertia, lower-potential, adaptive)");
+  s.line_search = r.boolean("line_search", s.line_search);
   r.finish("the solver block");
   return s;
 }

@@ -6,6 +6,8 @@
 #include "solvers/pbd/position_based_solver.hpp"
 #include "solvers/projective/projective_solver.hpp"
 #include "solvers/quasi_newton/quasi_newton_solver.hpp"
+#include "solvers/stable_constrained/stable_constrained_solver.hpp"
+#include "solvers/vbd/vbd_solver.hpp"
 
 namespace taut {
 
@@ -16,6 +18,8 @@ std::vector<SolverInfo> solver_list() {
       {"newton", "Newton on the implicit-Euler incremental potential G: the ground truth"},
       {"projective", "Projective dynamics (Bouaziz et al. 2014): local projections, prefactored global solve"},
       {"quasi-newton", "L-BFGS on G with the projective-dynamics matrix as initial Hessian (Liu et al. 2017)"},
+      {"vbd", "Vertex block descent (Chen et al. 2024): per-vertex 3x3 Newton steps on G, vertices coloured"},
+      {"stable-constrained", "Stable constrained dynamics (Tournier et al. 2015): Newton on the KKT system with geometric stiffness"},
   };
 }
 
@@ -29,6 +33,8 @@ std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model) 
   if (desc.name == "newton") return std::make_unique<NewtonSolver>(desc, model);
   if (desc.name == "projective") return std::make_unique<ProjectiveSolver>(desc, model);
   if (desc.name == "quasi-newton") return std::make_unique<QuasiNewtonSolver>(desc, model);
+  if (desc.name == "vbd") return std::make_unique<VertexBlockDescentSolver>(desc, model);
+  if (desc.name == "stable-constrained") return std::make_unique<StableConstrainedSolver>(desc, model);
   throw InputError("solver.name", "unknown solver '" + desc.name + "'");
 }
 

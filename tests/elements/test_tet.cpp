@@ -176,3 +176,40 @@ TEST(TetConstraints, ForcesAndEnergiesOfTheConstraintForms) {
   const Real offset = V * (1.5 * lame.mu + lame.mu * lame.mu / (2 * lame.lambda));
   EXPECT_NEAR(constraint_energy - offset, V * NeoHookean::psi(F, lame), 1e-9 * constraint_energy);
 }
+
+// d2(det F)/dx dx (stable-constrained's geometric stiffness of a volume constraint) against
+// central differences of grad det F = cof(F) b_a.
+TEST(TetConstraints, DeterminantHessianMatchesFiniteDifferences) {
+  const Mat3 B = rest_inverse();
+  const auto b = shape_gradients(B);
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    const Eigen::VectorXd q = flatten(deformed(seed, 0.3));
+    auto gradient = [&](const Eigen::VectorXd& y) -> Eigen::VectorXd {
+      const Mat3 C = cofactor(deformation_gradient(unflatten(y), B));
+      Eigen::VectorXd g(12);
+      for (int a = 0; a < 4; ++a) g.segment<3>(3 * a) = C * b[a];
+      return g;
+    };
+    const Mat3 F = deformation_gradient(unflatten(q), B);
+    Eigen::MatrixXd H(12, 12);
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 4; ++c) H.block<3, 3>(3 * a, 3 * c) = det_hessian_block(F, b[a], b[c]);
+    test::expect_jacobian_matches(gradient, H, q, 1e-7);
+  }
+}
+
+// VBD's vertex block: the diagonal 3 x 3 blocks of the (FD-checked) element Hessian.
+TEST(TetMaterials, VertexHessianIsTheDiagonalBlock) {
+  const Mat3 B = rest_inverse();
+  const Real V = rest_volume();
+  const auto x = deformed(2);
+  auto check = [&](auto material) {
+    using M = TetElement<decltype(material)>;
+    const Mat12 H = M::hessian(x, B, V, lame);
+    for (int a = 0; a < 4; ++a)
+      EXPECT_LT((M::vertex_hessian(x, B, V, lame, a) - H.block<3, 3>(3 * a, 3 * a)).norm(), 1e-12 * H.norm()) << a;
+  };
+  check(StVK{});
+  check(NeoHookean{});
+  check(Corotated{});
+}

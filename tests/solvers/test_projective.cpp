@@ -1,5 +1,6 @@
 // Projective dynamics and quasi-Newton (L-BFGS with the PD matrix) against Newton's step from
 // the same start state, on spring, corotated, StVK, neo-Hookean and bending scenes.
+#include "solvers/reference_step.hpp"
 #include "test_util.hpp"
 
 #include "solvers/newton/newton_solver.hpp"
@@ -16,75 +17,7 @@ using namespace taut;
 
 namespace {
 
-// A start state in motion: `frames` Newton frames from rest.
-State moving_state(const Model& model, const SceneDesc& scene, int frames) {
-  SolverDesc newton = scene.solver;
-  newton.name = "newton";
-  newton.iterations = 50;
-  newton.tolerance = 1e-10;
-  auto solver = make_solver(newton, model);
-  State state = initial_state(model);
-  StepOptions options;
-  options.dt = scene.dt;
-  options.iterations = newton.iterations;
-  for (int f = 0; f < frames; ++f) solver->step(model, state, options);
-  return state;
-}
-
-// Newton's step x* from `start`, converged to round-off.
-std::vector<Vec3> newton_step(const Model& model, const State& start, Real dt) {
-  SolverDesc desc;
-  desc.name = "newton";
-  desc.iterations = 100;
-  desc.tolerance = 1e-13;
-  NewtonSolver newton(desc, model);
-  State s = start;
-  StepOptions options;
-  options.dt = dt;
-  options.iterations = desc.iterations;
-  newton.step(model, s, options);
-  return s.position;
-}
-
-Real distance(const std::vector<Vec3>& a, const std::vector<Vec3>& b) {
-  Real d2 = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) d2 += (a[i] - b[i]).squaredNorm();
-  return std::sqrt(d2);
-}
-
-// One step of a solver with an observer from `start`: per iteration the error
-// |x_k - x*| / |x* - y| and G(x_k).
-struct Trace {
-  std::vector<Real> error, G;
-  // First iteration whose error is <= e (-1: never).
-  int iterations_to(Real e) const {
-    for (std::size_t k = 0; k < error.size(); ++k)
-      if (error[k] <= e) return int(k);
-    return -1;
-  }
-};
-
-template <class S>
-Trace trace_step(S& solver, const Model& model, const State& start, Real dt, int iterations,
-                 const std::vector<Vec3>& reference) {
-  IncrementalPotential G(model);
-  G.set_step(start, dt);
-  const Real scale = distance(reference, G.inertial_target());
-  Trace t;
-  solver.set_observer([&](int, const std::vector<Vec3>& x) {
-    t.error.push_back(distance(x, reference) / scale);
-    t.G.push_back(G.value(x));
-  });
-  State s = start;
-  StepOptions options;
-  options.dt = dt;
-  options.iterations = iterations;
-  solver.step(model, s, options);
-  return t;
-}
-
-// The observed linear rate: geometric mean of error ratios over iterations [a, b).
-Real rate(const Trace& t, int a, int b) { return std::pow(t.error[b] / t.error[a], 1.0 / (b - a)); }
+using namespace taut::test;
 
 // Hanging cloth of springs only (bending "none"), pinned at its two top corners.
 const char* spring_cloth = R"({"dt": 0.016666666666666666, "frames": 1,

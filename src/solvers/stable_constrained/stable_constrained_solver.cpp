@@ -1,0 +1,270 @@
+#include "solvers/stable_constrained/stable_constrained_solver.hpp"
+
+#include <taut/error.hpp>
+
+#include "elements/distance.hpp"
+#include "elements/tet.hpp"
+
+#include <cmath>
+
+namespace taut {
+
+using elements::Distance;
+
+StableConstrainedSolver::StableConstrainedSolver(const SolverDesc& desc, const Model& model)
+    : model_(model), tolerance_(desc.tolerance), potential_(model) {
+  for (Real a : model.bending.compliance)
+    if (a == 0)
+      throw InputError("solver.name",
+                       "stable-constrained takes bending as an energy; hard bending constraints (compliance 0) are not supported");
+  if (!model.colliders.empty())
+    throw InputError("solver.name", "stable-constrained does not handle colliders (contacts are inequality constraints)");
+  for (const ElementRef& e : potential_.elements())
+    if (e.kind == ElementKind::tet || e.kind == ElementKind::bending) energies_.push_back(e);
+  volume_row_ = Eigen::Index(model.distance.size());
+  pin_row_ = volume_row_ + Eigen::Index(model.volume.size());
+  rows_ = pin_row_ + 3 * Eigen::Index(model.pins.size());
+  alpha_.resize(rows_);
+  for (std::size_t j = 0; j < model.distance.size(); ++j) alpha_[Eigen::Index(j)] = model.distance.compliance[j];
+  for (std::size_t j = 0; j < model.volume.size(); ++j) alpha_[volume_row_ + Eigen::Index(j)] = model.volume.compliance[j];
+  for (std::size_t j = 0; j < model.pins.size(); ++j) alpha_.segment<3>(pin_row_ + 3 * Eigen::Index(j)).setConstant(model.pins.compliance[j]);
+  Real mass = 0;
+  Index free = 0;
+  for (std::size_t i = 0; i < model.particle_count(); ++i)
+    if (model.inverse_mass[i] > 0) {
+      mass += model.mass[i];
+      ++free;
+    }
+  scale_ = free > 0 ? mass / free : 1;  // times 1/h^2 in set_step
+  x_start_.resize(model.particle_count());
+  trial_.resize(model.particle_count());
+  const Eigen::Index n = potential_.dofs() + rows_;
+  lambda_.resize(rows_);
+  lambda_trial_.resize(rows_);
+  r_.resize(n);
+  r_trial_.resize(n);
+  rhs_.resize(n);
+  sol_.resize(n);
+  kkt_.resize(n, n);
+}
+
+void StableConstrainedSolver::set_step(const State& start, Real h) {
+  potential_.set_step(start, h);
+  h_ = h;
+}
+
+Real StableConstrainedSolver::merit(const Eigen::VectorXd& r) const {
+  const Eigen::Index d = potential_.dofs();
+  const Real s = scale_ / (h_ * h_);
+  return r.head(d).squaredNorm() + s * s * r.tail(rows_).squaredNorm();
+}
+
+Real StableConstrainedSolver::residual(const std::vector<Vec3>& x, const Eigen::VectorXd& lambda, Eigen::VectorXd& r,
+                                       Eigen::SparseMatrix<Real>* kkt, Real hard_regularisation) {
+  const Model& model = model_;
+  const Eigen::Index d = potential_.dofs();
+  const Real inv_h2 = 1 / (h_ * h_);
+  const Real s = scale_ * inv_h2;
+  const auto& y = potential_.inertial_target();
+  r.setZero(d + rows_);
+  if (kkt) triplets_.clear();
+  auto dof = [&](Index p) { return potential_.dof(p); };
+  auto add_r = [&](Index p, const Vec3& v) {
+    if (dof(p) >= 0) r.segment<3>(dof(p)) += v;
+  };
+  // Every entry, zeros included: the pattern is analysed once.
+  auto add_block = [&](Index a, Index b, const Mat3& K) {
+    if (dof(a) < 0 || dof(b) < 0) return;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) triplets_.emplace_back(dof(a) + i, dof(b) + j, K(i, j));
+  };
+  // Row `row` of J at particle p (and its transpose).
+  auto add_jacobian = [&](Eigen::Index row, Index p, const Vec3& g) {
+    if (dof(p) < 0) return;
+    for (int i = 0; i < 3; ++i) {
+      triplets_.emplace_back(d + row, dof(p) + i, g[i]);
+      triplets_.emplace_back(dof(p) + i, d + row, g[i]);
+    }
+  };
+  auto add_diagonal = [&](Eigen::Index row, Real gradient2) {
+    // -alpha; a hard row gets -eps |grad C|^2 h^2 / m (relative eps to J A^-1 J^T), so that
+    // redundant hard constraints keep the matrix regular. The residual keeps alpha exact.
+    const Real a = alpha_[row] > 0 ? alpha_[row] : hard_regularisation * gradient2 / s;
+    triplets_.emplace_back(d + row, d + row, -a);
+  };
+  // Inertia.
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (dof(Index(i)) < 0) continue;
+    const Real m = model.mass[i] * inv_h2;
+    add_r(Index(i), m * (x[i] - y[i]));
+    if (kkt) add_block(Index(i), Index(i), m * Mat3::Identity());
+  }
+  // Energies: tetrahedra (exact Hessian) and bending (Gauss-Newton).
+  for (const ElementRef& e : energies_) {
+    Index p[4];
+    Vec3 g[4];
+    Mat3 H[16];
+    const int n = potential_.element_particles(e, p);
+    potential_.element_terms(e, x, g, kkt ? H : nullptr, false);
+    for (int a = 0; a < n; ++a) add_r(p[a], g[a]);
+    if (kkt)
+      for (int a = 0; a < n; ++a)
+        for (int b = 0; b < n; ++b) add_block(p[a], p[b], H[a * n + b]);
+  }
+  // Springs: C = |x_a - x_b| - l, grad C = (n, -n), geometric stiffness -lambda d2C.
+  const auto& dist = model.distance;
+  for (std::size_t j = 0; j < dist.size(); ++j) {
+    const Eigen::Index row = Eigen::Index(j);
+    const Index a = dist.particles[j][0], b = dist.particles[j][1];
+    Vec3 ga, gb;
+    Distance::gradient(x[a], x[b], ga, gb);
+    const Real l = lambda[row];
+    add_r(a, -l * ga);
+    add_r(b, -l * gb);
+    r[d + row] = Distance::value(x[a], x[b], dist.rest_length[j]) + alpha_[row] * l;
+    if (kkt) {
+      const Mat3 K = -l * Distance::constraint_hessian_block(x[a], x[b]);
+      add_block(a, a, K);
+      add_block(b, b, K);
+      add_block(a, b, -K);
+      add_block(b, a, -K);
+      add_jacobian(row, a, ga);
+      add_jacobian(row, b, gb);
+      add_diagonal(row, 2);
+    }
+  }
+  // Volume: C = det F - 1, grad_a C = cof(F) b_a, d2C from elements::det_hessian_block.
+  const auto& vol = model.volume;
+  for (std::size_t j = 0; j < vol.size(); ++j) {
+    const Eigen::Index row = volume_row_ + Eigen::Index(j);
+    const auto& p = vol.particles[j];
+    const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, vol.rest_inverse[j]);
+    const Mat3 C = elements::cofactor(F);
+    const auto bs = elements::shape_gradients(vol.rest_inverse[j]);
+    const Real l = lambda[row];
+    Real g2 = 0;
+    for (int a = 0; a < 4; ++a) {
+      const Vec3 g = C * bs[a];
+      add_r(p[a], -l * g);
+      if (kkt) add_jacobian(row, p[a], g);
+      g2 += g.squaredNorm();
+    }
+    r[d + row] = F.determinant() - 1 + alpha_[row] * l;
+    if (kkt) {
+      for (int a = 0; a < 4; ++a)
+        for (int b = 0; b < 4; ++b) add_block(p[a], p[b], -l * elements::det_hessian_block(F, bs[a], bs[b]));
+      add_diagonal(row, g2);
+    }
+  }
+  // Compliant pins: C = x - target (3 rows), grad C = I, d2C = 0.
+  for (std::size_t j = 0; j < model.pins.size(); ++j) {
+    const Eigen::Index row = pin_row_ + 3 * Eigen::Index(j);
+    const Index i = model.pins.particle[j];
+    const Vec3 l = lambda.segment<3>(row);
+    add_r(i, -l);
+    r.segment<3>(d + row) = x[i] - model.pins.target[j] + alpha_.segment<3>(row).cwiseProduct(l);
+    if (kkt)
+      for (int k = 0; k < 3; ++k) {
+        add_jacobian(row + k, i, Vec3::Unit(k));
+        add_diagonal(row + k, 1);
+      }
+  }
+  if (kkt) {
+    if (kkt->rows() != d + rows_) kkt->resize(d + rows_, d + rows_);
+    kkt->setFromTriplets(triplets_.begin(), triplets_.end());
+  }
+  return merit(r);
+}
+
+Real StableConstrainedSolver::hard_violation(const std::vector<Vec3>& x) const {
+  Real c2 = 0;
+  const auto& dist = model_.distance;
+  for (std::size_t j = 0; j < dist.size(); ++j)
+    if (dist.compliance[j] == 0) {
+      const Real c = Distance::value(x[dist.particles[j][0]], x[dist.particles[j][1]], dist.rest_length[j]);
+      c2 += c * c;
+    }
+  const auto& vol = model_.volume;
+  for (std::size_t j = 0; j < vol.size(); ++j)
+    if (vol.compliance[j] == 0) {
+      const auto& p = vol.particles[j];
+      const Real c = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, vol.rest_inverse[j]).determinant() - 1;
+      c2 += c * c;
+    }
+  return std::sqrt(c2);
+}
+
+StepReport StableConstrainedSolver::step(const Model& model, State& state, const StepOptions& options) {
+  const int substeps = std::max(1, options.substeps);
+  const Real h = options.dt / substeps;
+  const Eigen::Index d = potential_.dofs();
+  constexpr Real regularisation = 1e-10;
+  auto& x = state.position;
+  auto& v = state.velocity;
+  StepReport report;
+  for (int s = 0; s < substeps; ++s) {
+    set_step(state, h);
+    for (std::size_t i = 0; i < x.size(); ++i) x_start_[i] = x[i];
+    // Multipliers consistent with x_n where compliant (lambda = -C/alpha: then r_x = grad G and
+    // the first iteration is Newton's on G), 0 where hard.
+    lambda_.setZero();
+    residual(x, lambda_, r_);
+    for (Eigen::Index j = 0; j < rows_; ++j)
+      if (alpha_[j] > 0) lambda_[j] = -r_[d + j] / alpha_[j];
+    Real phi = residual(x, lambda_, r_, &kkt_, regularisation);
+    const Real phi0 = std::max(phi, Real(1e-300));
+    if (observer_) observer_(0, x);
+    int it = 0;
+    for (; it < options.iterations && phi > tolerance_ * tolerance_ * phi0; ++it) {
+      if (!pattern_analyzed_) {
+        lu_.analyzePattern(kkt_);
+        pattern_analyzed_ = true;
+      }
+      lu_.factorize(kkt_);
+      if (lu_.info() != Eigen::Success)
+        throw SimulationError("stable-constrained: the KKT system is singular at frame " + std::to_string(state.frame + 1));
+      rhs_ = -r_;
+      sol_ = lu_.solve(rhs_);
+      if (!sol_.allFinite()) throw SimulationError("stable-constrained: non-finite KKT solution");
+      // Backtracking on the merit (Armijo; an exact Newton direction has slope -2 phi).
+      Real t = 1;
+      bool decreased = false;
+      for (int ls = 0; ls < 30; ++ls, t *= Real(0.5)) {
+        for (std::size_t i = 0; i < x.size(); ++i) {
+          const Index k = potential_.dof(Index(i));
+          trial_[i] = k < 0 ? x[i] : Vec3(x[i] + t * sol_.segment<3>(k));
+        }
+        lambda_trial_ = lambda_ - t * sol_.tail(rows_);
+        if (residual(trial_, lambda_trial_, r_trial_) <= (1 - Real(2e-4) * t) * phi) {
+          decreased = true;
+          break;
+        }
+      }
+      if (!decreased) break;  // round-off floor
+      x.swap(trial_);
+      lambda_.swap(lambda_trial_);
+      phi = residual(x, lambda_, r_, &kkt_, regularisation);
+      if (observer_) observer_(it + 1, x);
+    }
+    last_iterations_ = it;
+    last_primal_ = r_.head(d).norm();
+    last_constraint_ = r_.tail(rows_).norm();
+    for (std::size_t i = 0; i < x.size(); ++i)
+      v[i] = potential_.dof(Index(i)) < 0 ? Vec3::Zero() : Vec3((x[i] - x_start_[i]) / h);
+    state.time += h;
+    report.iterations = it;
+    report.primal_residual = last_primal_;
+    report.constraint_residual = last_constraint_;
+  }
+  (void)model;
+  return report;
+}
+
+void StableConstrainedSolver::residuals(const Model& model, const State& state, StepReport& report) {
+  (void)model;
+  (void)state;
+  report.primal_residual = last_primal_;
+  report.constraint_residual = last_constraint_;
+}
+
+}  // namespace taut
