@@ -47,6 +47,32 @@ int main() {
           ++failures;
         }
       }
+  // vbd: colours on two threads, with and without the line search and Chebyshev.
+  for (const char* line_search : {"true", "false"})
+    for (const char* chebyshev : {"false", "0.9"}) {
+      taut::SceneDesc scene = taut::load_scene(
+          "hanging_cloth", {"objects.0.resolution=[64,64]", "solver.name=\"vbd\"",
+                            std::string("solver.line_search=") + line_search, std::string("solver.chebyshev=") + chebyshev});
+      const taut::Model model = taut::build_model(scene);
+      auto s = taut::make_solver(scene.solver, model);
+      taut::State state = taut::initial_state(model);
+      taut::StepOptions options;
+      options.dt = scene.dt;
+      options.iterations = 5;
+      options.threads = 2;
+      taut::StepReport report = s->step(model, state, options);
+      s->residuals(model, state, report);
+      const long before = allocations.load();
+      for (int k = 0; k < 3; ++k) {
+        report = s->step(model, state, options);
+        s->residuals(model, state, report);
+      }
+      const long during = allocations.load() - before;
+      if (during != 0) {
+        std::printf("FAIL: vbd line_search=%s chebyshev=%s: %ld allocations in 3 steps\n", line_search, chebyshev, during);
+        ++failures;
+      }
+    }
   if (failures == 0) std::printf("no allocation in any step\n");
   return failures == 0 ? 0 : 1;
 }

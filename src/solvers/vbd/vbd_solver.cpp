@@ -83,6 +83,7 @@ VertexBlockDescentSolver::VertexBlockDescentSolver(const SolverDesc& desc, const
   x_prev_.resize(n);
   x_cur_.resize(n);
   previous_velocity_.resize(n);
+  g_.resize(potential_.dofs());
 }
 
 // G restricted to x_i (the terms that depend on it): (m_i/2h^2)|x_i - y_i|^2 + sum_e E_e.
@@ -220,7 +221,8 @@ StepReport VertexBlockDescentSolver::step(const Model& model, State& state, cons
 
 void VertexBlockDescentSolver::residuals(const Model& model, const State& state, StepReport& report) {
   (void)model;
-  report.primal_residual = potential_.gradient_norm(state.position);
+  potential_.gradient(state.position, g_);
+  report.primal_residual = g_.norm();
 }
 
 }  // namespace taut

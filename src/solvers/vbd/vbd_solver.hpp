@@ -69,6 +69,7 @@ class VertexBlockDescentSolver final : public Solver {
   // Scratch, sized once.
   std::vector<Vec3> x_start_, x_prev_, x_cur_, previous_velocity_;
   bool have_previous_velocity_ = false;
+  Eigen::VectorXd g_;  // residuals(): grad G
   int last_threads_ = 1;
 };
 
