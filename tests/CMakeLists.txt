@@ -12,6 +12,8 @@ add_executable(taut_tests
   solvers/test_membrane_cloth.cpp
   solvers/test_projective.cpp
   solvers/test_constrained.cpp
+  solvers/test_vbd.cpp
+  solvers/test_stable_constrained.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
   io/test_frame_writers.cpp
