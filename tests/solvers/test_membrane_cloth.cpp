@@ -131,3 +131,37 @@ TEST(MembraneCloth, PbdMembranesAreInextensible) {
   EXPECT_GT(xpbd, 1e-3);  // soft: 1e3 Pa x 1 mm
   EXPECT_LT(pbd, 0.05 * xpbd);
 }
+
+// Every solver that minimises G reads the membranes' energy through IncrementalPotential, and so
+// reaches Newton's step: stable-constrained (Newton on the KKT system with the membranes as
+// energies: quadratic, a few iterations), quasi-newton (L-BFGS to its tolerance) and vbd (block
+// coordinate descent: linear rate, many sweeps on this 6 x 6 cloth).
+TEST(MembraneCloth, EnergySolversReachNewtonsStep) {
+  const std::string base = R"({"dt": 0.01, "frames": 1,
+    "objects": [{"name": "cloth", "type": "cloth", "size": [0.4, 0.4], "resolution": [6, 6],
+      "center": [0, 0, 0], "normal": [0, 0, 1], "bending": "none",
+      "material": {"stretch": "membrane", "young": 1e4, "poisson": 0.3, "thickness": 1e-3, "density": 0.2},
+      "pin": {"indices": [30, 35]}}]})";
+  const State reference =
+      test::simulate(test::scene_from_json(base, {"solver.name=newton", "solver.iterations=50", "solver.tolerance=1e-13"}));
+  const Model model = build_model(test::scene_from_json(base));
+  IncrementalPotential G(model);
+  G.set_step(initial_state(model), 0.01);
+  double step = 0;
+  for (std::size_t i = 0; i < reference.position.size(); ++i)
+    step += (reference.position[i] - G.inertial_target()[i]).squaredNorm();
+  ASSERT_GT(std::sqrt(step), 1e-5);
+  struct Case {
+    const char* solver;
+    const char* iterations;
+    double tolerance;
+  };
+  for (const Case& c : {Case{"stable-constrained", "10", 1e-9}, Case{"quasi-newton", "300", 1e-7}, Case{"vbd", "2000", 1e-6}}) {
+    const State s = test::simulate(test::scene_from_json(
+        base, {std::string("solver.name=") + c.solver, std::string("solver.iterations=") + c.iterations,
+               "solver.tolerance=1e-13"}));
+    double error = 0;
+    for (std::size_t i = 0; i < s.position.size(); ++i) error += (s.position[i] - reference.position[i]).squaredNorm();
+    EXPECT_LT(std::sqrt(error), c.tolerance * std::sqrt(step)) << c.solver;
+  }
+}

@@ -36,9 +36,11 @@ Trace vbd_trace(const SceneDesc& scene, const Model& model, const State& start, 
   const Trace t = trace_step(vbd, model, start, scene.dt, iterations, reference);
   EXPECT_EQ(t.error.size(), std::size_t(iterations) + 1);
   // Every vertex step backtracks on G restricted to x_i, and a colour's vertices share no
-  // element, so each sweep is a sum of local decreases: G is monotone up to round-off.
+  // element, so each sweep is a sum of local decreases: G is monotone up to round-off. Once a
+  // vertex's predicted decrease is below 1e-12 of its local G the solver takes the full step
+  // unchecked (differences there are round-off), so G may rise by that much at convergence.
   for (std::size_t k = 1; k < t.G.size(); ++k)
-    EXPECT_LE(t.G[k], t.G[k - 1] + 1e-13 * std::abs(t.G[k - 1])) << label << ": G increased at sweep " << k;
+    EXPECT_LE(t.G[k], t.G[k - 1] + 1e-12 * std::abs(t.G[k - 1])) << label << ": G increased at sweep " << k;
   EXPECT_LT(t.G.back(), t.G.front()) << label;
   return t;
 }
