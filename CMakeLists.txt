@@ -95,6 +95,6 @@ install(EXPORT tautTargets NAMESPACE taut:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/tautConfigVersion.cmake
   COMPATIBILITY SameMajorVersion)
 file(WRITE ${PROJECT_BINARY_DIR}/tautConfig.cmake
-  "include(CMakeFindDependencyMacro)\nfind_dependency(Eigen3 3.4 NO_MODULE)\nfind_dependency(nlohmann_json 3.10)\nfind_dependency(OpenMP COMPONENTS CXX)\ninclude(\${CMAKE_CURRENT_LIST_DIR}/tautTargets.cmake)\n")
+  "include(CMakeFindDependencyMacro)\nfind_dependency(Eigen3 3.4 NO_MODULE)\nfind_dependency(nlohmann_json 3.10)\nfind_dependency(OpenMP COMPONENTS CXX)\nfind_dependency(embree 3)\nfind_dependency(PNG)\ninclude(\${CMAKE_CURRENT_LIST_DIR}/tautTargets.cmake)\n")
 install(FILES ${PROJECT_BINARY_DIR}/tautConfig.cmake ${PROJECT_BINARY_DIR}/tautConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/taut)

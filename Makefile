@@ -20,8 +20,11 @@ build: configure
 
 run: build
 	@./$(BUILD)/taut run $(SCENE) --out out/$(SCENE) --stats out/$(SCENE)/stats.json
+	@./$(BUILD)/taut render out/$(SCENE) --video mp4
 	@echo "frames: out/$(SCENE)/frame_*.obj"
 	@echo "stats:  out/$(SCENE)/stats.json"
+	@echo "picture: $$(ls out/$(SCENE)/render/frame_*.png | tail -n 1)"
+	@echo "video:  $$(ls -t out/$(SCENE)/*.mp4 | head -n 1)"
 
 test: test-deps build
 	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)

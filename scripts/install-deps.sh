@@ -13,6 +13,9 @@ packages=(
   libbenchmark-dev       # Google Benchmark programs under bench/
   libgmsh-dev            # Gmsh C++ API: tetrahedralises closed surfaces (docs/meshes.md)
   gnuplot-nox            # taut compare draws its plots with gnuplot (docs/solvers.md)
+  libembree-dev          # Embree 3 CPU ray casting: taut render, headless (docs/rendering.md)
+  libpng-dev             # PNG frames of taut render
+  ffmpeg                 # taut render --video: MP4 (libx264) and GIF; ffprobe checks them in tests
 )
 if [ "${1:-}" = "--test" ]; then
   packages+=(

@@ -32,3 +32,10 @@ target_link_libraries(taut PRIVATE ${GMSH_LIB})
 
 # taut compare: every solver against the reference, step by step (include/taut/compare.hpp).
 target_sources(taut PRIVATE compare/compare.cpp)
+
+# Pictures (docs/rendering.md): Embree 3 ray casting on the CPU (Debian libembree-dev), PNG with
+# libpng; videos through the ffmpeg command at run time.
+find_package(embree 3 REQUIRED)
+find_package(PNG REQUIRED)
+target_sources(taut PRIVATE render/render_setup.cpp render/renderer.cpp render/image_io.cpp render/render_dir.cpp)
+target_link_libraries(taut PRIVATE embree PNG::PNG)

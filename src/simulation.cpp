@@ -3,6 +3,7 @@
 
 #include <taut/error.hpp>
 #include <taut/io.hpp>
+#include <taut/render.hpp>
 #include <taut/simulation.hpp>
 
 #include <algorithm>
@@ -108,12 +109,15 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
     std::filesystem::create_directories(options.out_dir, ec);
     if (ec || !std::filesystem::is_directory(options.out_dir))
       throw InputError(options.out_dir, "cannot create the output directory");
+    // What `taut render DIR` needs besides the frames: colliders, camera, up, dt (docs/rendering.md).
+    io_detail::write_file_atomically(options.out_dir + "/render.json", render_setup_json(render_setup(scene)));
   }
   for (auto& w : writers) w->begin(model, options.out_dir, scene.dt);
   auto write_frame = [&](const State& s) {
     for (auto& w : writers) w->write(model, s);
   };
 
+  if (options.on_start) options.on_start(model);
   State state = initial_state(model);
   write_frame(state);
   if (options.on_frame) options.on_frame(state, compute_diagnostics(model, state, StepReport{}));

@@ -14,6 +14,7 @@ add_executable(taut_tests
   io/test_frame_writers.cpp
   io/test_tet_mesh.cpp
   compare/test_compare.cpp
+  render/test_render.cpp
 )
 # Tests reach internals (kernels, solver classes) through src/, on purpose and only here.
 target_include_directories(taut_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
@@ -42,3 +43,10 @@ add_test(NAME io_formats_readers
   COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
           bash ${PROJECT_SOURCE_DIR}/tests/io/test_formats.sh)
 set_tests_properties(io_formats_readers PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+
+# taut render and taut run --render: PNGs read back (python3 zlib), bit-identical repeats, run
+# --render equal to render afterwards, videos checked with ffprobe, bad usage (docs/rendering.md).
+add_test(NAME cli_render
+  COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
+          bash ${PROJECT_SOURCE_DIR}/tests/render/test_render.sh)
+set_tests_properties(cli_render PROPERTIES TIMEOUT 300)

@@ -39,7 +39,30 @@ struct RunArgs {
   std::string format = "obj";
   std::vector<std::string> sets;
   bool quiet = false;
+  bool render = false;  // --render and its picture options (as taut render)
+  int width = 640, height = 480;
+  std::string video = "none";
+  std::optional<double> fps;
 };
+
+// The options `taut render` and `taut run --render` share; checked before anything is written.
+taut::RenderDirOptions render_options(int width, int height, const std::string& video, std::optional<double> fps,
+                                      int threads) {
+  taut::RenderDirOptions o;
+  o.width = width;
+  o.height = height;
+  o.video = taut::parse_video_kind(video);
+  o.fps = fps;
+  o.threads = threads;
+  return o;
+}
+
+void print_render_result(const taut::RenderDirResult& r) {
+  std::printf("taut: render: %zu frames of %dx%d in %.2f s (%.1f ms/frame) -> %s .. %s\n", r.pngs.size(),
+              r.camera.width, r.camera.height, r.render_s, 1000 * r.render_s / double(r.pngs.size()),
+              r.pngs.front().c_str(), r.pngs.back().c_str());
+  for (const auto& v : r.videos) std::printf("taut: render: video -> %s\n", v.c_str());
+}
 
 void write_text_file(const std::string& path, const std::string& text) {
   const auto parent = std::filesystem::path(path).parent_path();
@@ -65,6 +88,11 @@ void check_output_file(const std::string& option, const std::string& path) {
 
 int cmd_run(const RunArgs& a) {
   if (a.threads && *a.threads < 0) throw taut::InputError("--threads", "must be >= 0 (0: all cores)");
+  std::optional<taut::RenderDirOptions> render;
+  if (a.render) {
+    render = render_options(a.width, a.height, a.video, a.fps, a.threads.value_or(0));
+    taut::check_render_options(*render);  // as taut render does, before simulating
+  }
   if (a.stats) check_output_file("--stats", *a.stats);
   if (a.out && std::filesystem::exists(*a.out) && !std::filesystem::is_directory(*a.out))
     throw taut::InputError("--out " + *a.out, "exists and is not a directory");
@@ -93,7 +121,12 @@ int cmd_run(const RunArgs& a) {
   const auto start = clock::now();
   auto last_print = start;
   bool printed = false;
+  // --render keeps every frame: a fitted camera needs the bounds of the whole sequence.
+  std::vector<taut::RenderMesh> render_frames;
+  const taut::Model* render_model = nullptr;
+  if (render) options.on_start = [&](const taut::Model& model) { render_model = &model; };
   options.on_frame = [&](const taut::State& state, const taut::FrameDiagnostics&) {
+    if (render) render_frames.push_back(taut::render_mesh(*render_model, state));
     if (a.quiet) return;
     const auto now = clock::now();
     if (now - start < std::chrono::seconds(1) || now - last_print < std::chrono::milliseconds(200)) return;
@@ -117,6 +150,13 @@ int cmd_run(const RunArgs& a) {
   if (code == 0 && !a.quiet) {
     std::printf("taut: %s: %d frames, %zu particles, %.3f s simulating -> %s/\n", scene.name.c_str(),
                 scene.frames, info.particles, info.simulate_wall_s, options.out_dir.c_str());
+  }
+  if (code == 0 && render) {
+    // Through render.json's text, exactly as `taut render DIR` reads it: the same pictures.
+    const taut::RenderSetup setup =
+        taut::parse_render_setup(taut::render_setup_json(taut::render_setup(scene)), options.out_dir + "/render.json");
+    const taut::RenderDirResult r = taut::render_frames(setup, render_frames, options.out_dir, *render);
+    if (!a.quiet) print_render_result(r);
   }
   return code;
 }
@@ -299,6 +339,32 @@ int cmd_compare(const CompareArgs& a) {
   return 0;
 }
 
+struct RenderArgs {
+  std::string dir;
+  int width = 640, height = 480;
+  std::string video = "none";
+  std::optional<double> fps;
+  std::optional<int> threads;
+  bool quiet = false;
+};
+
+// `taut render DIR`: the frames of a finished run as PNG pictures, optionally a video
+// (docs/rendering.md).
+int cmd_render(const RenderArgs& a) {
+  taut::RenderDirOptions options = render_options(a.width, a.height, a.video, a.fps, a.threads.value_or(0));
+  bool progress_shown = false;
+  if (!a.quiet && isatty(fileno(stderr)))
+    options.progress = [&](int done, int total) {
+      std::fprintf(stderr, "\r\033[Ktaut: render: frame %d/%d", done, total);
+      std::fflush(stderr);
+      progress_shown = true;
+    };
+  const taut::RenderDirResult r = taut::render_directory(a.dir, options);
+  if (progress_shown) std::fprintf(stderr, "\r\033[K");
+  if (!a.quiet) print_render_result(r);
+  return 0;
+}
+
 int cmd_scenes() {
   for (const auto& s : taut::list_builtin_scenes()) std::printf("%-16s %s\n", s.name.c_str(), s.description.c_str());
   return 0;
@@ -333,7 +399,24 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--stats", run.stats, "write the statistics JSON here");
   run_cmd->add_option("--set", run.sets, "override a scene field: PATH=VALUE (repeatable)");
   run_cmd->add_flag("--quiet", run.quiet, "no progress output");
+  const std::string video_help = "also encode DIR/<scene>.mp4 (H.264) and/or .gif with ffmpeg: mp4, gif, both or none (default)";
+  CLI::Option* render_flag = run_cmd->add_flag("--render", run.render,
+                                               "also render every frame to DIR/render/frame_NNNN.png, as taut render DIR does");
+  run_cmd->add_option("--width", run.width, "with --render: picture width in pixels (default 640)")->needs(render_flag);
+  run_cmd->add_option("--height", run.height, "with --render: picture height in pixels (default 480)")->needs(render_flag);
+  run_cmd->add_option("--video", run.video, "with --render: " + video_help)->needs(render_flag);
+  run_cmd->add_option("--fps", run.fps, "with --render: video frame rate (default 1/dt)")->needs(render_flag);
   CLI::App* scenes_cmd = app.add_subcommand("scenes", "list the built-in scenes");
+  RenderArgs render;
+  CLI::App* render_cmd = app.add_subcommand(
+      "render", "render the frames of a taut run output directory to PNG (DIR/render/), optionally a video (docs/rendering.md)");
+  render_cmd->add_option("dir", render.dir, "the --out directory of a taut run (frame_NNNN.obj, render.json)")->required();
+  render_cmd->add_option("--width", render.width, "picture width in pixels (default 640)");
+  render_cmd->add_option("--height", render.height, "picture height in pixels (default 480)");
+  render_cmd->add_option("--video", render.video, video_help);
+  render_cmd->add_option("--fps", render.fps, "video frame rate (default 1/dt of the run, else 30)");
+  render_cmd->add_option("--threads", render.threads, "worker threads (default: all cores); the pictures do not depend on it");
+  render_cmd->add_flag("--quiet", render.quiet, "no progress or summary output");
   TetmeshArgs tetmesh;
   CLI::App* tetmesh_cmd = app.add_subcommand("tetmesh", "tetrahedralise a closed OBJ surface (or convert a .msh/.node mesh)");
   tetmesh_cmd->add_option("in", tetmesh.in, "closed triangle surface (.obj) or tetrahedral mesh (.msh, .node, .ele)")->required();
@@ -377,6 +460,7 @@ int main(int argc, char** argv) {
   try {
     if (run_cmd->parsed()) return cmd_run(run);
     if (scenes_cmd->parsed()) return cmd_scenes();
+    if (render_cmd->parsed()) return cmd_render(render);
     if (tetmesh_cmd->parsed()) return cmd_tetmesh(tetmesh);
     if (bench_cmd->parsed()) return cmd_bench(bench);
     if (compare_cmd->parsed()) return cmd_compare(compare);

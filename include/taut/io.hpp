@@ -65,6 +65,21 @@ TetMesh tetrahedralize(const TriangleMesh& surface, double max_edge, const std::
 /// round-trips exactly (std::to_chars), so a frame is the state itself.
 void write_obj_frame(const std::string& path, const Model& model, const State& state);
 
+/// One OBJ frame read back, the inverse of write_obj_frame (taut render reads these): `o` starts
+/// an object, `v` adds a vertex to it, `f` (fan-triangulated) and `l` records (global, 0-based
+/// indices after reading) belong to the object they follow. Errors (InputError) name `path:line`.
+struct ObjFrame {
+  struct Object {
+    std::string name;
+    Index first_vertex = 0, vertex_count = 0;
+    std::vector<std::array<Index, 3>> triangles;
+    std::vector<std::vector<Index>> polylines;
+  };
+  std::vector<Vec3> vertices;
+  std::vector<Object> objects;
+};
+ObjFrame read_obj_frame(const std::string& path);
+
 /// Names of the frame formats `RunOptions::formats` and `taut run --format` accept, in the
 /// order of docs/formats.md: obj, ply, vtu, pc2.
 std::vector<std::string> frame_formats();

@@ -74,6 +74,14 @@ struct ColliderDesc {
   Real margin = 0.0;           // contact offset added to the surface, m
 };
 
+/// A fixed view for `taut render` (docs/rendering.md): pinhole camera at `position` looking at
+/// `target`, vertical field of view `fov` in degrees; "up" is against gravity.
+struct CameraDesc {
+  Vec3 position = Vec3(0, 0, 3);
+  Vec3 target = Vec3::Zero();
+  Real fov = 40.0;  // degrees, vertical, in (0, 180)
+};
+
 struct SolverDesc {
   std::string name = "xpbd";
   std::string scheme = "gauss-seidel";
@@ -99,6 +107,7 @@ struct SceneDesc {
   SolverDesc solver;
   std::vector<ObjectDesc> objects;
   std::vector<ColliderDesc> colliders;
+  std::optional<CameraDesc> camera;  // none: taut render fits one to the frames
   std::string source;  // file it came from, or "builtin:<name>"
 };
 

@@ -33,6 +33,8 @@ struct RunOptions {
   std::string out_dir;          // empty: write no frames
   std::vector<std::string> formats = {"obj"};
   int threads = 0;
+  /// Called once with the model, before frame 0 (e.g. to keep frames for rendering).
+  std::function<void(const Model&)> on_start;
   /// Called after each frame (frame 0 included) with the state, e.g. for progress output.
   std::function<void(const State&, const FrameDiagnostics&)> on_frame;
 };

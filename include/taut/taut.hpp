@@ -5,6 +5,7 @@
 #include <taut/io.hpp>
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
+#include <taut/render.hpp>
 #include <taut/scene.hpp>
 #include <taut/simulation.hpp>
 #include <taut/solver.hpp>

@@ -26,6 +26,42 @@ std::string_view next_token(std::string_view& s) {
   return tok;
 }
 
+// `v x y z`: three finite numbers.
+Vec3 parse_vertex(std::string_view s, const std::string& where) {
+  Vec3 p;
+  for (int k = 0; k < 3; ++k) {
+    const std::string_view t = next_token(s);
+    if (t.empty()) throw InputError(where, "a vertex needs 3 coordinates");
+    double value = 0;
+    auto [ptr, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
+    if (ec != std::errc() || ptr != t.data() + t.size())
+      throw InputError(where, "bad vertex coordinate '" + std::string(t) + "'");
+    if (!std::isfinite(value)) throw InputError(where, "vertex coordinate is not finite");
+    p[k] = value;
+  }
+  return p;
+}
+
+// The vertex indices of an `f` or `l` record (1-based or negative = relative; `i/t/n` allowed),
+// resolved to 0-based against the `n` vertices read so far.
+void parse_indices(std::string_view s, const std::string& where, const char* record, std::size_t n,
+                   std::vector<Index>& out) {
+  out.clear();
+  for (std::string_view t = next_token(s); !t.empty(); t = next_token(s)) {
+    const std::string_view vi = t.substr(0, t.find('/'));
+    long long idx = 0;
+    auto [ptr, ec] = std::from_chars(vi.data(), vi.data() + vi.size(), idx);
+    if (ec != std::errc() || ptr != vi.data() + vi.size() || idx == 0)
+      throw InputError(where, std::string("bad ") + record + " index '" + std::string(t) + "'");
+    const long long count = static_cast<long long>(n);
+    const long long resolved = idx > 0 ? idx - 1 : count + idx;
+    if (resolved < 0 || resolved >= count)
+      throw InputError(where, std::string(record) + " index " + std::to_string(idx) + " is out of range (" +
+                                  std::to_string(count) + " vertices so far)");
+    out.push_back(static_cast<Index>(resolved));
+  }
+}
+
 }  // namespace
 
 TriangleMesh read_obj(const std::string& path) {
@@ -41,33 +77,9 @@ TriangleMesh read_obj(const std::string& path) {
     std::string_view s(line);
     const std::string_view key = next_token(s);
     if (key == "v") {
-      Vec3 p;
-      for (int k = 0; k < 3; ++k) {
-        const std::string_view t = next_token(s);
-        if (t.empty()) throw InputError(where, "a vertex needs 3 coordinates");
-        double value = 0;
-        auto [ptr, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
-        if (ec != std::errc() || ptr != t.data() + t.size())
-          throw InputError(where, "bad vertex coordinate '" + std::string(t) + "'");
-        if (!std::isfinite(value)) throw InputError(where, "vertex coordinate is not finite");
-        p[k] = value;
-      }
-      mesh.vertices.push_back(p);
+      mesh.vertices.push_back(parse_vertex(s, where));
     } else if (key == "f") {
-      face.clear();
-      for (std::string_view t = next_token(s); !t.empty(); t = next_token(s)) {
-        const std::string_view vi = t.substr(0, t.find('/'));
-        long long idx = 0;
-        auto [ptr, ec] = std::from_chars(vi.data(), vi.data() + vi.size(), idx);
-        if (ec != std::errc() || ptr != vi.data() + vi.size() || idx == 0)
-          throw InputError(where, "bad face index '" + std::string(t) + "'");
-        const long long n = static_cast<long long>(mesh.vertices.size());
-        const long long resolved = idx > 0 ? idx - 1 : n + idx;  // negative: relative
-        if (resolved < 0 || resolved >= n)
-          throw InputError(where, "face index " + std::to_string(idx) + " is out of range (" +
-                                      std::to_string(n) + " vertices so far)");
-        face.push_back(static_cast<Index>(resolved));
-      }
+      parse_indices(s, where, "face", mesh.vertices.size(), face);
       if (face.size() < 3) throw InputError(where, "a face needs at least 3 vertices");
       for (std::size_t k = 0; k < face.size(); ++k)
         for (std::size_t l = k + 1; l < face.size(); ++l)
@@ -81,6 +93,43 @@ TriangleMesh read_obj(const std::string& path) {
   }
   if (mesh.triangles.empty()) throw InputError(path, "the mesh has no faces");
   return mesh;
+}
+
+ObjFrame read_obj_frame(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, "cannot open the frame file");
+  ObjFrame frame;
+  std::string line;
+  int line_no = 0;
+  std::vector<Index> idx;
+  auto current = [&]() -> ObjFrame::Object& {
+    if (frame.objects.empty()) frame.objects.push_back({"object", 0, 0, {}, {}});
+    return frame.objects.back();
+  };
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::string where = path + ":" + std::to_string(line_no);
+    std::string_view s(line);
+    const std::string_view key = next_token(s);
+    if (key == "o") {
+      const std::string_view name = next_token(s);
+      if (name.empty()) throw InputError(where, "an object record needs a name");
+      frame.objects.push_back({std::string(name), Index(frame.vertices.size()), 0, {}, {}});
+    } else if (key == "v") {
+      frame.vertices.push_back(parse_vertex(s, where));
+      ++current().vertex_count;
+    } else if (key == "f") {
+      parse_indices(s, where, "face", frame.vertices.size(), idx);
+      if (idx.size() < 3) throw InputError(where, "a face needs at least 3 vertices");
+      for (std::size_t k = 1; k + 1 < idx.size(); ++k) current().triangles.push_back({idx[0], idx[k], idx[k + 1]});
+    } else if (key == "l") {
+      parse_indices(s, where, "line", frame.vertices.size(), idx);
+      if (idx.size() < 2) throw InputError(where, "a line needs at least 2 vertices");
+      current().polylines.push_back(idx);
+    }
+  }
+  if (frame.vertices.empty()) throw InputError(path, "the frame has no vertices");
+  return frame;
 }
 
 std::string frame_path(const std::string& dir, int frame, const std::string& ext) {

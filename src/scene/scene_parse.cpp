@@ -388,6 +388,20 @@ ColliderDesc parse_collider(const json& j, const std::string& file, const std::s
   return c;
 }
 
+CameraDesc parse_camera(const json& j, const std::string& file, const std::string& path) {
+  ObjectReader r(j, file, path);
+  CameraDesc c;
+  if (!r.has("position")) r.fail("position", "missing (required): where the camera is, m");
+  if (!r.has("target")) r.fail("target", "missing (required): the point the camera looks at, m");
+  c.position = r.vec3("position", c.position);
+  c.target = r.vec3("target", c.target);
+  require((c.target - c.position).norm() > 0, r, "target", "must differ from camera.position");
+  c.fov = r.number("fov", c.fov);
+  require(c.fov > 0 && c.fov < 180, r, "fov", "must be in (0, 180) degrees (vertical field of view)");
+  r.finish("the camera (position, target, fov)");
+  return c;
+}
+
 SolverDesc parse_solver(const json& j, const std::string& file, const std::string& path) {
   ObjectReader r(j, file, path);
   SolverDesc s;
@@ -496,6 +510,7 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
     for (std::size_t i = 0; i < colliders.size(); ++i)
       s.colliders.push_back(parse_collider(colliders[i], where, "colliders[" + std::to_string(i) + "]"));
   }
+  if (r.has("camera")) s.camera = parse_camera(r.at("camera"), where, "camera");
   r.finish("the scene");
   return s;
 }

@@ -27,3 +27,32 @@ TEST(ObjFrames, PositionsRoundTripBitForBit) {
   EXPECT_EQ(back.triangles.size(), model.objects[0].triangles.size());
   std::filesystem::remove_all(dir);
 }
+
+// read_obj_frame is write_obj_frame's inverse: objects, positions (bit for bit), triangles and the
+// rope's polyline come back; taut render reads frames this way.
+TEST(ObjFrames, ReadObjFrameRecoversObjectsAndTopology) {
+  const SceneDesc scene = test::scene_from_json(R"({"dt": 0.01, "frames": 1, "objects": [
+      {"name": "c", "type": "cloth", "resolution": [3, 2], "material": {"young": 1e5, "thickness": 0.001}},
+      {"name": "r", "type": "rope", "segments": 4, "start": [0, 1, 0.1], "end": [0.3, 1.2, 0.7], "material": {"density": 0.1}}]})");
+  const Model model = build_model(scene);
+  State state = initial_state(model);
+  state.position[3] += Vec3(1.0 / 3, 1e-17, -2.0 / 7);
+  const std::string dir = (std::filesystem::temp_directory_path() / "taut_obj_frame_read").string();
+  std::filesystem::create_directories(dir);
+  const std::string path = frame_path(dir, 0, "obj");
+  write_obj_frame(path, model, state);
+  const ObjFrame back = read_obj_frame(path);
+  ASSERT_EQ(back.vertices.size(), state.position.size());
+  EXPECT_EQ(std::memcmp(back.vertices.data(), state.position.data(), state.position.size() * sizeof(Vec3)), 0);
+  ASSERT_EQ(back.objects.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(back.objects[i].name, model.objects[i].name);
+    EXPECT_EQ(back.objects[i].first_vertex, model.objects[i].first_particle);
+    EXPECT_EQ(back.objects[i].vertex_count, model.objects[i].particle_count);
+    EXPECT_EQ(back.objects[i].triangles, model.objects[i].triangles);
+  }
+  ASSERT_EQ(back.objects[1].polylines.size(), 1u);
+  EXPECT_EQ(back.objects[1].polylines[0], model.objects[1].polyline);
+  EXPECT_TRUE(back.objects[0].polylines.empty());
+  std::filesystem::remove_all(dir);
+}

@@ -46,3 +46,21 @@ TEST(Scene, ClothGridAndMassesFollowTheScene) {
   // 4 x 2 quads: 8 x 2 triangles, edges = 4*3 + 5*2 + 8 diagonals = 30, interior hinges = 30 - 12 boundary.
   EXPECT_EQ(m.distance.size(), 30u);
 }
+
+TEST(Scene, CameraIsParsedStrictly) {
+  const std::string head = std::string(R"({"objects": [)") + rope + R"(], "camera": )";
+  const SceneDesc s = test::scene_from_json(head + R"({"position": [1, 2, 3], "target": [0, 0.5, 0], "fov": 30}})");
+  ASSERT_TRUE(s.camera);
+  EXPECT_EQ(s.camera->position, Vec3(1, 2, 3));
+  EXPECT_EQ(s.camera->target, Vec3(0, 0.5, 0));
+  EXPECT_EQ(s.camera->fov, 30);
+  EXPECT_EQ(test::scene_from_json(head + R"({"position": [1, 2, 3], "target": [0, 0, 0]}})").camera->fov, 40);
+  EXPECT_FALSE(test::scene_from_json(std::string(R"({"objects": [)") + rope + "]}").camera);
+  EXPECT_EQ(where_of(head + R"({"position": [1, 2, 3], "target": [0, 0, 0], "fov": 180}})"), "test.json:camera.fov");
+  EXPECT_EQ(where_of(head + R"({"position": [1, 2, 3], "target": [0, 0, 0], "zoom": 2}})"), "test.json:camera.zoom");
+  EXPECT_EQ(where_of(head + R"({"position": [1, 2, 3], "target": [1, 2, 3]}})"), "test.json:camera.target");
+  EXPECT_EQ(where_of(head + R"({"target": [1, 2, 3]}})"), "test.json:camera.position");
+  EXPECT_EQ(where_of(head + R"({"position": [1, 2], "target": [0, 0, 0]}})"), "test.json:camera.position");
+  EXPECT_EQ(where_of(head + R"(3})"), "test.json:camera");
+  EXPECT_EQ(where_of(std::string(R"({"objects": [)") + rope + "]}", {"camera.fov=20"}), "test.json:camera.position");  // --set makes a camera without position
+}

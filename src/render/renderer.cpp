@@ -1,0 +1,335 @@
+// Ray casting with Embree 3 (docs/rendering.md): one primary ray per sample (2x2 stratified per
+// pixel), one shadow ray towards the key light, Lambert + Blinn-Phong shading, two-sided.
+// Each pixel depends only on the inputs, so the image is the same for any thread count.
+#include <taut/error.hpp>
+#include <taut/render.hpp>
+
+#include <embree3/rtcore.h>
+#include <omp.h>
+
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+
+namespace taut {
+
+namespace {
+
+using Rgb = std::array<double, 3>;
+
+Rgb operator*(double s, const Rgb& c) { return {s * c[0], s * c[1], s * c[2]}; }
+Rgb operator+(const Rgb& a, const Rgb& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
+Rgb operator*(const Rgb& a, const Rgb& b) { return {a[0] * b[0], a[1] * b[1], a[2] * b[2]}; }
+Rgb mix(const Rgb& a, const Rgb& b, double t) { return (1 - t) * a + t * b; }
+
+const Rgb sky_zenith{0.30, 0.50, 0.85}, sky_horizon{0.78, 0.85, 0.93};
+const Rgb ground_light{0.62, 0.62, 0.60}, ground_dark{0.38, 0.38, 0.37};
+const Rgb collider_color{0.55, 0.57, 0.60};
+
+// What a geometry ID is.
+struct GeomInfo {
+  enum Kind { surface, tube, sphere } kind = surface;
+  std::size_t object = 0;  // object index (surface, tube)
+};
+
+// A ground or collider plane with its checker frame.
+struct Plane {
+  Vec3 point, normal, u, v;
+};
+
+// "Nice" checker size: 1, 2 or 5 times a power of ten, about a fifth of the scene's size.
+double checker_size(double scene_radius) {
+  const double target = scene_radius / 2.5;
+  const double p = std::pow(10.0, std::floor(std::log10(target)));
+  for (double m : {1.0, 2.0, 5.0})
+    if (m * p >= target / 1.6) return m * p;
+  return 10 * p;
+}
+
+struct EmbreeScene {
+  RTCScene scene = nullptr;
+  ~EmbreeScene() { if (scene) rtcReleaseScene(scene); }
+};
+
+}  // namespace
+
+std::array<float, 3> object_color(std::size_t index) {
+  static const std::array<float, 3> palette[] = {
+      {0.85f, 0.33f, 0.10f},  // orange
+      {0.12f, 0.35f, 0.80f},  // blue
+      {0.20f, 0.62f, 0.28f},  // green
+      {0.60f, 0.22f, 0.62f},  // purple
+      {0.85f, 0.70f, 0.12f},  // yellow
+      {0.10f, 0.62f, 0.65f},  // teal
+  };
+  return palette[index % std::size(palette)];
+}
+
+struct Renderer::Impl {
+  RenderSetup setup;
+  Camera camera;
+  int threads = 0;
+  RTCDevice device = nullptr;
+  std::vector<Plane> planes;
+  double scene_radius = 1, eps = 1e-4, checker = 0.1, fog_distance = 10, tube_radius = 0.01;
+  Vec3 key, fill;  // directions towards the lights
+  ~Impl() { if (device) rtcReleaseDevice(device); }
+};
+
+Renderer::Renderer(const RenderSetup& setup, const Camera& camera, const Bounds& bounds, int threads)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.setup = setup;
+  m.camera = camera;
+  m.threads = threads;
+  // One build thread: the BVH (and with it every hit) is the same on every run.
+  m.device = rtcNewDevice("threads=1,set_affinity=0");
+  if (!m.device) throw std::runtime_error("Embree: cannot create a device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
+  const Vec3 lo = bounds.empty() ? Vec3::Zero() : bounds.lo, hi = bounds.empty() ? Vec3::Zero() : bounds.hi;
+  m.scene_radius = std::max((hi - lo).norm() / 2, 1e-3);
+  m.eps = 1e-4 * m.scene_radius;
+  m.checker = checker_size(m.scene_radius);
+  m.fog_distance = 12 * m.scene_radius;
+  const Vec3 up = setup.up.normalized();
+  auto add_plane = [&](const Vec3& point, const Vec3& normal) {
+    Plane p{point, normal.normalized(), {}, {}};
+    p.u = p.normal.cross(std::abs(p.normal.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitZ()).normalized();
+    p.v = p.normal.cross(p.u);
+    m.planes.push_back(p);
+  };
+  for (const auto& c : setup.colliders)
+    if (c.type == ColliderType::plane) add_plane(c.point, c.normal);
+  if (m.planes.empty() && !bounds.empty()) {  // a ground just below everything
+    double lowest = std::numeric_limits<double>::max();
+    for (int k = 0; k < 8; ++k) {
+      const Vec3 corner((k & 1) ? hi.x() : lo.x(), (k & 2) ? hi.y() : lo.y(), (k & 4) ? hi.z() : lo.z());
+      lowest = std::min(lowest, corner.dot(up));
+    }
+    add_plane((lowest - 0.04 * m.scene_radius) * up, up);
+  }
+  Vec3 right, true_up, forward;
+  camera.basis(right, true_up, forward);
+  // Key light from above, over the camera's right shoulder; fill from the left.
+  m.key = (1.0 * up + 0.45 * right - 0.35 * forward).normalized();
+  m.fill = (0.35 * up - 0.8 * right - 0.3 * forward).normalized();
+  // Ropes as tubes at least ~1.5 pixels wide at the target's distance.
+  const double pixel = 2 * (camera.target - camera.position).norm() * std::tan(camera.fov * std::numbers::pi / 360) /
+                       camera.height;
+  m.tube_radius = 1.5 * pixel;
+}
+
+Renderer::~Renderer() = default;
+
+const Camera& Renderer::camera() const { return impl_->camera; }
+
+Image Renderer::render(const RenderMesh& frame) const {
+  const Impl& m = *impl_;
+  EmbreeScene es;
+  es.scene = rtcNewScene(m.device);
+  rtcSetSceneFlags(es.scene, RTC_SCENE_FLAG_ROBUST);
+  std::vector<GeomInfo> geoms;
+  std::vector<std::vector<Vec3>> normals;  // per surface geometry, per object vertex
+  auto attach = [&](RTCGeometry g, GeomInfo info) {
+    rtcCommitGeometry(g);
+    const unsigned id = rtcAttachGeometry(es.scene, g);
+    rtcReleaseGeometry(g);
+    if (geoms.size() <= id) geoms.resize(id + 1);
+    geoms[id] = info;
+    return id;
+  };
+  std::vector<std::size_t> normal_slot;  // geometry id -> index into normals
+  for (std::size_t oi = 0; oi < frame.objects.size(); ++oi) {
+    const auto& o = frame.objects[oi];
+    if (!o.triangles.empty()) {
+      // Per-vertex normals: area-weighted sums of the face normals (object-local vertices).
+      std::vector<Vec3> n(o.vertex_count, Vec3::Zero());
+      RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+      auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                             3 * sizeof(float), std::size_t(o.vertex_count)));
+      auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                                3 * sizeof(unsigned), o.triangles.size()));
+      for (Index i = 0; i < o.vertex_count; ++i)
+        for (int k = 0; k < 3; ++k) vb[3 * i + k] = static_cast<float>(frame.positions[o.first_vertex + i][k]);
+      for (std::size_t t = 0; t < o.triangles.size(); ++t) {
+        const auto& tri = o.triangles[t];
+        const Vec3 face = (frame.positions[tri[1]] - frame.positions[tri[0]])
+                              .cross(frame.positions[tri[2]] - frame.positions[tri[0]]);
+        for (int k = 0; k < 3; ++k) {
+          ib[3 * t + k] = static_cast<unsigned>(tri[k] - o.first_vertex);
+          n[tri[k] - o.first_vertex] += face;
+        }
+      }
+      for (auto& v : n) if (v.norm() > 0) v.normalize();
+      const unsigned id = attach(g, {GeomInfo::surface, oi});
+      if (normal_slot.size() <= id) normal_slot.resize(id + 1);
+      normal_slot[id] = normals.size();
+      normals.push_back(std::move(n));
+    }
+    for (const auto& line : o.polylines) {
+      if (line.size() < 2) continue;
+      double radius = m.tube_radius;
+      for (const auto& so : m.setup.objects)
+        if (so.name == o.name && so.radius > radius) radius = so.radius;
+      RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_ROUND_LINEAR_CURVE);
+      auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4,
+                                                             4 * sizeof(float), line.size()));
+      auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT,
+                                                                sizeof(unsigned), line.size() - 1));
+      for (std::size_t i = 0; i < line.size(); ++i) {
+        for (int k = 0; k < 3; ++k) vb[4 * i + k] = static_cast<float>(frame.positions[line[i]][k]);
+        vb[4 * i + 3] = static_cast<float>(radius);
+      }
+      for (std::size_t i = 0; i + 1 < line.size(); ++i) ib[i] = static_cast<unsigned>(i);
+      attach(g, {GeomInfo::tube, oi});
+    }
+  }
+  std::vector<const ColliderDesc*> spheres;
+  for (const auto& c : m.setup.colliders)
+    if (c.type == ColliderType::sphere) spheres.push_back(&c);
+  if (!spheres.empty()) {
+    RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_SPHERE_POINT);
+    auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT4,
+                                                           4 * sizeof(float), spheres.size()));
+    for (std::size_t i = 0; i < spheres.size(); ++i) {
+      for (int k = 0; k < 3; ++k) vb[4 * i + k] = static_cast<float>(spheres[i]->center[k]);
+      vb[4 * i + 3] = static_cast<float>(spheres[i]->radius);
+    }
+    attach(g, {GeomInfo::sphere, 0});
+  }
+  rtcCommitScene(es.scene);
+
+  const Camera& cam = m.camera;
+  Vec3 right, true_up, forward;
+  cam.basis(right, true_up, forward);
+  const double tan_half = std::tan(cam.fov * std::numbers::pi / 360);
+  const double aspect = double(cam.width) / double(cam.height);
+  const Vec3 up = m.setup.up.normalized();
+
+  auto occluded = [&](const Vec3& from, const Vec3& dir) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRay ray;
+    ray.org_x = float(from.x()), ray.org_y = float(from.y()), ray.org_z = float(from.z());
+    ray.dir_x = float(dir.x()), ray.dir_y = float(dir.y()), ray.dir_z = float(dir.z());
+    ray.tnear = 0, ray.tfar = std::numeric_limits<float>::infinity();
+    ray.mask = 0xffffffffu, ray.flags = 0, ray.time = 0, ray.id = 0;
+    rtcOccluded1(es.scene, &ctx, &ray);
+    return ray.tfar < 0;
+  };
+  auto sky = [&](const Vec3& dir) {
+    const double h = std::clamp(dir.dot(up), 0.0, 1.0);
+    return mix(sky_horizon, sky_zenith, std::sqrt(h));
+  };
+  // Lambert (key with shadow, fill) + hemisphere ambient + Blinn-Phong highlight; `n` faces
+  // the viewer.
+  auto shade = [&](const Vec3& p, const Vec3& n, const Vec3& view, const Rgb& albedo, double shininess,
+                   double specular) {
+    const double up_amount = 0.5 + 0.5 * n.dot(up);
+    const Rgb ambient = 0.32 * mix(ground_dark, sky_zenith + Rgb{0.3, 0.3, 0.3}, up_amount);
+    Rgb light = ambient;
+    const double nk = n.dot(m.key);
+    double spec = 0;
+    if (nk > 0 && !occluded(p + m.eps * n, m.key)) {
+      light = light + (0.95 * nk) * Rgb{1.0, 0.97, 0.92};
+      const Vec3 h = (m.key - view).normalized();
+      spec = specular * std::pow(std::max(0.0, n.dot(h)), shininess);
+    }
+    const double nf = n.dot(m.fill);
+    if (nf > 0) light = light + (0.30 * nf) * Rgb{0.85, 0.9, 1.0};
+    return albedo * light + Rgb{spec, spec, spec};
+  };
+
+  auto trace = [&](const Vec3& dir) -> Rgb {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRayHit rh;
+    rh.ray.org_x = float(cam.position.x()), rh.ray.org_y = float(cam.position.y()), rh.ray.org_z = float(cam.position.z());
+    rh.ray.dir_x = float(dir.x()), rh.ray.dir_y = float(dir.y()), rh.ray.dir_z = float(dir.z());
+    rh.ray.tnear = 0, rh.ray.tfar = std::numeric_limits<float>::infinity();
+    rh.ray.mask = 0xffffffffu, rh.ray.flags = 0, rh.ray.time = 0, rh.ray.id = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID, rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(es.scene, &ctx, &rh);
+    double t_hit = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID ? double(rh.ray.tfar) : std::numeric_limits<double>::infinity();
+    // The nearest plane in front of the camera.
+    const Plane* plane = nullptr;
+    double t_plane = std::numeric_limits<double>::infinity();
+    for (const auto& pl : m.planes) {
+      const double denom = dir.dot(pl.normal);
+      if (std::abs(denom) < 1e-12) continue;
+      const double t = (pl.point - cam.position).dot(pl.normal) / denom;
+      if (t > 0 && t < t_plane) { t_plane = t; plane = &pl; }
+    }
+    if (plane && t_plane < t_hit) {
+      const Vec3 p = cam.position + t_plane * dir;
+      Vec3 n = plane->normal;
+      if (n.dot(dir) > 0) n = -n;
+      const Vec3 d = p - plane->point;
+      const long long cu = static_cast<long long>(std::floor(d.dot(plane->u) / m.checker));
+      const long long cv = static_cast<long long>(std::floor(d.dot(plane->v) / m.checker));
+      const Rgb albedo = ((cu + cv) & 1) ? ground_dark : ground_light;
+      const Rgb c = shade(p, n, dir, albedo, 16, 0.0);
+      const double fog = 1 - std::exp(-t_plane / m.fog_distance);
+      return mix(c, sky_horizon, fog * fog);
+    }
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return sky(dir);
+    const Vec3 p = cam.position + t_hit * dir;
+    const GeomInfo& g = geoms[rh.hit.geomID];
+    Vec3 ng(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
+    Vec3 n;
+    Rgb albedo;
+    if (g.kind == GeomInfo::sphere) {
+      n = (p - spheres[rh.hit.primID]->center).normalized();
+      ng = n;
+      albedo = collider_color;
+    } else {
+      const auto base = object_color(g.object);
+      albedo = {base[0], base[1], base[2]};
+      if (g.kind == GeomInfo::surface) {
+        const auto& tri = frame.objects[g.object].triangles[rh.hit.primID];
+        const auto& nv = normals[normal_slot[rh.hit.geomID]];
+        const Index first = frame.objects[g.object].first_vertex;
+        const double u = rh.hit.u, v = rh.hit.v;
+        n = (1 - u - v) * nv[tri[0] - first] + u * nv[tri[1] - first] + v * nv[tri[2] - first];
+        if (!(n.norm() > 0)) n = ng;
+      } else {
+        n = ng;
+      }
+    }
+    if (ng.norm() > 0) ng.normalize();
+    if (n.norm() > 0) n.normalize();
+    // Two-sided: the face the ray sees. Back faces of cloth are a little darker.
+    if (ng.dot(dir) > 0) {
+      ng = -ng;
+      if (g.kind == GeomInfo::surface) albedo = 0.72 * albedo;
+    }
+    if (n.dot(ng) < 0) n = -n;
+    return shade(p + m.eps * ng, n, dir, albedo, 40, g.kind == GeomInfo::sphere ? 0.15 : 0.08);
+  };
+
+  Image img;
+  img.width = cam.width;
+  img.height = cam.height;
+  img.rgb.assign(std::size_t(cam.width) * std::size_t(cam.height) * 3, 0);
+  static constexpr double offsets[4][2] = {{0.25, 0.25}, {0.75, 0.25}, {0.25, 0.75}, {0.75, 0.75}};
+  const int nthreads = m.threads > 0 ? m.threads : omp_get_max_threads();
+#pragma omp parallel for schedule(dynamic, 4) num_threads(nthreads)
+  for (int y = 0; y < cam.height; ++y) {
+    for (int x = 0; x < cam.width; ++x) {
+      Rgb sum{0, 0, 0};
+      for (const auto& o : offsets) {
+        const double sx = (2 * (x + o[0]) / cam.width - 1) * tan_half * aspect;
+        const double sy = (1 - 2 * (y + o[1]) / cam.height) * tan_half;
+        sum = sum + trace((forward + sx * right + sy * true_up).normalized());
+      }
+      const std::size_t i = 3 * (std::size_t(y) * std::size_t(cam.width) + std::size_t(x));
+      for (int k = 0; k < 3; ++k) {
+        const double linear = std::clamp(sum[k] / 4, 0.0, 1.0);
+        img.rgb[i + k] = static_cast<std::uint8_t>(std::lround(255 * std::pow(linear, 1 / 2.2)));
+      }
+    }
+  }
+  return img;
+}
+
+}  // namespace taut

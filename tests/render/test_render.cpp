@@ -1,0 +1,175 @@
+// The renderer: what the camera projects is what the picture shows, fitted cameras frame the
+// whole sequence, pictures do not depend on the thread count, render.json round-trips.
+#include <taut/taut.hpp>
+
+#include "test_util.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace taut {
+namespace {
+
+// A horizontal 1 m cloth at y = 0.5 over a ground plane, a sphere collider beside it.
+const char* kScene = R"({
+  "name": "render_test", "frames": 0,
+  "objects": [{"name": "cloth", "type": "cloth", "size": [1, 1], "resolution": [8, 8],
+               "center": [0, 0.5, 0], "normal": [0, 1, 0], "material": {"density": 0.2}},
+              {"name": "rope", "type": "rope", "start": [-0.5, 0.9, 0.3], "end": [0.5, 0.9, 0.3],
+               "segments": 10, "material": {"density": 0.1, "radius": 0.02}}],
+  "colliders": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0]},
+                {"type": "sphere", "center": [1.2, 0.3, 0], "radius": 0.3}],
+  "camera": {"position": [0, 1.5, 3], "target": [0, 0.5, 0], "fov": 40}
+})";
+
+struct Rendered {
+  SceneDesc scene;
+  RenderSetup setup;
+  RenderMesh mesh;
+  Camera camera;
+  Image image;
+};
+
+Rendered render_scene(const std::string& json, int width, int height, int threads = 0) {
+  Rendered r;
+  r.scene = test::scene_from_json(json);
+  const Model model = build_model(r.scene);
+  r.setup = render_setup(r.scene);
+  r.mesh = render_mesh(model, initial_state(model));
+  const Bounds bounds = frame_bounds(r.setup, {r.mesh});
+  r.camera = make_camera(r.setup, bounds, width, height);
+  r.image = Renderer(r.setup, r.camera, bounds, threads).render(r.mesh);
+  return r;
+}
+
+std::array<int, 3> pixel_at(const Rendered& r, const Vec3& world) {
+  const auto p = r.camera.project(world);
+  EXPECT_TRUE(p.has_value());
+  const int x = int(std::floor((*p)[0])), y = int(std::floor((*p)[1]));
+  EXPECT_TRUE(x >= 0 && x < r.image.width && y >= 0 && y < r.image.height) << x << "," << y;
+  const auto c = r.image.pixel(std::clamp(x, 0, r.image.width - 1), std::clamp(y, 0, r.image.height - 1));
+  return {c[0], c[1], c[2]};
+}
+
+bool is_orange(const std::array<int, 3>& c) { return c[0] > c[1] + 30 && c[1] > c[2] + 15; }  // object 0
+bool is_blue(const std::array<int, 3>& c) { return c[2] > c[0] + 40 && c[2] > c[1] + 20; }    // object 1
+bool is_grey(const std::array<int, 3>& c) {
+  return std::abs(c[0] - c[1]) < 20 && std::abs(c[1] - c[2]) < 20 && std::abs(c[0] - c[2]) < 25;
+}
+
+TEST(Render, ProjectedPointsShowTheirObject) {
+  const Rendered r = render_scene(kScene, 320, 240);
+  // The cloth's centre particle, a rope particle, a ground point in front of everything, the
+  // sphere's nearest point to the camera.
+  const Vec3 cloth_centre(0, 0.5, 0);
+  EXPECT_TRUE(is_orange(pixel_at(r, cloth_centre)));
+  const auto rope = pixel_at(r, Vec3(0, 0.9, 0.3));
+  EXPECT_TRUE(is_blue(rope)) << rope[0] << " " << rope[1] << " " << rope[2];
+  const auto ground = pixel_at(r, Vec3(0.2, 0, 0.9));
+  EXPECT_TRUE(is_grey(ground)) << ground[0] << " " << ground[1] << " " << ground[2];
+  const Vec3 sphere_front = Vec3(1.2, 0.3, 0) + 0.3 * (r.camera.position - Vec3(1.2, 0.3, 0)).normalized();
+  const auto sphere = pixel_at(r, sphere_front);
+  EXPECT_TRUE(is_grey(sphere) && !is_orange(sphere)) << sphere[0] << " " << sphere[1] << " " << sphere[2];
+  // The top row looks above the horizon: sky, blue over red, and no object colour.
+  const auto top = r.image.pixel(r.image.width / 2, 0);
+  EXPECT_GT(int(top[2]), int(top[0]) + 15);
+  EXPECT_FALSE(is_orange({top[0], top[1], top[2]}));
+  // The same cloth point is not orange once the cloth is moved away.
+  const Rendered moved = render_scene(std::string(kScene).replace(std::string(kScene).find("[0, 0.5, 0], \"normal\""), 11,
+                                                                  "[0, 0.5, -9]"),
+                                      320, 240);
+  EXPECT_FALSE(is_orange(pixel_at(moved, cloth_centre)));
+}
+
+TEST(Render, CameraProjectionInvertsThePixelRays) {
+  Camera cam;
+  cam.position = Vec3(1, 2, 3);
+  cam.target = Vec3(0, 0.5, 0);
+  cam.fov = 30;
+  cam.width = 200;
+  cam.height = 100;
+  Vec3 right, up, forward;
+  cam.basis(right, up, forward);
+  const double t = std::tan(cam.fov * M_PI / 360), aspect = 2.0;
+  for (double px : {0.5, 37.25, 199.5})
+    for (double py : {0.5, 50.0, 99.5}) {
+      const Vec3 dir = forward + (2 * px / cam.width - 1) * t * aspect * right + (1 - 2 * py / cam.height) * t * up;
+      const auto p = cam.project(cam.position + 2.5 * dir);
+      ASSERT_TRUE(p);
+      EXPECT_NEAR((*p)[0], px, 1e-9);
+      EXPECT_NEAR((*p)[1], py, 1e-9);
+    }
+  EXPECT_FALSE(cam.project(cam.position - forward));  // behind the camera
+  EXPECT_NEAR(right.dot(up), 0, 1e-15);
+  EXPECT_NEAR(right.dot(Vec3::UnitY()), 0, 1e-15);  // no roll: right stays horizontal
+}
+
+TEST(Render, FittedCameraFramesEveryFrame) {
+  // Two "frames" far apart: every corner of their joint bounds projects into the picture.
+  RenderSetup setup;
+  RenderMesh a, b;
+  a.positions = {Vec3(0, 0, 0), Vec3(1, 0.2, 0), Vec3(0, 0.3, 1)};
+  b.positions = {Vec3(3, -2, 1), Vec3(2.5, 1, -1), Vec3(3, 0, 0)};
+  a.objects = b.objects = {RenderMesh::Object{"o", 0, 3, {{0, 1, 2}}, {}}};
+  const Bounds bounds = frame_bounds(setup, {a, b});
+  for (const auto& [w, h] : {std::pair{640, 480}, std::pair{200, 400}}) {
+    const Camera cam = make_camera(setup, bounds, w, h);
+    for (int k = 0; k < 8; ++k) {
+      const Vec3 corner((k & 1) ? bounds.hi.x() : bounds.lo.x(), (k & 2) ? bounds.hi.y() : bounds.lo.y(),
+                        (k & 4) ? bounds.hi.z() : bounds.lo.z());
+      const auto p = cam.project(corner);
+      ASSERT_TRUE(p);
+      EXPECT_GE((*p)[0], 0);
+      EXPECT_LE((*p)[0], w);
+      EXPECT_GE((*p)[1], 0);
+      EXPECT_LE((*p)[1], h);
+    }
+  }
+}
+
+TEST(Render, PicturesDoNotDependOnThreadsAndAreNotBlank) {
+  const Rendered one = render_scene(kScene, 160, 120, 1);
+  const Rendered two = render_scene(kScene, 160, 120, 2);
+  ASSERT_EQ(one.image.rgb.size(), std::size_t(160 * 120 * 3));
+  EXPECT_EQ(one.image.rgb, two.image.rgb);
+  double mean = 0, var = 0;
+  for (auto v : one.image.rgb) mean += v;
+  mean /= double(one.image.rgb.size());
+  for (auto v : one.image.rgb) var += (v - mean) * (v - mean);
+  EXPECT_GT(std::sqrt(var / double(one.image.rgb.size())), 20.0);
+}
+
+TEST(Render, SetupJsonRoundTrips) {
+  const SceneDesc scene = test::scene_from_json(kScene);
+  const RenderSetup s = render_setup(scene);
+  const RenderSetup t = parse_render_setup(render_setup_json(s), "render.json");
+  EXPECT_EQ(render_setup_json(t), render_setup_json(s));
+  ASSERT_TRUE(t.camera);
+  EXPECT_EQ(t.camera->position, scene.camera->position);
+  ASSERT_EQ(t.colliders.size(), 2u);
+  EXPECT_EQ(t.colliders[1].radius, 0.3);
+  EXPECT_EQ(t.up, Vec3(0, 1, 0));
+  ASSERT_EQ(t.objects.size(), 2u);
+  EXPECT_EQ(t.objects[1].type, ObjectType::rope);
+  EXPECT_EQ(t.objects[1].radius, 0.02);
+  try {
+    parse_render_setup(R"({"format": "taut render setup 1", "scene": "x", "dt": 0.1, "frames": 2, "up": [0, 1]})",
+                       "d/render.json");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "d/render.json:up");
+  }
+}
+
+TEST(Render, SolidsShowTheirBoundary) {
+  // A box solid: the OBJ frame's triangles are its boundary, and they are what is drawn.
+  const char* box = R"({"name": "b", "frames": 0, "objects": [{"name": "jelly", "type": "box", "size": [0.4, 0.4, 0.4],
+    "cells": [2, 2, 2], "center": [0, 0.3, 0], "material": {"model": "corotated", "young": 1e4, "poisson": 0.3, "density": 1000}}]})";
+  const Rendered r = render_scene(box, 160, 120);
+  EXPECT_FALSE(r.mesh.objects[0].triangles.empty());
+  EXPECT_TRUE(is_orange(pixel_at(r, Vec3(0, 0.3, 0.2))));  // centre of the front face
+}
+
+}  // namespace
+}  // namespace taut
