@@ -58,10 +58,11 @@ taut::RenderDirOptions render_options(int width, int height, const std::string& 
 }
 
 void print_render_result(const taut::RenderDirResult& r) {
-  std::printf("taut: render: %zu frames of %dx%d in %.2f s (%.1f ms/frame) -> %s .. %s\n", r.pngs.size(),
-              r.camera.width, r.camera.height, r.render_s, 1000 * r.render_s / double(r.pngs.size()),
-              r.pngs.front().c_str(), r.pngs.back().c_str());
+  std::printf("taut: render: %zu frames of %dx%d in %.2f s (%.1f ms/frame, of which PNG %.1f) -> %s .. %s\n",
+              r.pngs.size(), r.camera.width, r.camera.height, r.render_s, 1000 * r.render_s / double(r.pngs.size()),
+              1000 * r.png_s / double(r.pngs.size()), r.pngs.front().c_str(), r.pngs.back().c_str());
   for (const auto& v : r.videos) std::printf("taut: render: video -> %s\n", v.c_str());
+  if (!r.videos.empty()) std::printf("taut: render: ffmpeg took %.2f s\n", r.video_s);
 }
 
 void write_text_file(const std::string& path, const std::string& text) {

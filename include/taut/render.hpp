@@ -96,8 +96,9 @@ std::array<float, 3> object_color(std::size_t index);
 
 /// Ray casts frames with one camera and one ground: the setup's plane colliders, or, when there
 /// are none, a ground plane normal to `up` just below `bounds`. Shaded with a key light (with
-/// shadows), a fill light and a sky/ground ambient; 2x2 stratified samples per pixel. The image
-/// depends only on the inputs, never on `threads` (0: all cores).
+/// shadows), a fill light and a sky/ground ambient; one sample per pixel, 2x2 stratified where
+/// neighbouring samples differ. The image depends only on the inputs, never on `threads` (0: all
+/// cores).
 class Renderer {
  public:
   Renderer(const RenderSetup& setup, const Camera& camera, const Bounds& bounds, int threads = 0);
@@ -139,6 +140,8 @@ struct RenderDirResult {
   std::vector<std::string> pngs, videos;
   Camera camera;
   double render_s = 0;  // ray casting and PNG writing, all frames
+  double png_s = 0;     // of which PNG writing
+  double video_s = 0;   // ffmpeg, all videos
 };
 
 /// Renders the frames of a `taut run` output directory (DIR/frame_NNNN.obj, DIR/render.json when

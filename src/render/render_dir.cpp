@@ -38,11 +38,15 @@ RenderDirResult render_frames(const RenderSetup& setup, const std::vector<Render
   if (ec || !fs::is_directory(out)) throw InputError(out, "cannot create the directory");
   for (std::size_t f = 0; f < frames.size(); ++f) {
     const std::string path = frame_path(out, int(f), "png");
-    write_png(path, renderer.render(frames[f]));
+    const Image image = renderer.render(frames[f]);
+    const auto p0 = clock::now();
+    write_png(path, image);
+    result.png_s += std::chrono::duration<double>(clock::now() - p0).count();
     result.pngs.push_back(path);
     if (options.progress) options.progress(int(f) + 1, int(frames.size()));
   }
-  result.render_s = std::chrono::duration<double>(clock::now() - t0).count();
+  const auto t1 = clock::now();
+  result.render_s = std::chrono::duration<double>(t1 - t0).count();
   const double fps = options.fps ? *options.fps : setup.dt > 0 ? std::min(1000.0, std::round(1 / setup.dt)) : 30.0;
   const std::string name = setup.scene_name.empty() ? fs::absolute(dir).lexically_normal().filename().string()
                                                     : setup.scene_name;
@@ -55,6 +59,7 @@ RenderDirResult render_frames(const RenderSetup& setup, const std::vector<Render
     encode_video(out, int(frames.size()), fps, true, stem + ".gif");
     result.videos.push_back(stem + ".gif");
   }
+  result.video_s = std::chrono::duration<double>(clock::now() - t1).count();
   return result;
 }
 

@@ -1,5 +1,5 @@
-// Ray casting with Embree 3 (docs/rendering.md): one primary ray per sample (2x2 stratified per
-// pixel), one shadow ray towards the key light, Lambert + Blinn-Phong shading, two-sided.
+// Ray casting with Embree 3 (docs/rendering.md): one primary ray per pixel, 2x2 stratified ones
+// at edges, one shadow ray per sample towards the key light, Lambert + Blinn-Phong, two-sided.
 // Each pixel depends only on the inputs, so the image is the same for any thread count.
 #include <taut/error.hpp>
 #include <taut/render.hpp>
@@ -240,7 +240,8 @@ Image Renderer::render(const RenderMesh& frame) const {
     return albedo * light + Rgb{spec, spec, spec};
   };
 
-  auto trace = [&](const Vec3& dir) -> Rgb {
+  // The colour seen along `dir`; `id` says what was hit (-1 sky, -2 - k plane k, else geometry).
+  auto trace = [&](const Vec3& dir, int& id) -> Rgb {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     RTCRayHit rh;
@@ -261,6 +262,7 @@ Image Renderer::render(const RenderMesh& frame) const {
       if (t > 0 && t < t_plane) { t_plane = t; plane = &pl; }
     }
     if (plane && t_plane < t_hit) {
+      id = -2 - int(plane - m.planes.data());
       const Vec3 p = cam.position + t_plane * dir;
       Vec3 n = plane->normal;
       if (n.dot(dir) > 0) n = -n;
@@ -272,7 +274,8 @@ Image Renderer::render(const RenderMesh& frame) const {
       const double fog = 1 - std::exp(-t_plane / m.fog_distance);
       return mix(c, sky_horizon, fog * fog);
     }
-    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return sky(dir);
+    id = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? -1 : int(rh.hit.geomID);
+    if (id == -1) return sky(dir);
     const Vec3 p = cam.position + t_hit * dir;
     const GeomInfo& g = geoms[rh.hit.geomID];
     Vec3 ng(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
@@ -307,25 +310,52 @@ Image Renderer::render(const RenderMesh& frame) const {
     return shade(p + m.eps * ng, n, dir, albedo, 40, g.kind == GeomInfo::sphere ? 0.15 : 0.08);
   };
 
-  Image img;
-  img.width = cam.width;
-  img.height = cam.height;
-  img.rgb.assign(std::size_t(cam.width) * std::size_t(cam.height) * 3, 0);
-  static constexpr double offsets[4][2] = {{0.25, 0.25}, {0.75, 0.25}, {0.25, 0.75}, {0.75, 0.75}};
+  // Adaptive anti-aliasing: one ray through each pixel centre; where a pixel's centre sample
+  // differs from a neighbour's (another object, or a colour step of more than 1/64), the pixel
+  // is the mean of 2x2 stratified samples instead. Both passes read only the first pass's
+  // results, so the image is the same for every thread count and schedule.
+  const int W = cam.width, H = cam.height;
+  auto ray = [&](double px, double py) {
+    const double sx = (2 * px / W - 1) * tan_half * aspect;
+    const double sy = (1 - 2 * py / H) * tan_half;
+    return (forward + sx * right + sy * true_up).normalized();
+  };
+  std::vector<Rgb> centre(std::size_t(W) * std::size_t(H));
+  std::vector<int> centre_id(centre.size());
   const int nthreads = m.threads > 0 ? m.threads : omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic, 4) num_threads(nthreads)
-  for (int y = 0; y < cam.height; ++y) {
-    for (int x = 0; x < cam.width; ++x) {
-      Rgb sum{0, 0, 0};
-      for (const auto& o : offsets) {
-        const double sx = (2 * (x + o[0]) / cam.width - 1) * tan_half * aspect;
-        const double sy = (1 - 2 * (y + o[1]) / cam.height) * tan_half;
-        sum = sum + trace((forward + sx * right + sy * true_up).normalized());
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const std::size_t i = std::size_t(y) * std::size_t(W) + std::size_t(x);
+      centre[i] = trace(ray(x + 0.5, y + 0.5), centre_id[i]);
+    }
+  Image img;
+  img.width = W;
+  img.height = H;
+  img.rgb.assign(std::size_t(W) * std::size_t(H) * 3, 0);
+  static constexpr double offsets[4][2] = {{0.25, 0.25}, {0.75, 0.25}, {0.25, 0.75}, {0.75, 0.75}};
+#pragma omp parallel for schedule(dynamic, 4) num_threads(nthreads)
+  for (int y = 0; y < H; ++y) {
+    for (int x = 0; x < W; ++x) {
+      const std::size_t i = std::size_t(y) * std::size_t(W) + std::size_t(x);
+      bool edge = false;
+      for (const auto& [dx, dy] : {std::pair{-1, 0}, std::pair{1, 0}, std::pair{0, -1}, std::pair{0, 1}}) {
+        const int nx = x + dx, ny = y + dy;
+        if (nx < 0 || nx >= W || ny < 0 || ny >= H) continue;
+        const std::size_t j = std::size_t(ny) * std::size_t(W) + std::size_t(nx);
+        if (centre_id[j] != centre_id[i] || std::abs(centre[j][0] - centre[i][0]) > 1.0 / 64 ||
+            std::abs(centre[j][1] - centre[i][1]) > 1.0 / 64 || std::abs(centre[j][2] - centre[i][2]) > 1.0 / 64)
+          edge = true;
       }
-      const std::size_t i = 3 * (std::size_t(y) * std::size_t(cam.width) + std::size_t(x));
+      Rgb c = centre[i];
+      if (edge) {
+        c = {0, 0, 0};
+        int id = 0;
+        for (const auto& o : offsets) c = c + 0.25 * trace(ray(x + o[0], y + o[1]), id);
+      }
       for (int k = 0; k < 3; ++k) {
-        const double linear = std::clamp(sum[k] / 4, 0.0, 1.0);
-        img.rgb[i + k] = static_cast<std::uint8_t>(std::lround(255 * std::pow(linear, 1 / 2.2)));
+        const double linear = std::clamp(c[k], 0.0, 1.0);
+        img.rgb[3 * i + k] = static_cast<std::uint8_t>(std::lround(255 * std::pow(linear, 1 / 2.2)));
       }
     }
   }
