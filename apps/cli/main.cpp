@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <memory>
 #include <optional>
 #include <sstream>
 
@@ -122,12 +123,25 @@ int cmd_run(const RunArgs& a) {
   const auto start = clock::now();
   auto last_print = start;
   bool printed = false;
-  // --render keeps every frame: a fitted camera needs the bounds of the whole sequence.
+  // --render: through render.json's text, exactly as `taut render DIR` reads it, so the pictures
+  // are the same. With a scene camera and a plane collider each frame is drawn as it is made;
+  // otherwise the frames are kept, because the camera or the ground needs the whole sequence.
+  taut::RenderSetup render_setup;
   std::vector<taut::RenderMesh> render_frames;
+  std::unique_ptr<taut::SequenceRenderer> streaming;
   const taut::Model* render_model = nullptr;
-  if (render) options.on_start = [&](const taut::Model& model) { render_model = &model; };
+  if (render) {
+    render_setup = taut::parse_render_setup(taut::render_setup_json(taut::render_setup(scene)),
+                                            options.out_dir + "/render.json");
+    options.on_start = [&](const taut::Model& model) {
+      render_model = &model;
+      if (!taut::needs_all_frames(render_setup))
+        streaming = std::make_unique<taut::SequenceRenderer>(render_setup, taut::Bounds{}, options.out_dir, *render);
+    };
+  }
   options.on_frame = [&](const taut::State& state, const taut::FrameDiagnostics&) {
-    if (render) render_frames.push_back(taut::render_mesh(*render_model, state));
+    if (streaming) streaming->add(taut::render_mesh(*render_model, state));
+    else if (render) render_frames.push_back(taut::render_mesh(*render_model, state));
     if (a.quiet) return;
     const auto now = clock::now();
     if (now - start < std::chrono::seconds(1) || now - last_print < std::chrono::milliseconds(200)) return;
@@ -153,10 +167,8 @@ int cmd_run(const RunArgs& a) {
                 scene.frames, info.particles, info.simulate_wall_s, options.out_dir.c_str());
   }
   if (code == 0 && render) {
-    // Through render.json's text, exactly as `taut render DIR` reads it: the same pictures.
-    const taut::RenderSetup setup =
-        taut::parse_render_setup(taut::render_setup_json(taut::render_setup(scene)), options.out_dir + "/render.json");
-    const taut::RenderDirResult r = taut::render_frames(setup, render_frames, options.out_dir, *render);
+    const taut::RenderDirResult r = streaming ? streaming->finish()
+                                              : taut::render_frames(render_setup, render_frames, options.out_dir, *render);
     if (!a.quiet) print_render_result(r);
   }
   return code;

@@ -113,6 +113,11 @@ class Renderer {
   std::unique_ptr<Impl> impl_;
 };
 
+/// Whether the pictures depend on the bounds of all frames: true for a fitted camera, or when no
+/// plane collider exists (the ground goes below the lowest point). When false, frames can be
+/// drawn as the simulation makes them (`taut run --render` does).
+bool needs_all_frames(const RenderSetup& setup);
+
 /// Writes an 8-bit RGB PNG (to `path.tmp`, then renamed). Errors are InputError naming the file.
 void write_png(const std::string& path, const Image& image);
 
@@ -142,6 +147,26 @@ struct RenderDirResult {
   double render_s = 0;  // ray casting and PNG writing, all frames
   double png_s = 0;     // of which PNG writing
   double video_s = 0;   // ffmpeg, all videos
+};
+
+/// Frames to DIR/render/frame_NNNN.png one at a time (frame i = the i-th add()), then the videos
+/// in finish(). `bounds` are frame_bounds() of the whole sequence; when needs_all_frames(setup)
+/// is false they are not used and may be empty, so frames can be added as they are simulated.
+class SequenceRenderer {
+ public:
+  /// Checks the options (check_render_options) and creates DIR/render/.
+  SequenceRenderer(const RenderSetup& setup, const Bounds& bounds, const std::string& dir,
+                   const RenderDirOptions& options);
+  void add(const RenderMesh& frame);
+  /// Encodes the videos the options ask for; the result lists every file written.
+  RenderDirResult finish();
+
+ private:
+  RenderSetup setup_;
+  std::string dir_;
+  RenderDirOptions options_;
+  RenderDirResult result_;
+  std::unique_ptr<Renderer> renderer_;
 };
 
 /// Renders the frames of a `taut run` output directory (DIR/frame_NNNN.obj, DIR/render.json when

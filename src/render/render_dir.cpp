@@ -22,45 +22,60 @@ void check_render_options(const RenderDirOptions& o) {
   if (o.video != VideoKind::none) require_ffmpeg();
 }
 
-RenderDirResult render_frames(const RenderSetup& setup, const std::vector<RenderMesh>& frames,
-                              const std::string& dir, const RenderDirOptions& options) {
+SequenceRenderer::SequenceRenderer(const RenderSetup& setup, const Bounds& bounds, const std::string& dir,
+                                   const RenderDirOptions& options)
+    : setup_(setup), dir_(dir), options_(options) {
   check_render_options(options);
-  if (frames.empty()) throw InputError(dir, "no frames to render");
-  using clock = std::chrono::steady_clock;
-  const auto t0 = clock::now();
-  const Bounds bounds = frame_bounds(setup, frames);
-  RenderDirResult result;
-  result.camera = make_camera(setup, bounds, options.width, options.height);
-  const Renderer renderer(setup, result.camera, bounds, options.threads);
+  result_.camera = make_camera(setup, bounds, options.width, options.height);
+  renderer_ = std::make_unique<Renderer>(setup, result_.camera, bounds, options.threads);
   const std::string out = dir + "/render";
   std::error_code ec;
   fs::create_directories(out, ec);
   if (ec || !fs::is_directory(out)) throw InputError(out, "cannot create the directory");
+}
+
+void SequenceRenderer::add(const RenderMesh& frame) {
+  using clock = std::chrono::steady_clock;
+  const auto t0 = clock::now();
+  const std::string path = frame_path(dir_ + "/render", int(result_.pngs.size()), "png");
+  const Image image = renderer_->render(frame);
+  const auto t1 = clock::now();
+  write_png(path, image);
+  result_.png_s += std::chrono::duration<double>(clock::now() - t1).count();
+  result_.render_s += std::chrono::duration<double>(clock::now() - t0).count();
+  result_.pngs.push_back(path);
+}
+
+RenderDirResult SequenceRenderer::finish() {
+  using clock = std::chrono::steady_clock;
+  const auto t0 = clock::now();
+  const int count = int(result_.pngs.size());
+  const double fps = options_.fps ? *options_.fps : setup_.dt > 0 ? std::min(1000.0, std::round(1 / setup_.dt)) : 30.0;
+  const std::string name = setup_.scene_name.empty() ? fs::absolute(dir_).lexically_normal().filename().string()
+                                                     : setup_.scene_name;
+  const std::string stem = dir_ + "/" + (name.empty() ? "render" : name);
+  if (count > 0 && (options_.video == VideoKind::mp4 || options_.video == VideoKind::both)) {
+    encode_video(dir_ + "/render", count, fps, false, stem + ".mp4");
+    result_.videos.push_back(stem + ".mp4");
+  }
+  if (count > 0 && (options_.video == VideoKind::gif || options_.video == VideoKind::both)) {
+    encode_video(dir_ + "/render", count, fps, true, stem + ".gif");
+    result_.videos.push_back(stem + ".gif");
+  }
+  result_.video_s = std::chrono::duration<double>(clock::now() - t0).count();
+  return result_;
+}
+
+RenderDirResult render_frames(const RenderSetup& setup, const std::vector<RenderMesh>& frames,
+                              const std::string& dir, const RenderDirOptions& options) {
+  check_render_options(options);
+  if (frames.empty()) throw InputError(dir, "no frames to render");
+  SequenceRenderer sequence(setup, frame_bounds(setup, frames), dir, options);
   for (std::size_t f = 0; f < frames.size(); ++f) {
-    const std::string path = frame_path(out, int(f), "png");
-    const Image image = renderer.render(frames[f]);
-    const auto p0 = clock::now();
-    write_png(path, image);
-    result.png_s += std::chrono::duration<double>(clock::now() - p0).count();
-    result.pngs.push_back(path);
+    sequence.add(frames[f]);
     if (options.progress) options.progress(int(f) + 1, int(frames.size()));
   }
-  const auto t1 = clock::now();
-  result.render_s = std::chrono::duration<double>(t1 - t0).count();
-  const double fps = options.fps ? *options.fps : setup.dt > 0 ? std::min(1000.0, std::round(1 / setup.dt)) : 30.0;
-  const std::string name = setup.scene_name.empty() ? fs::absolute(dir).lexically_normal().filename().string()
-                                                    : setup.scene_name;
-  const std::string stem = dir + "/" + (name.empty() ? "render" : name);
-  if (options.video == VideoKind::mp4 || options.video == VideoKind::both) {
-    encode_video(out, int(frames.size()), fps, false, stem + ".mp4");
-    result.videos.push_back(stem + ".mp4");
-  }
-  if (options.video == VideoKind::gif || options.video == VideoKind::both) {
-    encode_video(out, int(frames.size()), fps, true, stem + ".gif");
-    result.videos.push_back(stem + ".gif");
-  }
-  result.video_s = std::chrono::duration<double>(clock::now() - t1).count();
-  return result;
+  return sequence.finish();
 }
 
 RenderDirResult render_directory(const std::string& dir, const RenderDirOptions& options) {

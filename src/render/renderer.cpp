@@ -54,6 +54,13 @@ struct EmbreeScene {
 
 }  // namespace
 
+bool needs_all_frames(const RenderSetup& setup) {
+  if (!setup.camera) return true;  // the camera is fitted to the whole sequence
+  for (const auto& c : setup.colliders)
+    if (c.type == ColliderType::plane) return false;
+  return true;  // the ground goes below the lowest point of all frames
+}
+
 std::array<float, 3> object_color(std::size_t index) {
   static const std::array<float, 3> palette[] = {
       {0.85f, 0.33f, 0.10f},  // orange
@@ -87,7 +94,12 @@ Renderer::Renderer(const RenderSetup& setup, const Camera& camera, const Bounds&
   m.device = rtcNewDevice("threads=1,set_affinity=0");
   if (!m.device) throw std::runtime_error("Embree: cannot create a device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
   const Vec3 lo = bounds.empty() ? Vec3::Zero() : bounds.lo, hi = bounds.empty() ? Vec3::Zero() : bounds.hi;
-  m.scene_radius = std::max((hi - lo).norm() / 2, 1e-3);
+  // The scene's size sets the checker, the fog and the ray offsets: the half-height of the view
+  // at the target for a scene camera (then frames can be drawn before the sequence is known),
+  // else half the diagonal of all frames' bounds.
+  m.scene_radius = std::max(setup.camera ? (camera.target - camera.position).norm() * std::tan(camera.fov * std::numbers::pi / 360)
+                                         : (hi - lo).norm() / 2,
+                            1e-3);
   m.eps = 1e-4 * m.scene_radius;
   m.checker = checker_size(m.scene_radius);
   m.fog_distance = 12 * m.scene_radius;
@@ -100,7 +112,7 @@ Renderer::Renderer(const RenderSetup& setup, const Camera& camera, const Bounds&
   };
   for (const auto& c : setup.colliders)
     if (c.type == ColliderType::plane) add_plane(c.point, c.normal);
-  if (m.planes.empty() && !bounds.empty()) {  // a ground just below everything
+  if (m.planes.empty() && !bounds.empty()) {  // a ground just below everything (needs_all_frames)
     double lowest = std::numeric_limits<double>::max();
     for (int k = 0; k < 8; ++k) {
       const Vec3 corner((k & 1) ? hi.x() : lo.x(), (k & 2) ? hi.y() : lo.y(), (k & 4) ? hi.z() : lo.z());

@@ -110,6 +110,12 @@ EOF
 "$TAUT" run cam.json --out cam --quiet --render --width 80 --height 60 2>err || { fail "camera scene failed"; show err; }
 python3 -c "import json; j=json.load(open('cam/render.json')); assert j['camera']['fov']==30 and len(j['colliders'])==2" ||
   fail "cam/render.json lacks the camera or the colliders"
+# A scene camera over a plane collider: drawn while the run goes, still equal to taut render's.
+cp -r cam/render cam_run
+"$TAUT" render cam --width 80 --height 60 --quiet 2>err || { fail "taut render cam failed"; show err; }
+for i in 0000 0001 0002; do
+  cmp -s "cam_run/frame_$i.png" "cam/render/frame_$i.png" || fail "streamed run --render and render differ at frame $i"
+done
 # The image centre is the camera target, (0, 0.25, 0): the sphere (grey), not sky (blue).
 read -r w h mean sd c <<<"$(python3 png.py cam/render/frame_0000.png 40,30)"
 python3 - "$c" <<'EOF' || fail "the camera target pixel is not the grey sphere: $c"
