@@ -124,6 +124,14 @@ r, g, b = map(int, sys.argv[1].split(","))
 sys.exit(0 if abs(r - g) < 25 and abs(g - b) < 25 else 1)
 EOF
 
+# --- frames left from an earlier, longer run in the same directory are not drawn ---------------
+"$TAUT" run hanging_cloth --frames 1 --out run --quiet --set objects.0.resolution=[12,12] 2>err || { fail "rerun failed"; show err; }
+rm -rf run/render
+"$TAUT" render run --width 32 --height 24 --quiet 2>err || { fail "render after rerun failed"; show err; }
+n=$(ls run/render | grep -c '\.png$')
+[ "$n" -eq 2 ] || fail "after a 1-frame rerun over a 6-frame run, expected 2 PNGs (render.json caps), found $n"
+"$TAUT" run hanging_cloth --frames 6 --out run --quiet --set objects.0.resolution=[12,12] 2>err || { fail "rerun failed"; show err; }
+
 # --- videos -----------------------------------------------------------------------------------------
 if "$TAUT" render run --width 96 --height 72 --video both --fps 10 >out 2>err; then
   for v in run/hanging_cloth.mp4 run/hanging_cloth.gif; do
@@ -150,6 +158,7 @@ expect_bad() {
   local name=$1 want=$2
   shift 3
   rm -rf bad && mkdir -p bad/empty && cp -r rr bad/done && rm -rf bad/done/render bad/done/*.mp4
+  [ -n "${BAD_PREP:-}" ] && (cd bad && eval "$BAD_PREP")
   local before
   before=$(cd bad && find . | sort)
   (cd bad && env ${BAD_PATH:+PATH=$BAD_PATH} "$TAUT" "$@" >stdout 2>stderr; echo $? >rc)
@@ -173,6 +182,9 @@ expect_bad "bad fps" "--fps: must be in (0, 1000]" -- render done --fps 0 --vide
 BAD_PATH=/nonexistent expect_bad "no ffmpeg" "--video: needs the ffmpeg command" -- render done --video mp4
 expect_bad "run --width without --render" "command line" -- run hanging_cloth --frames 1 --out o --width 100
 expect_bad "run --render bad width" "--width" -- run hanging_cloth --frames 1 --out o --render --width 3
+BAD_PREP="sed -i '5s/.*/v 1 2 x/' done/frame_0002.obj" expect_bad "bad frame file" "done/frame_0002.obj:5: bad vertex coordinate 'x'" -- render done
+BAD_PREP="rm done/frame_0000.obj" expect_bad "frame 0 missing" "done: frame_0000.obj is missing" -- render done
+BAD_PREP="echo '{' >done/render.json" expect_bad "bad render.json" "done/render.json: invalid JSON" -- render done
 cat >badcam.json <<'EOF'
 {"name": "badcam", "frames": 1, "objects": [{"type": "rope", "material": {"density": 0.1}}],
  "camera": {"position": [0, 1, 3], "target": [0, 0, 0], "fov": 200}}
