@@ -14,6 +14,9 @@ packages=(
   libgmsh-dev            # Gmsh C++ API: tetrahedralises closed surfaces (docs/meshes.md)
   gnuplot-nox            # taut compare draws its plots with gnuplot (docs/solvers.md)
   libbullet-dev          # taut bench --peer bullet: Bullet's soft body timed on the same cloth (optional at build)
+  libembree-dev          # Embree 3 CPU ray casting: taut render, headless (docs/rendering.md)
+  libpng-dev             # PNG frames of taut render
+  ffmpeg                 # taut render --video: MP4 (libx264) and GIF; ffprobe checks them in tests
 )
 if [ "${1:-}" = "--test" ]; then
   packages+=(
