@@ -29,6 +29,11 @@ add_library(taut_warnings INTERFACE)
 target_compile_options(taut_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
   -Wconversion -Wno-sign-conversion -Wnon-virtual-dtor -Wold-style-cast
   -Wno-restrict)  # GCC 12 false positive in std::string concatenation (GCC bug 105329)
+# GCC 12 warns that Eigen's AVX-512 reductions use _mm512_undefined_pd() uninitialised (GCC bug
+# 105593, fixed in GCC 13); nothing of ours is behind it.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(taut_warnings INTERFACE -Wno-maybe-uninitialized)
+endif()
 
 add_library(taut)
 add_library(taut::taut ALIAS taut)

@@ -225,8 +225,9 @@ int cmd_bench(const BenchArgs& a) {
                 r.threads, r.ms_per_step, r.ms_per_step_min, r.ms_per_step_max, r.projections_per_s, r.mean_edge_strain);
     std::fflush(stdout);
 #ifdef TAUT_HAS_BULLET
-    // Bullet's soft body is single-threaded; N = 1024 (1M particles) is left out as too slow.
-    if (const int n = bench_cloth_size(c); a.peer && n > 0 && n <= 256) {
+    // Bullet's generateBendingConstraints builds a dense (particles x particles) int table: 40 MB
+    // at N = 64, 400 MB at N = 100, and past 2^31 entries (a crash) at N = 256; so N <= 100.
+    if (const int n = bench_cloth_size(c); a.peer && n > 0 && n <= 100) {
       const taut_cli::PeerResult p = taut_cli::run_bullet_cloth(n, c.frames, c.warmup);
       taut::PeerTiming t;
       t.engine = std::string("bullet ") + TAUT_BULLET_VERSION + " soft body (float)";
@@ -499,7 +500,7 @@ int main(int argc, char** argv) {
   bench_cmd->add_option("--cases", bench.cases, "comma list of case-name prefixes (e.g. 'bench_cloth N=100,rope')");
   bench_cmd->add_flag("--quick", bench.quick, "few steps per case (a smoke test, not a measurement)");
   bench_cmd->add_option("--peer", bench.peer,
-                        "also time another engine on the same cloth in the same run: bullet (bench_cloth N <= 256)");
+                        "also time another engine on the same cloth in the same run: bullet (bench_cloth N <= 100)");
 
   try {
     app.parse(argc, argv);

@@ -117,7 +117,9 @@ TEST(Vbd, ColouringSeparatesEveryElement) {
   for (const auto& p : model.tets[0].particles)
     for (int a = 0; a < 4; ++a)
       for (int b = a + 1; b < 4; ++b)
-        if (color[p[a]] >= 0 && color[p[b]] >= 0) EXPECT_NE(color[p[a]], color[p[b]]);
+        if (color[p[a]] >= 0 && color[p[b]] >= 0) {
+          EXPECT_NE(color[p[a]], color[p[b]]);
+        }
 }
 
 // Two threads split each colour; the result must equal one thread's bit for bit (a cloth
