@@ -30,4 +30,17 @@ inline State simulate(const SceneDesc& scene) {
   return simulate(scene, [](const Model&, const State&) {});
 }
 
+/// Static equilibrium by one Newton step of the scene's dt: with dt = 1000 s the inertia term
+/// M/h^2 is negligible against the elastic stiffness, so argmin G is the elastic equilibrium.
+inline State static_solve(const SceneDesc& scene) {
+  const Model model = build_model(scene);
+  auto solver = make_solver(scene.solver, model);
+  State state = initial_state(model);
+  StepOptions options;
+  options.dt = scene.dt;
+  options.iterations = scene.solver.iterations;
+  solver->step(model, state, options);
+  return state;
+}
+
 }  // namespace taut::test

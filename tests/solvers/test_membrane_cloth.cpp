@@ -9,22 +9,6 @@
 
 using namespace taut;
 
-namespace {
-
-// One Newton step of h = 1000 s: the inertia term is negligible, argmin G is the equilibrium.
-State static_solve(const SceneDesc& scene) {
-  const Model model = build_model(scene);
-  auto solver = make_solver(scene.solver, model);
-  State state = initial_state(model);
-  StepOptions options;
-  options.dt = scene.dt;
-  options.iterations = scene.solver.iterations;
-  solver->step(model, state, options);
-  return state;
-}
-
-}  // namespace
-
 // A strip of length L (in the x-y plane) hanging from its top edge elongates by
 // rho_A g L^2 / (2 Y t) (nu = 0: uniaxial stress is exact, the clamped edge does not matter).
 // Linear triangles with lumped loads give the 1-D bar's nodal values; what remains is geometric
@@ -40,7 +24,7 @@ TEST(MembraneCloth, HangingStripElongation) {
   const Model model = build_model(test::scene_from_json(json));
   ASSERT_EQ(model.distance.size(), 0u) << "membranes replace the edge springs";
   ASSERT_EQ(model.membranes.size(), 2u * 2 * 40);
-  const State s = static_solve(test::scene_from_json(json));
+  const State s = test::static_solve(test::scene_from_json(json));
   double bottom = 0;
   for (const Vec3& x : s.position) bottom = std::min(bottom, x[1]);
   const double expected = rho * 9.81 * length * length / (2 * young * thickness);
@@ -64,7 +48,7 @@ TEST(MembraneCloth, PoissonContraction) {
                 nu, strain);
   const SceneDesc scene = test::scene_from_json(json);
   const Model model = build_model(scene);
-  const State s = static_solve(scene);
+  const State s = test::static_solve(scene);
   double lo = 1e9, hi = -1e9;
   for (std::size_t i = 0; i < s.position.size(); ++i)
     if (std::abs(model.rest_position[i][1]) < 1e-9) {

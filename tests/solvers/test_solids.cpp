@@ -8,18 +8,6 @@ using namespace taut;
 
 namespace {
 
-// Static equilibrium: one Newton step of h = 1000 s makes the inertia term M/h^2 negligible
-// (1e-6 of the elastic stiffness here), so argmin G is the elastic equilibrium.
-State static_solve(const SceneDesc& scene) {
-  const Model model = build_model(scene);
-  auto solver = make_solver(scene.solver, model);
-  State state = initial_state(model);
-  StepOptions options;
-  options.dt = scene.dt;
-  options.iterations = scene.solver.iterations;
-  solver->step(model, state, options);
-  return state;
-}
 
 std::string bar_scene(const std::string& material, double poisson, const std::string& cells) {
   char json[1024];
@@ -41,7 +29,7 @@ std::string bar_scene(const std::string& material, double poisson, const std::st
 TEST(Solids, HangingBarElongation) {
   const double expected = 1000 * 9.81 * 1.0 / (2 * 4.905e6);  // 1 mm
   for (const char* material : {"stvk", "neo-hookean", "corotated"}) {
-    const State s = static_solve(test::scene_from_json(bar_scene(material, 0.0, "[2, 20, 2]")));
+    const State s = test::static_solve(test::scene_from_json(bar_scene(material, 0.0, "[2, 20, 2]")));
     double bottom = 0;
     for (const Vec3& x : s.position) bottom = std::min(bottom, x[1]);
     EXPECT_NEAR(-bottom - 1.0, expected, 0.005 * expected) << material;
@@ -63,7 +51,7 @@ TEST(Solids, PoissonContraction) {
         "pin": [{"box_min": [-1, -0.501, -1], "box_max": [1, -0.499, 1]},
                 {"box_min": [-1, 0.499, -1], "box_max": [1, 0.501, 1], "offset": [0, %.17g, 0]}]}]})",
                   material, nu, strain);
-    const State s = static_solve(test::scene_from_json(json));
+    const State s = test::static_solve(test::scene_from_json(json));
     // The nodes of the mid-length cross-section (rest y = 0).
     const Model model = build_model(test::scene_from_json(json));
     double lo = 1e9, hi = -1e9;
