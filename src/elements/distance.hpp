@@ -5,6 +5,8 @@
 //   E = 1/2 C^2 / alpha                          (alpha = 1/k, k the spring stiffness, m/N)
 #include "elements/lane_math.hpp"
 
+#include <algorithm>
+
 namespace taut::elements {
 
 struct Distance {
@@ -13,16 +15,20 @@ struct Distance {
   /// The kernel. XPBD multiplier update (Macklin et al. 2016, eq. 18)
   ///   dlambda = (-C - alpha~ lambda) / (w_a + w_b + alpha~),
   /// PBD with alpha~ = lambda = 0. Writes n = grad_a C; dx_a = w_a dlambda n, dx_b = -w_b dlambda n.
-  /// A zero-length or immovable constraint gives dlambda = 0.
+  /// A zero-length or immovable constraint gives dlambda = 0. T: double or float, scalar or lanes.
   template <class T>
   TAUT_KERNEL static T solve(const V3T<T>& xa, const V3T<T>& xb, const T& wa, const T& wb, const T& rest_length,
                  const T& alpha_tilde, const T& lambda, V3T<T>& n) {
     using std::sqrt;
+    using S = lane_scalar_t<T>;
     const T zero(0), one(1);
+    // Shortest length divided by: 1e-300 in double; in float (where 1e-300 is 0) the smallest
+    // normal number, so 1/len stays finite.
+    const T tiny(std::max(S(1e-300), std::numeric_limits<S>::min()));
     const V3T<T> d = xa - xb;
     const T len = sqrt(dot(d, d));
     const T denom = wa + wb + alpha_tilde;
-    const auto ok = (len > T(1e-300)) && (denom > zero);
+    const auto ok = (len > tiny) && (denom > zero);
     n = select(ok, one / select(ok, len, one), zero) * d;
     return select(ok, (-(len - rest_length) - alpha_tilde * lambda) / select(ok, denom, one), zero);
   }

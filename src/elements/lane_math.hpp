@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <experimental/simd>
+#include <limits>
 
 // Kernels are small and called inside lane loops: always inline them (GCC otherwise keeps
 // SIMD-typed helpers out of line and pays a call per block).
@@ -33,8 +34,14 @@ template <class T> TAUT_KERNEL V3T<T> cross(const V3T<T>& a, const V3T<T>& b) {
 inline V3 v3(const Vec3& v) { return {v[0], v[1], v[2]}; }
 inline Vec3 vec3(const V3& v) { return Vec3(v.x, v.y, v.z); }
 
+/// The scalar type of a lane type: T itself, or the element type of a simd.
+template <class T> struct lane_scalar { using type = T; };
+template <class T, class A> struct lane_scalar<stdx::simd<T, A>> { using type = T; };
+template <class T> using lane_scalar_t = typename lane_scalar<T>::type;
+
 /// c ? a : b, per lane.
 TAUT_KERNEL Real select(bool c, Real a, Real b) { return c ? a : b; }
+TAUT_KERNEL float select(bool c, float a, float b) { return c ? a : b; }
 template <class T, class A>
 TAUT_KERNEL stdx::simd<T, A> select(const stdx::simd_mask<T, A>& c, const stdx::simd<T, A>& a, const stdx::simd<T, A>& b) {
   stdx::simd<T, A> r = b;

@@ -89,3 +89,46 @@ TEST(Projection, BendingMovesAlongInverseMassWeightedGradient) {
   const double after = Bending::value(y[0], y[1], y[2], y[3], 0.1);
   EXPECT_LT(std::abs(after), 0.5 * std::abs(before));
 }
+
+// The distance kernel is one template for double and float lanes (the float instantiation is
+// measured in bench/bench_solvers.cpp). On random constraints, float lanes give double's dlambda
+// and normal to float precision: a few ulp of float (2^-23 ~ 1.2e-7) relative to the terms'
+// magnitude: every input and each of the few operations rounds by at most 2^-24 relative.
+TEST(Projection, DistanceFloatLanesMatchDouble) {
+  using F = elements::stdx::native_simd<float>;
+  constexpr int W = int(F::size());
+  std::mt19937 rng(7);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.1, 2.0);
+  for (int block = 0; block < 16; ++block) {
+    double xa[3][W], xb[3][W], wa[W], wb[W], rest[W], at[W], lam[W];
+    for (int l = 0; l < W; ++l) {
+      for (int k = 0; k < 3; ++k) xa[k][l] = g(rng), xb[k][l] = g(rng);
+      wa[l] = u(rng), wb[l] = l == 0 ? 0.0 : u(rng), rest[l] = u(rng), at[l] = 0.1 * u(rng), lam[l] = 0.1 * g(rng);
+    }
+    xb[0][1] = xa[0][1], xb[1][1] = xa[1][1], xb[2][1] = xa[2][1];  // a zero-length constraint
+    wa[2] = wb[2] = at[2] = 0;                                      // an immovable one
+    auto lanes = [](const double* v) { return F([&](auto l) { return float(v[l]); }); };
+    elements::V3T<F> n;
+    const F dl = Distance::solve<F>({lanes(xa[0]), lanes(xa[1]), lanes(xa[2])}, {lanes(xb[0]), lanes(xb[1]), lanes(xb[2])},
+                                    lanes(wa), lanes(wb), lanes(rest), lanes(at), lanes(lam), n);
+    for (int l = 0; l < W; ++l) {
+      elements::V3 nd;
+      const double dld = Distance::solve<double>({xa[0][l], xa[1][l], xa[2][l]}, {xb[0][l], xb[1][l], xb[2][l]}, wa[l], wb[l],
+                                                 rest[l], at[l], lam[l], nd);
+      // dlambda = (-(len - rest) - at lambda) / denom: its float error is a few ulp of the
+      // numerator's terms over denom, plus a few ulp of dlambda itself (8 ulp of 2^-23 allowed).
+      const double len = std::sqrt(std::pow(xa[0][l] - xb[0][l], 2) + std::pow(xa[1][l] - xb[1][l], 2) +
+                                   std::pow(xa[2][l] - xb[2][l], 2));
+      const double denom = wa[l] + wb[l] + at[l];
+      const double scale = denom > 0 ? (len + rest[l] + std::abs(at[l] * lam[l])) / denom + std::abs(dld) : 0.0;
+      EXPECT_NEAR(double(dl[l]), dld, 8 * 1.2e-7 * scale) << "block " << block << " lane " << l;
+      EXPECT_NEAR(double(n.x[l]), nd.x, 1e-6) << "block " << block << " lane " << l;
+      EXPECT_NEAR(double(n.y[l]), nd.y, 1e-6);
+      EXPECT_NEAR(double(n.z[l]), nd.z, 1e-6);
+    }
+    EXPECT_EQ(dl[1], 0.0f);
+    EXPECT_EQ(n.x[1], 0.0f);
+    EXPECT_EQ(dl[2], 0.0f);
+  }
+}
