@@ -9,6 +9,9 @@
 #include <benchmark/benchmark.h>
 
 #include <immintrin.h>
+// GCC 12's AVX-512 headers build undefined vectors as `__m512d __Y = __Y;`, which
+// -Wmaybe-uninitialized reports at every inlined gather (GCC bug 105593): a false positive.
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 
 #include <cmath>
 #include <map>
@@ -202,8 +205,10 @@ DistanceSet<S> make_set(const taut::Model& m, int colours, double h) {
   return s;
 }
 
-// AVX-512 index vectors, gathers and scatters for 8 doubles or 16 floats.
+// AVX-512 index vectors, gathers and scatters for 8 doubles or 16 floats (the *_hw variants are
+// registered only where the build targets AVX-512, e.g. TAUT_ARCH=native on this machine).
 template <class S> struct Hw;
+#if defined(__AVX512F__)
 template <> struct Hw<double> {
   using I = __m256i;
   static I load(const Index* i) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(i)); }
@@ -218,6 +223,7 @@ template <> struct Hw<float> {
   static Lanes<float> gather(const float* base, I i) { return Lanes<float>(_mm512_i32gather_ps(i, base, 4)); }
   static void scatter(float* base, I i, const Lanes<float>& v) { _mm512_i32scatter_ps(base, i, static_cast<__m512>(v), 4); }
 };
+#endif
 
 // Positions (or accumulators) of one layout: AoS array `p`, or SoA arrays `c[0..2]`.
 template <class S>
@@ -306,19 +312,19 @@ void distance_sweep(DistanceSet<S>& s) {
       const V3T<T> da = (wa * dl) * n, db = (-wb * dl) * n;
       const T moved[6] = {e[0] + da.x, e[1] + da.y, e[2] + da.z, e[3] + db.x, e[4] + db.y, e[5] + db.z};
       for (int k = 0; k < 6; ++k) moved[k].copy_to(s.ends[k].data() + j, stdx::element_aligned);
-      continue;
+    } else {
+      const V3T<T> xa = load3<S, A>(pos, ia), xb = load3<S, A>(pos, ib);
+      const T wa = gather_w<S, A>(s, ia), wb = gather_w<S, A>(s, ib);
+      const T rest(s.rest.data() + j, stdx::element_aligned), at(s.alpha_tilde.data() + j, stdx::element_aligned);
+      T lam(s.lambda.data() + j, stdx::element_aligned);
+      V3T<T> n;
+      T dl = taut::elements::Distance::solve<T>(xa, xb, wa, wb, rest, at, lam, n);
+      if constexpr (Jacobi) dl *= T(s.scale.data() + j, stdx::element_aligned);
+      lam += dl;
+      lam.copy_to(s.lambda.data() + j, stdx::element_aligned);
+      add3<S, A>(out, ia, (wa * dl) * n);
+      add3<S, A>(out, ib, (-wb * dl) * n);
     }
-    const V3T<T> xa = load3<S, A>(pos, ia), xb = load3<S, A>(pos, ib);
-    const T wa = gather_w<S, A>(s, ia), wb = gather_w<S, A>(s, ib);
-    const T rest(s.rest.data() + j, stdx::element_aligned), at(s.alpha_tilde.data() + j, stdx::element_aligned);
-    T lam(s.lambda.data() + j, stdx::element_aligned);
-    V3T<T> n;
-    T dl = taut::elements::Distance::solve<T>(xa, xb, wa, wb, rest, at, lam, n);
-    if constexpr (Jacobi) dl *= T(s.scale.data() + j, stdx::element_aligned);
-    lam += dl;
-    lam.copy_to(s.lambda.data() + j, stdx::element_aligned);
-    add3<S, A>(out, ia, (wa * dl) * n);
-    add3<S, A>(out, ib, (-wb * dl) * n);
   }
   if constexpr (Jacobi) {
     if constexpr (A == Access::aos_scalar || A == Access::aos_hw) {
@@ -470,13 +476,15 @@ BENCHMARK(BM_BendingKernel)->Arg(128)->Unit(benchmark::kMicrosecond);
   BENCHMARK_TEMPLATE(BM_DistanceLayout, S, Access::A)->Args({64, 1})->Args({1000, -1})->Unit(benchmark::kMicrosecond); \
   BENCHMARK_TEMPLATE(BM_JacobiSweepLayout, S, Access::A)->Unit(benchmark::kMillisecond)
 TAUT_LAYOUT_BENCH(double, aos_scalar);
-TAUT_LAYOUT_BENCH(double, aos_hw);
 TAUT_LAYOUT_BENCH(double, soa_scalar);
-TAUT_LAYOUT_BENCH(double, soa_hw);
 TAUT_LAYOUT_BENCH(float, aos_scalar);
-TAUT_LAYOUT_BENCH(float, aos_hw);
 TAUT_LAYOUT_BENCH(float, soa_scalar);
+#if defined(__AVX512F__)
+TAUT_LAYOUT_BENCH(double, aos_hw);
+TAUT_LAYOUT_BENCH(double, soa_hw);
+TAUT_LAYOUT_BENCH(float, aos_hw);
 TAUT_LAYOUT_BENCH(float, soa_hw);
+#endif
 BENCHMARK_TEMPLATE(BM_DistanceLayout, double, Access::contiguous)->Args({64, 1})->Args({1000, -1})->Unit(benchmark::kMicrosecond);
 BENCHMARK_TEMPLATE(BM_DistanceLayout, float, Access::contiguous)->Args({64, 1})->Args({1000, -1})->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_JacobiSweepSolver)->Unit(benchmark::kMillisecond);
