@@ -9,9 +9,8 @@
 #include <benchmark/benchmark.h>
 
 #include <immintrin.h>
-// GCC 12's AVX-512 headers build undefined vectors as `__m512d __Y = __Y;`, which
-// -Wmaybe-uninitialized reports at every inlined gather (GCC bug 105593): a false positive.
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// (GCC 12's false -Wmaybe-uninitialized on AVX-512 intrinsics, bug 105593, is switched off
+// for GCC < 13 in the top-level CMakeLists.txt.)
 
 #include <cmath>
 #include <map>
