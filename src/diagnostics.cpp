@@ -96,7 +96,17 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
     if (d.compliance[j] == 0) worst = std::max(worst, std::abs(c));
     strain += std::abs(c) / d.rest_length[j];
   }
-  f.mean_edge_strain = d.size() ? strain / Real(d.size()) : 0;
+  // Membranes have no edge constraints: their triangles' edges, each counted once per triangle,
+  // rest lengths from the element's own rest shape Dm = B^-1 (columns X1 - X0, X2 - X0).
+  const auto& mb = model.membranes;
+  for (std::size_t j = 0; j < mb.size(); ++j) {
+    const auto& t = mb.particles[j];
+    const elements::Mat2 Dm = elements::Membrane::rest_matrix(mb.rest_inverse[j]).inverse();
+    const Real rest[3] = {Dm.col(0).norm(), (Dm.col(1) - Dm.col(0)).norm(), Dm.col(1).norm()};
+    for (int k = 0; k < 3; ++k) strain += std::abs((x[t[k]] - x[t[(k + 1) % 3]]).norm() / rest[k] - 1);
+  }
+  const std::size_t edges = d.size() + 3 * mb.size();
+  f.mean_edge_strain = edges ? strain / Real(edges) : 0;
   const auto& b = model.bending;
   for (std::size_t j = 0; j < b.size(); ++j) {
     if (b.compliance[j] != 0) continue;

@@ -20,7 +20,7 @@ struct FrameDiagnostics {
   Real constraint_residual = 0.0;
   Vec3 center_of_mass = Vec3::Zero();
   Vec3 bbox_min = Vec3::Zero(), bbox_max = Vec3::Zero();
-  Real mean_edge_strain = 0.0;  // mean over distance constraints of |l/l0 - 1|
+  Real mean_edge_strain = 0.0;  // mean |l/l0 - 1| over distance constraints and membrane edges
 };
 
 FrameDiagnostics compute_diagnostics(const Model& model, const State& state,

@@ -149,3 +149,15 @@ TEST(MembraneCloth, EnergySolversReachNewtonsStep) {
     EXPECT_LT(std::sqrt(error), c.tolerance * std::sqrt(step)) << c.solver;
   }
 }
+
+// The stats' mean edge strain covers membrane cloths (which have no edge constraints): a sheet
+// scaled uniformly by 1 % has every edge 1 % longer.
+TEST(MembraneCloth, DiagnosticsMeasureMembraneEdgeStrain) {
+  const Model model = build_model(test::scene_from_json(R"({"objects": [{"type": "cloth", "resolution": [5, 4],
+    "bending": "none", "material": {"stretch": "membrane", "young": 1e5, "thickness": 1e-3}}]})"));
+  ASSERT_EQ(model.distance.size(), 0u);
+  State state = initial_state(model);
+  for (auto& x : state.position) x *= 1.01;
+  const FrameDiagnostics d = compute_diagnostics(model, state, StepReport{});
+  EXPECT_NEAR(d.mean_edge_strain, 0.01, 1e-12);
+}
