@@ -21,12 +21,17 @@ void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 int main() {
   int failures = 0;
+  // drape: springs, bending, a collider; membrane_cloth: membranes; beam: corotated tetrahedra.
+  for (const char* base : {"drape", "membrane_cloth", "beam"})
   for (const char* scheme : {"gauss-seidel", "colored-gauss-seidel", "colored-symmetric-gauss-seidel", "jacobi"})
     for (const char* solver : {"pbd", "xpbd"})
       for (const char* chebyshev : {"false", "0.9"}) {
-        taut::SceneDesc scene = taut::load_scene(
-            "drape", {"objects.0.resolution=[64,64]", std::string("solver.scheme=\"") + scheme + "\"",
-                      std::string("solver.name=\"") + solver + "\"", std::string("solver.chebyshev=") + chebyshev});
+        const std::string name = base;
+        std::vector<std::string> set = {std::string("solver.scheme=\"") + scheme + "\"",
+                                        std::string("solver.name=\"") + solver + "\"",
+                                        std::string("solver.chebyshev=") + chebyshev};
+        if (name != "beam") set.push_back("objects.0.resolution=[64,64]");
+        taut::SceneDesc scene = taut::load_scene(name, set);
         const taut::Model model = taut::build_model(scene);
         auto s = taut::make_solver(scene.solver, model);
         taut::State state = taut::initial_state(model);
@@ -43,7 +48,7 @@ int main() {
         }
         const long during = allocations.load() - before;
         if (during != 0) {
-          std::printf("FAIL: %s %s chebyshev=%s: %ld allocations in 3 steps\n", solver, scheme, chebyshev, during);
+          std::printf("FAIL: %s %s %s chebyshev=%s: %ld allocations in 3 steps\n", base, solver, scheme, chebyshev, during);
           ++failures;
         }
       }
