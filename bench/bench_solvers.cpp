@@ -44,6 +44,32 @@ void BM_Iteration(benchmark::State& st, std::string solver, std::string scheme) 
   st.counters["particles"] = double(model.particle_count());
 }
 
+// One colored-gauss-seidel XPBD iteration through the solver on a 64 x 64 cloth (data in
+// cache), stretch only ("distance") or bending only ("bending", stretch links left in the model
+// but not counted): the solver's projection rate per core, gathers and scatters included.
+void BM_SolverSweep(benchmark::State& st, std::string part) {
+  const bool bending = part == "bending";
+  const taut::SceneDesc scene = taut::load_scene(
+      "bench_cloth", {"objects.0.resolution=[64,64]", "solver.scheme=\"colored-gauss-seidel\"",
+                      bending ? "objects.0.bending=\"dihedral\"" : "objects.0.bending=\"none\""});
+  taut::Model model = taut::build_model(scene);
+  if (bending) model.distance = taut::DistanceBatch{};
+  auto base = taut::make_solver(scene.solver, model);
+  auto& pbs = dynamic_cast<taut::PositionBasedSolver&>(*base);
+  taut::State state = taut::initial_state(model);
+  taut::StepOptions options;
+  options.dt = scene.dt;
+  options.iterations = 1;
+  options.threads = 1;
+  for (int k = 0; k < 10; ++k) pbs.step(model, state, options);  // a deformed, moving state
+  for (auto _ : st) {
+    pbs.iterate(model, state.position, scene.dt, 1);
+    benchmark::ClobberMemory();
+  }
+  const double projections = double(bending ? model.bending.size() : model.distance.size());
+  st.counters["projections/s"] = benchmark::Counter(projections, benchmark::Counter::kIsIterationInvariantRate);
+}
+
 // Kernels alone over a flat array (data in cache): the arithmetic cost of one projection.
 void BM_DistanceKernel(benchmark::State& st) {
   const taut::Model model = taut::build_model(cloth_scene(int(st.range(0)), "xpbd", "gauss-seidel"));
@@ -469,6 +495,8 @@ BENCHMARK_CAPTURE(BM_Iteration, xpbd_gauss_seidel, "xpbd", "gauss-seidel")->Arg(
 BENCHMARK_CAPTURE(BM_Iteration, xpbd_jacobi, "xpbd", "jacobi")->Arg(32)->Arg(128)->Arg(512)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Iteration, pbd_gauss_seidel, "pbd", "gauss-seidel")->Arg(32)->Arg(128)->Arg(512)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Iteration, pbd_jacobi, "pbd", "jacobi")->Arg(32)->Arg(128)->Arg(512)->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SolverSweep, distance, "distance")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SolverSweep, bending, "bending")->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_DistanceKernel)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_BendingKernel)->Arg(128)->Unit(benchmark::kMicrosecond);
 #define TAUT_LAYOUT_BENCH(S, A)                                                                          \

@@ -31,12 +31,16 @@ struct Bending {
     const V3T<T> n1 = cross(xa - xc, xb - xc);
     const V3T<T> n2 = cross(xb - xd, xa - xd);
     const T el2 = dot(e, e), n1l2 = dot(n1, n1), n2l2 = dot(n2, n2);
-    const auto ok = (el2 > zero) && (n1l2 > tiny) && (n2l2 > tiny);
-    const T inv_el = select(ok, one / sqrt(select(ok, el2, one)), zero);
-    const T inv_n1 = select(ok, one / select(ok, n1l2, one), zero);
-    const T inv_n2 = select(ok, one / select(ok, n2l2, one), zero);
-    theta = select(ok, atan2_lane(dot(cross(n1, n2), e) * inv_el, dot(n1, n2)), zero);
-    const T el = el2 * inv_el;
+    // One division gives 1/|n1|^2, 1/|n2|^2 and 1/|e|^2 (divisions bound the lane loop); their
+    // product is normal for edge lengths between about 1e-30 and 1e30 m.
+    const T n12 = n1l2 * n2l2, all = n12 * el2;
+    const auto ok = (all > tiny) && (all < T(1e300));
+    const T inv = select(ok, one / select(ok, all, one), zero);
+    const T inv_n1 = n2l2 * el2 * inv, inv_n2 = n1l2 * el2 * inv;
+    const T el = sqrt(el2);
+    const T inv_el = el * (n12 * inv);
+    // atan2(y / |e|, x) = atan2(y, |e| x): the angle needs no division by |e|.
+    theta = select(ok, atan2_lane(dot(cross(n1, n2), e), dot(n1, n2) * el), zero);
     const V3T<T> u1 = inv_n1 * n1, u2 = inv_n2 * n2;
     gc = (-el) * u1;
     gd = (-el) * u2;

@@ -50,7 +50,8 @@ TAUT_KERNEL stdx::simd<T, A> select(const stdx::simd_mask<T, A>& c, const stdx::
 }
 
 /// atan2 without branches or library calls, within 2 ulp of libm (Cephes atan: reduction to
-/// |t| <= tan(pi/8) and a [4/5] rational approximation, Moshier 1989), so it vectorises.
+/// |t| <= tan(pi/8) and a [4/5] rational approximation, Moshier 1989), so it vectorises. Two
+/// divisions (test LaneMath.Atan2MatchesLibm).
 template <class T>
 TAUT_KERNEL T atan2_lane(const T& y, const T& x) {
   using std::abs, std::copysign, std::max, std::min;
@@ -59,9 +60,10 @@ TAUT_KERNEL T atan2_lane(const T& y, const T& x) {
   const T zero(0), one(1);
   const T ax = abs(x), ay = abs(y);
   const T hi = max(ax, ay), lo = min(ax, ay);
-  const T a = lo / select(hi > zero, hi, one);  // in [0, 1]; 0 when x = y = 0
-  const auto reduce = a > T(0.66);
-  const T t = select(reduce, (a - one) / (a + one), a);
+  // a = lo / hi in [0, 1] (0 when x = y = 0); above 0.66 reduced to t = (a - 1) / (a + 1),
+  // written as (lo - hi) / (lo + hi) so both cases take one division.
+  const auto reduce = lo > T(0.66) * hi;
+  const T t = select(reduce, lo - hi, lo) / select(reduce, lo + hi, select(hi > zero, hi, one));
   const T z = t * t;
   const T p = (((T(-8.750608600031904122785e-1) * z - T(1.615753718733365076637e1)) * z -
                 T(7.500855792314704667340e1)) * z - T(1.228866684490136173410e2)) * z -

@@ -4,6 +4,8 @@
 #include "elements/pin.hpp"
 #include "fd_check.hpp"
 
+#include <cmath>
+#include <cstdio>
 #include <random>
 
 using namespace taut;
@@ -131,4 +133,34 @@ TEST(Projection, DistanceFloatLanesMatchDouble) {
     EXPECT_EQ(n.x[1], 0.0f);
     EXPECT_EQ(dl[2], 0.0f);
   }
+}
+
+// The dihedral kernel's branch-free atan2 against libm, in units of the result's ulp: random
+// (y, x) over many scales and all four quadrants, the axes, the diagonals (where the argument
+// reduction switches) and (0, 0). A Cephes-style reduction with a [4/5] rational keeps the error
+// at a few ulp; a wrong coefficient or reduction would show as 1e8 ulp or more.
+TEST(LaneMath, Atan2MatchesLibm) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), scale(-30.0, 30.0);
+  double worst = 0;
+  auto check = [&](double y, double x) {
+    const double got = elements::atan2_lane(y, x), want = std::atan2(y, x);
+    const double ulp = std::max(std::abs(std::nextafter(want, 2 * want + 1) - want), 4.9e-324);
+    worst = std::max(worst, std::abs(got - want) / ulp);
+  };
+  for (int k = 0; k < 200000; ++k) {
+    const double s = std::pow(10.0, scale(rng));
+    check(s * u(rng), s * u(rng));
+  }
+  for (double t : {0.0, 1e-300, 1e-12, 0.4142135623730950, 0.66, 0.6600000001, 1.0, 1.5, 1e12}) {
+    for (double sy : {-1.0, 1.0})
+      for (double sx : {-1.0, 1.0}) {
+        check(sy * t, sx * 1.0);
+        check(sy * 1.0, sx * t);
+      }
+  }
+  EXPECT_EQ(elements::atan2_lane(0.0, 0.0), 0.0);
+  EXPECT_LE(worst, 4.0);
+  RecordProperty("worst_ulp", std::to_string(worst));
+  std::printf("atan2_lane: worst error %.2f ulp\n", worst);
 }

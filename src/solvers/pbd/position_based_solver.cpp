@@ -19,6 +19,13 @@
 
 #include <omp.h>
 
+#if defined(__AVX512F__) && defined(__AVX512VL__) && defined(__AVX512DQ__) && !defined(TAUT_NO_INTRINSICS)
+#include <immintrin.h>
+#define TAUT_AVX512_LANES 1
+#else
+#define TAUT_AVX512_LANES 0
+#endif
+
 #include <algorithm>
 #include <cmath>
 
@@ -31,20 +38,92 @@ using elements::Pin;
 namespace {
 
 using elements::RealLanes;
+namespace stdx = elements::stdx;
 using elements::V3T;
 constexpr int lanes = int(RealLanes::size());
 
-// Lane access for T = Real (one lane) and T = RealLanes.
+// Lane access for T = Real (one lane) and T = RealLanes: gathers of particle data by index
+// (lane l's particle is idx[S * l]: S is the constraint's arity and idx points into the model's
+// index rows, so full blocks read their indices in place), contiguous loads and stores of
+// per-constraint data (a tail block of `count` < width lanes repeats its last constraint in the
+// spare lanes), and stores of particle positions.
 template <class T> struct LaneOps;
 template <> struct LaneOps<Real> {
   static constexpr int width = 1;
-  template <class F> static Real gather(F&& f) { return f(0); }
-  static Real get(Real v, int) { return v; }
+  template <int S> static Real gather(const Real* v, const Index* idx) { return v[idx[0]]; }
+  template <int S> static V3T<Real> gather3(const Vec3* x, const Index* idx) {
+    const Vec3& p = x[idx[0]];
+    return {p[0], p[1], p[2]};
+  }
+  static Real load(const Real* v, int) { return *v; }
+  static void store(Real* v, Real value, int) { *v = value; }
+  template <int S> static void store3(Vec3* out, const Index* idx, const V3T<Real>& v, int) {
+    out[idx[0]] = Vec3(v.x, v.y, v.z);
+  }
 };
 template <> struct LaneOps<RealLanes> {
   static constexpr int width = int(RealLanes::size());
-  template <class F> static RealLanes gather(F&& f) { return RealLanes([&](auto l) { return f(int(l)); }); }
-  static Real get(const RealLanes& v, int l) { return v[l]; }
+  template <int S> TAUT_KERNEL static RealLanes gather(const Real* v, const Index* idx) {
+    return RealLanes([&](auto l) { return v[idx[S * int(l)]]; });
+  }
+  TAUT_KERNEL static RealLanes load(const Real* v, int count) {
+    if (count == width) return RealLanes(v, stdx::element_aligned);
+    return RealLanes([&](auto l) { return v[std::min(int(l), count - 1)]; });
+  }
+  TAUT_KERNEL static void store(Real* v, const RealLanes& value, int count) {
+    if (count == width) return value.copy_to(v, stdx::element_aligned);
+    for (int l = 0; l < count; ++l) v[l] = value[l];
+  }
+#if TAUT_AVX512_LANES
+  static_assert(std::is_same_v<Real, double> && width == 8, "the transposes assume 8 double lanes");
+  // Positions are an array of Vec3 (24 bytes). Per lane, (x, y) is one 16-byte load straight
+  // into its slot of a register and z one 8-byte load; a permute splits the pairs into x and y
+  // lanes. About 3 instructions per particle, against ~6 for building each lane from scalars
+  // (what bounded the kernels, docs/benchmarks.md). No load spans the next particle, which would
+  // make it wait on that particle's pending stores.
+  template <int S> TAUT_KERNEL static V3T<RealLanes> gather3(const Vec3* x, const Index* idx) {
+    auto xy = [&](int l) { return _mm_loadu_pd(x[idx[S * l]].data()); };
+    auto z2 = [&](int l) { return _mm_loadh_pd(_mm_load_sd(x[idx[S * l]].data() + 2), x[idx[S * (l + 1)]].data() + 2); };
+    __m512d p0 = _mm512_castpd128_pd512(xy(0)), p1 = _mm512_castpd128_pd512(xy(4)), zz = _mm512_castpd128_pd512(z2(0));
+    p0 = _mm512_insertf64x2(_mm512_insertf64x2(_mm512_insertf64x2(p0, xy(1), 1), xy(2), 2), xy(3), 3);
+    p1 = _mm512_insertf64x2(_mm512_insertf64x2(_mm512_insertf64x2(p1, xy(5), 1), xy(6), 2), xy(7), 3);
+    zz = _mm512_insertf64x2(_mm512_insertf64x2(_mm512_insertf64x2(zz, z2(2), 1), z2(4), 2), z2(6), 3);
+    const __m512i even = _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14), odd = _mm512_setr_epi64(1, 3, 5, 7, 9, 11, 13, 15);
+    return {RealLanes(_mm512_permutex2var_pd(p0, even, p1)), RealLanes(_mm512_permutex2var_pd(p0, odd, p1)),
+            RealLanes(zz)};
+  }
+  // out[idx[S * l]] = v_l: x and y interleaved by two permutes, then 16-byte and 8-byte stores
+  // straight from the registers. All eight lanes are stored: a tail block's spare lanes repeat
+  // its last constraint, so they store that particle's value again.
+  template <int S> TAUT_KERNEL static void store3(Vec3* out, const Index* idx, const V3T<RealLanes>& v, int) {
+    const __m512d X = static_cast<__m512d>(v.x), Y = static_cast<__m512d>(v.y), Z = static_cast<__m512d>(v.z);
+    const __m512i lo = _mm512_setr_epi64(0, 8, 1, 9, 2, 10, 3, 11), hi = _mm512_setr_epi64(4, 12, 5, 13, 6, 14, 7, 15);
+    const __m512d p0 = _mm512_permutex2var_pd(X, lo, Y);  // x0 y0 x1 y1 x2 y2 x3 y3
+    const __m512d p1 = _mm512_permutex2var_pd(X, hi, Y);  // x4 y4 ... x7 y7
+    _mm_storeu_pd(out[idx[0]].data(), _mm512_castpd512_pd128(p0));
+    _mm_storeu_pd(out[idx[S * 1]].data(), _mm512_extractf64x2_pd(p0, 1));
+    _mm_storeu_pd(out[idx[S * 2]].data(), _mm512_extractf64x2_pd(p0, 2));
+    _mm_storeu_pd(out[idx[S * 3]].data(), _mm512_extractf64x2_pd(p0, 3));
+    _mm_storeu_pd(out[idx[S * 4]].data(), _mm512_castpd512_pd128(p1));
+    _mm_storeu_pd(out[idx[S * 5]].data(), _mm512_extractf64x2_pd(p1, 1));
+    _mm_storeu_pd(out[idx[S * 6]].data(), _mm512_extractf64x2_pd(p1, 2));
+    _mm_storeu_pd(out[idx[S * 7]].data(), _mm512_extractf64x2_pd(p1, 3));
+    const __m128d z[4] = {_mm512_castpd512_pd128(Z), _mm512_extractf64x2_pd(Z, 1), _mm512_extractf64x2_pd(Z, 2),
+                          _mm512_extractf64x2_pd(Z, 3)};
+    for (int k = 0; k < 4; ++k) {
+      _mm_store_sd(out[idx[S * (2 * k)]].data() + 2, z[k]);
+      _mm_storeh_pd(out[idx[S * (2 * k + 1)]].data() + 2, z[k]);
+    }
+  }
+#else
+  template <int S> TAUT_KERNEL static V3T<RealLanes> gather3(const Vec3* x, const Index* idx) {
+    auto coordinate = [&](int c) { return RealLanes([&](auto l) { return x[idx[S * int(l)]][c]; }); };
+    return {coordinate(0), coordinate(1), coordinate(2)};
+  }
+  template <int S> TAUT_KERNEL static void store3(Vec3* out, const Index* idx, const V3T<RealLanes>& v, int count) {
+    for (int l = 0; l < count; ++l) out[idx[S * l]] = Vec3(v.x[l], v.y[l], v.z[l]);
+  }
+#endif
 };
 
 // Where corrections go: straight into x (Gauss-Seidel) or into an accumulator (Jacobi).
@@ -56,41 +135,46 @@ struct Sweep {
   bool xpbd;
 };
 
+// out[idx] += d: Gauss-Seidel adds to the positions x it gathered (no second load), Jacobi to
+// its accumulator.
+template <class T, int S>
+TAUT_KERNEL void add_correction(const Sweep& s, const Index* idx, const V3T<T>& x, const V3T<T>& d, int count) {
+  using L = LaneOps<T>;
+  if (s.out == s.x) L::template store3<S>(s.out, idx, x + d, count);
+  else L::template store3<S>(s.out, idx, L::template gather3<S>(s.out, idx) + d, count);
+}
+
+// The index rows of a block: the model's own for a full block, else the tail's rows with the
+// last one repeated into the spare lanes.
+template <int W, std::size_t N>
+TAUT_KERNEL const Index* block_indices(const std::vector<std::array<Index, N>>& particles, Index j0, int count,
+                                       std::array<Index, N> (&tail)[W]) {
+  if (count == W) return particles[j0].data();
+  for (int l = 0; l < W; ++l) tail[l] = particles[j0 + std::min(l, count - 1)];
+  return tail[0].data();
+}
+
 // Distance constraints [begin, end) of one colour, `width` at a time (T = Real: one at a time,
-// for the overflow group). The tail block repeats the last constraint in its spare lanes and
-// scatters only the real ones.
+// for the overflow group). The tail block repeats the last constraint in its spare lanes.
 template <class T>
 void distance_block(const DistanceBatch& d, Index begin, Index end, const Real* scale, Real* lambda, const Sweep& s) {
   using L = LaneOps<T>;
   constexpr int W = L::width;
+  std::array<Index, 2> tail[W];
   for (Index j0 = begin; j0 < end; j0 += W) {
-    Index ia[W], ib[W];
-    for (int l = 0; l < W; ++l) {
-      const Index j = std::min<Index>(j0 + l, end - 1);
-      ia[l] = d.particles[j][0];
-      ib[l] = d.particles[j][1];
-    }
-    auto at_j = [&](int l) { return std::min<Index>(j0 + l, end - 1); };
-    const V3T<T> xa{L::gather([&](int l) { return s.x[ia[l]][0]; }), L::gather([&](int l) { return s.x[ia[l]][1]; }),
-                    L::gather([&](int l) { return s.x[ia[l]][2]; })};
-    const V3T<T> xb{L::gather([&](int l) { return s.x[ib[l]][0]; }), L::gather([&](int l) { return s.x[ib[l]][1]; }),
-                    L::gather([&](int l) { return s.x[ib[l]][2]; })};
-    const T wa = L::gather([&](int l) { return s.w[ia[l]]; });
-    const T wb = L::gather([&](int l) { return s.w[ib[l]]; });
-    const T rest = L::gather([&](int l) { return d.rest_length[at_j(l)]; });
-    const T at = L::gather([&](int l) { return d.compliance[at_j(l)] * s.inv_h2; });
-    const T lam = L::gather([&](int l) { return lambda[at_j(l)]; });
+    const int count = int(std::min<Index>(W, end - j0));
+    const Index* p = block_indices<W>(d.particles, j0, count, tail);
+    const Index *ia = p, *ib = p + 1;
+    const V3T<T> xa = L::template gather3<2>(s.x, ia), xb = L::template gather3<2>(s.x, ib);
+    const T wa = L::template gather<2>(s.w, ia), wb = L::template gather<2>(s.w, ib);
+    const T at = L::load(d.compliance.data() + j0, count) * T(s.inv_h2);
+    const T lam = L::load(lambda + j0, count);
     V3T<T> n;
-    const T dl = elements::Distance::solve<T>(xa, xb, wa, wb, rest, at, lam, n);
-    const int count = std::min<Index>(W, end - j0);
-    for (int l = 0; l < count; ++l) {
-      const Index j = j0 + l;
-      const Real sdl = scale[j] * L::get(dl, l);
-      if (s.xpbd) lambda[j] += sdl;
-      const Vec3 nl(L::get(n.x, l), L::get(n.y, l), L::get(n.z, l));
-      s.out[ia[l]] += (s.w[ia[l]] * sdl) * nl;
-      s.out[ib[l]] -= (s.w[ib[l]] * sdl) * nl;
-    }
+    const T dl = elements::Distance::solve<T>(xa, xb, wa, wb, L::load(d.rest_length.data() + j0, count), at, lam, n);
+    const T sdl = L::load(scale + j0, count) * dl;
+    if (s.xpbd) L::store(lambda + j0, lam + sdl, count);
+    add_correction<T, 2>(s, ia, xa, (wa * sdl) * n, count);
+    add_correction<T, 2>(s, ib, xb, (-(wb * sdl)) * n, count);
   }
 }
 
@@ -98,34 +182,24 @@ template <class T>
 void bending_block(const BendingBatch& b, Index begin, Index end, const Real* scale, Real* lambda, const Sweep& s) {
   using L = LaneOps<T>;
   constexpr int W = L::width;
+  std::array<Index, 4> tail[W];
   for (Index j0 = begin; j0 < end; j0 += W) {
-    Index p[4][W];
-    for (int l = 0; l < W; ++l) {
-      const Index j = std::min<Index>(j0 + l, end - 1);
-      for (int k = 0; k < 4; ++k) p[k][l] = b.particles[j][k];
-    }
-    auto at_j = [&](int l) { return std::min<Index>(j0 + l, end - 1); };
+    const int count = int(std::min<Index>(W, end - j0));
+    const Index* p = block_indices<W>(b.particles, j0, count, tail);
     V3T<T> x[4];
     T w[4];
     for (int k = 0; k < 4; ++k) {
-      x[k] = {L::gather([&](int l) { return s.x[p[k][l]][0]; }), L::gather([&](int l) { return s.x[p[k][l]][1]; }),
-              L::gather([&](int l) { return s.x[p[k][l]][2]; })};
-      w[k] = L::gather([&](int l) { return s.w[p[k][l]]; });
+      x[k] = L::template gather3<4>(s.x, p + k);
+      w[k] = L::template gather<4>(s.w, p + k);
     }
-    const T rest = L::gather([&](int l) { return b.rest_angle[at_j(l)]; });
-    const T at = L::gather([&](int l) { return b.compliance[at_j(l)] * s.inv_h2; });
-    const T lam = L::gather([&](int l) { return lambda[at_j(l)]; });
+    const T at = L::load(b.compliance.data() + j0, count) * T(s.inv_h2);
+    const T lam = L::load(lambda + j0, count);
     V3T<T> g[4];
-    const T dl = elements::Bending::solve<T>(x[0], x[1], x[2], x[3], w[0], w[1], w[2], w[3], rest, at, lam, g[0], g[1],
-                                             g[2], g[3]);
-    const int count = std::min<Index>(W, end - j0);
-    for (int l = 0; l < count; ++l) {
-      const Index j = j0 + l;
-      const Real sdl = scale[j] * L::get(dl, l);
-      if (s.xpbd) lambda[j] += sdl;
-      for (int k = 0; k < 4; ++k)
-        s.out[p[k][l]] += (s.w[p[k][l]] * sdl) * Vec3(L::get(g[k].x, l), L::get(g[k].y, l), L::get(g[k].z, l));
-    }
+    const T dl = elements::Bending::solve<T>(x[0], x[1], x[2], x[3], w[0], w[1], w[2], w[3],
+                                             L::load(b.rest_angle.data() + j0, count), at, lam, g[0], g[1], g[2], g[3]);
+    const T sdl = L::load(scale + j0, count) * dl;
+    if (s.xpbd) L::store(lambda + j0, lam + sdl, count);
+    for (int k = 0; k < 4; ++k) add_correction<T, 4>(s, p + k, x[k], (w[k] * sdl) * g[k], count);
   }
 }
 
