@@ -27,9 +27,9 @@ struct Bending {
                                  T& theta, V3T<T>& ga, V3T<T>& gb, V3T<T>& gc, V3T<T>& gd) {
     using std::sqrt;
     const T zero(0), one(1), tiny(1e-300);
-    const V3T<T> e = xb - xa;
-    const V3T<T> n1 = cross(xa - xc, xb - xc);
-    const V3T<T> n2 = cross(xb - xd, xa - xd);
+    const V3T<T> e = xb - xa, ac = xa - xc, ad = xa - xd;
+    const V3T<T> n1 = cross(ac, xb - xc);
+    const V3T<T> n2 = cross(xb - xd, ad);
     const T el2 = dot(e, e), n1l2 = dot(n1, n1), n2l2 = dot(n2, n2);
     // One division gives 1/|n1|^2, 1/|n2|^2 and 1/|e|^2 (divisions bound the lane loop); their
     // product is normal for edge lengths between about 1e-30 and 1e30 m.
@@ -44,8 +44,10 @@ struct Bending {
     const V3T<T> u1 = inv_n1 * n1, u2 = inv_n2 * n2;
     gc = (-el) * u1;
     gd = (-el) * u2;
-    ga = (-dot(xc - xb, e) * inv_el) * u1 - (dot(xd - xb, e) * inv_el) * u2;
-    gb = (dot(xc - xa, e) * inv_el) * u1 + (dot(xd - xa, e) * inv_el) * u2;
+    // s = (x - xa).e/|e| for the wing tips; (x - xb).e/|e| = s - |e| (the header's formulas).
+    const T sc = -dot(ac, e) * inv_el, sd = -dot(ad, e) * inv_el;
+    ga = (el - sc) * u1 + (el - sd) * u2;
+    gb = sc * u1 + sd * u2;
   }
 
   /// The kernel: dlambda = (-C - alpha~ lambda) / (sum_i w_i |grad_i C|^2 + alpha~), gradient out.
