@@ -42,30 +42,37 @@ namespace stdx = elements::stdx;
 using elements::V3T;
 constexpr int lanes = int(RealLanes::size());
 
-// Lane access for T = Real (one lane) and T = RealLanes: gathers of particle data by index
-// (lane l's particle is idx[S * l]: S is the constraint's arity and idx points into the model's
-// index rows, so full blocks read their indices in place), contiguous loads and stores of
-// per-constraint data (a tail block of `count` < width lanes repeats its last constraint in the
-// spare lanes), and stores of particle positions.
+// The sweeps work on the solver's own copy of the positions, four reals per particle: x, y, z
+// and the inverse mass w. One 32-byte row per particle lets a block load a lane's particle, w
+// included, in one aligned access and turn eight rows into x, y, z, w lanes with a 4 x 4
+// transpose in registers; the state's array of Vec3 (24 bytes, w elsewhere) took 1.4x as long
+// per distance projection (docs/benchmarks.md).
+constexpr int row = 4;
+Eigen::Map<Vec3> at(Real* x, Index i) { return Eigen::Map<Vec3>(x + row * std::size_t(i)); }
+Eigen::Map<const Vec3> at(const Real* x, Index i) { return Eigen::Map<const Vec3>(x + row * std::size_t(i)); }
+
+// Lane access for T = Real (one lane) and T = RealLanes: gathers and stores of particle rows by
+// index (lane l's particle is idx[S * l]: S is the constraint's arity and idx points into the
+// model's index rows, so full blocks read their indices in place), and contiguous loads and
+// stores of per-constraint data (a tail block of `count` < width lanes repeats its last
+// constraint in the spare lanes).
 template <class T> struct LaneOps;
 template <> struct LaneOps<Real> {
   static constexpr int width = 1;
-  template <int S> static Real gather(const Real* v, const Index* idx) { return v[idx[0]]; }
-  template <int S> static V3T<Real> gather3(const Vec3* x, const Index* idx) {
-    const Vec3& p = x[idx[0]];
-    return {p[0], p[1], p[2]};
+  template <int S> static void gather(const Real* x, const Index* idx, V3T<Real>& p, Real& w) {
+    const Real* r = x + row * std::size_t(idx[0]);
+    p = {r[0], r[1], r[2]};
+    w = r[3];
+  }
+  template <int S> static void store(Real* x, const Index* idx, const V3T<Real>& p, Real w, int) {
+    Real* r = x + row * std::size_t(idx[0]);
+    r[0] = p.x, r[1] = p.y, r[2] = p.z, r[3] = w;
   }
   static Real load(const Real* v, int) { return *v; }
   static void store(Real* v, Real value, int) { *v = value; }
-  template <int S> static void store3(Vec3* out, const Index* idx, const V3T<Real>& v, int) {
-    out[idx[0]] = Vec3(v.x, v.y, v.z);
-  }
 };
 template <> struct LaneOps<RealLanes> {
   static constexpr int width = int(RealLanes::size());
-  template <int S> TAUT_KERNEL static RealLanes gather(const Real* v, const Index* idx) {
-    return RealLanes([&](auto l) { return v[idx[S * int(l)]]; });
-  }
   TAUT_KERNEL static RealLanes load(const Real* v, int count) {
     if (count == width) return RealLanes(v, stdx::element_aligned);
     return RealLanes([&](auto l) { return v[std::min(int(l), count - 1)]; });
@@ -76,72 +83,76 @@ template <> struct LaneOps<RealLanes> {
   }
 #if TAUT_AVX512_LANES
   static_assert(std::is_same_v<Real, double> && width == 8, "the transposes assume 8 double lanes");
-  // Positions are an array of Vec3 (24 bytes). Per lane, (x, y) is one 16-byte load straight
-  // into its slot of a register and z one 8-byte load; a permute splits the pairs into x and y
-  // lanes. About 3 instructions per particle, against ~6 for building each lane from scalars
-  // (what bounded the kernels, docs/benchmarks.md). No load spans the next particle, which would
-  // make it wait on that particle's pending stores.
-  template <int S> TAUT_KERNEL static V3T<RealLanes> gather3(const Vec3* x, const Index* idx) {
-    auto xy = [&](int l) { return _mm_loadu_pd(x[idx[S * l]].data()); };
-    auto z2 = [&](int l) { return _mm_loadh_pd(_mm_load_sd(x[idx[S * l]].data() + 2), x[idx[S * (l + 1)]].data() + 2); };
-    __m512d p0 = _mm512_castpd128_pd512(xy(0)), p1 = _mm512_castpd128_pd512(xy(4)), zz = _mm512_castpd128_pd512(z2(0));
-    p0 = _mm512_insertf64x2(_mm512_insertf64x2(_mm512_insertf64x2(p0, xy(1), 1), xy(2), 2), xy(3), 3);
-    p1 = _mm512_insertf64x2(_mm512_insertf64x2(_mm512_insertf64x2(p1, xy(5), 1), xy(6), 2), xy(7), 3);
-    zz = _mm512_insertf64x2(_mm512_insertf64x2(_mm512_insertf64x2(zz, z2(2), 1), z2(4), 2), z2(6), 3);
-    const __m512i even = _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14), odd = _mm512_setr_epi64(1, 3, 5, 7, 9, 11, 13, 15);
-    return {RealLanes(_mm512_permutex2var_pd(p0, even, p1)), RealLanes(_mm512_permutex2var_pd(p0, odd, p1)),
-            RealLanes(zz)};
+  // Rows k and k+4 share a 512-bit register; unpacks and two-source permutes finish the 4 x 4
+  // transposes (12 shuffles for 32 values).
+  TAUT_KERNEL static __m512i lo() { return _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13); }
+  TAUT_KERNEL static __m512i hi() { return _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15); }
+  template <int S>
+  TAUT_KERNEL static void gather(const Real* x, const Index* idx, V3T<RealLanes>& p, RealLanes& w) {
+    auto r = [&](int l) { return _mm256_load_pd(x + row * std::size_t(idx[S * l])); };
+    __m512d z[4];
+    for (int k = 0; k < 4; ++k) z[k] = _mm512_insertf64x4(_mm512_castpd256_pd512(r(k)), r(k + 4), 1);
+    const __m512d t0 = _mm512_unpacklo_pd(z[0], z[1]);  // x0 x1 z0 z1 | x4 x5 z4 z5
+    const __m512d t1 = _mm512_unpackhi_pd(z[0], z[1]);  // y0 y1 w0 w1 | y4 y5 w4 w5
+    const __m512d t2 = _mm512_unpacklo_pd(z[2], z[3]);  // x2 x3 z2 z3 | x6 x7 z6 z7
+    const __m512d t3 = _mm512_unpackhi_pd(z[2], z[3]);
+    p = {RealLanes(_mm512_permutex2var_pd(t0, lo(), t2)), RealLanes(_mm512_permutex2var_pd(t1, lo(), t3)),
+         RealLanes(_mm512_permutex2var_pd(t0, hi(), t2))};
+    w = RealLanes(_mm512_permutex2var_pd(t1, hi(), t3));
   }
-  // out[idx[S * l]] = v_l: x and y interleaved by two permutes, then 16-byte and 8-byte stores
-  // straight from the registers. All eight lanes are stored: a tail block's spare lanes repeat
-  // its last constraint, so they store that particle's value again.
-  template <int S> TAUT_KERNEL static void store3(Vec3* out, const Index* idx, const V3T<RealLanes>& v, int) {
-    const __m512d X = static_cast<__m512d>(v.x), Y = static_cast<__m512d>(v.y), Z = static_cast<__m512d>(v.z);
-    const __m512i lo = _mm512_setr_epi64(0, 8, 1, 9, 2, 10, 3, 11), hi = _mm512_setr_epi64(4, 12, 5, 13, 6, 14, 7, 15);
-    const __m512d p0 = _mm512_permutex2var_pd(X, lo, Y);  // x0 y0 x1 y1 x2 y2 x3 y3
-    const __m512d p1 = _mm512_permutex2var_pd(X, hi, Y);  // x4 y4 ... x7 y7
-    _mm_storeu_pd(out[idx[0]].data(), _mm512_castpd512_pd128(p0));
-    _mm_storeu_pd(out[idx[S * 1]].data(), _mm512_extractf64x2_pd(p0, 1));
-    _mm_storeu_pd(out[idx[S * 2]].data(), _mm512_extractf64x2_pd(p0, 2));
-    _mm_storeu_pd(out[idx[S * 3]].data(), _mm512_extractf64x2_pd(p0, 3));
-    _mm_storeu_pd(out[idx[S * 4]].data(), _mm512_castpd512_pd128(p1));
-    _mm_storeu_pd(out[idx[S * 5]].data(), _mm512_extractf64x2_pd(p1, 1));
-    _mm_storeu_pd(out[idx[S * 6]].data(), _mm512_extractf64x2_pd(p1, 2));
-    _mm_storeu_pd(out[idx[S * 7]].data(), _mm512_extractf64x2_pd(p1, 3));
-    const __m128d z[4] = {_mm512_castpd512_pd128(Z), _mm512_extractf64x2_pd(Z, 1), _mm512_extractf64x2_pd(Z, 2),
-                          _mm512_extractf64x2_pd(Z, 3)};
+  // The inverse transpose and eight aligned row stores. All lanes are stored: a tail block's
+  // spare lanes repeat its last constraint, so they store that row's value again.
+  template <int S>
+  TAUT_KERNEL static void store(Real* x, const Index* idx, const V3T<RealLanes>& p, const RealLanes& w, int) {
+    const __m512d X = static_cast<__m512d>(p.x), Y = static_cast<__m512d>(p.y), Z = static_cast<__m512d>(p.z),
+                  W = static_cast<__m512d>(w);
+    const __m512d t0 = _mm512_permutex2var_pd(X, lo(), Z), t2 = _mm512_permutex2var_pd(X, hi(), Z);
+    const __m512d t1 = _mm512_permutex2var_pd(Y, lo(), W), t3 = _mm512_permutex2var_pd(Y, hi(), W);
+    const __m512d z[4] = {_mm512_unpacklo_pd(t0, t1), _mm512_unpackhi_pd(t0, t1), _mm512_unpacklo_pd(t2, t3),
+                          _mm512_unpackhi_pd(t2, t3)};
     for (int k = 0; k < 4; ++k) {
-      _mm_store_sd(out[idx[S * (2 * k)]].data() + 2, z[k]);
-      _mm_storeh_pd(out[idx[S * (2 * k + 1)]].data() + 2, z[k]);
+      _mm256_store_pd(x + row * std::size_t(idx[S * k]), _mm512_castpd512_pd256(z[k]));
+      _mm256_store_pd(x + row * std::size_t(idx[S * (k + 4)]), _mm512_extractf64x4_pd(z[k], 1));
     }
   }
 #else
-  template <int S> TAUT_KERNEL static V3T<RealLanes> gather3(const Vec3* x, const Index* idx) {
-    auto coordinate = [&](int c) { return RealLanes([&](auto l) { return x[idx[S * int(l)]][c]; }); };
-    return {coordinate(0), coordinate(1), coordinate(2)};
+  template <int S>
+  TAUT_KERNEL static void gather(const Real* x, const Index* idx, V3T<RealLanes>& p, RealLanes& w) {
+    auto lane = [&](int c) { return RealLanes([&](auto l) { return x[row * std::size_t(idx[S * int(l)]) + c]; }); };
+    p = {lane(0), lane(1), lane(2)};
+    w = lane(3);
   }
-  template <int S> TAUT_KERNEL static void store3(Vec3* out, const Index* idx, const V3T<RealLanes>& v, int count) {
-    for (int l = 0; l < count; ++l) out[idx[S * l]] = Vec3(v.x[l], v.y[l], v.z[l]);
+  template <int S>
+  TAUT_KERNEL static void store(Real* x, const Index* idx, const V3T<RealLanes>& p, const RealLanes& w, int count) {
+    for (int l = 0; l < count; ++l) {
+      Real* r = x + row * std::size_t(idx[S * l]);
+      r[0] = p.x[l], r[1] = p.y[l], r[2] = p.z[l], r[3] = w[l];
+    }
   }
 #endif
 };
 
-// Where corrections go: straight into x (Gauss-Seidel) or into an accumulator (Jacobi).
+// Where corrections go: straight into x (Gauss-Seidel) or into an accumulator (Jacobi). Both
+// are particle rows (`row` reals each).
 struct Sweep {
-  const Vec3* x;       // positions read
-  Vec3* out;           // positions or accumulator written
-  const Real* w;       // inverse masses
+  Real* x;             // positions read (and written, Gauss-Seidel)
+  Real* out;           // positions or accumulator written
+  const Real* w;       // inverse masses (the model's; the rows carry a copy)
   Real inv_h2;         // 1/h^2 for XPBD, 0 for PBD (alpha~ = 0)
   bool xpbd;
 };
 
-// out[idx] += d: Gauss-Seidel adds to the positions x it gathered (no second load), Jacobi to
+// out[idx] += d: Gauss-Seidel adds to the rows (p, w) it gathered (no second load), Jacobi to
 // its accumulator.
 template <class T, int S>
-TAUT_KERNEL void add_correction(const Sweep& s, const Index* idx, const V3T<T>& x, const V3T<T>& d, int count) {
+TAUT_KERNEL void add_correction(const Sweep& s, const Index* idx, const V3T<T>& p, const T& w, const V3T<T>& d,
+                                int count) {
   using L = LaneOps<T>;
-  if (s.out == s.x) L::template store3<S>(s.out, idx, x + d, count);
-  else L::template store3<S>(s.out, idx, L::template gather3<S>(s.out, idx) + d, count);
+  if (s.out == s.x) return L::template store<S>(s.out, idx, p + d, w, count);
+  V3T<T> acc;
+  T unused;
+  L::template gather<S>(s.out, idx, acc, unused);
+  L::template store<S>(s.out, idx, acc + d, unused, count);
 }
 
 // The index rows of a block: the model's own for a full block, else the tail's rows with the
@@ -165,16 +176,18 @@ void distance_block(const DistanceBatch& d, Index begin, Index end, const Real* 
     const int count = int(std::min<Index>(W, end - j0));
     const Index* p = block_indices<W>(d.particles, j0, count, tail);
     const Index *ia = p, *ib = p + 1;
-    const V3T<T> xa = L::template gather3<2>(s.x, ia), xb = L::template gather3<2>(s.x, ib);
-    const T wa = L::template gather<2>(s.w, ia), wb = L::template gather<2>(s.w, ib);
+    V3T<T> xa, xb;
+    T wa, wb;
+    L::template gather<2>(s.x, ia, xa, wa);
+    L::template gather<2>(s.x, ib, xb, wb);
     const T at = L::load(d.compliance.data() + j0, count) * T(s.inv_h2);
     const T lam = L::load(lambda + j0, count);
     V3T<T> n;
     const T dl = elements::Distance::solve<T>(xa, xb, wa, wb, L::load(d.rest_length.data() + j0, count), at, lam, n);
     const T sdl = L::load(scale + j0, count) * dl;
     if (s.xpbd) L::store(lambda + j0, lam + sdl, count);
-    add_correction<T, 2>(s, ia, xa, (wa * sdl) * n, count);
-    add_correction<T, 2>(s, ib, xb, (-(wb * sdl)) * n, count);
+    add_correction<T, 2>(s, ia, xa, wa, (wa * sdl) * n, count);
+    add_correction<T, 2>(s, ib, xb, wb, (-(wb * sdl)) * n, count);
   }
 }
 
@@ -188,10 +201,7 @@ void bending_block(const BendingBatch& b, Index begin, Index end, const Real* sc
     const Index* p = block_indices<W>(b.particles, j0, count, tail);
     V3T<T> x[4];
     T w[4];
-    for (int k = 0; k < 4; ++k) {
-      x[k] = L::template gather3<4>(s.x, p + k);
-      w[k] = L::template gather<4>(s.w, p + k);
-    }
+    for (int k = 0; k < 4; ++k) L::template gather<4>(s.x, p + k, x[k], w[k]);
     const T at = L::load(b.compliance.data() + j0, count) * T(s.inv_h2);
     const T lam = L::load(lambda + j0, count);
     V3T<T> g[4];
@@ -199,7 +209,7 @@ void bending_block(const BendingBatch& b, Index begin, Index end, const Real* sc
                                              L::load(b.rest_angle.data() + j0, count), at, lam, g[0], g[1], g[2], g[3]);
     const T sdl = L::load(scale + j0, count) * dl;
     if (s.xpbd) L::store(lambda + j0, lam + sdl, count);
-    for (int k = 0; k < 4; ++k) add_correction<T, 4>(s, p + k, x[k], (w[k] * sdl) * g[k], count);
+    for (int k = 0; k < 4; ++k) add_correction<T, 4>(s, p + k, x[k], w[k], (w[k] * sdl) * g[k], count);
   }
 }
 
@@ -208,10 +218,10 @@ void pin_block(const PinBatch& pins, Index begin, Index end, const Real* scale, 
     const Index i = pins.particle[j];
     Vec3 dx;
     // PBD has no compliance: it treats a compliant pin as hard (alpha~ = 0).
-    const Vec3 dl = Pin::project(s.x[i], s.w[i], pins.target[j], pins.compliance[j] * s.inv_h2,
+    const Vec3 dl = Pin::project(at(s.x, i), s.w[i], pins.target[j], pins.compliance[j] * s.inv_h2,
                                  s.xpbd ? lambda[j] : Vec3::Zero(), dx);
     if (s.xpbd) lambda[j] += scale[j] * dl;
-    s.out[i] += scale[j] * dx;
+    at(s.out, i) += scale[j] * dx;
   }
 }
 
@@ -226,12 +236,12 @@ template <class Constraint>
 void tet_block(const TetBatch& t, Index begin, Index end, const Real* scale, Real* lambda, int stride, const Sweep& s) {
   for (Index j = begin; j < end; ++j) {
     const auto& p = t.particles[j];
-    const std::array<Vec3, 4> x{s.x[p[0]], s.x[p[1]], s.x[p[2]], s.x[p[3]]};
+    const std::array<Vec3, 4> x{at(s.x, p[0]), at(s.x, p[1]), at(s.x, p[2]), at(s.x, p[3])};
     const Real w[4] = {s.w[p[0]], s.w[p[1]], s.w[p[2]], s.w[p[3]]};
     std::array<Vec3, 4> dx;
     Constraint::project(x, w, t.rest_inverse[j], t.rest_volume[j], {t.mu[j], t.lambda[j]}, s.inv_h2,
                         lambda + std::size_t(j) * stride, scale[j], dx);
-    for (int k = 0; k < 4; ++k) s.out[p[k]] += dx[k];
+    for (int k = 0; k < 4; ++k) at(s.out, p[k]) += dx[k];
   }
 }
 
@@ -239,23 +249,23 @@ void tet_block(const TetBatch& t, Index begin, Index end, const Real* scale, Rea
 void membrane_block(const MembraneBatch& t, Index begin, Index end, const Real* scale, Real* lambda, const Sweep& s) {
   for (Index j = begin; j < end; ++j) {
     const auto& p = t.particles[j];
-    const std::array<Vec3, 3> x{s.x[p[0]], s.x[p[1]], s.x[p[2]]};
+    const std::array<Vec3, 3> x{at(s.x, p[0]), at(s.x, p[1]), at(s.x, p[2])};
     const Real w[3] = {s.w[p[0]], s.w[p[1]], s.w[p[2]]};
     std::array<Vec3, 3> dx;
     elements::Membrane::project(x, w, elements::Membrane::rest_matrix(t.rest_inverse[j]), t.measure[j],
                                 {t.mu[j], t.lambda[j]}, s.inv_h2, lambda + 3 * std::size_t(j), scale[j], dx);
-    for (int k = 0; k < 3; ++k) s.out[p[k]] += dx[k];
+    for (int k = 0; k < 3; ++k) at(s.out, p[k]) += dx[k];
   }
 }
 
 void volume_block(const VolumeBatch& v, Index begin, Index end, const Real* scale, Real* lambda, const Sweep& s) {
   for (Index j = begin; j < end; ++j) {
     const auto& p = v.particles[j];
-    const std::array<Vec3, 4> x{s.x[p[0]], s.x[p[1]], s.x[p[2]], s.x[p[3]]};
+    const std::array<Vec3, 4> x{at(s.x, p[0]), at(s.x, p[1]), at(s.x, p[2]), at(s.x, p[3])};
     const Real w[4] = {s.w[p[0]], s.w[p[1]], s.w[p[2]], s.w[p[3]]};
     std::array<Vec3, 4> dx;
     elements::VolumeConstraint::project(x, w, v.rest_inverse[j], v.compliance[j] * s.inv_h2, lambda[j], scale[j], dx);
-    for (int k = 0; k < 4; ++k) s.out[p[k]] += dx[k];
+    for (int k = 0; k < 4; ++k) at(s.out, p[k]) += dx[k];
   }
 }
 
@@ -323,6 +333,8 @@ PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDes
   y_.resize(n);
   contact_dx_.resize(n);
   accumulated_dx_.resize(n);
+  rows_.resize(row * n);
+  accumulated_rows_.assign(row * n, Real(0));
   lambda_distance_.resize(model.distance.size());
   lambda_bending_.resize(model.bending.size());
   lambda_pin_.resize(model.pins.size());
@@ -427,7 +439,24 @@ void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
   // docs/solvers.md.)
 }
 
+void PositionBasedSolver::load_rows(const Model& model, const std::vector<Vec3>& x) {
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    at(rows_.data(), Index(i)) = x[i];
+    rows_[row * i + 3] = model.inverse_mass[i];
+  }
+}
+
+void PositionBasedSolver::store_rows(std::vector<Vec3>& x) const {
+  for (std::size_t i = 0; i < x.size(); ++i) x[i] = at(rows_.data(), Index(i));
+}
+
 void PositionBasedSolver::iterate(const Model& model, std::vector<Vec3>& x, Real h, int threads) {
+  load_rows(model, x);
+  iterate_rows(model, h, threads);
+  store_rows(x);
+}
+
+void PositionBasedSolver::iterate_rows(const Model& model, Real h, int threads) {
   const bool serial = scheme_ == IterationScheme::gauss_seidel || scheme_ == IterationScheme::symmetric_gauss_seidel;
   const bool symmetric = scheme_ == IterationScheme::symmetric_gauss_seidel ||
                          scheme_ == IterationScheme::colored_symmetric_gauss_seidel;
@@ -435,25 +464,26 @@ void PositionBasedSolver::iterate(const Model& model, std::vector<Vec3>& x, Real
   if (threads > 1) {
 #pragma omp parallel num_threads(threads)
     {
-      sweep<true>(model, x, h, false);
-      if (symmetric) sweep<true>(model, x, h, true);
+      sweep<true>(model, h, false);
+      if (symmetric) sweep<true>(model, h, true);
     }
   } else {
-    sweep<false>(model, x, h, false);
-    if (symmetric) sweep<false>(model, x, h, true);
+    sweep<false>(model, h, false);
+    if (symmetric) sweep<false>(model, h, true);
   }
 }
 
 // One sweep over every batch; backward visits batches and colours in reverse (the second half
 // of a symmetric Gauss-Seidel iteration).
 template <bool Parallel>
-void PositionBasedSolver::sweep(const Model& model, std::vector<Vec3>& x, Real h, bool backward) {
+void PositionBasedSolver::sweep(const Model& model, Real h, bool backward) {
   const bool xpbd = kind_ == PositionBasedKind::xpbd;
   const bool jacobi = scheme_ == IterationScheme::jacobi;
-  const Sweep s{x.data(), jacobi ? accumulated_dx_.data() : x.data(), model.inverse_mass.data(),
-                xpbd ? 1 / (h * h) : Real(0), xpbd};
-  const Index n = Index(x.size());
-  if (jacobi) for_each_index<Parallel>(n, [&](Index i) { accumulated_dx_[i].setZero(); });
+  Real* x = rows_.data();
+  Real* acc = accumulated_rows_.data();
+  const Sweep s{x, jacobi ? acc : x, model.inverse_mass.data(), xpbd ? 1 / (h * h) : Real(0), xpbd};
+  const Index n = Index(model.particle_count());
+  if (jacobi) for_each_index<Parallel>(n, [&](Index i) { at(acc, i).setZero(); });
   auto distance = [&] {
     for_each_color<Parallel>(
         model.distance, backward,
@@ -507,12 +537,14 @@ void PositionBasedSolver::sweep(const Model& model, std::vector<Vec3>& x, Real h
     membrane();
     distance();
   }
-  if (jacobi) for_each_index<Parallel>(n, [&](Index i) { x[i] += accumulated_dx_[i]; });
+  if (jacobi) for_each_index<Parallel>(n, [&](Index i) { at(x, i) += at(acc, i); });
   // Contacts touch one particle each: every scheme visits them alike, in parallel.
   if (!model.colliders.empty())
     for_each_index<Parallel>(n, [&](Index i) {
       if (model.inverse_mass[i] == 0) return;
-      for (const Collider& c : model.colliders) contact_dx_[i] += collision::project_contact(c, x[i], x_start_[i]);
+      Vec3 p = at(x, i);
+      for (const Collider& c : model.colliders) contact_dx_[i] += collision::project_contact(c, p, x_start_[i]);
+      at(x, i) = p;
     });
 }
 
@@ -733,15 +765,27 @@ StepReport PositionBasedSolver::step(const Model& model, State& state, const Ste
   auto& x = state.position;
   for (int s = 0; s < substeps; ++s) {
     predict(model, state, h);
-    for (int k = 0; k < iterations; ++k) {
-      if (primal_correction_ && k > 0) restore_primal(model, x);
-      if (desc_.chebyshev && k == 0) {
-        if (desc_.chebyshev_auto && !cheb_estimated_) estimate_spectral_radius(model, x, h, threads);
-        chebyshev(model, x, 0);  // q_0 = the prediction
-      }
-      iterate(model, x, h, threads);
-      if (desc_.chebyshev) chebyshev(model, x, k + 1);
+    if (desc_.chebyshev) {
+      if (desc_.chebyshev_auto && !cheb_estimated_) estimate_spectral_radius(model, x, h, threads);
+      chebyshev(model, x, 0);  // q_0 = the prediction
     }
+    // The iterations run on rows_; the steps between them that work on x (primal correction,
+    // Chebyshev extrapolation) see it written back first.
+    load_rows(model, x);
+    for (int k = 0; k < iterations; ++k) {
+      if (primal_correction_ && k > 0) {
+        store_rows(x);
+        restore_primal(model, x);
+        load_rows(model, x);
+      }
+      iterate_rows(model, h, threads);
+      if (desc_.chebyshev) {
+        store_rows(x);
+        chebyshev(model, x, k + 1);
+        load_rows(model, x);
+      }
+    }
+    store_rows(x);
     for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - x_start_[i]) / h;
     state.time += h;
   }

@@ -6,7 +6,20 @@
 #include <taut/solver.hpp>
 #include <taut/state.hpp>
 
+#include <new>
+
 namespace taut {
+
+/// Allocator of 64-byte aligned storage (a cache line; the lane kernels' aligned row loads).
+template <class T>
+struct CacheAligned {
+  using value_type = T;
+  CacheAligned() = default;
+  template <class U> CacheAligned(const CacheAligned<U>&) {}
+  T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t(64))); }
+  void deallocate(T* p, std::size_t) { ::operator delete(p, std::align_val_t(64)); }
+  template <class U> bool operator==(const CacheAligned<U>&) const { return true; }
+};
 
 enum class PositionBasedKind { pbd, xpbd };
 enum class IterationScheme {
@@ -31,13 +44,20 @@ class PositionBasedSolver final : public Solver {
   /// substep (used by benchmarks to time iterations alone).
   void iterate(const Model& model, std::vector<Vec3>& x, Real h, int threads);
 
+  /// The same in parts: the sweeps work on the solver's copy of the positions (x, y, z and the
+  /// inverse mass per particle), filled from x by load_rows and written back by store_rows.
+  /// step() loads once per substep; benchmarks time iterate_rows alone.
+  void load_rows(const Model& model, const std::vector<Vec3>& x);
+  void iterate_rows(const Model& model, Real h, int threads);
+  void store_rows(std::vector<Vec3>& x) const;
+
   /// Multipliers of the last substep (XPBD), for tests: lambda = -alpha~^-1 C at convergence.
   const std::vector<Real>& distance_lambda() const { return lambda_distance_; }
 
  private:
   void predict(const Model& model, State& state, Real h);
   template <bool Parallel>
-  void sweep(const Model& model, std::vector<Vec3>& x, Real h, bool backward);
+  void sweep(const Model& model, Real h, bool backward);
   void chebyshev(const Model& model, std::vector<Vec3>& x, int k);
   void estimate_spectral_radius(const Model& model, std::vector<Vec3>& x, Real h, int threads);
   void project_contacts(const Model& model, std::vector<Vec3>& x);
@@ -53,6 +73,7 @@ class PositionBasedSolver final : public Solver {
   SolverDesc desc_;
   // Scratch, sized once.
   std::vector<Vec3> x_start_, y_, contact_dx_, accumulated_dx_;
+  std::vector<Real, CacheAligned<Real>> rows_, accumulated_rows_;  // 4 reals per particle
   std::vector<Real> lambda_distance_, lambda_bending_;
   std::vector<Vec3> lambda_pin_;
   // Per-constraint factor on dlambda: PBD's iteration-corrected stiffness times, for Jacobi,
