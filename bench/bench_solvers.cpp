@@ -45,16 +45,19 @@ void BM_Iteration(benchmark::State& st, std::string solver, std::string scheme) 
   st.counters["particles"] = double(model.particle_count());
 }
 
-// One colored-gauss-seidel XPBD iteration through the solver on a 64 x 64 cloth (data in
-// cache), stretch only ("distance") or bending only ("bending", stretch links left in the model
-// but not counted): the solver's projection rate per core, gathers and scatters included.
+// One colored-gauss-seidel XPBD iteration through the solver on an N x N cloth (N = 64: data in
+// cache), stretch only ("distance"), bending only ("bending": the stretch links removed from the
+// model) or both ("both"), on 1 or 2 threads: the solver's projection rate, gathers, scatters and
+// the barrier after each colour included. Args: N, threads.
 void BM_SolverSweep(benchmark::State& st, std::string part) {
-  const bool bending = part == "bending";
+  const bool bending = part != "distance";
+  const int n = int(st.range(0)), threads = int(st.range(1));
   const taut::SceneDesc scene = taut::load_scene(
-      "bench_cloth", {"objects.0.resolution=[64,64]", "solver.scheme=\"colored-gauss-seidel\"",
+      "bench_cloth", {"objects.0.resolution=[" + std::to_string(n) + "," + std::to_string(n) + "]",
+                      "solver.scheme=\"colored-gauss-seidel\"",
                       bending ? "objects.0.bending=\"dihedral\"" : "objects.0.bending=\"none\""});
   taut::Model model = taut::build_model(scene);
-  if (bending) model.distance = taut::DistanceBatch{};
+  if (part == "bending") model.distance = taut::DistanceBatch{};
   auto base = taut::make_solver(scene.solver, model);
   auto& pbs = dynamic_cast<taut::PositionBasedSolver&>(*base);
   taut::State state = taut::initial_state(model);
@@ -65,10 +68,10 @@ void BM_SolverSweep(benchmark::State& st, std::string part) {
   for (int k = 0; k < 10; ++k) pbs.step(model, state, options);  // a deformed, moving state
   pbs.load_rows(model, state.position);
   for (auto _ : st) {
-    pbs.iterate_rows(model, scene.dt, 1);
+    pbs.iterate_rows(model, scene.dt, threads);
     benchmark::ClobberMemory();
   }
-  const double projections = double(bending ? model.bending.size() : model.distance.size());
+  const double projections = double(model.distance.size() + (bending ? model.bending.size() : 0));
   st.counters["projections/s"] = benchmark::Counter(projections, benchmark::Counter::kIsIterationInvariantRate);
 }
 
@@ -499,8 +502,9 @@ BENCHMARK_CAPTURE(BM_Iteration, xpbd_gauss_seidel, "xpbd", "gauss-seidel")->Arg(
 BENCHMARK_CAPTURE(BM_Iteration, xpbd_jacobi, "xpbd", "jacobi")->Arg(32)->Arg(128)->Arg(512)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Iteration, pbd_gauss_seidel, "pbd", "gauss-seidel")->Arg(32)->Arg(128)->Arg(512)->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_Iteration, pbd_jacobi, "pbd", "jacobi")->Arg(32)->Arg(128)->Arg(512)->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(BM_SolverSweep, distance, "distance")->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(BM_SolverSweep, bending, "bending")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SolverSweep, distance, "distance")->Args({64, 1})->Args({100, 1})->Args({100, 2})->Args({256, 1})->Args({256, 2})->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SolverSweep, bending, "bending")->Args({64, 1})->Args({100, 1})->Args({100, 2})->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_SolverSweep, both, "both")->Args({100, 1})->Args({100, 2})->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_DistanceKernel)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_BendingKernel)->Arg(128)->Unit(benchmark::kMicrosecond);
 #define TAUT_LAYOUT_BENCH(S, A)                                                                          \

@@ -4,6 +4,7 @@
 // batches are stored colour by colour, so a sweep walks contiguous ranges.
 #include <taut/types.hpp>
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <vector>
@@ -44,6 +45,18 @@ std::vector<Index> color_constraints(const std::vector<std::array<Index, K>>& pa
   std::vector<Index> order(particles.size());
   std::vector<Index> next(count.begin(), count.end() - 1);
   for (std::size_t j = 0; j < particles.size(); ++j) order[next[color[j] == max_colors ? colors : color[j]]++] = Index(j);
+  // Inside a colour, by lowest particle index: the order cannot change a colour's result, but
+  // it keeps a block's particles close in memory, and a thread's share of every colour (a
+  // contiguous range) on the same part of the mesh, so rows stay in that core's cache. (In
+  // construction order a colour could list all horizontal edges, then all vertical ones: each
+  // thread then touched the whole mesh, and 2 threads ran a sweep 1.0-1.5x as fast as one.)
+  // The overflow group is serial, so its order stays.
+  std::vector<Index> lowest(particles.size());
+  for (std::size_t j = 0; j < particles.size(); ++j)
+    lowest[j] = *std::min_element(particles[j].begin(), particles[j].end());
+  for (int c = 0; c < colors; ++c)
+    std::stable_sort(order.begin() + count[c], order.begin() + count[c + 1],
+                     [&](Index a, Index b) { return lowest[a] < lowest[b]; });
   return order;
 }
 

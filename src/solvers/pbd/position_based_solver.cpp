@@ -289,9 +289,12 @@ void for_each_color(const Batch& batch, bool backward, const Block& block, const
       continue;
     }
     if constexpr (Parallel) {
+      // Each thread takes one contiguous run of whole blocks (one call, not one per block).
       const Index blocks = (end - begin + lanes - 1) / lanes;
-#pragma omp for schedule(static)
-      for (Index k = 0; k < blocks; ++k) block(begin + k * lanes, std::min<Index>(end, begin + (k + 1) * lanes));
+      const Index t = omp_get_thread_num(), threads = omp_get_num_threads();
+      const Index first = begin + blocks * t / threads * lanes, last = begin + blocks * (t + 1) / threads * lanes;
+      if (first < last) block(first, std::min(end, last));
+#pragma omp barrier
     } else {
       block(begin, end);
     }
