@@ -30,7 +30,7 @@ inline std::vector<Vec3> newton_step(const Model& model, const State& start, Rea
   SolverDesc desc;
   desc.name = "newton";
   desc.iterations = 100;
-  desc.tolerance = 1e-13;
+  desc.tolerance = 1e-15;  // |g| <= 1e-15 |g0|, or until a full step no longer halves |g|
   NewtonSolver newton(desc, model);
   State s = start;
   StepOptions options;

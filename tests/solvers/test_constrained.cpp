@@ -386,3 +386,31 @@ TEST(Newton, ReachesTightGradientOnBuiltInScenes) {
     }
   }
 }
+
+// Past G's round-off floor: near the minimiser the decrease |g|^2/|H| of one Newton step falls
+// below the round-off of G's value (~1e-16 |G|), so an Armijo test on G can no longer tell a
+// good step from a bad one (it once accepted vanishing steps here for 100 iterations at
+// |grad G| = 1.6e-8). Newton then takes full steps while they shrink the gradient, and reaches
+// the gradient's own round-off. A stiff spring cloth in motion (the stable-constrained test's).
+TEST(Newton, ConvergesToTheGradientsRoundOff) {
+  const SceneDesc scene = test::scene_from_json(R"({"dt": 0.016666666666666666,
+    "objects": [{"type": "cloth", "size": 1, "resolution": 12, "bending": "none",
+      "material": {"young": 1e6, "thickness": 1e-3, "density": 0.2}, "pin": {"indices": [132, 143]}}]})");
+  const Model model = build_model(scene);
+  State s = initial_state(model);
+  NewtonSolver warmup(desc_of("newton", 50, 1e-10), model);
+  for (int f = 0; f < 10; ++f) warmup.step(model, s, one_step(scene.dt));
+  IncrementalPotential potential(model);
+  potential.set_step(s, scene.dt);
+  const Real g0 = potential.gradient_norm(s.position);
+  NewtonSolver newton(desc_of("newton", 100, 1e-15), model);
+  newton.step(model, s, one_step(scene.dt));
+  const Real g = potential.gradient_norm(s.position);
+  std::printf("spring cloth: %d Newton iterations, |grad G| = %.2g, / |grad G(x_n)| = %.2g\n",
+              newton.last_newton_iterations(), g, g / g0);
+  // The gradient's round-off: eps |M/h^2 x| sqrt(3n) ~ 1e-16 * 6 * 21 ~ 1e-14, and the springs'
+  // forces add as much again; 1e-11 |grad G(x_n)| = 1.4e-12 leaves a factor 10 above the 1.9e-13
+  // measured, four orders below the old stall (1.1e-7 |grad G(x_n)|).
+  EXPECT_LT(g, 1e-11 * g0);
+  EXPECT_LE(newton.last_newton_iterations(), 15);
+}

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace taut {
 
@@ -53,20 +54,27 @@ int NewtonSolver::minimise(std::vector<Vec3>& x) {
     ldlt_.factorize(H_);
     if (ldlt_.info() == Eigen::Success) d_ = ldlt_.solve(-g_);
     if (ldlt_.info() != Eigen::Success || !d_.allFinite()) d_ = -g_;  // PSD + M/h^2 makes this rare
-    // Backtracking line search on G (Armijo, c = 1e-4).
     const Real slope = g_.dot(d_);
-    Real step = 1;
-    bool decreased = false;
-    for (int ls = 0; ls < 40; ++ls, step *= Real(0.5)) {
-      trial_point(x, step, trial_);
-      if (potential_.value(trial_) <= G + Real(1e-4) * step * slope) {
-        decreased = true;
-        break;
+    bool accepted = false;
+    if (-slope <= Real(64) * std::numeric_limits<Real>::epsilon() * std::abs(G)) {
+      // G's value can no longer resolve the decrease (|g|^2/|H| is below its round-off), though
+      // the gradient may still be far from its own. Near the minimiser the full Newton step
+      // still shrinks the gradient: take it while it does, so the ground truth converges to the
+      // gradient's round-off, not G's.
+      trial_point(x, 1, trial_);
+      potential_.gradient(trial_, g_trial_);
+      accepted = g_trial_.norm() < g_.norm();
+    } else {
+      // Backtracking line search on G (Armijo, c = 1e-4).
+      Real step = 1;
+      for (int ls = 0; ls < 40 && !accepted; ++ls, step *= Real(0.5)) {
+        trial_point(x, step, trial_);
+        accepted = potential_.value(trial_) <= G + Real(1e-4) * step * slope;
       }
     }
-    // No decrease even at tiny steps: G is at its round-off floor; further iterations would
-    // only repeat the factorisation and the line search.
-    if (!decreased) break;
+    // No decrease even at tiny steps, or a full step that no longer shrinks the gradient: the
+    // round-off floor; further iterations would only repeat the factorisation.
+    if (!accepted) break;
     x.swap(trial_);
     G = potential_.hessian(x, g_, triplets_);
   }

@@ -58,7 +58,7 @@ class NewtonSolver final : public Solver {
   Eigen::SparseMatrix<Real> H_;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<Real>> ldlt_;
   bool pattern_analyzed_ = false;
-  Eigen::VectorXd g_, d_;
+  Eigen::VectorXd g_, d_, g_trial_;
   // SQP scratch: n DOFs + m constraint rows.
   Eigen::VectorXd lambda_, c_, c_trial_, grad_l_, rhs_, sol_, residual_, correction_, regularisation_;
   int last_iterations_ = 0;
