@@ -1,3 +1,3 @@
 add_executable(taut_bench_solvers bench_solvers.cpp)
-target_link_libraries(taut_bench_solvers PRIVATE taut::taut benchmark::benchmark taut_warnings)
+target_link_libraries(taut_bench_solvers PRIVATE taut::taut benchmark::benchmark OpenMP::OpenMP_CXX taut_warnings)
 target_include_directories(taut_bench_solvers PRIVATE ${PROJECT_SOURCE_DIR}/src)

@@ -15,6 +15,7 @@
 #include <cmath>
 #include <map>
 #include <memory>
+#include <random>
 
 namespace {
 
@@ -73,6 +74,53 @@ void BM_SolverSweep(benchmark::State& st, std::string part) {
   }
   const double projections = double(model.distance.size() + (bending ? model.bending.size() : 0));
   st.counters["projections/s"] = benchmark::Counter(projections, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+// The dihedral kernel's arithmetic alone: Bending::solve on 8 double lanes whose inputs are
+// already in lanes (contiguous, in cache), no gathers or stores of particles. Against
+// BM_SolverSweep/bending it splits a hinge's cost into arithmetic and data movement.
+void BM_BendingLanes(benchmark::State& st) {
+  namespace stdx = std::experimental;
+  using L = taut::elements::RealLanes;
+  constexpr int W = int(L::size());
+  const int blocks = 2048;
+  std::vector<double> in(std::size_t(blocks) * 12 * W), out(std::size_t(blocks) * 13 * W);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (auto& v : in) v = u(rng);
+  for (auto _ : st) {
+    for (int b = 0; b < blocks; ++b) {
+      const double* p = in.data() + std::size_t(b) * 12 * W;
+      taut::elements::V3T<L> x[4], g[4];
+      for (int k = 0; k < 4; ++k)
+        x[k] = {L(p + (3 * k) * W, stdx::element_aligned), L(p + (3 * k + 1) * W, stdx::element_aligned),
+                L(p + (3 * k + 2) * W, stdx::element_aligned)};
+      const L one(1.0);
+      const L dl = taut::elements::Bending::solve<L>(x[0], x[1], x[2], x[3], one, one, one, one, L(0.1), L(1e-3),
+                                                     L(0.0), g[0], g[1], g[2], g[3]);
+      double* o = out.data() + std::size_t(b) * 13 * W;
+      dl.copy_to(o, stdx::element_aligned);
+      for (int k = 0; k < 4; ++k) {
+        g[k].x.copy_to(o + (1 + 3 * k) * W, stdx::element_aligned);
+        g[k].y.copy_to(o + (2 + 3 * k) * W, stdx::element_aligned);
+        g[k].z.copy_to(o + (3 + 3 * k) * W, stdx::element_aligned);
+      }
+    }
+    benchmark::ClobberMemory();
+  }
+  st.counters["projections/s"] = benchmark::Counter(double(blocks) * W, benchmark::Counter::kIsIterationInvariantRate);
+}
+
+// What a colour's barrier costs with 2 threads: the coloured schemes pay one per colour.
+void BM_OmpBarrier(benchmark::State& st) {
+  const int rounds = 10000;
+  for (auto _ : st) {
+#pragma omp parallel num_threads(2)
+    for (int r = 0; r < rounds; ++r) {
+#pragma omp barrier
+    }
+  }
+  st.counters["barriers"] = double(rounds);  // time per iteration / barriers = one barrier
 }
 
 // Kernels alone over a flat array (data in cache): the arithmetic cost of one projection.
@@ -505,6 +553,8 @@ BENCHMARK_CAPTURE(BM_Iteration, pbd_jacobi, "pbd", "jacobi")->Arg(32)->Arg(128)-
 BENCHMARK_CAPTURE(BM_SolverSweep, distance, "distance")->Args({64, 1})->Args({100, 1})->Args({100, 2})->Args({256, 1})->Args({256, 2})->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_SolverSweep, bending, "bending")->Args({64, 1})->Args({100, 1})->Args({100, 2})->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(BM_SolverSweep, both, "both")->Args({100, 1})->Args({100, 2})->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_BendingLanes)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_OmpBarrier)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DistanceKernel)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_BendingKernel)->Arg(128)->Unit(benchmark::kMicrosecond);
 #define TAUT_LAYOUT_BENCH(S, A)                                                                          \
