@@ -1,0 +1,28 @@
+#!/bin/bash
+# Checksums of the frames of 19 scene x solver x scheme runs: run before and after a change that
+# must not change results (a layout or a loop), and diff the two outputs.
+#   scripts/frame_checksums.sh OUTDIR [TAUT]  > sums.txt
+# pc2 frames store float32 positions, so equal sums mean equal results to float precision.
+set -u
+out=${1:?usage: frame_checksums.sh OUTDIR [TAUT]}
+taut=${2:-build/taut}
+mkdir -p "$out"
+run() {
+  local name=$1
+  shift
+  "$taut" run "$@" --quiet --format pc2 --out "$out/$name" >/dev/null 2>&1 || echo "$name FAILED"
+  md5sum "$out/$name"/*.pc2 | awk -v n="$name" '{print n, $1}'
+}
+for scheme in gauss-seidel colored-gauss-seidel symmetric-gauss-seidel colored-symmetric-gauss-seidel jacobi; do
+  run "hanging_cloth_$scheme" hanging_cloth --frames 20 --scheme "$scheme" --threads 2
+  run "rope_$scheme" rope --frames 20 --scheme "$scheme" --threads 1
+done
+run hanging_cloth_pbd hanging_cloth --frames 20 --solver pbd --threads 2
+run hanging_cloth_chebyshev hanging_cloth --frames 20 --scheme jacobi --set solver.chebyshev=true --threads 2
+run hanging_cloth_primal hanging_cloth --frames 10 --set solver.primal_correction=true
+run membrane_cloth membrane_cloth --frames 10 --threads 2
+run beam beam --frames 10 --threads 2
+run beam_jacobi beam --frames 10 --scheme jacobi
+run jelly jelly --frames 20 --threads 2
+run drape drape --frames 30 --threads 2
+run bench_cloth bench_cloth --frames 10 --threads 2
