@@ -22,9 +22,10 @@ struct Bending {
   }
 
   /// Angle and gradient; a zero-area wing or zero-length edge gives angle 0 and gradient 0.
+  /// tip2, if given, receives |gc|^2 = |e|^2/|n1|^2 and |gd|^2 (no dot products needed).
   template <class T>
   TAUT_KERNEL static void angle_and_gradient(const V3T<T>& xa, const V3T<T>& xb, const V3T<T>& xc, const V3T<T>& xd,
-                                 T& theta, V3T<T>& ga, V3T<T>& gb, V3T<T>& gc, V3T<T>& gd) {
+                                 T& theta, V3T<T>& ga, V3T<T>& gb, V3T<T>& gc, V3T<T>& gd, T* tip2 = nullptr) {
     using std::sqrt;
     const T zero(0), one(1), tiny(1e-300);
     const V3T<T> e = xb - xa, ac = xa - xc, ad = xa - xd;
@@ -44,6 +45,10 @@ struct Bending {
     const V3T<T> u1 = inv_n1 * n1, u2 = inv_n2 * n2;
     gc = (-el) * u1;
     gd = (-el) * u2;
+    if (tip2) {
+      tip2[0] = el2 * inv_n1;
+      tip2[1] = el2 * inv_n2;
+    }
     // s = (x - xa).e/|e| for the wing tips; (x - xb).e/|e| = s - |e| (the header's formulas).
     const T sc = -dot(ac, e) * inv_el, sd = -dot(ad, e) * inv_el;
     ga = (el - sc) * u1 + (el - sd) * u2;
@@ -56,9 +61,9 @@ struct Bending {
                  const T& wc, const T& wd, const T& rest, const T& alpha_tilde, const T& lambda, V3T<T>& ga,
                  V3T<T>& gb, V3T<T>& gc, V3T<T>& gd) {
     const T zero(0), one(1);
-    T theta;
-    angle_and_gradient(xa, xb, xc, xd, theta, ga, gb, gc, gd);
-    const T denom = wa * dot(ga, ga) + wb * dot(gb, gb) + wc * dot(gc, gc) + wd * dot(gd, gd) + alpha_tilde;
+    T theta, tip2[2];
+    angle_and_gradient(xa, xb, xc, xd, theta, ga, gb, gc, gd, tip2);
+    const T denom = wa * dot(ga, ga) + wb * dot(gb, gb) + wc * tip2[0] + wd * tip2[1] + alpha_tilde;
     const auto ok = denom > T(1e-300);
     return select(ok, (-wrap(theta - rest) - alpha_tilde * lambda) / select(ok, denom, one), zero);
   }
