@@ -411,8 +411,8 @@ if errors:
 if s["scene"] != "hanging_cloth": errors.append("scene is %r" % s["scene"])
 sv = s["solver"]
 if sv.get("name") != "xpbd": errors.append("solver.name is %r" % sv.get("name"))
-if sv.get("iterations") != 10 or sv.get("substeps") != 1:
-    errors.append("solver iterations/substeps are %r/%r, scene says 10/1" % (sv.get("iterations"), sv.get("substeps")))
+if sv.get("iterations") != 2 or sv.get("substeps") != 10:
+    errors.append("solver iterations/substeps are %r/%r, scene says 2/10" % (sv.get("iterations"), sv.get("substeps")))
 dt = sv.get("dt")
 if not isinstance(dt, (int, float)) or abs(dt - 1 / 60) > 1e-12: errors.append("solver.dt is %r" % dt)
 c = s["counts"]

@@ -38,7 +38,10 @@ double distance(const std::vector<Vec3>& a, const std::vector<Vec3>& b) {
 }
 
 // Small versions of the built-in scenes: a 16 x 16 cloth held at two corners and the rope.
-SceneDesc small_cloth() { return load_scene("hanging_cloth", {"objects.0.resolution=[16,16]"}); }
+// hanging_cloth as these tests were written for: one step per frame, 10 iterations.
+SceneDesc small_cloth() {
+  return load_scene("hanging_cloth", {"objects.0.resolution=[16,16]", "solver.substeps=1", "solver.iterations=10"});
+}
 SceneDesc rope() { return load_scene("rope"); }
 
 const char* all_schemes[] = {"gauss-seidel", "colored-gauss-seidel", "symmetric-gauss-seidel",
