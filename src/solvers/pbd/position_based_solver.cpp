@@ -3,9 +3,10 @@
 //   iterate   project distance, bending and pin batches colour by colour, then contacts
 //   update    v = (x - x_start) / h
 // Constraints are stored colour by colour (model/coloring.hpp). A sweep takes each colour in
-// blocks of `lanes` constraints: gather positions, run the kernel across the lanes (vectorised),
-// scatter corrections. Constraints of one colour share no particle, so a block is exact
-// Gauss-Seidel, and blocks of one colour may run on different threads with bit-identical results.
+// blocks of `lanes` constraints: gather the particles' rows (the solver's copy of x with the
+// inverse masses), run the kernel across the lanes (vectorised), store the corrected rows.
+// Constraints of one colour share no particle, so a block is exact Gauss-Seidel, and blocks of
+// one colour may run on different threads with bit-identical results.
 #include "solvers/pbd/position_based_solver.hpp"
 
 #include <taut/error.hpp>
