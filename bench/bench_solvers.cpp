@@ -24,23 +24,30 @@ taut::SceneDesc cloth_scene(int n, const std::string& solver, const std::string&
                                           "solver.name=\"" + solver + "\"", "solver.scheme=\"" + scheme + "\""});
 }
 
-void BM_Iteration(benchmark::State& st, std::string solver, std::string scheme) {
-  const int n = int(st.range(0));
-  const taut::SceneDesc scene = cloth_scene(n, solver, scheme);
-  const taut::Model model = taut::build_model(scene);
+// Times one iteration (PositionBasedSolver::iterate_rows) of the scene's position-based solver
+// on `threads` threads, from a deformed, moving state: `warmup` one-iteration steps first.
+void time_iterations(benchmark::State& st, const taut::SceneDesc& scene, const taut::Model& model, int warmup,
+                     int threads) {
   auto base = taut::make_solver(scene.solver, model);
   auto& pbs = dynamic_cast<taut::PositionBasedSolver&>(*base);
   taut::State state = taut::initial_state(model);
   taut::StepOptions options;
   options.dt = scene.dt;
   options.iterations = 1;
-  for (int k = 0; k < 10; ++k) pbs.step(model, state, options);  // a deformed, moving state
-  const double h = scene.dt;
+  options.threads = 1;
+  for (int k = 0; k < warmup; ++k) pbs.step(model, state, options);
   pbs.load_rows(model, state.position);
   for (auto _ : st) {
-    pbs.iterate_rows(model, h, 1);
+    pbs.iterate_rows(model, scene.dt, threads);
     benchmark::ClobberMemory();
   }
+}
+
+void BM_Iteration(benchmark::State& st, std::string solver, std::string scheme) {
+  const int n = int(st.range(0));
+  const taut::SceneDesc scene = cloth_scene(n, solver, scheme);
+  const taut::Model model = taut::build_model(scene);
+  time_iterations(st, scene, model, 10, 1);
   const double projections = double(model.distance.size() + model.bending.size());
   st.counters["projections/s"] = benchmark::Counter(projections, benchmark::Counter::kIsIterationInvariantRate);
   st.counters["particles"] = double(model.particle_count());
@@ -59,19 +66,7 @@ void BM_SolverSweep(benchmark::State& st, std::string part) {
                       bending ? "objects.0.bending=\"dihedral\"" : "objects.0.bending=\"none\""});
   taut::Model model = taut::build_model(scene);
   if (part == "bending") model.distance = taut::DistanceBatch{};
-  auto base = taut::make_solver(scene.solver, model);
-  auto& pbs = dynamic_cast<taut::PositionBasedSolver&>(*base);
-  taut::State state = taut::initial_state(model);
-  taut::StepOptions options;
-  options.dt = scene.dt;
-  options.iterations = 1;
-  options.threads = 1;
-  for (int k = 0; k < 10; ++k) pbs.step(model, state, options);  // a deformed, moving state
-  pbs.load_rows(model, state.position);
-  for (auto _ : st) {
-    pbs.iterate_rows(model, scene.dt, threads);
-    benchmark::ClobberMemory();
-  }
+  time_iterations(st, scene, model, 10, threads);
   const double projections = double(model.distance.size() + (bending ? model.bending.size() : 0));
   st.counters["projections/s"] = benchmark::Counter(projections, benchmark::Counter::kIsIterationInvariantRate);
 }
@@ -171,19 +166,7 @@ void BM_TetIteration(benchmark::State& st, std::string material, std::string sch
       "jelly", {"objects.0.cells=[20,20,20]", "objects.0.material.model=\"" + material + "\"",
                 "solver.scheme=\"" + scheme + "\"", "colliders=[]"});
   const taut::Model model = taut::build_model(scene);
-  auto base = taut::make_solver(scene.solver, model);
-  auto& pbs = dynamic_cast<taut::PositionBasedSolver&>(*base);
-  taut::State state = taut::initial_state(model);
-  taut::StepOptions options;
-  options.dt = scene.dt;
-  options.iterations = 1;
-  options.threads = 1;
-  for (int k = 0; k < 3; ++k) pbs.step(model, state, options);
-  pbs.load_rows(model, state.position);
-  for (auto _ : st) {
-    pbs.iterate_rows(model, scene.dt, 1);
-    benchmark::ClobberMemory();
-  }
+  time_iterations(st, scene, model, 3, 1);
   st.counters["tets/s"] = benchmark::Counter(double(model.tets[0].size()), benchmark::Counter::kIsIterationInvariantRate);
 }
 
@@ -441,24 +424,12 @@ void BM_JacobiSweepLayout(benchmark::State& st) {
   st.counters["projections/s"] = benchmark::Counter(double(s.real_constraints), benchmark::Counter::kIsIterationInvariantRate);
 }
 
-// The same sweep through the solver: PositionBasedSolver::iterate, XPBD, jacobi, 1 thread.
+// The same sweep through the solver: PositionBasedSolver::iterate_rows, XPBD, jacobi, 1 thread.
 void BM_JacobiSweepSolver(benchmark::State& st) {
   const taut::Model& model = stretch_cloth(1000);
   const taut::SceneDesc scene = taut::load_scene(
       "bench_cloth", {"objects.0.resolution=[1000,1000]", "objects.0.bending=\"none\"", "solver.scheme=\"jacobi\""});
-  auto base = taut::make_solver(scene.solver, model);
-  auto& pbs = dynamic_cast<taut::PositionBasedSolver&>(*base);
-  taut::State state = taut::initial_state(model);
-  taut::StepOptions options;
-  options.dt = scene.dt;
-  options.iterations = 1;
-  options.threads = 1;
-  for (int k = 0; k < 3; ++k) pbs.step(model, state, options);  // a deformed, moving state
-  pbs.load_rows(model, state.position);
-  for (auto _ : st) {
-    pbs.iterate_rows(model, scene.dt, 1);
-    benchmark::ClobberMemory();
-  }
+  time_iterations(st, scene, model, 3, 1);
   st.counters["projections/s"] = benchmark::Counter(double(model.distance.size()), benchmark::Counter::kIsIterationInvariantRate);
   st.counters["particles"] = double(model.particle_count());
 }
