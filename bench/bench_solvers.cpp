@@ -38,7 +38,7 @@ void time_iterations(benchmark::State& st, const taut::SceneDesc& scene, const t
   for (int k = 0; k < warmup; ++k) pbs.step(model, state, options);
   pbs.load_rows(model, state.position);
   for (auto _ : st) {
-    pbs.iterate_rows(model, scene.dt, threads);
+    pbs.iterate_rows(model, pbs.step_data(), threads);
     benchmark::ClobberMemory();
   }
 }

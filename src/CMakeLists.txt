@@ -5,6 +5,7 @@ target_sources(taut PRIVATE
   model/mesh_topology.cpp
   collision/contacts.cpp
   solvers/registry.cpp
+  solvers/step.cpp
   solvers/pbd/position_based_solver.cpp
   solvers/newton/newton_solver.cpp
   solvers/hard_constraints.cpp

@@ -18,7 +18,7 @@ using elements::Bending;
 using elements::Distance;
 using elements::Pin;
 
-Real elastic_energy(const Model& model, const std::vector<Vec3>& x) {
+Real elastic_energy(const Model& model, const std::vector<Vec3>& x, const std::vector<Vec3>& pin_target) {
   Real e = 0;
   const auto& d = model.distance;
   for (std::size_t j = 0; j < d.size(); ++j) {
@@ -34,7 +34,7 @@ Real elastic_energy(const Model& model, const std::vector<Vec3>& x) {
     e += c * c / (2 * b.compliance[j]);
   }
   for (std::size_t j = 0; j < model.pins.size(); ++j)
-    e += Pin::value(x[model.pins.particle[j]], model.pins.target[j]).squaredNorm() / (2 * model.pins.compliance[j]);
+    e += Pin::value(x[model.pins.particle[j]], pin_target[j]).squaredNorm() / (2 * model.pins.compliance[j]);
   const auto& mb = model.membranes;
   for (std::size_t j = 0; j < mb.size(); ++j) {
     const auto& p = mb.particles[j];
@@ -84,7 +84,8 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
   }
   if (x.empty()) f.bbox_min = f.bbox_max = Vec3::Zero();
   f.center_of_mass = mass > 0 ? Vec3(com / mass) : Vec3::Zero();
-  f.elastic_energy = elastic_energy(model, x);
+  f.elastic_energy = elastic_energy(
+      model, x, state.controls.pin_target.size() == model.pins.size() ? state.controls.pin_target : model.pins.target);
   f.kinetic_energy = ke;
   f.potential_energy = pe + f.elastic_energy;
 

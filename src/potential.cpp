@@ -14,7 +14,7 @@ namespace taut {
 using elements::Bending;
 using elements::Distance;
 
-IncrementalPotential::IncrementalPotential(const Model& model) : model_(model) {
+IncrementalPotential::IncrementalPotential(const Model& model) : model_(&model) {
   dof_.assign(model.particle_count(), -1);
   for (std::size_t i = 0; i < model.particle_count(); ++i)
     if (model.inverse_mass[i] > 0) {
@@ -22,24 +22,32 @@ IncrementalPotential::IncrementalPotential(const Model& model) : model_(model) {
       dofs_ += 3;
     }
   y_.resize(model.particle_count());
+  pin_target_ = model.pins.target;
 }
 
 void IncrementalPotential::set_step(const State& start, Real h) {
   h_ = h;
-  const Real decay = std::exp(-model_.damping * h);
+  const Real decay = std::exp(-model_->damping * h);
   for (std::size_t i = 0; i < y_.size(); ++i)
-    y_[i] = dof_[i] < 0 ? start.position[i]
-                        : Vec3(start.position[i] + h * decay * start.velocity[i] + (h * h) * model_.gravity);
+    y_[i] = dof_[i] < 0 ? start.position[i] : predicted_position(*model_, start, i, h, decay);
+  pin_target_ = start.controls.pin_target.size() == model_->pins.size() ? start.controls.pin_target : model_->pins.target;
+}
+
+void IncrementalPotential::set_step(const Model& model, const StepData& data) {
+  model_ = &model;
+  h_ = data.h;
+  std::copy(data.inertial_target.begin(), data.inertial_target.end(), y_.begin());
+  std::copy(data.pin_target.begin(), data.pin_target.end(), pin_target_.begin());
 }
 
 bool IncrementalPotential::is_energy(std::string& reason) const {
-  for (Real a : model_.distance.compliance)
+  for (Real a : model_->distance.compliance)
     if (a == 0) { reason = "inextensible (hard) stretch constraints: give stretch_compliance > 0 or young"; return false; }
-  for (Real a : model_.bending.compliance)
+  for (Real a : model_->bending.compliance)
     if (a == 0) { reason = "hard bending constraints"; return false; }
-  for (Real a : model_.volume.compliance)
+  for (Real a : model_->volume.compliance)
     if (a == 0) { reason = "hard volume constraints (volume_compliance 0)"; return false; }
-  if (!model_.colliders.empty()) { reason = "colliders (contacts are inequality constraints)"; return false; }
+  if (!model_->colliders.empty()) { reason = "colliders (contacts are inequality constraints)"; return false; }
   return true;
 }
 
@@ -58,7 +66,7 @@ Real IncrementalPotential::gradient_norm(const std::vector<Vec3>& x) const {
 // Compliance-0 elements are constraints, not energies (newton's SQP, src/solvers/hard_constraints).
 template <class F>
 void IncrementalPotential::for_each_element(F&& f) const {
-  const Model& m = model_;
+  const Model& m = *model_;
   for (std::size_t j = 0; j < m.distance.size(); ++j)
     if (m.distance.compliance[j] != 0) f(ElementRef{ElementKind::spring, 0, Index(j)});
   for (std::size_t j = 0; j < m.bending.size(); ++j)
@@ -83,12 +91,12 @@ int IncrementalPotential::element_particles(ElementRef e, Index* p) const {
     return int(a.size());
   };
   switch (e.kind) {
-    case ElementKind::spring: return copy(model_.distance.particles[e.index]);
-    case ElementKind::bending: return copy(model_.bending.particles[e.index]);
-    case ElementKind::pin: p[0] = model_.pins.particle[e.index]; return 1;
-    case ElementKind::membrane: return copy(model_.membranes.particles[e.index]);
-    case ElementKind::tet: return copy(model_.tets[e.batch].particles[e.index]);
-    case ElementKind::volume: return copy(model_.volume.particles[e.index]);
+    case ElementKind::spring: return copy(model_->distance.particles[e.index]);
+    case ElementKind::bending: return copy(model_->bending.particles[e.index]);
+    case ElementKind::pin: p[0] = model_->pins.particle[e.index]; return 1;
+    case ElementKind::membrane: return copy(model_->membranes.particles[e.index]);
+    case ElementKind::tet: return copy(model_->tets[e.batch].particles[e.index]);
+    case ElementKind::volume: return copy(model_->volume.particles[e.index]);
   }
   return 0;
 }
@@ -114,7 +122,7 @@ Real IncrementalPotential::element_energy(ElementRef e, const std::vector<Vec3>&
 
 Real IncrementalPotential::element_terms(ElementRef e, const std::vector<Vec3>& x, Vec3* grad, Mat3* hess,
                                          bool psd) const {
-  const Model& model = model_;
+  const Model& model = *model_;
   const Index j = e.index;
   switch (e.kind) {
     case ElementKind::spring: {
@@ -154,7 +162,7 @@ Real IncrementalPotential::element_terms(ElementRef e, const std::vector<Vec3>& 
     case ElementKind::pin: {
       const Index i = model.pins.particle[j];
       const Real k = 1 / model.pins.compliance[j];
-      const Vec3 c = x[i] - model.pins.target[j];
+      const Vec3 c = x[i] - pin_target_[j];
       if (grad) grad[0] = k * c;
       if (hess) hess[0] = k * Mat3::Identity();
       return Real(0.5) * k * c.squaredNorm();
@@ -226,7 +234,7 @@ void IncrementalPotential::vertex_terms(ElementRef e, int local, const std::vect
                                         Mat3& hess) const {
   if (e.kind == ElementKind::tet) {
     // The exact 3 x 3 block (3 stress differentials, not 12) clamped to PSD.
-    const auto& t = model_.tets[e.batch];
+    const auto& t = model_->tets[e.batch];
     const Index j = e.index;
     const auto& p = t.particles[j];
     const std::array<Vec3, 4> xe{x[p[0]], x[p[1]], x[p[2]], x[p[3]]};
@@ -252,7 +260,7 @@ void IncrementalPotential::vertex_terms(ElementRef e, int local, const std::vect
 
 Real IncrementalPotential::assemble(const std::vector<Vec3>& x, Eigen::VectorXd* gp,
                                    std::vector<Eigen::Triplet<Real>>* triplets) const {
-  const Model& model = model_;
+  const Model& model = *model_;
   const bool hessian = triplets != nullptr;
   if (gp) gp->setZero(dofs_);
   if (hessian) triplets->clear();

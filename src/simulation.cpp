@@ -6,7 +6,6 @@
 #include <taut/render.hpp>
 #include <taut/simulation.hpp>
 
-#include <algorithm>
 #include <omp.h>
 
 #include <algorithm>
@@ -68,13 +67,6 @@ std::vector<std::unique_ptr<FrameWriter>> make_writers(const std::vector<std::st
     writers.push_back(std::move(w));
   }
   return writers;
-}
-
-// Index of the first particle with a non-finite position or velocity, or -1.
-Index first_non_finite(const State& state) {
-  for (std::size_t i = 0; i < state.position.size(); ++i)
-    if (!state.position[i].allFinite() || !state.velocity[i].allFinite()) return Index(i);
-  return -1;
 }
 
 }  // namespace
@@ -139,8 +131,9 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
     state.time = f * scene.dt;  // exact frame times, free of substep round-off
     const double wall_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
     simulated_s += wall_ms / 1000;
-    if (const Index bad = first_non_finite(state); bad >= 0) {
+    if (report.status == StepStatus::non_finite) {
       finish();
+      const Index bad = report.bad_particle;
       const ObjectRange& o = model.object_of(bad);
       throw SimulationError("frame " + std::to_string(f) + ": object '" + o.name + "': particle " +
                             std::to_string(bad - o.first_particle) +

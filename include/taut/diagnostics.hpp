@@ -27,6 +27,6 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state,
                                      const StepReport& report);
 
 /// Elastic energy alone: sum over compliant constraints of 1/2 C^2 / compliance.
-Real elastic_energy(const Model& model, const std::vector<Vec3>& position);
+Real elastic_energy(const Model& model, const std::vector<Vec3>& position, const std::vector<Vec3>& pin_target);
 
 }  // namespace taut

@@ -5,6 +5,7 @@
 #include <taut/types.hpp>
 
 #include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -39,8 +40,9 @@ struct BendingBatch {
 /// Compliant attachment of a particle to a world point, C = x - target (3 rows, metres).
 struct PinBatch {
   std::vector<Index> particle;  // (n)
-  std::vector<Vec3> target;     // (n)
+  std::vector<Vec3> target;     // (n) the target at time 0; the current one is State::controls
   std::vector<Real> compliance; // (n) m/N, > 0 (hard pins are inverse_mass = 0)
+  std::vector<Index> motion;    // (n) index into Model::motions, -1: none
   std::vector<Index> color_begin;  // two pins on one particle get different colours
   bool has_overflow = false;
   std::size_t size() const { return particle.size(); }
@@ -91,6 +93,18 @@ struct VolumeBatch {
   std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
 };
 
+/// A pin's scene `motion`: piecewise-linear translation and spherical-linear rotation of its
+/// particles about their time-0 centroid, held before the first key and after the last.
+/// pose(t) maps a time-0 target p0 to c + T(t) + R(t) (p0 - c).
+struct PinMotion {
+  std::vector<Real> time;                      // (keys) s, strictly increasing
+  std::vector<Vec3> translate;                 // (keys) m
+  std::vector<Eigen::Quaternion<Real>> rotate; // (keys) R = Rz Ry Rx of the key's degrees
+  Vec3 centroid = Vec3::Zero();                // of the pinned particles' time-0 targets
+  /// Where the time-0 point p0 is at time t.
+  Vec3 apply(Real t, const Vec3& p0) const;
+};
+
 struct Collider {
   ColliderType type = ColliderType::plane;
   Vec3 point = Vec3::Zero(), normal = Vec3::UnitY();
@@ -116,6 +130,11 @@ struct Model {
   std::vector<Vec3> initial_velocity;
   std::vector<Real> mass;            // lumped mass, kg (kept also for pinned particles)
   std::vector<Real> inverse_mass;    // 1/mass, 0 = pinned
+  // Kinematic particles (hard pins, inverse mass 0), ascending; their positions follow
+  // State::controls.kinematic_target or a motion.
+  std::vector<Index> kinematic;
+  std::vector<Index> kinematic_motion;  // (kinematic) index into motions, -1: none
+  std::vector<PinMotion> motions;
   // Constraint batches.
   DistanceBatch distance;
   BendingBatch bending;
@@ -129,6 +148,13 @@ struct Model {
   Vec3 gravity = Vec3(0, -9.81, 0);
   Real damping = 0.0;
 
+  /// Changes whenever the model is built or edited (build_model, prepare_batches, mark_changed):
+  /// solvers re-run Solver::prepare when it differs from the one they were prepared for.
+  std::uint64_t revision = 0;
+  /// Longest rest edge of any element (m): the collide stage's search reach beyond a particle's
+  /// own predicted motion (src/collision/contacts.hpp).
+  Real longest_rest_edge = 0;
+
   std::size_t particle_count() const { return rest_position.size(); }
   /// Object owning a particle (for error messages).
   const ObjectRange& object_of(Index particle) const;
@@ -137,6 +163,10 @@ struct Model {
 /// Colours every constraint batch and stores it colour by colour (no two constraints of a colour
 /// share a particle). build_model() calls it; call it yourself after filling a Model by hand.
 void prepare_batches(Model& model);
+
+/// Gives the model a new revision: call it after editing a Model by hand (rest data, masses,
+/// constraints) so that solvers rebuild what they derived from it.
+void mark_changed(Model& model);
 
 /// Builds the model (particles, masses, constraints, colliders) from a validated scene.
 /// Throws InputError for problems only visible after meshing (e.g. a degenerate OBJ).

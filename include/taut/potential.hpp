@@ -7,6 +7,7 @@
 // they are the constraints C(x) = 0 of newton's SQP (src/solvers/hard_constraints.hpp). The Newton solver minimises it; `taut compare`
 // and the tests measure every solver's step against it.
 #include <taut/model.hpp>
+#include <taut/solver.hpp>
 #include <taut/state.hpp>
 
 #include <Eigen/Sparse>
@@ -26,14 +27,29 @@ struct ElementRef {
   Index index;
 };
 
+/// The prediction x_n + h v_n' + h^2 (g + f/m) of a free particle (v_n' = decay v_n, decay =
+/// exp(-c h)): the one predictor of the step pipeline and of IncrementalPotential::set_step.
+inline Vec3 predicted_position(const Model& model, const State& state, std::size_t i, Real h, Real decay) {
+  const Vec3 damped = decay * state.velocity[i];
+  Vec3 a = model.gravity;
+  if (!state.controls.external_force.empty()) a += model.inverse_mass[i] * state.controls.external_force[i];
+  return state.position[i] + h * damped + (h * h) * a;
+}
+
 class IncrementalPotential {
  public:
   explicit IncrementalPotential(const Model& model);
 
-  /// Sets x_n, v_n and h of the step: computes y.
+  /// Sets x_n, v_n and h of a step taken alone: computes y as the pipeline's predict does
+  /// (external forces and the state's compliant pin targets included; kinematic particles stay).
   void set_step(const State& start, Real h);
+  /// Sets the substep the pipeline predicted (y, pin targets, h), for `model` (the same
+  /// particles and elements as the constructor's; solvers pass the model of the call).
+  void set_step(const Model& model, const StepData& data);
   const std::vector<Vec3>& inertial_target() const { return y_; }
   Real step_size() const { return h_; }
+  /// Compliant pin targets of the step.
+  const std::vector<Vec3>& pin_target() const { return pin_target_; }
 
   /// G(x).
   Real value(const std::vector<Vec3>& x) const;
@@ -74,10 +90,10 @@ class IncrementalPotential {
   template <class F>
   void for_each_element(F&& f) const;
 
-  const Model& model_;
+  const Model* model_;
   std::vector<Index> dof_;
   Eigen::Index dofs_ = 0;
-  std::vector<Vec3> y_;
+  std::vector<Vec3> y_, pin_target_;
   Real h_ = 0;
 };
 

@@ -28,12 +28,21 @@ struct MaterialDesc {
   std::optional<Real> pbd_bend_stiffness;  // default 1 where bending exists
 };
 
+/// One key of a pin's motion: at `time`, the pinned particles are translated by `translate`
+/// and rotated by `rotate` (degrees about x, then y, then z) about their time-0 centroid.
+struct PinKey {
+  Real time = 0.0;
+  Vec3 translate = Vec3::Zero();
+  Vec3 rotate = Vec3::Zero();
+};
+
 struct PinDesc {
   std::vector<Index> indices;         // object-local particle indices
   std::optional<Vec3> box_min, box_max;  // or every particle inside this box (initial state)
   Real compliance = 0.0;              // 0: hard pin (inverse mass 0); > 0: compliant, m/N
   Vec3 offset = Vec3::Zero();         // target = initial position + offset
   std::optional<Vec3> target;         // or one world point (exactly one particle selected)
+  std::vector<PinKey> motion;         // keys with increasing times; empty: the pin stays put
 };
 
 enum class ObjectType { rope, cloth, mesh, box };

@@ -1,9 +1,18 @@
 #pragma once
-// The solver interface and its registry. A solver reads the model, advances the state one
-// frame (its substeps inside), and owns only scratch space it sizes once at construction.
+// The solver interface, the one step pipeline every solver runs in, and the registry.
+//
+// One frame = `substeps` times:
+//   check -> predict -> collide -> solver.solve -> update velocities,   then check finite.
+// predict writes the substep's inertial target y = x_n + h v_n' + h^2 (g + f/m) into StepData
+// and moves kinematic particles (and compliant pin targets) along their controls or motion;
+// collide writes the substep's particle-collider contacts into StepData; a solver's solve()
+// turns (x_n, y, contacts) into x_(n+1) and nothing else (METHODS.md section 1). A solver keeps
+// no Model: prepare(model) sizes its scratch and caches, and the pipeline re-runs it when it is
+// handed another model or a model with another revision.
 #include <taut/scene.hpp>
 #include <taut/types.hpp>
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -20,11 +29,44 @@ struct StepOptions {
   int threads = 0;  // 0 = all cores
 };
 
-/// What a solver reports about the last substep of a frame (METHODS.md section 4).
+enum class StepStatus : std::uint8_t {
+  ok,
+  non_finite,  // a position or velocity became NaN or Inf (StepReport::bad_particle)
+};
+
+/// Conditions a step met and went on from, as bits of StepReport::warnings.
+enum StepWarning : std::uint32_t {
+  warning_not_converged = 1u << 0,  // an iterative solve stopped at its iteration limit above its tolerance
+};
+
+/// What a step reports about its last substep (METHODS.md section 4).
 struct StepReport {
   Real primal_residual = 0.0;      // ||M (x - y) - grad C^T lambda||, kg m
   Real constraint_residual = 0.0;  // ||C + alpha~ lambda|| (XPBD) or ||C|| (PBD)
   int iterations = 0;              // iterations done in the last substep
+  StepStatus status = StepStatus::ok;
+  Index bad_particle = -1;         // status non_finite: the first particle that is not finite
+  std::uint32_t warnings = 0;      // StepWarning bits, over every substep of the step
+  std::size_t contacts = 0;        // contact candidates of the last substep
+};
+
+/// One particle-collider contact candidate of a substep (collide stage).
+struct Contact {
+  Index particle;
+  std::uint32_t collider;  // index into Model::colliders
+};
+
+/// Per-substep data: written by the pipeline's predict and collide stages, read by solve().
+/// Sized once per model; no allocation in a step after the first.
+struct StepData {
+  Real h = 0;                         // substep, s
+  int iterations = 10, threads = 1;   // of this step
+  std::vector<Vec3> start_position;   // (n) x_n, kinematic particles included
+  std::vector<Vec3> inertial_target;  // (n) y; kinematic particles: their substep target
+  std::vector<Vec3> pin_target;       // (pins) compliant pin targets of this substep
+  std::vector<Contact> contacts;      // sorted by particle, then collider
+  std::vector<Vec3> kinematic_start;  // (kinematic) positions at the start of the step
+  std::uint32_t warnings = 0;         // StepWarning bits the step's solves raised (its report's)
 };
 
 class Solver {
@@ -33,12 +75,38 @@ class Solver {
   virtual std::string name() const = 0;
   /// Name of the quantity reported as `residual` in the stats.
   virtual std::string residual_name() const = 0;
-  /// Advances `state` by one frame of `options.dt`.
-  virtual StepReport step(const Model& model, State& state, const StepOptions& options) = 0;
-  /// Residuals of the last substep of the last step at `state` (diagnostics: kept out of step(),
-  /// so a step's wall time is the simulation's alone).
-  virtual void residuals(const Model& model, const State& state, StepReport& report) = 0;
+  /// Checks that this solver can take the model (InputError naming `solver.name` if not) and
+  /// sizes scratch and caches for it. Ends with prepared(model).
+  virtual void prepare(const Model& model) = 0;
+  /// One substep: on entry state.position is x_n (kinematic particles already at their targets),
+  /// data holds y and the contacts; on exit state.position is x_(n+1). Velocities and time are
+  /// the pipeline's.
+  virtual void solve(const Model& model, const StepData& data, State& state, StepReport& report) = 0;
+  /// Residuals of the last substep at `state` (diagnostics: kept out of the step, so a step's
+  /// wall time is the simulation's alone).
+  virtual void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) = 0;
+
+  /// One frame through the pipeline (taut::step) with this solver's own StepData.
+  StepReport step(const Model& model, State& state, const StepOptions& options);
+  /// residuals() after step(model, state, options).
+  void residuals(const Model& model, const State& state, StepReport& report) { residuals(model, state, data_, report); }
+  /// The StepData of the last step(model, state, options).
+  const StepData& step_data() const { return data_; }
+  /// Whether prepare() ran for this very model at its current revision.
+  bool is_prepared_for(const Model& model) const;
+
+ protected:
+  void prepared(const Model& model);
+
+ private:
+  StepData data_;
+  const Model* prepared_model_ = nullptr;
+  std::uint64_t prepared_revision_ = 0;
 };
+
+/// The step pipeline: advances `state` by one frame of options.dt with `solver`. Throws
+/// InputError (where "state") when the state does not fit the model.
+StepReport step(Solver& solver, const Model& model, State& state, const StepOptions& options, StepData& data);
 
 struct SolverInfo {
   std::string name, description;
@@ -49,8 +117,8 @@ std::vector<SolverInfo> solver_list();
 /// Iteration schemes a position-based solver accepts.
 std::vector<std::string> scheme_list();
 
-/// Creates a solver by name for `model` (scratch sized here). Throws InputError naming
-/// `solver.name` or `solver.scheme` when unknown.
+/// Creates a solver by name for `model` (prepared for it). Throws InputError naming
+/// `solver.name` or `solver.scheme` when unknown or when the solver cannot take the model.
 std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model);
 
 }  // namespace taut

@@ -4,6 +4,7 @@
 // projected only while violated (hard, lambda >= 0), with position-level static and kinetic
 // friction (Macklin et al. 2014, "Unified particle physics", sec. 6.1, eq. 24).
 #include <taut/model.hpp>
+#include <taut/solver.hpp>
 
 namespace taut::collision {
 
@@ -37,6 +38,14 @@ inline Vec3 project_contact(const Collider& c, Vec3& x, const Vec3& x_start) {
   x += dx;
   return dx;
 }
+
+/// The collide stage (include/taut/solver.hpp): every (free particle, collider) pair that the
+/// substep may bring into contact, sorted by particle. A pair is a candidate when the predicted
+/// position y lies within margin + |y - x_n| + the model's longest rest edge of the surface:
+/// the particle's own motion plus how far its elements' corrections can carry it (Jolt and
+/// Macklin et al. 2014 likewise fix a step's contact set from the prediction).
+void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
+             std::vector<Contact>& contacts);
 
 /// Largest penetration (margin - signed distance) over all particles and colliders, >= 0.
 Real max_penetration(const Model& model, const std::vector<Vec3>& position);

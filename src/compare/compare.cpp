@@ -254,11 +254,12 @@ CompareResult run_compare(const CompareOptions& options) {
       std::unique_ptr<Solver> solver = make_solver(desc, model);
       std::string failure;  // first failure of this (solver, k), for one warning
       // A discarded warm-up step from frame 0: one-time set-up done lazily in step() (symbolic
-      // factorisations, spectral radius estimates) is then not timed. Solvers carry nothing
-      // else from step to step (include/taut/solver.hpp), so the steps below are each exactly
-      // "one step from S_(f-1)".
+      // factorisations, the spectral radius estimate, which the state carries and every frame
+      // below reuses) is then not timed. Everything else a solver carries across steps is in
+      // State (include/taut/state.hpp), so the steps below are each exactly "one step from
+      // S_(f-1)".
+      State warm = r.reference_states.front();
       try {
-        State warm = r.reference_states.front();
         solver->step(model, warm, step);
       } catch (const InputError&) {
         throw;
@@ -273,6 +274,7 @@ CompareResult run_compare(const CompareOptions& options) {
         row.iterations = k;
         row.frame = f;
         State s = start;
+        s.memory.spectral_radius = warm.memory.spectral_radius;
         StepReport report;
         bool ok = true;
         try {

@@ -17,6 +17,7 @@
 #include "model/mesh_topology.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -218,11 +219,41 @@ void prepare_batches(Model& model) {
     std::vector<std::array<Index, 1>> single;
     for (Index i : model.pins.particle) single.push_back({i});
     const auto order = color_constraints(single, model.particle_count(), model.pins.color_begin, model.pins.has_overflow);
+    model.pins.motion.resize(model.pins.size(), -1);  // hand-built models: no motion
     permute(model.pins.particle, order);
     permute(model.pins.target, order);
     permute(model.pins.compliance, order);
+    permute(model.pins.motion, order);
   }
-
+  // Kinematic particles: every particle with inverse mass 0, ascending, with the motion the
+  // builder recorded for it (the last pin that selected it), else none.
+  {
+    std::vector<Index> motion_of(model.particle_count(), -1);
+    for (std::size_t k = 0; k < model.kinematic.size() && k < model.kinematic_motion.size(); ++k)
+      motion_of[std::size_t(model.kinematic[k])] = model.kinematic_motion[k];
+    model.kinematic.clear();
+    model.kinematic_motion.clear();
+    for (std::size_t i = 0; i < model.particle_count(); ++i)
+      if (model.inverse_mass[i] == 0) {
+        model.kinematic.push_back(Index(i));
+        model.kinematic_motion.push_back(motion_of[i]);
+      }
+  }
+  {
+    Real longest = 0;
+    const auto& x = model.rest_position;
+    auto edges = [&](const auto& particles) {
+      for (const auto& p : particles)
+        for (std::size_t a = 0; a < p.size(); ++a)
+          for (std::size_t b = a + 1; b < p.size(); ++b) longest = std::max(longest, (x[p[a]] - x[p[b]]).norm());
+    };
+    edges(model.distance.particles);
+    edges(model.membranes.particles);
+    for (const auto& t : model.tets) edges(t.particles);
+    edges(model.volume.particles);
+    model.longest_rest_edge = longest;
+  }
+  mark_changed(model);
 }
 
 // Pins of one object (particles [base, base + count)): hard pins zero the inverse mass and move
@@ -251,16 +282,35 @@ void apply_pins(Model& m, const ObjectDesc& o, const std::string& where, Index b
       if (pin.target && selected.size() != 1)
         throw InputError(pwhere + ".target", "a target point needs exactly one pinned particle (" +
                                                  std::to_string(selected.size()) + " selected); use offset");
+      Index motion = -1;
+      if (!pin.motion.empty()) {
+        PinMotion pm;
+        for (const PinKey& key : pin.motion) {
+          pm.time.push_back(key.time);
+          pm.translate.push_back(key.translate);
+          // Degrees about x, then y, then z: R = Rz Ry Rx.
+          const Vec3 r = key.rotate * (std::numbers::pi / 180);
+          pm.rotate.push_back(Eigen::AngleAxis<Real>(r.z(), Vec3::UnitZ()) * Eigen::AngleAxis<Real>(r.y(), Vec3::UnitY()) *
+                              Eigen::AngleAxis<Real>(r.x(), Vec3::UnitX()));
+        }
+        for (Index i : selected) pm.centroid += pin.target ? *pin.target : Vec3(m.rest_position[i] + pin.offset);
+        pm.centroid /= Real(selected.size());
+        motion = Index(m.motions.size());
+        m.motions.push_back(std::move(pm));
+      }
       for (Index i : selected) {
         const Vec3 target = pin.target ? *pin.target : Vec3(m.rest_position[i] + pin.offset);
         if (pin.compliance == 0) {
           m.inverse_mass[i] = 0;
           m.rest_position[i] = target;
           m.initial_velocity[i].setZero();
+          m.kinematic.push_back(i);  // sorted and completed by prepare_batches
+          m.kinematic_motion.push_back(motion);
         } else {
           m.pins.particle.push_back(i);
           m.pins.target.push_back(target);
           m.pins.compliance.push_back(pin.compliance);
+          m.pins.motion.push_back(motion);
         }
       }
     }
@@ -490,10 +540,41 @@ Model build_model(const SceneDesc& scene) {
   return m;
 }
 
+void mark_changed(Model& model) {
+  static std::atomic<std::uint64_t> next{1};
+  model.revision = next.fetch_add(1);
+}
+
+Vec3 PinMotion::apply(Real t, const Vec3& p0) const {
+  // Before the first key and after the last the pose is held; between keys translation is
+  // linear and rotation spherical-linear (Shoemake 1985).
+  std::size_t k = 0;
+  while (k + 1 < time.size() && t >= time[k + 1]) ++k;
+  Vec3 T = translate[k];
+  Eigen::Quaternion<Real> R = rotate[k];
+  if (k + 1 < time.size() && t > time[k]) {
+    const Real s = (t - time[k]) / (time[k + 1] - time[k]);
+    T = (1 - s) * translate[k] + s * translate[k + 1];
+    R = rotate[k].slerp(s, rotate[k + 1]);
+  }
+  return centroid + T + R * (p0 - centroid);
+}
+
 State initial_state(const Model& model) {
   State s;
   s.position = model.rest_position;
   s.velocity = model.initial_velocity;
+  s.controls.kinematic_target.resize(model.kinematic.size());
+  for (std::size_t k = 0; k < model.kinematic.size(); ++k) {
+    const Index i = model.kinematic[k];
+    const Index m = model.kinematic_motion[k];
+    if (m >= 0) s.position[std::size_t(i)] = model.motions[std::size_t(m)].apply(0, model.rest_position[std::size_t(i)]);
+    s.controls.kinematic_target[k] = s.position[std::size_t(i)];
+  }
+  s.controls.pin_target = model.pins.target;
+  for (std::size_t j = 0; j < model.pins.size(); ++j)
+    if (const Index m = model.pins.motion[j]; m >= 0)
+      s.controls.pin_target[j] = model.motions[std::size_t(m)].apply(0, model.pins.target[j]);
   return s;
 }
 

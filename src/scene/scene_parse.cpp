@@ -242,6 +242,22 @@ PinDesc parse_pin(const json& j, const std::string& file, const std::string& pat
   p.offset = r.vec3("offset", Vec3::Zero());
   if (r.has("target")) p.target = r.vec3("target", Vec3::Zero());
   if (p.target && p.offset != Vec3::Zero()) r.fail("target", "give either target or offset, not both");
+  if (r.has("motion")) {
+    const json& v = r.at("motion");
+    if (!v.is_array() || v.empty())
+      r.fail("motion", std::string("expected a non-empty array of keys {time, translate, rotate}, got ") + type_name(v));
+    for (std::size_t k = 0; k < v.size(); ++k) {
+      ObjectReader key(v[k], file, r.child_path("motion") + "[" + std::to_string(k) + "]");
+      PinKey pk;
+      pk.time = key.number("time");
+      pk.translate = key.vec3("translate", Vec3::Zero());
+      pk.rotate = key.vec3("rotate", Vec3::Zero());
+      if (!p.motion.empty() && !(pk.time > p.motion.back().time))
+        key.fail("time", "must be greater than the previous key's time (" + std::to_string(p.motion.back().time) + " s)");
+      key.finish("a motion key");
+      p.motion.push_back(pk);
+    }
+  }
   r.finish("a pin");
   return p;
 }

@@ -33,7 +33,7 @@ bool HardConstraints::any(const Model& model) {
   return has_zero(model.distance.compliance) || has_zero(model.bending.compliance) || has_zero(model.volume.compliance);
 }
 
-HardConstraints::HardConstraints(const Model& model, const IncrementalPotential& potential) : model_(model) {
+HardConstraints::HardConstraints(const Model& model, const IncrementalPotential& potential) : model_(&model) {
   dof_.resize(model.particle_count());
   for (std::size_t i = 0; i < dof_.size(); ++i) dof_[i] = potential.dof(Index(i));
   auto add = [&](Kind kind, std::size_t j, int arity, const Index* p, Real scale) {
@@ -65,15 +65,15 @@ void HardConstraints::evaluate(const std::vector<Vec3>& x, Eigen::VectorXd& c, b
     auto& g = grad_[j];
     switch (r.kind) {
       case Kind::distance:
-        c[Eigen::Index(j)] = Distance::value(x[p[0]], x[p[1]], model_.distance.rest_length[std::size_t(r.element)]);
+        c[Eigen::Index(j)] = Distance::value(x[p[0]], x[p[1]], model_->distance.rest_length[std::size_t(r.element)]);
         if (gradients) Distance::gradient(x[p[0]], x[p[1]], g[0], g[1]);
         break;
       case Kind::bending:
-        c[Eigen::Index(j)] = Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], model_.bending.rest_angle[std::size_t(r.element)]);
+        c[Eigen::Index(j)] = Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], model_->bending.rest_angle[std::size_t(r.element)]);
         if (gradients) Bending::gradient(x[p[0]], x[p[1]], x[p[2]], x[p[3]], g[0], g[1], g[2], g[3]);
         break;
       case Kind::volume: {
-        const Mat3& B = model_.volume.rest_inverse[std::size_t(r.element)];
+        const Mat3& B = model_->volume.rest_inverse[std::size_t(r.element)];
         const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, B);
         c[Eigen::Index(j)] = elements::VolumeConstraint::value(F);
         if (gradients) {
@@ -156,7 +156,7 @@ void HardConstraints::add_curvature(const std::vector<Vec3>& x, const Eigen::Vec
       case Kind::bending:
         break;  // curvature dropped (see the header): no entries
       case Kind::volume: {
-        const Mat3& B = model_.volume.rest_inverse[std::size_t(row.element)];
+        const Mat3& B = model_->volume.rest_inverse[std::size_t(row.element)];
         const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, B);
         const auto b = elements::shape_gradients(B);
         elements::Mat12 K;
@@ -172,7 +172,7 @@ void HardConstraints::add_curvature(const std::vector<Vec3>& x, const Eigen::Vec
 }
 
 Real HardConstraints::schur_diagonal(Eigen::Index j) const {
-  const auto& inverse_mass = model_.inverse_mass;
+  const auto& inverse_mass = model_->inverse_mass;
   const Row& r = rows_[std::size_t(j)];
   Real s = 0;
   for (int k = 0; k < r.arity; ++k) s += inverse_mass[r.particle[k]] * grad_[std::size_t(j)][k].squaredNorm();

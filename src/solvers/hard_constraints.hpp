@@ -61,7 +61,7 @@ class HardConstraints {
   static bool any(const Model& model);
 
  private:
-  const Model& model_;
+  const Model* model_;  // the model it was built for (the solver rebuilds it in prepare)
   std::vector<Index> dof_;  // (particles) first DOF, -1 pinned
   std::vector<Row> rows_;
   std::vector<std::array<Vec3, 4>> grad_;  // (rows) per-particle gradients; pinned slots too

@@ -195,6 +195,12 @@ scene "$(ok_scene "$R, \"pin\": {\"indices\": [-1]}")"
 expect_bad "pin index negative" scene.json "objects[0].pin.indices[0]" -- run s/scene.json --frames 2
 scene "$(ok_scene "$R, \"pin\": {\"box_min\": [5, 5, 5], \"box_max\": [6, 6, 6]}")"
 expect_bad "pin box selecting nothing" scene.json "objects[0].pin" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R, \"pin\": {\"indices\": [0], \"motion\": [{\"time\": 1}, {\"time\": 1}]}")"
+expect_bad "pin motion times not increasing" scene.json "objects[0].pin.motion[1].time" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R, \"pin\": {\"indices\": [0], \"motion\": []}")"
+expect_bad "pin motion empty" scene.json "objects[0].pin.motion" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R, \"pin\": {\"indices\": [0], \"motion\": [{\"time\": 0, \"spin\": 1}]}")"
+expect_bad "unknown key in a motion key" scene.json "objects[0].pin.motion[0].spin" -- run s/scene.json --frames 2
 scene "{\"objects\": [{\"type\": \"rope\", \"name\": \"a\"}, {\"type\": \"rope\", \"name\": \"a\"}]}"
 expect_bad "duplicate object name" scene.json "objects[1].name" -- run s/scene.json --frames 2
 

@@ -23,8 +23,15 @@ std::string unsupported(const Model& model) {
 }  // namespace
 
 FastProjectionSolver::FastProjectionSolver(const SolverDesc& desc, const Model& model)
-    : tolerance_(desc.tolerance), max_iterations_(desc.iterations), model_(model), potential_(model),
-      constraints_(model, potential_) {
+    : tolerance_(desc.tolerance), max_iterations_(desc.iterations), potential_(model), constraints_(model, potential_) {
+  prepare(model);
+}
+
+void FastProjectionSolver::prepare(const Model& model) {
+  potential_ = IncrementalPotential(model);
+  constraints_ = HardConstraints(model, potential_);
+  pattern_analyzed_ = false;
+  contributions_.clear();
   const std::string what = unsupported(model);
   if (!what.empty())
     throw InputError("solver.name", "fast-projection takes hard constraints only (Goldenthal et al. 2007); this scene has " +
@@ -58,8 +65,8 @@ FastProjectionSolver::FastProjectionSolver(const SolverDesc& desc, const Model& 
   for (Eigen::Index j = 0; j < m; ++j) diagonal_[std::size_t(j)] = index_of(Index(j), Index(j));
   c_.resize(m);
   dl_.resize(m);
-  x_start_.resize(model.particle_count());
   history_.reserve(std::size_t(std::max(1, max_iterations_)) + 1);
+  prepared(model);
 }
 
 void FastProjectionSolver::assemble() {
@@ -74,62 +81,50 @@ void FastProjectionSolver::assemble() {
   for (Index d : diagonal_) v[d] = v[d] > 0 ? v[d] * (1 + shift) : Real(1);
 }
 
-StepReport FastProjectionSolver::step(const Model& model, State& state, const StepOptions& options) {
-  (void)model;
-  const int substeps = std::max(1, options.substeps);
-  const Real h = options.dt / substeps;
+void FastProjectionSolver::solve(const Model& model, const StepData& data, State& state, StepReport& report) {
   auto& x = state.position;
-  auto& v = state.velocity;
-  StepReport report;
   const Eigen::Index m = constraints_.size();
-  for (int s = 0; s < substeps; ++s) {
-    potential_.set_step(state, h);
-    for (std::size_t i = 0; i < x.size(); ++i) x_start_[i] = x[i];
-    const auto& y = potential_.inertial_target();
-    for (std::size_t i = 0; i < x.size(); ++i) x[i] = y[i];  // pinned: y = x_n
-    history_.clear();
-    int it = 0;
-    constraints_.evaluate(x, c_, true);
-    Real relative = constraints_.max_scaled(c_);
-    history_.push_back(relative);
-    for (; it < max_iterations_ && relative > tolerance_ && m > 0; ++it) {
-      assemble();
-      if (!pattern_analyzed_) {
-        ldlt_.analyzePattern(A_);
-        pattern_analyzed_ = true;
-      }
-      ldlt_.factorize(A_);
-      if (ldlt_.info() != Eigen::Success) break;
-      dl_ = ldlt_.solve(c_);
-      if (!dl_.allFinite()) break;
-      // x -= W J^T dl (Goldenthal et al. 2007, Algorithm 1, line 5).
-      for (Eigen::Index j = 0; j < m; ++j) {
-        const auto& r = constraints_.row(j);
-        for (int k = 0; k < r.arity; ++k) {
-          const Index p = r.particle[k];
-          x[p] -= (model_.inverse_mass[p] * dl_[j]) * constraints_.gradient(j, k);
-        }
-      }
-      constraints_.evaluate(x, c_, true);
-      relative = constraints_.max_scaled(c_);
-      history_.push_back(relative);
+  for (std::size_t i = 0; i < x.size(); ++i) x[i] = data.inertial_target[i];  // kinematic: y = their target
+  history_.clear();
+  int it = 0;
+  constraints_.evaluate(x, c_, true);
+  Real relative = constraints_.max_scaled(c_);
+  history_.push_back(relative);
+  for (; it < max_iterations_ && relative > tolerance_ && m > 0; ++it) {
+    assemble();
+    if (!pattern_analyzed_) {
+      ldlt_.analyzePattern(A_);
+      pattern_analyzed_ = true;
     }
-    for (std::size_t i = 0; i < x.size(); ++i)
-      v[i] = model_.inverse_mass[i] > 0 ? Vec3((x[i] - x_start_[i]) / h) : Vec3::Zero();
-    state.time += h;
-    last_iterations_ = it;
-    last_relative_ = relative;
-    last_violation_ = m > 0 ? c_.lpNorm<Eigen::Infinity>() : 0;
-    report.iterations = it;
-    report.primal_residual = last_relative_;
-    report.constraint_residual = last_violation_;
+    ldlt_.factorize(A_);
+    if (ldlt_.info() != Eigen::Success) break;
+    dl_ = ldlt_.solve(c_);
+    if (!dl_.allFinite()) break;
+    // x -= W J^T dl (Goldenthal et al. 2007, Algorithm 1, line 5).
+    for (Eigen::Index j = 0; j < m; ++j) {
+      const auto& r = constraints_.row(j);
+      for (int k = 0; k < r.arity; ++k) {
+        const Index p = r.particle[k];
+        x[p] -= (model.inverse_mass[p] * dl_[j]) * constraints_.gradient(j, k);
+      }
+    }
+    constraints_.evaluate(x, c_, true);
+    relative = constraints_.max_scaled(c_);
+    history_.push_back(relative);
   }
-  return report;
+  if (it >= max_iterations_ && relative > tolerance_) report.warnings |= warning_not_converged;
+  last_iterations_ = it;
+  last_relative_ = relative;
+  last_violation_ = m > 0 ? c_.lpNorm<Eigen::Infinity>() : 0;
+  report.iterations = it;
+  report.primal_residual = last_relative_;
+  report.constraint_residual = last_violation_;
 }
 
-void FastProjectionSolver::residuals(const Model& model, const State& state, StepReport& report) {
+void FastProjectionSolver::residuals(const Model& model, const State& state, const StepData& data, StepReport& report) {
   (void)model;
   (void)state;
+  (void)data;
   report.primal_residual = last_relative_;
   report.constraint_residual = last_violation_;
 }

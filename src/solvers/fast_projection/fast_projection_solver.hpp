@@ -29,8 +29,10 @@ class FastProjectionSolver final : public Solver {
   FastProjectionSolver(const SolverDesc& desc, const Model& model);
   std::string name() const override { return "fast-projection"; }
   std::string residual_name() const override { return "max_relative_C"; }
-  StepReport step(const Model& model, State& state, const StepOptions& options) override;
-  void residuals(const Model& model, const State& state, StepReport& report) override;
+  void prepare(const Model& model) override;
+  void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
+  void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  using Solver::residuals;
   /// max_j |C_j| / scale_j after each iteration of the last substep (index 0: at x = y).
   const std::vector<Real>& violation_history() const { return history_; }
 
@@ -46,7 +48,6 @@ class FastProjectionSolver final : public Solver {
 
   Real tolerance_;
   int max_iterations_;
-  const Model& model_;
   IncrementalPotential potential_;
   HardConstraints constraints_;
   std::vector<Contribution> contributions_;
@@ -55,7 +56,6 @@ class FastProjectionSolver final : public Solver {
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<Real>> ldlt_;
   bool pattern_analyzed_ = false;
   Eigen::VectorXd c_, dl_;
-  std::vector<Vec3> x_start_;
   std::vector<Real> history_;
   int last_iterations_ = 0;
   Real last_relative_ = 0, last_violation_ = 0;

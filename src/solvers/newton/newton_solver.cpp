@@ -10,13 +10,19 @@ namespace taut {
 
 NewtonSolver::NewtonSolver(const SolverDesc& desc, const Model& model)
     : tolerance_(desc.tolerance), max_iterations_(desc.iterations), potential_(model), constraints_(model, potential_) {
+  prepare(model);
+}
+
+void NewtonSolver::prepare(const Model& model) {
+  potential_ = IncrementalPotential(model);
+  constraints_ = HardConstraints(model, potential_);
+  pattern_analyzed_ = false;
   // Hard constraints are equality constraints of the SQP below; contacts would be inequalities.
   if (!model.colliders.empty())
     throw InputError("solver.name",
                      "newton does not take colliders (contacts are inequality constraints; it solves energies and "
                      "hard equality constraints): remove the colliders or use pbd/xpbd");
   const Eigen::Index n = potential_.dofs(), m = constraints_.size();
-  x_start_.resize(model.particle_count());
   trial_.resize(model.particle_count());
   soc_.resize(model.particle_count());
   g_.resize(n);
@@ -31,6 +37,7 @@ NewtonSolver::NewtonSolver(const SolverDesc& desc, const Model& model)
   residual_.resize(n + m);
   correction_.resize(n + m);
   regularisation_.resize(m);
+  prepared(model);
 }
 
 void NewtonSolver::trial_point(const std::vector<Vec3>& x, Real step, std::vector<Vec3>& out) const {
@@ -183,35 +190,24 @@ int NewtonSolver::minimise_constrained(std::vector<Vec3>& x) {
   return it;
 }
 
-StepReport NewtonSolver::step(const Model& model, State& state, const StepOptions& options) {
-  const int substeps = std::max(1, options.substeps);
-  const Real h = options.dt / substeps;
+void NewtonSolver::solve(const Model& model, const StepData& data, State& state, StepReport& report) {
+  // Start from x_n, not y: for large steps y is far outside the elastic basin, and
+  // |grad G(x_n)| (the net force at the start) sets the tolerance's scale.
+  potential_.set_step(model, data);
   auto& x = state.position;
-  auto& v = state.velocity;
-  StepReport report;
-  for (int s = 0; s < substeps; ++s) {
-    // Start from x_n, not y: for large steps y is far outside the elastic basin, and
-    // |grad G(x_n)| (the net force at the start) sets the tolerance's scale.
-    potential_.set_step(state, h);
-    for (std::size_t i = 0; i < x.size(); ++i) x_start_[i] = x[i];
-    const int it = constraints_.empty() ? minimise(x) : minimise_constrained(x);
-    last_iterations_ = it;
-    for (std::size_t i = 0; i < x.size(); ++i) {
-      v[i] = potential_.dof(Index(i)) < 0 ? Vec3::Zero() : Vec3((x[i] - x_start_[i]) / h);
-    }
-    state.time += h;
-    report.iterations = it;
-    report.primal_residual = last_gradient_;
-    // Unconstrained: |grad G| relative to the start; constrained: max |C| (constraint units).
-    report.constraint_residual = constraints_.empty() ? last_gradient_ / start_gradient_ : last_violation_;
-  }
-  (void)model;
-  return report;
+  const int it = constraints_.empty() ? minimise(x) : minimise_constrained(x);
+  last_iterations_ = it;
+  if (it >= max_iterations_ && last_gradient_ > tolerance_ * start_gradient_) report.warnings |= warning_not_converged;
+  report.iterations = it;
+  report.primal_residual = last_gradient_;
+  // Unconstrained: |grad G| relative to the start; constrained: max |C| (constraint units).
+  report.constraint_residual = constraints_.empty() ? last_gradient_ / start_gradient_ : last_violation_;
 }
 
-void NewtonSolver::residuals(const Model& model, const State& state, StepReport& report) {
+void NewtonSolver::residuals(const Model& model, const State& state, const StepData& data, StepReport& report) {
   (void)model;
   (void)state;
+  (void)data;
   report.primal_residual = last_gradient_;
   report.constraint_residual = constraints_.empty() ? report.constraint_residual : last_violation_;
 }

@@ -36,8 +36,10 @@ class NewtonSolver final : public Solver {
   NewtonSolver(const SolverDesc& desc, const Model& model);
   std::string name() const override { return "newton"; }
   std::string residual_name() const override { return constraints_.empty() ? "grad_G" : "grad_L"; }
-  StepReport step(const Model& model, State& state, const StepOptions& options) override;
-  void residuals(const Model& model, const State& state, StepReport& report) override;
+  void prepare(const Model& model) override;
+  void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
+  void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  using Solver::residuals;
   int last_newton_iterations() const { return last_iterations_; }
   /// Multipliers of the hard constraints after the last substep (N for distance rows).
   const Eigen::VectorXd& multipliers() const { return lambda_; }
@@ -53,7 +55,7 @@ class NewtonSolver final : public Solver {
   int max_iterations_;
   IncrementalPotential potential_;
   HardConstraints constraints_;
-  std::vector<Vec3> x_start_, trial_, soc_;
+  std::vector<Vec3> trial_, soc_;
   std::vector<Eigen::Triplet<Real>> triplets_;
   Eigen::SparseMatrix<Real> H_;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<Real>> ldlt_;

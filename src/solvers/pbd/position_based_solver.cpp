@@ -1,7 +1,8 @@
-// The position-based step (METHODS.md sections 3-4), per substep of size h:
-//   predict   v <- exp(-c h) v;  y = x + h v + h^2 g;  x <- y
-//   iterate   project distance, bending and pin batches colour by colour, then contacts
-//   update    v = (x - x_start) / h
+// The position-based solve (METHODS.md sections 3-4) of one substep of the step pipeline
+// (include/taut/solver.hpp), which has predicted y and found the contacts:
+//   start     x <- y, lambda <- 0
+//   iterate   project distance, bending and pin batches colour by colour, then the contacts
+// (the pipeline then sets v = (x - x_n) / h).
 // Constraints are stored colour by colour (model/coloring.hpp). A sweep takes each colour in
 // blocks of `lanes` constraints: gather the particles' rows (the solver's copy of x with the
 // inverse masses), run the kernel across the lanes (vectorised), store the corrected rows.
@@ -141,6 +142,7 @@ struct Sweep {
   const Real* w;       // inverse masses (the model's; the rows carry a copy)
   Real inv_h2;         // 1/h^2 for XPBD, 0 for PBD (alpha~ = 0)
   bool xpbd;
+  const Vec3* pin_target;  // (pins) this substep's compliant pin targets
 };
 
 // out[idx] += d: Gauss-Seidel adds to the rows (p, w) it gathered (no second load), Jacobi to
@@ -219,7 +221,7 @@ void pin_block(const PinBatch& pins, Index begin, Index end, const Real* scale, 
     const Index i = pins.particle[j];
     Vec3 dx;
     // PBD has no compliance: it treats a compliant pin as hard (alpha~ = 0).
-    const Vec3 dl = Pin::project(at(s.x, i), s.w[i], pins.target[j], pins.compliance[j] * s.inv_h2,
+    const Vec3 dl = Pin::project(at(s.x, i), s.w[i], s.pin_target[j], pins.compliance[j] * s.inv_h2,
                                  s.xpbd ? lambda[j] : Vec3::Zero(), dx);
     if (s.xpbd) lambda[j] += scale[j] * dl;
     at(s.out, i) += scale[j] * dx;
@@ -327,24 +329,29 @@ IterationScheme parse_scheme(const std::string& name) {
 PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDesc& desc, const Model& model)
     : kind_(kind), scheme_(parse_scheme(desc.scheme)), relaxation_(desc.relaxation),
       primal_correction_(desc.primal_correction && kind == PositionBasedKind::xpbd), desc_(desc) {
-  if (kind == PositionBasedKind::pbd)
+  prepare(model);
+}
+
+void PositionBasedSolver::prepare(const Model& model) {
+  if (kind_ == PositionBasedKind::pbd)
     for (const auto& t : model.tets)
       if (t.material == SolidMaterial::neo_hookean)
         throw InputError("solver.name", "pbd projects constraints as hard, and neo-Hookean's pair cannot both hold "
                                         "(|F| = 0 and det F = gamma); use xpbd, or a stvk/corotated material");
   const std::size_t n = model.particle_count();
-  x_start_.resize(n);
-  y_.resize(n);
   contact_dx_.resize(n);
   accumulated_dx_.resize(n);
   rows_.resize(row * n);
   accumulated_rows_.assign(row * n, Real(0));
+  scales_for_iterations_ = -1;
   lambda_distance_.resize(model.distance.size());
   lambda_bending_.resize(model.bending.size());
   lambda_pin_.resize(model.pins.size());
   scale_distance_.resize(model.distance.size());
   scale_bending_.resize(model.bending.size());
   scale_pin_.resize(model.pins.size());
+  lambda_tets_.clear();
+  scale_tets_.clear();
   for (const auto& t : model.tets) {
     lambda_tets_.emplace_back(t.size() * std::size_t(elements::tet_lambda_stride(tet_material(t.material))));
     scale_tets_.emplace_back(t.size());
@@ -353,7 +360,7 @@ PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDes
   scale_volume_.resize(model.volume.size());
   lambda_membrane_.resize(3 * model.membranes.size());
   scale_membrane_.resize(model.membranes.size());
-  if (desc.chebyshev) {
+  if (desc_.chebyshev) {
     for (int k = 0; k < 2; ++k) {
       cheb_x_[k].resize(n);
       cheb_pin_[k].resize(model.pins.size());
@@ -363,8 +370,14 @@ PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDes
       cheb_membrane_[k].resize(lambda_membrane_.size());
       cheb_tets_[k] = lambda_tets_;
     }
-    cheb_rho_ = desc.chebyshev_auto ? 0 : desc.chebyshev_rho;
+    cheb_rho_ = desc_.chebyshev_auto ? 0 : desc_.chebyshev_rho;
   }
+  // Threads pay a barrier per colour: below ~4k constraints per thread they cost more than
+  // they save, so small models run on fewer threads (results do not depend on the count).
+  work_ = model.distance.size() + model.bending.size() + model.particle_count() + 4 * model.membranes.size() +
+          model.pins.size() + 8 * model.volume.size();
+  for (const auto& t : model.tets) work_ += 8 * t.size();
+  prepared(model);
 }
 
 std::string PositionBasedSolver::name() const { return kind_ == PositionBasedKind::pbd ? "pbd" : "xpbd"; }
@@ -413,21 +426,10 @@ void PositionBasedSolver::update_scales(const Model& model, int iterations) {
     scale_membrane_[j] = factor(model.membranes.pbd_stiffness[j], model.membranes.particles[j].data(), 3);
 }
 
-void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
-  const Real decay = std::exp(-model.damping * h);
-  auto& x = state.position;
-  auto& v = state.velocity;
-  for (std::size_t i = 0; i < x.size(); ++i) {
-    x_start_[i] = x[i];
-    if (model.inverse_mass[i] == 0) {
-      v[i].setZero();
-      y_[i] = x[i];
-      continue;
-    }
-    v[i] *= decay;
-    y_[i] = x[i] + h * v[i] + (h * h) * model.gravity;
-    x[i] = y_[i];
-  }
+// The iteration starts from the prediction, every multiplier from 0.
+void PositionBasedSolver::start(const Model& model, const StepData& data, std::vector<Vec3>& x) {
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (model.inverse_mass[i] != 0) x[i] = data.inertial_target[i];
   std::fill(contact_dx_.begin(), contact_dx_.end(), Vec3::Zero());
   std::fill(lambda_distance_.begin(), lambda_distance_.end(), Real(0));
   std::fill(lambda_bending_.begin(), lambda_bending_.end(), Real(0));
@@ -435,12 +437,8 @@ void PositionBasedSolver::predict(const Model& model, State& state, Real h) {
   for (auto& l : lambda_tets_) std::fill(l.begin(), l.end(), Real(0));
   std::fill(lambda_volume_.begin(), lambda_volume_.end(), Real(0));
   std::fill(lambda_membrane_.begin(), lambda_membrane_.end(), Real(0));
-  // Note: the neo-Hookean pair is not zero at rest (C_D = sqrt(3), C_H = 1 - gamma); from
-  // lambda = 0 it needs iterations to build the balancing multipliers, and plain XPBD diverges
-  // once (c h / dx)^2 exceeds ~1 (c = sqrt(mu / rho), the shear wave speed): use substeps.
-  // (Starting from the rest-balanced multipliers biases deformed equilibria by a force of the
-  // elastic force's order; adding their displacement is unstable in the same regime. Measured,
-  // docs/solvers.md.)
+  // The neo-Hookean pair is not zero at rest (C_D = sqrt(3), C_H = 1 - gamma): from lambda = 0 it
+  // needs iterations to build the balancing multipliers (docs/solvers.md).
 }
 
 void PositionBasedSolver::load_rows(const Model& model, const std::vector<Vec3>& x) {
@@ -454,13 +452,13 @@ void PositionBasedSolver::store_rows(std::vector<Vec3>& x) const {
   for (std::size_t i = 0; i < x.size(); ++i) x[i] = at(rows_.data(), Index(i));
 }
 
-void PositionBasedSolver::iterate(const Model& model, std::vector<Vec3>& x, Real h, int threads) {
+void PositionBasedSolver::iterate(const Model& model, const StepData& data, std::vector<Vec3>& x, int threads) {
   load_rows(model, x);
-  iterate_rows(model, h, threads);
+  iterate_rows(model, data, threads);
   store_rows(x);
 }
 
-void PositionBasedSolver::iterate_rows(const Model& model, Real h, int threads) {
+void PositionBasedSolver::iterate_rows(const Model& model, const StepData& data, int threads) {
   const bool serial = scheme_ == IterationScheme::gauss_seidel || scheme_ == IterationScheme::symmetric_gauss_seidel;
   const bool symmetric = scheme_ == IterationScheme::symmetric_gauss_seidel ||
                          scheme_ == IterationScheme::colored_symmetric_gauss_seidel;
@@ -468,24 +466,26 @@ void PositionBasedSolver::iterate_rows(const Model& model, Real h, int threads) 
   if (threads > 1) {
 #pragma omp parallel num_threads(threads)
     {
-      sweep<true>(model, h, false);
-      if (symmetric) sweep<true>(model, h, true);
+      sweep<true>(model, data, false);
+      if (symmetric) sweep<true>(model, data, true);
     }
   } else {
-    sweep<false>(model, h, false);
-    if (symmetric) sweep<false>(model, h, true);
+    sweep<false>(model, data, false);
+    if (symmetric) sweep<false>(model, data, true);
   }
 }
 
 // One sweep over every batch; backward visits batches and colours in reverse (the second half
 // of a symmetric Gauss-Seidel iteration).
 template <bool Parallel>
-void PositionBasedSolver::sweep(const Model& model, Real h, bool backward) {
+void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool backward) {
+  const Real h = data.h;
   const bool xpbd = kind_ == PositionBasedKind::xpbd;
   const bool jacobi = scheme_ == IterationScheme::jacobi;
   Real* x = rows_.data();
   Real* acc = accumulated_rows_.data();
-  const Sweep s{x, jacobi ? acc : x, model.inverse_mass.data(), xpbd ? 1 / (h * h) : Real(0), xpbd};
+  const Sweep s{x, jacobi ? acc : x, model.inverse_mass.data(), xpbd ? 1 / (h * h) : Real(0), xpbd,
+                data.pin_target.data()};
   const Index n = Index(model.particle_count());
   if (jacobi) for_each_index<Parallel>(n, [&](Index i) { at(acc, i).setZero(); });
   auto distance = [&] {
@@ -542,12 +542,18 @@ void PositionBasedSolver::sweep(const Model& model, Real h, bool backward) {
     distance();
   }
   if (jacobi) for_each_index<Parallel>(n, [&](Index i) { at(x, i) += at(acc, i); });
-  // Contacts touch one particle each: every scheme visits them alike, in parallel.
-  if (!model.colliders.empty())
-    for_each_index<Parallel>(n, [&](Index i) {
-      if (model.inverse_mass[i] == 0) return;
+  // Contacts (the collide stage's list, sorted by particle) touch one particle each: every
+  // scheme visits them alike, one particle's run of contacts per task, in parallel.
+  const std::vector<Contact>& contacts = data.contacts;
+  const Index nc = Index(contacts.size());
+  if (nc > 0)
+    for_each_index<Parallel>(nc, [&](Index k) {
+      const Index i = contacts[std::size_t(k)].particle;
+      if (k > 0 && contacts[std::size_t(k) - 1].particle == i) return;  // not the first of its run
       Vec3 p = at(x, i);
-      for (const Collider& c : model.colliders) contact_dx_[i] += collision::project_contact(c, p, x_start_[i]);
+      for (Index q = k; q < nc && contacts[std::size_t(q)].particle == i; ++q)
+        contact_dx_[std::size_t(i)] += collision::project_contact(model.colliders[contacts[std::size_t(q)].collider], p,
+                                                                  data.start_position[std::size_t(i)]);
       at(x, i) = p;
     });
 }
@@ -596,13 +602,14 @@ void PositionBasedSolver::chebyshev(const Model& model, std::vector<Vec3>& x, in
 // rho = (|dq_K| / |dq_(K-m)|)^(1/m) over the last m updates (|.| mass-weighted), times 0.95
 // because overestimating rho makes the acceleration diverge (Wang 2015, sec. 4.2). The state
 // is restored afterwards, so the step itself is unchanged apart from the acceleration.
-void PositionBasedSolver::estimate_spectral_radius(const Model& model, std::vector<Vec3>& x, Real h, int threads) {
+void PositionBasedSolver::estimate_spectral_radius(const Model& model, const StepData& data, std::vector<Vec3>& x,
+                                                   int threads) {
   constexpr int probe = 24, window = 8;
   const std::vector<Vec3> x0 = x, contact0 = contact_dx_;
   std::vector<Vec3> previous = x;
   std::vector<Real> update(probe);
   for (int k = 0; k < probe; ++k) {
-    iterate(model, x, h, threads);
+    iterate(model, data, x, threads);
     Real u = 0;
     for (std::size_t i = 0; i < x.size(); ++i) u += model.mass[i] * (x[i] - previous[i]).squaredNorm();
     update[k] = std::sqrt(u);
@@ -611,7 +618,6 @@ void PositionBasedSolver::estimate_spectral_radius(const Model& model, std::vect
   const Real ratio = update[probe - 1 - window] > 0
                          ? std::pow(update[probe - 1] / update[probe - 1 - window], Real(1) / window) : 0;
   cheb_rho_ = std::clamp(Real(0.95) * ratio, Real(0), Real(0.99));
-  cheb_estimated_ = true;
   x = x0;
   contact_dx_ = contact0;
   std::fill(lambda_distance_.begin(), lambda_distance_.end(), Real(0));
@@ -666,7 +672,7 @@ void PositionBasedSolver::add_solid_forces(const Model& model, const std::vector
 // x <- y + M^-1 grad C(x)^T lambda + (contact displacement): removes the primal residual that
 // plain XPBD assumes zero (Macklin et al. 2016, eq. 15 with g kept), so the fixed point is the
 // exact minimiser of G.
-void PositionBasedSolver::restore_primal(const Model& model, std::vector<Vec3>& x) {
+void PositionBasedSolver::restore_primal(const Model& model, const StepData& data, std::vector<Vec3>& x) {
   const auto& w = model.inverse_mass;
   std::fill(accumulated_dx_.begin(), accumulated_dx_.end(), Vec3::Zero());
   auto& f = accumulated_dx_;  // grad C^T lambda per particle
@@ -687,14 +693,14 @@ void PositionBasedSolver::restore_primal(const Model& model, std::vector<Vec3>& 
   }
   for (std::size_t j = 0; j < model.pins.size(); ++j) f[model.pins.particle[j]] += lambda_pin_[j];
   Real unused = 0;
-  add_solid_forces(model, x, 1 / (last_h_ * last_h_), f, unused);
+  add_solid_forces(model, x, 1 / (data.h * data.h), f, unused);
   for (std::size_t i = 0; i < x.size(); ++i)
-    if (w[i] > 0) x[i] = y_[i] + w[i] * f[i] + contact_dx_[i];
+    if (w[i] > 0) x[i] = data.inertial_target[i] + w[i] * f[i] + contact_dx_[i];
 }
 
-void PositionBasedSolver::residuals(const Model& model, const State& state, StepReport& report) {
+void PositionBasedSolver::residuals(const Model& model, const State& state, const StepData& data, StepReport& report) {
   const auto& x = state.position;
-  const Real h = last_h_;
+  const Real h = data.h;
   if (h <= 0) return;  // no step yet
   const auto& w = model.inverse_mass;
   const bool xpbd = kind_ == PositionBasedKind::xpbd;
@@ -716,7 +722,7 @@ void PositionBasedSolver::residuals(const Model& model, const State& state, Step
     r2 += r * r;
   }
   for (std::size_t j = 0; j < model.pins.size(); ++j) {
-    const Vec3 r = Pin::value(x[model.pins.particle[j]], model.pins.target[j]) +
+    const Vec3 r = Pin::value(x[model.pins.particle[j]], data.pin_target[j]) +
                    (xpbd ? Vec3(model.pins.compliance[j] * inv_h2 * lambda_pin_[j]) : Vec3::Zero());
     r2 += r.squaredNorm();
   }
@@ -748,53 +754,46 @@ void PositionBasedSolver::residuals(const Model& model, const State& state, Step
   Real g2 = 0;
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (w[i] == 0) continue;
-    g2 += (g[i] + model.mass[i] * (x[i] - y_[i] - contact_dx_[i])).squaredNorm();
+    g2 += (g[i] + model.mass[i] * (x[i] - data.inertial_target[i] - contact_dx_[i])).squaredNorm();
   }
   report.primal_residual = std::sqrt(g2);
 }
 
-StepReport PositionBasedSolver::step(const Model& model, State& state, const StepOptions& options) {
-  const int substeps = std::max(1, options.substeps);
-  const int iterations = std::max(1, options.iterations);
-  // Threads pay a barrier per colour: below ~4k constraints per thread they cost more than
-  // they save, so small models run on fewer threads (results do not depend on the count).
-  std::size_t work = model.distance.size() + model.bending.size() + model.particle_count() + 4 * model.membranes.size();
-  for (const auto& t : model.tets) work += 8 * t.size();
-  const int wanted = options.threads > 0 ? options.threads : omp_get_max_threads();
-  const int threads = std::max(1, std::min<int>(wanted, int(work / 4096)));
-  const Real h = options.dt / substeps;
+void PositionBasedSolver::solve(const Model& model, const StepData& data, State& state, StepReport& report) {
+  const int iterations = data.iterations;
+  const int threads = std::max(1, std::min<int>(data.threads, int(work_ / 4096)));
   update_scales(model, iterations);
-  last_h_ = h;
-  StepReport report;
   auto& x = state.position;
-  for (int s = 0; s < substeps; ++s) {
-    predict(model, state, h);
-    if (desc_.chebyshev) {
-      if (desc_.chebyshev_auto && !cheb_estimated_) estimate_spectral_radius(model, x, h, threads);
-      chebyshev(model, x, 0);  // q_0 = the prediction
-    }
-    // The iterations run on rows_; the steps between them that work on x (primal correction,
-    // Chebyshev extrapolation) see it written back first.
-    load_rows(model, x);
-    for (int k = 0; k < iterations; ++k) {
-      if (primal_correction_ && k > 0) {
-        store_rows(x);
-        restore_primal(model, x);
-        load_rows(model, x);
+  start(model, data, x);
+  if (desc_.chebyshev) {
+    if (desc_.chebyshev_auto) {
+      // Estimated once, at the first substep of a run, and carried in the state.
+      if (!state.memory.spectral_radius) {
+        estimate_spectral_radius(model, data, x, threads);
+        state.memory.spectral_radius = cheb_rho_;
       }
-      iterate_rows(model, h, threads);
-      if (desc_.chebyshev) {
-        store_rows(x);
-        chebyshev(model, x, k + 1);
-        load_rows(model, x);
-      }
+      cheb_rho_ = *state.memory.spectral_radius;
     }
-    store_rows(x);
-    for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - x_start_[i]) / h;
-    state.time += h;
+    chebyshev(model, x, 0);  // q_0 = the prediction
   }
+  // The iterations run on rows_; the steps between them that work on x (primal correction,
+  // Chebyshev extrapolation) see it written back first.
+  load_rows(model, x);
+  for (int k = 0; k < iterations; ++k) {
+    if (primal_correction_ && k > 0) {
+      store_rows(x);
+      restore_primal(model, data, x);
+      load_rows(model, x);
+    }
+    iterate_rows(model, data, threads);
+    if (desc_.chebyshev) {
+      store_rows(x);
+      chebyshev(model, x, k + 1);
+      load_rows(model, x);
+    }
+  }
+  store_rows(x);
   report.iterations = iterations;
-  return report;
 }
 
 }  // namespace taut

@@ -37,31 +37,32 @@ class PositionBasedSolver final : public Solver {
   PositionBasedSolver(PositionBasedKind kind, const SolverDesc& desc, const Model& model);
   std::string name() const override;
   std::string residual_name() const override;
-  StepReport step(const Model& model, State& state, const StepOptions& options) override;
-  void residuals(const Model& model, const State& state, StepReport& report) override;
+  void prepare(const Model& model) override;
+  void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
+  void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  using Solver::residuals;
 
-  /// One iteration of the configured scheme over every constraint, after a step has set up the
-  /// substep (used by benchmarks to time iterations alone).
-  void iterate(const Model& model, std::vector<Vec3>& x, Real h, int threads);
+  /// One iteration of the configured scheme over every constraint of the substep `data` (after
+  /// a step set it up: benchmarks time iterations alone).
+  void iterate(const Model& model, const StepData& data, std::vector<Vec3>& x, int threads);
 
   /// The same in parts: the sweeps work on the solver's copy of the positions (x, y, z and the
   /// inverse mass per particle), filled from x by load_rows and written back by store_rows.
   /// step() loads once per substep; benchmarks time iterate_rows alone.
   void load_rows(const Model& model, const std::vector<Vec3>& x);
-  void iterate_rows(const Model& model, Real h, int threads);
+  void iterate_rows(const Model& model, const StepData& data, int threads);
   void store_rows(std::vector<Vec3>& x) const;
 
   /// Multipliers of the last substep (XPBD), for tests: lambda = -alpha~^-1 C at convergence.
   const std::vector<Real>& distance_lambda() const { return lambda_distance_; }
 
  private:
-  void predict(const Model& model, State& state, Real h);
+  void start(const Model& model, const StepData& data, std::vector<Vec3>& x);
   template <bool Parallel>
-  void sweep(const Model& model, Real h, bool backward);
+  void sweep(const Model& model, const StepData& data, bool backward);
   void chebyshev(const Model& model, std::vector<Vec3>& x, int k);
-  void estimate_spectral_radius(const Model& model, std::vector<Vec3>& x, Real h, int threads);
-  void project_contacts(const Model& model, std::vector<Vec3>& x);
-  void restore_primal(const Model& model, std::vector<Vec3>& x);
+  void estimate_spectral_radius(const Model& model, const StepData& data, std::vector<Vec3>& x, int threads);
+  void restore_primal(const Model& model, const StepData& data, std::vector<Vec3>& x);
   void add_solid_forces(const Model& model, const std::vector<Vec3>& x, Real inv_h2, std::vector<Vec3>& f,
                         Real& residual2) const;
   void update_scales(const Model& model, int iterations);
@@ -72,7 +73,8 @@ class PositionBasedSolver final : public Solver {
   bool primal_correction_;
   SolverDesc desc_;
   // Scratch, sized once.
-  std::vector<Vec3> x_start_, y_, contact_dx_, accumulated_dx_;
+  std::vector<Vec3> contact_dx_, accumulated_dx_;
+  std::size_t work_ = 0;  // constraint work per iteration, for the thread count
   std::vector<Real, CacheAligned<Real>> rows_, accumulated_rows_;  // 4 reals per particle
   std::vector<Real> lambda_distance_, lambda_bending_;
   std::vector<Vec3> lambda_pin_;
@@ -84,13 +86,11 @@ class PositionBasedSolver final : public Solver {
   std::vector<Real> lambda_volume_, scale_volume_;
   std::vector<Real> lambda_membrane_, scale_membrane_;  // 3 multipliers per membrane
   int scales_for_iterations_ = -1;
-  Real last_h_ = 0;  // substep of the last step, for residuals()
   // Chebyshev: the two previous iterates q_k, q_(k-1) of positions and multipliers.
   std::vector<Vec3> cheb_x_[2], cheb_pin_[2];
   std::vector<Real> cheb_distance_[2], cheb_bending_[2], cheb_volume_[2], cheb_membrane_[2];
   std::vector<std::vector<Real>> cheb_tets_[2];
   Real cheb_omega_ = 1, cheb_rho_ = 0;
-  bool cheb_estimated_ = false;
 
  public:
   /// The spectral radius Chebyshev uses (given, or the latest estimate); 0 when off.

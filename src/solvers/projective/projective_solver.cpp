@@ -22,8 +22,13 @@ Mat3 corotated_projection(const Mat3& F, Real w_dev, Real w_vol) {
 }  // namespace
 
 ProjectiveSolver::ProjectiveSolver(const SolverDesc& desc, const Model& model)
-    : potential_(model), system_(model, ProjectiveWeights{}) {
+    : potential_(model) {
   (void)desc;
+  prepare(model);
+}
+
+void ProjectiveSolver::prepare(const Model& model) {
+  potential_ = IncrementalPotential(model);
   std::string reason;
   if (!potential_.is_energy(reason)) throw InputError("solver.name", "projective needs a scene that is all energy; this one has " + reason);
   if (model.bending.size() > 0)
@@ -41,50 +46,42 @@ ProjectiveSolver::ProjectiveSolver(const SolverDesc& desc, const Model& model)
                                           (t.material == SolidMaterial::stvk ? "stvk" : "neo-hookean") +
                                           " tetrahedra are not of projective form (projective dynamics takes the "
                                           "corotated material only); use quasi-newton or newton");
+  system_.emplace(model, ProjectiveWeights{});
   x_start_.resize(model.particle_count());
   tet_projection_.resize(model.tets.size());
   for (std::size_t b = 0; b < model.tets.size(); ++b) tet_projection_[b].resize(model.tets[b].size());
-  rhs0_.resize(system_.free_count(), 3);
-  rhs_.resize(system_.free_count(), 3);
-  solution_.resize(system_.free_count(), 3);
+  rhs0_.resize(system_->free_count(), 3);
+  rhs_.resize(system_->free_count(), 3);
+  solution_.resize(system_->free_count(), 3);
   g_.resize(potential_.dofs());
+  prepared(model);
 }
 
-StepReport ProjectiveSolver::step(const Model& model, State& state, const StepOptions& options) {
-  const int substeps = std::max(1, options.substeps);
-  const Real h = options.dt / substeps;
-  const int threads = options.threads > 0 ? options.threads : omp_get_max_threads();
-  system_.factor(h);
+void ProjectiveSolver::solve(const Model& model, const StepData& data, State& state, StepReport& report) {
+  const Real h = data.h;
+  system_->factor(h);  // a no-op while h is unchanged
   auto& x = state.position;
-  StepReport report;
-  for (int s = 0; s < substeps; ++s) {
-    // Predict: y, and the constant part of the global step's right-hand side,
-    // M y/h^2 + sum k target (pins) - (pinned particles' couplings).
-    potential_.set_step(state, h);
-    const auto& y = potential_.inertial_target();
-    for (std::size_t i = 0; i < x.size(); ++i) x_start_[i] = x[i];
-    for (std::size_t i = 0; i < x.size(); ++i)
-      if (const Index f = system_.free_index(Index(i)); f >= 0) rhs0_.row(f) = model.mass[i] / (h * h) * y[i].transpose();
-    for (std::size_t j = 0; j < model.pins.size(); ++j)
-      if (const Index f = system_.free_index(model.pins.particle[j]); f >= 0)
-        rhs0_.row(f) += model.pins.target[j].transpose() / model.pins.compliance[j];
-    system_.couple_pinned(model, x, rhs0_);
-    if (guess_ == InitialGuess::inertial_target ||
-        (guess_ == InitialGuess::lower_potential && potential_.gradient(y, g_) < potential_.gradient(x, g_)))
-      x = y;
-    if (observer_) observer_(0, x);
-    // Solve: local projections and the prefactored global step.
-    for (int it = 1; it <= options.iterations; ++it) {
-      iterate(model, x, threads);
-      if (observer_) observer_(it, x);
-    }
-    // Velocities.
-    for (std::size_t i = 0; i < x.size(); ++i)
-      state.velocity[i] = system_.free_index(Index(i)) < 0 ? Vec3::Zero() : Vec3((x[i] - x_start_[i]) / h);
-    state.time += h;
-    report.iterations = options.iterations;
+  // The constant part of the global step's right-hand side,
+  // M y/h^2 + sum k target (pins) - (pinned particles' couplings).
+  potential_.set_step(model, data);
+  const auto& y = potential_.inertial_target();
+  x_start_ = data.start_position;  // for residuals()
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (const Index f = system_->free_index(Index(i)); f >= 0) rhs0_.row(f) = model.mass[i] / (h * h) * y[i].transpose();
+  for (std::size_t j = 0; j < model.pins.size(); ++j)
+    if (const Index f = system_->free_index(model.pins.particle[j]); f >= 0)
+      rhs0_.row(f) += data.pin_target[j].transpose() / model.pins.compliance[j];
+  system_->couple_pinned(model, x, rhs0_);
+  if (guess_ == InitialGuess::inertial_target ||
+      (guess_ == InitialGuess::lower_potential && potential_.gradient(y, g_) < potential_.gradient(x, g_)))
+    x = y;
+  if (observer_) observer_(0, x);
+  // Solve: local projections and the prefactored global step.
+  for (int it = 1; it <= data.iterations; ++it) {
+    iterate(model, x, data.threads);
+    if (observer_) observer_(it, x);
   }
-  return report;
+  report.iterations = data.iterations;
 }
 
 void ProjectiveSolver::iterate(const Model& model, std::vector<Vec3>& x, int threads) {
@@ -100,8 +97,8 @@ void ProjectiveSolver::iterate(const Model& model, std::vector<Vec3>& x, int thr
     else  // coincident ends: any direction is a projection; take the rest direction
       e = (model.rest_position[a] - model.rest_position[b]).normalized();
     const Vec3 p = (d.rest_length[j] / d.compliance[j]) * e;
-    if (const Index f = system_.free_index(a); f >= 0) rhs_.row(f) += p.transpose();
-    if (const Index f = system_.free_index(b); f >= 0) rhs_.row(f) -= p.transpose();
+    if (const Index f = system_->free_index(a); f >= 0) rhs_.row(f) += p.transpose();
+    if (const Index f = system_->free_index(b); f >= 0) rhs_.row(f) -= p.transpose();
   }
   // Tetrahedra (Bouaziz et al. 2014, sec. 5.3): each element independent, then gathered serially.
   for (std::size_t bi = 0; bi < model.tets.size(); ++bi) {
@@ -118,17 +115,18 @@ void ProjectiveSolver::iterate(const Model& model, std::vector<Vec3>& x, int thr
     for (std::size_t j = 0; j < t.size(); ++j) {
       const auto b = elements::shape_gradients(t.rest_inverse[j]);
       for (int k = 0; k < 4; ++k)
-        if (const Index f = system_.free_index(t.particles[j][k]); f >= 0) rhs_.row(f) += (P[j] * b[k]).transpose();
+        if (const Index f = system_->free_index(t.particles[j][k]); f >= 0) rhs_.row(f) += (P[j] * b[k]).transpose();
     }
   }
   // Global step.
-  system_.solve(rhs_, solution_);
+  system_->solve(rhs_, solution_);
   for (std::size_t i = 0; i < x.size(); ++i)
-    if (const Index f = system_.free_index(Index(i)); f >= 0) x[i] = solution_.row(f).transpose();
+    if (const Index f = system_->free_index(Index(i)); f >= 0) x[i] = solution_.row(f).transpose();
 }
 
-void ProjectiveSolver::residuals(const Model& model, const State& state, StepReport& report) {
+void ProjectiveSolver::residuals(const Model& model, const State& state, const StepData& data, StepReport& report) {
   (void)model;
+  (void)data;
   if (potential_.step_size() <= 0) return;  // no step yet
   const Real g0 = std::sqrt([&] {
     potential_.gradient(x_start_, g_);

@@ -25,6 +25,7 @@
 #include "solvers/projective/projective_system.hpp"
 
 #include <functional>
+#include <optional>
 
 namespace taut {
 
@@ -33,10 +34,12 @@ class ProjectiveSolver final : public Solver {
   ProjectiveSolver(const SolverDesc& desc, const Model& model);
   std::string name() const override { return "projective"; }
   std::string residual_name() const override { return "grad_G"; }
-  StepReport step(const Model& model, State& state, const StepOptions& options) override;
+  void prepare(const Model& model) override;
+  void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
   /// |grad G| at the state (G_PD = G at the projections) and, as constraint residual, relative to
   /// |grad G(x_n)| of the last substep.
-  void residuals(const Model& model, const State& state, StepReport& report) override;
+  void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  using Solver::residuals;
 
   /// Test and measurement hook: called with (iteration, x) after every iteration (0: the start).
   void set_observer(std::function<void(int, const std::vector<Vec3>&)> observer) { observer_ = std::move(observer); }
@@ -48,7 +51,7 @@ class ProjectiveSolver final : public Solver {
   void iterate(const Model& model, std::vector<Vec3>& x, int threads);
 
   IncrementalPotential potential_;
-  ProjectiveSystem system_;
+  std::optional<ProjectiveSystem> system_;  // built in prepare
   InitialGuess guess_ = InitialGuess::lower_potential;
   std::function<void(int, const std::vector<Vec3>&)> observer_;
   // Scratch, sized once.

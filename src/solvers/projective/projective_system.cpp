@@ -51,7 +51,7 @@ void for_each_entry(const Model& model, const ProjectiveWeights& weights, F&& f)
 
 }  // namespace
 
-ProjectiveSystem::ProjectiveSystem(const Model& model, ProjectiveWeights weights) : model_(model), weights_(weights) {
+ProjectiveSystem::ProjectiveSystem(const Model& model, ProjectiveWeights weights) : model_(&model), weights_(weights) {
   free_.assign(model.particle_count(), -1);
   for (std::size_t i = 0; i < model.particle_count(); ++i)
     if (model.inverse_mass[i] > 0) free_[i] = free_count_++;
@@ -88,10 +88,10 @@ void ProjectiveSystem::factor(Real h) {
   }
   const Real inv_h2 = 1 / (h * h);
   std::vector<Eigen::Triplet<Real>> t(laplacian_);
-  for (std::size_t i = 0; i < model_.particle_count(); ++i)
+  for (std::size_t i = 0; i < model_->particle_count(); ++i)
     if (free_[i] >= 0) {
       const Index r = perm_[std::size_t(free_[i])];
-      t.emplace_back(r, r, model_.mass[i] * inv_h2);
+      t.emplace_back(r, r, model_->mass[i] * inv_h2);
     }
   S_.setFromTriplets(t.begin(), t.end());
   if (h_ == 0) llt_.analyzePattern(S_);

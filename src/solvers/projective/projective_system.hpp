@@ -48,7 +48,7 @@ class ProjectiveSystem {
   void couple_pinned(const Model& model, const std::vector<Vec3>& x, Eigen::MatrixX3d& B) const;
 
  private:
-  const Model& model_;
+  const Model* model_;  // the model it was built for (the solver rebuilds it in prepare)
   ProjectiveWeights weights_;
   std::vector<Index> free_;
   Index free_count_ = 0;

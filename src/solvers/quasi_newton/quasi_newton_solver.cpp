@@ -8,12 +8,17 @@
 namespace taut {
 
 QuasiNewtonSolver::QuasiNewtonSolver(const SolverDesc& desc, const Model& model, int history, ProjectiveWeights weights)
-    : tolerance_(desc.tolerance), history_(std::max(1, history)), potential_(model), system_(model, weights) {
+    : tolerance_(desc.tolerance), history_(std::max(1, history)), weights_(weights), potential_(model) {
+  prepare(model);
+}
+
+void QuasiNewtonSolver::prepare(const Model& model) {
+  potential_ = IncrementalPotential(model);
+  system_.emplace(model, weights_);
   std::string reason;
   if (!potential_.is_energy(reason)) throw InputError("solver.name", "quasi-newton needs a scene that is all energy; this one has " + reason);
-  assert(potential_.dofs() == 3 * Eigen::Index(system_.free_count()));
+  assert(potential_.dofs() == 3 * Eigen::Index(system_->free_count()));
   const Eigen::Index n = potential_.dofs();
-  x_start_.resize(model.particle_count());
   trial_.resize(model.particle_count());
   g_.resize(n);
   g_trial_.resize(n);
@@ -23,28 +28,24 @@ QuasiNewtonSolver::QuasiNewtonSolver(const SolverDesc& desc, const Model& model,
   y_.resize(n, history_);
   rho_.resize(history_);
   alpha_.resize(history_);
-  rhs_.resize(system_.free_count(), 3);
-  solution_.resize(system_.free_count(), 3);
+  rhs_.resize(system_->free_count(), 3);
+  solution_.resize(system_->free_count(), 3);
+  prepared(model);
 }
 
 // r = S^-1 q: the DOFs are 3 per free particle in order, i.e. q is (n_free x 3) row-major.
 void QuasiNewtonSolver::apply_initial_inverse(const Eigen::VectorXd& q, Eigen::VectorXd& r) {
   using RowMajorX3 = Eigen::Matrix<Real, Eigen::Dynamic, 3, Eigen::RowMajor>;
-  rhs_ = Eigen::Map<const RowMajorX3>(q.data(), system_.free_count(), 3);
-  system_.solve(rhs_, solution_);
-  Eigen::Map<RowMajorX3>(r.data(), system_.free_count(), 3) = solution_;
+  rhs_ = Eigen::Map<const RowMajorX3>(q.data(), system_->free_count(), 3);
+  system_->solve(rhs_, solution_);
+  Eigen::Map<RowMajorX3>(r.data(), system_->free_count(), 3) = solution_;
 }
 
-StepReport QuasiNewtonSolver::step(const Model& model, State& state, const StepOptions& options) {
-  (void)model;
-  const int substeps = std::max(1, options.substeps);
-  const Real h = options.dt / substeps;
-  system_.factor(h);
+void QuasiNewtonSolver::solve(const Model& model, const StepData& data, State& state, StepReport& report) {
+  system_->factor(data.h);  // a no-op while h is unchanged
   auto& x = state.position;
-  StepReport report;
-  for (int sub = 0; sub < substeps; ++sub) {
-    potential_.set_step(state, h);
-    for (std::size_t i = 0; i < x.size(); ++i) x_start_[i] = x[i];
+  {
+    potential_.set_step(model, data);
     Real G = potential_.gradient(x, g_);
     int evaluations = 1;
     // The tolerance's scale: the net force at x_n (as Newton), whatever the start.
@@ -61,7 +62,7 @@ StepReport QuasiNewtonSolver::step(const Model& model, State& state, const StepO
     if (observer_) observer_(0, x);
     int stored = 0, newest = -1, it = 0;
     Real gnorm = g_.norm();
-    for (; it < options.iterations && gnorm > tolerance_ * g0; ++it) {
+    for (; it < data.iterations && gnorm > tolerance_ * g0; ++it) {
       // Two-loop recursion: d = -H g with H0 = S^-1 (Liu et al. 2017, algorithm 1).
       q_ = g_;
       for (int k = 0; k < stored; ++k) {
@@ -124,18 +125,16 @@ StepReport QuasiNewtonSolver::step(const Model& model, State& state, const StepO
     last_evaluations_ = evaluations;
     last_gradient_ = gnorm;
     last_relative_ = gnorm / g0;
-    for (std::size_t i = 0; i < x.size(); ++i)
-      state.velocity[i] = potential_.dof(Index(i)) < 0 ? Vec3::Zero() : Vec3((x[i] - x_start_[i]) / h);
-    state.time += h;
+    if (it >= data.iterations && last_relative_ > tolerance_) report.warnings |= warning_not_converged;
     report.iterations = it;
     report.primal_residual = gnorm;
     report.constraint_residual = last_relative_;
   }
-  return report;
 }
 
-void QuasiNewtonSolver::residuals(const Model& model, const State& state, StepReport& report) {
+void QuasiNewtonSolver::residuals(const Model& model, const State& state, const StepData& data, StepReport& report) {
   (void)model;
+  (void)data;
   (void)state;
   report.primal_residual = last_gradient_;
   report.constraint_residual = last_relative_;

@@ -20,6 +20,7 @@
 #include "solvers/projective/projective_system.hpp"
 
 #include <functional>
+#include <optional>
 
 namespace taut {
 
@@ -30,8 +31,10 @@ class QuasiNewtonSolver final : public Solver {
                     ProjectiveWeights weights = ProjectiveWeights{2, 1, true});
   std::string name() const override { return "quasi-newton"; }
   std::string residual_name() const override { return "grad_G"; }
-  StepReport step(const Model& model, State& state, const StepOptions& options) override;
-  void residuals(const Model& model, const State& state, StepReport& report) override;
+  void prepare(const Model& model) override;
+  void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
+  void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  using Solver::residuals;
 
   /// Test and measurement hook: called with (iteration, x) after every iteration (0: the start).
   void set_observer(std::function<void(int, const std::vector<Vec3>&)> observer) { observer_ = std::move(observer); }
@@ -45,12 +48,13 @@ class QuasiNewtonSolver final : public Solver {
 
   Real tolerance_;
   int history_;
+  ProjectiveWeights weights_;
   IncrementalPotential potential_;
-  ProjectiveSystem system_;
+  std::optional<ProjectiveSystem> system_;  // built in prepare
   InitialGuess guess_ = InitialGuess::lower_potential;
   std::function<void(int, const std::vector<Vec3>&)> observer_;
   // Scratch, sized once.
-  std::vector<Vec3> x_start_, trial_;
+  std::vector<Vec3> trial_;
   Eigen::VectorXd g_, g_trial_, d_, q_;
   Eigen::MatrixXd s_, y_;  // (dofs x history): the ring buffer of pairs s = dx, y = dg
   Eigen::VectorXd rho_, alpha_;

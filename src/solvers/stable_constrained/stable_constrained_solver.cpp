@@ -12,7 +12,15 @@ namespace taut {
 using elements::Distance;
 
 StableConstrainedSolver::StableConstrainedSolver(const SolverDesc& desc, const Model& model)
-    : model_(model), tolerance_(desc.tolerance), potential_(model) {
+    : tolerance_(desc.tolerance), potential_(model) {
+  prepare(model);
+}
+
+void StableConstrainedSolver::prepare(const Model& model) {
+  model_ = &model;
+  potential_ = IncrementalPotential(model);
+  energies_.clear();
+  pattern_analyzed_ = false;
   for (Real a : model.bending.compliance)
     if (a == 0)
       throw InputError("solver.name",
@@ -36,7 +44,6 @@ StableConstrainedSolver::StableConstrainedSolver(const SolverDesc& desc, const M
       ++free;
     }
   scale_ = free > 0 ? mass / free : 1;  // times 1/h^2 in set_step
-  x_start_.resize(model.particle_count());
   trial_.resize(model.particle_count());
   const Eigen::Index n = potential_.dofs() + rows_;
   lambda_.resize(rows_);
@@ -46,7 +53,10 @@ StableConstrainedSolver::StableConstrainedSolver(const SolverDesc& desc, const M
   rhs_.resize(n);
   sol_.resize(n);
   kkt_.resize(n, n);
+  prepared(model);
 }
+
+
 
 void StableConstrainedSolver::set_step(const State& start, Real h) {
   potential_.set_step(start, h);
@@ -61,7 +71,7 @@ Real StableConstrainedSolver::merit(const Eigen::VectorXd& r) const {
 
 Real StableConstrainedSolver::residual(const std::vector<Vec3>& x, const Eigen::VectorXd& lambda, Eigen::VectorXd& r,
                                        Eigen::SparseMatrix<Real>* kkt, Real hard_regularisation) {
-  const Model& model = model_;
+  const Model& model = *model_;
   const Eigen::Index d = potential_.dofs();
   const Real inv_h2 = 1 / (h_ * h_);
   const Real s = scale_ * inv_h2;
@@ -162,7 +172,7 @@ Real StableConstrainedSolver::residual(const std::vector<Vec3>& x, const Eigen::
     const Index i = model.pins.particle[j];
     const Vec3 l = lambda.segment<3>(row);
     add_r(i, -l);
-    r.segment<3>(d + row) = x[i] - model.pins.target[j] + alpha_.segment<3>(row).cwiseProduct(l);
+    r.segment<3>(d + row) = x[i] - potential_.pin_target()[j] + alpha_.segment<3>(row).cwiseProduct(l);
     if (kkt)
       for (int k = 0; k < 3; ++k) {
         add_jacobian(row + k, i, Vec3::Unit(k));
@@ -178,13 +188,13 @@ Real StableConstrainedSolver::residual(const std::vector<Vec3>& x, const Eigen::
 
 Real StableConstrainedSolver::hard_violation(const std::vector<Vec3>& x) const {
   Real c2 = 0;
-  const auto& dist = model_.distance;
+  const auto& dist = model_->distance;
   for (std::size_t j = 0; j < dist.size(); ++j)
     if (dist.compliance[j] == 0) {
       const Real c = Distance::value(x[dist.particles[j][0]], x[dist.particles[j][1]], dist.rest_length[j]);
       c2 += c * c;
     }
-  const auto& vol = model_.volume;
+  const auto& vol = model_->volume;
   for (std::size_t j = 0; j < vol.size(); ++j)
     if (vol.compliance[j] == 0) {
       const auto& p = vol.particles[j];
@@ -194,17 +204,14 @@ Real StableConstrainedSolver::hard_violation(const std::vector<Vec3>& x) const {
   return std::sqrt(c2);
 }
 
-StepReport StableConstrainedSolver::step(const Model& model, State& state, const StepOptions& options) {
-  const int substeps = std::max(1, options.substeps);
-  const Real h = options.dt / substeps;
+void StableConstrainedSolver::solve(const Model& model, const StepData& data, State& state, StepReport& report) {
   const Eigen::Index d = potential_.dofs();
   constexpr Real regularisation = 1e-10;
   auto& x = state.position;
-  auto& v = state.velocity;
-  StepReport report;
-  for (int s = 0; s < substeps; ++s) {
-    set_step(state, h);
-    for (std::size_t i = 0; i < x.size(); ++i) x_start_[i] = x[i];
+  model_ = &model;
+  potential_.set_step(model, data);
+  h_ = data.h;
+  {
     // Multipliers consistent with x_n where compliant (lambda = -C/alpha: then r_x = grad G and
     // the first iteration is Newton's on G), 0 where hard.
     lambda_.setZero();
@@ -215,7 +222,7 @@ StepReport StableConstrainedSolver::step(const Model& model, State& state, const
     const Real phi0 = std::max(phi, Real(1e-300));
     if (observer_) observer_(0, x);
     int it = 0;
-    for (; it < options.iterations && phi > tolerance_ * tolerance_ * phi0; ++it) {
+    for (; it < data.iterations && phi > tolerance_ * tolerance_ * phi0; ++it) {
       if (!pattern_analyzed_) {
         lu_.analyzePattern(kkt_);
         pattern_analyzed_ = true;
@@ -249,19 +256,16 @@ StepReport StableConstrainedSolver::step(const Model& model, State& state, const
     last_iterations_ = it;
     last_primal_ = r_.head(d).norm();
     last_constraint_ = r_.tail(rows_).norm();
-    for (std::size_t i = 0; i < x.size(); ++i)
-      v[i] = potential_.dof(Index(i)) < 0 ? Vec3::Zero() : Vec3((x[i] - x_start_[i]) / h);
-    state.time += h;
     report.iterations = it;
     report.primal_residual = last_primal_;
     report.constraint_residual = last_constraint_;
   }
-  (void)model;
-  return report;
 }
 
-void StableConstrainedSolver::residuals(const Model& model, const State& state, StepReport& report) {
+void StableConstrainedSolver::residuals(const Model& model, const State& state, const StepData& data,
+                                        StepReport& report) {
   (void)model;
+  (void)data;
   (void)state;
   report.primal_residual = last_primal_;
   report.constraint_residual = last_constraint_;

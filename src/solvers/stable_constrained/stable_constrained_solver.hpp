@@ -31,8 +31,10 @@ class StableConstrainedSolver final : public Solver {
   StableConstrainedSolver(const SolverDesc& desc, const Model& model);
   std::string name() const override { return "stable-constrained"; }
   std::string residual_name() const override { return "kkt_residual"; }
-  StepReport step(const Model& model, State& state, const StepOptions& options) override;
-  void residuals(const Model& model, const State& state, StepReport& report) override;
+  void prepare(const Model& model) override;
+  void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
+  void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  using Solver::residuals;
 
   /// Multiplier rows: one per spring, one per volume constraint, three per compliant pin.
   Eigen::Index rows() const { return rows_; }
@@ -52,7 +54,7 @@ class StableConstrainedSolver final : public Solver {
  private:
   Real merit(const Eigen::VectorXd& r) const;
 
-  const Model& model_;
+  const Model* model_ = nullptr;  // the model of the last prepare/solve (for residual())
   Real tolerance_;
   IncrementalPotential potential_;
   std::vector<ElementRef> energies_;  // tetrahedra and bending
@@ -61,7 +63,7 @@ class StableConstrainedSolver final : public Solver {
   Real h_ = 0, scale_ = 1;
   std::function<void(int, const std::vector<Vec3>&)> observer_;
   // Scratch, sized once.
-  std::vector<Vec3> x_start_, trial_;
+  std::vector<Vec3> trial_;
   Eigen::VectorXd lambda_, lambda_trial_, r_, r_trial_, rhs_, sol_;
   std::vector<Eigen::Triplet<Real>> triplets_;
   Eigen::SparseMatrix<Real> kkt_;

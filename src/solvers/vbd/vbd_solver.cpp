@@ -22,17 +22,21 @@ VertexBlockDescentSolver::Start start_of(const std::string& s) {
 }  // namespace
 
 VertexBlockDescentSolver::VertexBlockDescentSolver(const SolverDesc& desc, const Model& model)
-    : model_(model),
-      potential_(model),
+    : potential_(model),
       start_(start_of(desc.initial_guess)),
       line_search_(desc.line_search),
       chebyshev_(desc.chebyshev),
       rho_(desc.chebyshev_rho),
       chebyshev_delay_(desc.chebyshev_delay) {
-  std::string reason;
-  if (!potential_.is_energy(reason)) throw InputError("solver.name", "vbd needs a scene that is all energy; this one has " + reason);
   if (desc.chebyshev_auto)
     throw InputError("solver.chebyshev", "vbd takes a given spectral radius (a number in (0, 1)), not \"auto\"");
+  prepare(model);
+}
+
+void VertexBlockDescentSolver::prepare(const Model& model) {
+  potential_ = IncrementalPotential(model);
+  std::string reason;
+  if (!potential_.is_energy(reason)) throw InputError("solver.name", "vbd needs a scene that is all energy; this one has " + reason);
   const std::size_t n = model.particle_count();
   elements_ = potential_.elements();
   // Adjacency (CSR), counted then filled: vertex -> (element, local index).
@@ -79,16 +83,15 @@ VertexBlockDescentSolver::VertexBlockDescentSolver(const SolverDesc& desc, const
   std::vector<Index> fill(color_begin_.begin(), color_begin_.end() - 1);
   for (std::size_t i = 0; i < n; ++i)
     if (color[i] >= 0) color_vertex_[fill[color[i]]++] = Index(i);
-  x_start_.resize(n);
   x_prev_.resize(n);
   x_cur_.resize(n);
-  previous_velocity_.resize(n);
   g_.resize(potential_.dofs());
+  prepared(model);
 }
 
 // G restricted to x_i (the terms that depend on it): (m_i/2h^2)|x_i - y_i|^2 + sum_e E_e.
-Real VertexBlockDescentSolver::local_potential(Index i, const std::vector<Vec3>& x) const {
-  Real G = Real(0.5) * model_.mass[i] * inv_h2_ * (x[i] - potential_.inertial_target()[i]).squaredNorm();
+Real VertexBlockDescentSolver::local_potential(const Model& model, Index i, const std::vector<Vec3>& x) const {
+  Real G = Real(0.5) * model.mass[i] * inv_h2_ * (x[i] - potential_.inertial_target()[i]).squaredNorm();
   for (Index a = adjacency_begin_[i]; a < adjacency_begin_[i + 1]; ++a)
     G += potential_.element_energy(elements_[adjacency_element_[a]], x);
   return G;
@@ -96,8 +99,8 @@ Real VertexBlockDescentSolver::local_potential(Index i, const std::vector<Vec3>&
 
 // One vertex's block Newton step (Chen et al. 2024, eqs. 5-8), with an optional backtracking
 // line search on the local potential (Armijo, c = 1e-4).
-void VertexBlockDescentSolver::update_vertex(Index i, std::vector<Vec3>& x) const {
-  const Real m = model_.mass[i] * inv_h2_;
+void VertexBlockDescentSolver::update_vertex(const Model& model, Index i, std::vector<Vec3>& x) const {
+  const Real m = model.mass[i] * inv_h2_;
   Vec3 f = -m * (x[i] - potential_.inertial_target()[i]);
   Mat3 H = m * Mat3::Identity();
   for (Index a = adjacency_begin_[i]; a < adjacency_begin_[i + 1]; ++a) {
@@ -116,7 +119,7 @@ void VertexBlockDescentSolver::update_vertex(Index i, std::vector<Vec3>& x) cons
     return;
   }
   const Vec3 x0 = x[i];
-  const Real G0 = local_potential(i, x);
+  const Real G0 = local_potential(model, i, x);
   const Real slope = -f.dot(dx);  // grad G_i . dx < 0 (H is positive definite)
   // G_i is a sum of cancelling terms, known to ~1e-14 |G_i| (measured). Once the predicted
   // decrease is below 1e-12 |G_i| the test cannot tell a decrease from round-off and would freeze
@@ -130,97 +133,90 @@ void VertexBlockDescentSolver::update_vertex(Index i, std::vector<Vec3>& x) cons
   Real step = 1;
   for (int ls = 0; ls < 20; ++ls, step *= Real(0.5)) {
     x[i] = x0 + step * dx;
-    if (local_potential(i, x) <= G0 + Real(1e-4) * step * slope) return;
+    if (local_potential(model, i, x) <= G0 + Real(1e-4) * step * slope) return;
   }
   x[i] = x0;  // no decrease
 }
 
 // One sweep: every colour in turn; a colour's vertices share no element, so they update in
 // parallel and read only vertices of other colours (same result for any thread count).
-void VertexBlockDescentSolver::sweep(std::vector<Vec3>& x, int threads) {
+void VertexBlockDescentSolver::sweep(const Model& model, std::vector<Vec3>& x, int threads) {
   const std::size_t colors = color_count();
   if (threads <= 1) {
-    for (Index i : color_vertex_) update_vertex(i, x);
+    for (Index i : color_vertex_) update_vertex(model, i, x);
     return;
   }
 #pragma omp parallel num_threads(threads)
   for (std::size_t c = 0; c < colors; ++c) {
     const Index begin = color_begin_[c], end = color_begin_[c + 1];
 #pragma omp for schedule(static)
-    for (Index k = begin; k < end; ++k) update_vertex(color_vertex_[k], x);
+    for (Index k = begin; k < end; ++k) update_vertex(model, color_vertex_[k], x);
   }
 }
 
-StepReport VertexBlockDescentSolver::step(const Model& model, State& state, const StepOptions& options) {
-  const int substeps = std::max(1, options.substeps);
-  const int iterations = std::max(1, options.iterations);
-  const Real h = options.dt / substeps;
+void VertexBlockDescentSolver::solve(const Model& model, const StepData& data, State& state, StepReport& report) {
+  const int iterations = data.iterations;
+  const Real h = data.h;
   inv_h2_ = 1 / (h * h);
   // A colour's barrier costs more than it saves below ~512 vertices per thread.
-  const int wanted = options.threads > 0 ? options.threads : omp_get_max_threads();
-  const int threads = std::max(1, std::min<int>(wanted, int(color_vertex_.size() / 512)));
+  const int threads = std::max(1, std::min<int>(data.threads, int(color_vertex_.size() / 512)));
   last_threads_ = threads;
   auto& x = state.position;
-  auto& v = state.velocity;
+  const auto& v = state.velocity;
+  potential_.set_step(model, data);
   const std::vector<Vec3>& y = potential_.inertial_target();
-  StepReport report;
-  for (int s = 0; s < substeps; ++s) {
-    potential_.set_step(state, h);
-    for (std::size_t i = 0; i < x.size(); ++i) x_start_[i] = x[i];
-    switch (start_) {
-      case Start::previous: break;
-      case Start::inertia: x = y; break;
-      case Start::lower_potential:
-        if (potential_.value(y) < potential_.value(x)) x = y;
-        break;
-      case Start::adaptive: {
-        // Paper sec. 3.7: x_n + h v_n + h^2 a~, a~ = g clamp(a_n . g / |g|^2, 0, 1) with
-        // a_n = (v_n - v_(n-1))/h the last step's acceleration: a~ = g in free fall, 0 at rest
-        // on a support. Written as y - h^2 g + h^2 a~, so y's damping is kept.
-        const Real g2 = model.gravity.squaredNorm();
-        for (std::size_t i = 0; i < x.size(); ++i) {
-          if (model.inverse_mass[i] <= 0) continue;
-          Real scale = 1;
-          if (have_previous_velocity_ && g2 > 0)
-            scale = std::clamp((v[i] - previous_velocity_[i]).dot(model.gravity) / (h * g2), Real(0), Real(1));
-          x[i] = y[i] - (h * h) * (1 - scale) * model.gravity;
-        }
-        break;
+  switch (start_) {
+    case Start::previous: break;
+    case Start::inertia: x = y; break;
+    case Start::lower_potential:
+      if (potential_.value(y) < potential_.value(x)) x = y;
+      break;
+    case Start::adaptive: {
+      // Paper sec. 3.7: x_n + h v_n + h^2 a~, a~ = g clamp(a_n . g / |g|^2, 0, 1) with
+      // a_n = (v_n - v_(n-1))/h the last step's acceleration: a~ = g in free fall, 0 at rest
+      // on a support. Written as y - h^2 g + h^2 a~, so y's damping is kept. v_(n-1) is in the
+      // state (State::memory), so a restart is exact.
+      const auto& previous = state.memory.previous_velocity;
+      const bool have_previous = previous.size() == x.size();
+      const Real g2 = model.gravity.squaredNorm();
+      for (std::size_t i = 0; i < x.size(); ++i) {
+        if (model.inverse_mass[i] <= 0) continue;
+        Real scale = 1;
+        if (have_previous && g2 > 0)
+          scale = std::clamp((v[i] - previous[i]).dot(model.gravity) / (h * g2), Real(0), Real(1));
+        x[i] = y[i] - (h * h) * (1 - scale) * model.gravity;
       }
+      state.memory.previous_velocity = v;  // the pipeline sets v_(n+1) after this solve
+      break;
     }
-    if (observer_) observer_(0, x);
+  }
+  if (observer_) observer_(0, x);
+  if (chebyshev_) {
+    x_prev_ = x;
+    x_cur_ = x;
+  }
+  Real omega = 1;
+  for (int k = 0; k < iterations; ++k) {
+    sweep(model, x, threads);
     if (chebyshev_) {
-      x_prev_ = x;
+      // x_j = omega_j (x^_j - x_(j-2)) + x_(j-2), omega from the spectral radius rho (Wang
+      // 2015, eq. 12; VBD sec. 3.8), after `chebyshev_delay` plain sweeps.
+      const int j = k + 1;
+      omega = j < chebyshev_delay_ ? 1 : j == chebyshev_delay_ ? 2 / (2 - rho_ * rho_) : 4 / (4 - rho_ * rho_ * omega);
+      if (omega != 1)
+        for (std::size_t i = 0; i < x.size(); ++i) x[i] = omega * (x[i] - x_prev_[i]) + x_prev_[i];
+      x_prev_.swap(x_cur_);
       x_cur_ = x;
     }
-    Real omega = 1;
-    for (int k = 0; k < iterations; ++k) {
-      sweep(x, threads);
-      if (chebyshev_) {
-        // x_j = omega_j (x^_j - x_(j-2)) + x_(j-2), omega from the spectral radius rho (Wang
-        // 2015, eq. 12; VBD sec. 3.8), after `chebyshev_delay` plain sweeps.
-        const int j = k + 1;
-        omega = j < chebyshev_delay_ ? 1 : j == chebyshev_delay_ ? 2 / (2 - rho_ * rho_) : 4 / (4 - rho_ * rho_ * omega);
-        if (omega != 1)
-          for (std::size_t i = 0; i < x.size(); ++i) x[i] = omega * (x[i] - x_prev_[i]) + x_prev_[i];
-        x_prev_.swap(x_cur_);
-        x_cur_ = x;
-      }
-      if (observer_) observer_(k + 1, x);
-    }
-    for (std::size_t i = 0; i < x.size(); ++i) {
-      previous_velocity_[i] = v[i];
-      v[i] = model.inverse_mass[i] <= 0 ? Vec3::Zero() : Vec3((x[i] - x_start_[i]) / h);
-    }
-    have_previous_velocity_ = true;
-    state.time += h;
-    report.iterations = iterations;
+    if (observer_) observer_(k + 1, x);
   }
-  return report;
+  report.iterations = iterations;
 }
 
-void VertexBlockDescentSolver::residuals(const Model& model, const State& state, StepReport& report) {
+void VertexBlockDescentSolver::residuals(const Model& model, const State& state, const StepData& data,
+                                         StepReport& report) {
   (void)model;
+  (void)data;
   potential_.gradient(state.position, g_);
   report.primal_residual = g_.norm();
 }

@@ -32,8 +32,10 @@ class VertexBlockDescentSolver final : public Solver {
   VertexBlockDescentSolver(const SolverDesc& desc, const Model& model);
   std::string name() const override { return "vbd"; }
   std::string residual_name() const override { return "grad_G"; }
-  StepReport step(const Model& model, State& state, const StepOptions& options) override;
-  void residuals(const Model& model, const State& state, StepReport& report) override;
+  void prepare(const Model& model) override;
+  void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
+  void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  using Solver::residuals;
 
   /// Test and measurement hook: called with (iteration, x) after every sweep (0: the start).
   void set_observer(std::function<void(int, const std::vector<Vec3>&)> observer) { observer_ = std::move(observer); }
@@ -47,11 +49,10 @@ class VertexBlockDescentSolver final : public Solver {
   }
 
  private:
-  void sweep(std::vector<Vec3>& x, int threads);
-  void update_vertex(Index i, std::vector<Vec3>& x) const;
-  Real local_potential(Index i, const std::vector<Vec3>& x) const;
+  void sweep(const Model& model, std::vector<Vec3>& x, int threads);
+  void update_vertex(const Model& model, Index i, std::vector<Vec3>& x) const;
+  Real local_potential(const Model& model, Index i, const std::vector<Vec3>& x) const;
 
-  const Model& model_;
   IncrementalPotential potential_;
   std::vector<ElementRef> elements_;
   // Vertex -> elements adjacency (CSR): entries adjacency_begin_[i] .. adjacency_begin_[i + 1].
@@ -67,8 +68,7 @@ class VertexBlockDescentSolver final : public Solver {
   Real inv_h2_ = 0;
   std::function<void(int, const std::vector<Vec3>&)> observer_;
   // Scratch, sized once.
-  std::vector<Vec3> x_start_, x_prev_, x_cur_, previous_velocity_;
-  bool have_previous_velocity_ = false;
+  std::vector<Vec3> x_prev_, x_cur_;
   Eigen::VectorXd g_;  // residuals(): grad G
   int last_threads_ = 1;
 };

@@ -1,0 +1,123 @@
+// The step pipeline (include/taut/solver.hpp): check -> predict -> collide -> solve -> update
+// velocities, per substep, then check finite. Every caller (the run loop, compare, bench, the
+// tests) steps through here; solvers implement solve() only.
+#include <taut/error.hpp>
+#include <taut/model.hpp>
+#include <taut/potential.hpp>
+#include <taut/solver.hpp>
+#include <taut/state.hpp>
+
+#include "collision/contacts.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+namespace taut {
+
+namespace {
+
+void check_sizes(const Model& model, const State& state) {
+  const std::size_t n = model.particle_count();
+  auto fail = [](const std::string& what, std::size_t got, std::size_t want) {
+    throw InputError("state", what + " has " + std::to_string(got) + " entries, the model needs " + std::to_string(want));
+  };
+  if (state.position.size() != n) fail("position", state.position.size(), n);
+  if (state.velocity.size() != n) fail("velocity", state.velocity.size(), n);
+  if (state.controls.kinematic_target.size() != model.kinematic.size())
+    fail("controls.kinematic_target", state.controls.kinematic_target.size(), model.kinematic.size());
+  if (state.controls.pin_target.size() != model.pins.size())
+    fail("controls.pin_target", state.controls.pin_target.size(), model.pins.size());
+  if (!state.controls.external_force.empty() && state.controls.external_force.size() != n)
+    fail("controls.external_force", state.controls.external_force.size(), n);
+}
+
+void size_step_data(const Model& model, StepData& data) {
+  const std::size_t n = model.particle_count();
+  data.start_position.resize(n);
+  data.inertial_target.resize(n);
+  data.pin_target.resize(model.pins.size());
+  data.contacts.reserve(n * model.colliders.size());
+}
+
+// x_n, y and this substep's targets. `fraction` of the step is done at the substep's end;
+// `t_end` is its time. Kinematic particles move to their target here (solvers keep them).
+void predict(const Model& model, State& state, const std::vector<Vec3>& kinematic_start, Real h, Real fraction,
+             Real t_end, StepData& data) {
+  auto& x = state.position;
+  const Real decay = std::exp(-model.damping * h);
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    data.start_position[i] = x[i];
+    if (model.inverse_mass[i] != 0) data.inertial_target[i] = predicted_position(model, state, i, h, decay);
+  }
+  for (std::size_t k = 0; k < model.kinematic.size(); ++k) {
+    const std::size_t i = std::size_t(model.kinematic[k]);
+    const Index m = model.kinematic_motion[k];
+    const Vec3 target = m >= 0 ? model.motions[std::size_t(m)].apply(t_end, model.rest_position[i])
+                               : Vec3(kinematic_start[k] + fraction * (state.controls.kinematic_target[k] - kinematic_start[k]));
+    x[i] = target;
+    data.inertial_target[i] = target;
+  }
+  for (std::size_t j = 0; j < model.pins.size(); ++j) {
+    const Index m = model.pins.motion[j];
+    data.pin_target[j] = m >= 0 ? model.motions[std::size_t(m)].apply(t_end, model.pins.target[j]) : state.controls.pin_target[j];
+  }
+}
+
+}  // namespace
+
+bool Solver::is_prepared_for(const Model& model) const {
+  return prepared_model_ == &model && prepared_revision_ == model.revision;
+}
+
+void Solver::prepared(const Model& model) {
+  prepared_model_ = &model;
+  prepared_revision_ = model.revision;
+}
+
+StepReport Solver::step(const Model& model, State& state, const StepOptions& options) {
+  return taut::step(*this, model, state, options, data_);
+}
+
+StepReport step(Solver& solver, const Model& model, State& state, const StepOptions& options, StepData& data) {
+  check_sizes(model, state);
+  if (!solver.is_prepared_for(model)) solver.prepare(model);
+  size_step_data(model, data);
+  const int substeps = std::max(1, options.substeps);
+  const Real h = options.dt / substeps;
+  data.h = h;
+  data.iterations = std::max(1, options.iterations);
+  data.threads = options.threads > 0 ? options.threads : omp_get_max_threads();
+  data.warnings = 0;
+  // Kinematic particles move on straight lines from where they are to their targets (unless a
+  // motion gives their path).
+  std::vector<Vec3>& kinematic_start = data.kinematic_start;
+  kinematic_start.resize(model.kinematic.size());
+  for (std::size_t k = 0; k < model.kinematic.size(); ++k) kinematic_start[k] = state.position[std::size_t(model.kinematic[k])];
+  StepReport report;
+  auto& x = state.position;
+  const double t0 = state.time;
+  for (int s = 0; s < substeps; ++s) {
+    const Real t_end = t0 + (s + 1) * h;  // no accumulated round-off over the substeps
+    predict(model, state, kinematic_start, h, Real(s + 1) / substeps, t_end, data);
+    collision::collide(model, data.start_position, data.inertial_target, data.contacts);
+    solver.solve(model, data, state, report);
+    for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - data.start_position[i]) / h;
+    state.time = t_end;
+  }
+  // Targets reached: the next step starts from them.
+  for (std::size_t k = 0; k < model.kinematic.size(); ++k) state.controls.kinematic_target[k] = x[std::size_t(model.kinematic[k])];
+  data.warnings = report.warnings;
+  report.contacts = data.contacts.size();
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (!x[i].allFinite() || !state.velocity[i].allFinite()) {
+      report.status = StepStatus::non_finite;
+      report.bad_particle = Index(i);
+      break;
+    }
+  return report;
+}
+
+}  // namespace taut
