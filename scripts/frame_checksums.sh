@@ -26,3 +26,11 @@ run beam_jacobi beam --frames 10 --scheme jacobi
 run jelly jelly --frames 20 --threads 2
 run drape drape --frames 30 --threads 2
 run bench_cloth bench_cloth --frames 10 --threads 2
+# The implicit solvers through the same pipeline (beam has damping 0.5/s).
+run rope_newton rope --frames 10 --solver newton
+run rope_stable_constrained rope --frames 10 --solver stable-constrained
+run rope_fast_projection rope --frames 10 --solver fast-projection --set 'objects.0.material={"density": 0.1}'
+run hanging_cloth_vbd hanging_cloth --frames 5 --solver vbd --threads 2
+run beam_projective beam --frames 5 --solver projective --threads 2
+run beam_quasi_newton beam --frames 5 --solver quasi-newton
+run beam_newton beam --frames 3 --solver newton
