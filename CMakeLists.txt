@@ -35,24 +35,13 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   target_compile_options(taut_warnings INTERFACE -Wno-maybe-uninitialized)
 endif()
 
-add_library(taut)
-add_library(taut::taut ALIAS taut)
-target_include_directories(taut
-  PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
-  PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(taut PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json
-  OpenMP::OpenMP_CXX $<BUILD_INTERFACE:taut_warnings>)
-target_compile_definitions(taut PUBLIC TAUT_VERSION="${PROJECT_VERSION}")
-# The kernels are branch-free lane loops (src/elements/lane_math.hpp): they vectorise only with
-# SSE4.1 or newer and without errno-setting sqrt.
-target_compile_options(taut PRIVATE -fno-math-errno)
+include(GNUInstallDirs)
+set(TAUT_MARCH_FLAG "")
 if(TAUT_ARCH)
   include(CheckCXXCompilerFlag)
   check_cxx_compiler_flag("-march=${TAUT_ARCH}" TAUT_HAS_MARCH)
   if(TAUT_HAS_MARCH)
-    # PUBLIC: everything that includes taut's headers must agree with the library on Eigen's
-    # alignment (64 bytes with AVX-512), or inline Eigen code is an ODR violation.
-    target_compile_options(taut PUBLIC -march=${TAUT_ARCH})
+    set(TAUT_MARCH_FLAG "-march=${TAUT_ARCH}")  # PRIVATE to taut's own targets (src/CMakeLists.txt)
   endif()
 endif()
 
@@ -69,11 +58,9 @@ foreach(f IN LISTS TAUT_SCENE_FILES)
 endforeach()
 configure_file(${PROJECT_SOURCE_DIR}/src/scene/builtin_scenes.cpp.in
   ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp @ONLY)
-target_sources(taut PRIVATE ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp)
 # Where built-in scenes find their mesh files (scenes/*.obj): the source tree; an installed
 # build reads them from share/taut/scenes.
 set(TAUT_SCENE_DIR "${PROJECT_SOURCE_DIR}/scenes" CACHE PATH "mesh files of the built-in scenes")
-target_compile_definitions(taut PRIVATE TAUT_SCENE_DIR="${TAUT_SCENE_DIR}")
 
 add_subdirectory(src)
 
@@ -91,15 +78,17 @@ if(TAUT_BUILD_BENCH)
   endif()
 endif()
 
-include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-install(TARGETS taut EXPORT tautTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS taut_core taut_io taut_render taut_tools taut EXPORT tautTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/taut DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY scenes/ DESTINATION ${CMAKE_INSTALL_DATADIR}/taut/scenes)
 install(EXPORT tautTargets NAMESPACE taut:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/taut)
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/tautConfigVersion.cmake
   COMPATIBILITY SameMajorVersion)
-file(WRITE ${PROJECT_BINARY_DIR}/tautConfig.cmake
-  "include(CMakeFindDependencyMacro)\nfind_dependency(Eigen3 3.4 NO_MODULE)\nfind_dependency(nlohmann_json 3.10)\nfind_dependency(OpenMP COMPONENTS CXX)\nfind_dependency(embree 3)\nfind_dependency(PNG)\ninclude(\${CMAKE_CURRENT_LIST_DIR}/tautTargets.cmake)\n")
+# The package finds its dependencies again where it is used (nothing absolute is recorded):
+# taut::core needs Eigen and OpenMP (and nlohmann_json, header-only, at build time only); the
+# tool parts need Gmsh, Embree and libpng.
+configure_file(${PROJECT_SOURCE_DIR}/cmake/tautConfig.cmake.in ${PROJECT_BINARY_DIR}/tautConfig.cmake @ONLY)
 install(FILES ${PROJECT_BINARY_DIR}/tautConfig.cmake ${PROJECT_BINARY_DIR}/tautConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/taut)

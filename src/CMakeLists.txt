@@ -1,6 +1,36 @@
-target_sources(taut PRIVATE
+# The library in four parts, each a target (docs/architecture.md, "Targets"):
+#   taut::core    scene, model, elements, solvers, collision, potential, diagnostics, the mesh
+#                 readers build_model needs (OBJ, TetGen, Gmsh text): Eigen and OpenMP only
+#   taut::io      frame writers (obj, ply, vtu, pc2), stats JSON, tetrahedralisation (Gmsh)
+#   taut::render  taut render: Embree ray casting, PNG, ffmpeg
+#   taut::tools   the run loop, taut compare, taut bench
+# taut::taut is all four.
+
+# Architecture flags are PRIVATE to each part: a consumer never inherits -march. The public
+# headers hold Eigen types, so everything that includes them must agree on Eigen's alignment
+# whatever its -march: pinned here, PUBLIC, to 64 bytes (AVX-512's; a multiple of every
+# narrower ISA's, which Eigen accepts).
+function(taut_library target)
+  add_library(${target})
+  target_include_directories(${target}
+    PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+    PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_link_libraries(${target} PRIVATE $<BUILD_INTERFACE:taut_warnings>)
+  target_compile_definitions(${target} PUBLIC TAUT_VERSION="${PROJECT_VERSION}"
+    EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
+  # The kernels are branch-free lane loops (src/elements/lane_math.hpp): they vectorise only
+  # with SSE4.1 or newer and without errno-setting sqrt.
+  target_compile_options(${target} PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
+  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+endfunction()
+
+taut_library(taut_core)
+add_library(taut::core ALIAS taut_core)
+set_target_properties(taut_core PROPERTIES EXPORT_NAME core OUTPUT_NAME taut_core)
+target_sources(taut_core PRIVATE
   scene/scene_parse.cpp
   scene/json_override.cpp
+  ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp
   model/build_model.cpp
   model/mesh_topology.cpp
   collision/contacts.cpp
@@ -15,32 +45,54 @@ target_sources(taut PRIVATE
   solvers/quasi_newton/quasi_newton_solver.cpp
   solvers/vbd/vbd_solver.cpp
   solvers/stable_constrained/stable_constrained_solver.cpp
-  io/frame_writer.cpp
   io/obj.cpp
+  io/tet_mesh.cpp
+  io/file_util.cpp
+  diagnostics.cpp
+  potential.cpp
+)
+target_link_libraries(taut_core PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+target_compile_definitions(taut_core PRIVATE TAUT_SCENE_DIR="${TAUT_SCENE_DIR}")
+
+# Tetrahedralisation of closed surfaces with Gmsh's C++ API (Debian libgmsh-dev, docs/meshes.md),
+# as the imported target taut::gmsh (found again by tautConfig.cmake: no absolute path in the
+# installed package).
+find_library(GMSH_LIB gmsh REQUIRED)
+find_path(GMSH_INCLUDE_DIR gmsh.h REQUIRED)
+add_library(taut::gmsh UNKNOWN IMPORTED)
+set_target_properties(taut::gmsh PROPERTIES IMPORTED_LOCATION ${GMSH_LIB} INTERFACE_INCLUDE_DIRECTORIES ${GMSH_INCLUDE_DIR})
+
+taut_library(taut_io)
+add_library(taut::io ALIAS taut_io)
+set_target_properties(taut_io PROPERTIES EXPORT_NAME io)
+target_sources(taut_io PRIVATE
+  io/frame_writer.cpp
   io/ply.cpp
   io/pc2.cpp
   io/vtu.cpp
   io/stats.cpp
-  diagnostics.cpp
-  simulation.cpp
-  potential.cpp
-  bench/bench_suite.cpp
+  io/tetrahedralize.cpp
 )
-
-# Tetrahedral meshes: TetGen/Gmsh readers and writers, and tetrahedralisation of closed
-# surfaces with Gmsh's C++ API (Debian libgmsh-dev, docs/meshes.md).
-find_library(GMSH_LIB gmsh REQUIRED)
-find_path(GMSH_INCLUDE_DIR gmsh.h REQUIRED)
-target_sources(taut PRIVATE io/tet_mesh.cpp io/tetrahedralize.cpp)
-set_source_files_properties(io/tetrahedralize.cpp PROPERTIES INCLUDE_DIRECTORIES ${GMSH_INCLUDE_DIR})
-target_link_libraries(taut PRIVATE ${GMSH_LIB})
-
-# taut compare: every solver against the reference, step by step (include/taut/compare.hpp).
-target_sources(taut PRIVATE compare/compare.cpp)
+target_link_libraries(taut_io PUBLIC taut_core PRIVATE nlohmann_json::nlohmann_json taut::gmsh)
 
 # Pictures (docs/rendering.md): Embree 3 ray casting on the CPU (Debian libembree-dev), PNG with
 # libpng; videos through the ffmpeg command at run time.
 find_package(embree 3 REQUIRED)
 find_package(PNG REQUIRED)
-target_sources(taut PRIVATE render/render_setup.cpp render/renderer.cpp render/image_io.cpp render/render_dir.cpp)
-target_link_libraries(taut PRIVATE embree PNG::PNG)
+taut_library(taut_render)
+add_library(taut::render ALIAS taut_render)
+set_target_properties(taut_render PROPERTIES EXPORT_NAME render)
+target_sources(taut_render PRIVATE render/render_setup.cpp render/renderer.cpp render/image_io.cpp render/render_dir.cpp)
+target_link_libraries(taut_render PUBLIC taut_io PRIVATE nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX embree PNG::PNG)
+
+# The run loop (taut run), taut compare and the taut bench suite.
+taut_library(taut_tools)
+add_library(taut::tools ALIAS taut_tools)
+set_target_properties(taut_tools PROPERTIES EXPORT_NAME tools)
+target_sources(taut_tools PRIVATE simulation.cpp compare/compare.cpp bench/bench_suite.cpp)
+target_link_libraries(taut_tools PUBLIC taut_render PRIVATE nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+
+add_library(taut INTERFACE)
+add_library(taut::taut ALIAS taut)
+set_target_properties(taut PROPERTIES EXPORT_NAME taut)
+target_link_libraries(taut INTERFACE taut_tools)

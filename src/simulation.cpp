@@ -77,7 +77,7 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
   // Without an output directory nothing is written, but the names are still checked.
   std::vector<std::unique_ptr<FrameWriter>> writers = make_writers(options.formats);
   if (options.out_dir.empty()) writers.clear();
-  const Model model = build_model(scene);
+  const Model model = build_model(scene, &tetrahedralize);
   std::unique_ptr<Solver> solver;
   try {
     solver = make_solver(scene.solver, model);

@@ -25,6 +25,8 @@ add_executable(taut_tests
 # Tests reach internals (kernels, solver classes) through src/, on purpose and only here.
 target_include_directories(taut_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest_main taut_warnings)
+# The tests reach the kernels inline (lane math, sweeps): compiled as the library is.
+target_compile_options(taut_tests PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
 target_compile_definitions(taut_tests PRIVATE TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60)
 
@@ -56,3 +58,11 @@ add_test(NAME cli_render
   COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
           bash ${PROJECT_SOURCE_DIR}/tests/render/test_render.sh)
 set_tests_properties(cli_render PROPERTIES TIMEOUT 300)
+
+# An installed taut consumed as a package: install this build to a prefix, move the prefix (the
+# package must be relocatable), then configure, build and run examples/consumer, which links
+# taut::core alone.
+add_test(NAME install_consumer
+  COMMAND ${CMAKE_COMMAND} -E env BUILD=${PROJECT_BINARY_DIR} SRC=${PROJECT_SOURCE_DIR}
+          CXX=${CMAKE_CXX_COMPILER} bash ${PROJECT_SOURCE_DIR}/tests/install/test_install.sh)
+set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)

@@ -14,7 +14,7 @@ inline SceneDesc scene_from_json(const std::string& json, const std::vector<std:
 /// Runs a scene in memory; returns the final state. `each` sees every frame's state.
 template <class F>
 State simulate(const SceneDesc& scene, F&& each) {
-  const Model model = build_model(scene);
+  const Model model = build_model(scene, &tetrahedralize);
   auto solver = make_solver(scene.solver, model);
   State state = initial_state(model);
   const StepOptions options = step_options(scene);

@@ -99,7 +99,7 @@ struct VolumeBatch {
 struct PinMotion {
   std::vector<Real> time;                      // (keys) s, strictly increasing
   std::vector<Vec3> translate;                 // (keys) m
-  std::vector<Eigen::Quaternion<Real>> rotate; // (keys) R = Rz Ry Rx of the key's degrees
+  std::vector<std::array<Real, 4>> rotate;     // (keys) unit quaternion (x, y, z, w) of R = Rz Ry Rx
   Vec3 centroid = Vec3::Zero();                // of the pinned particles' time-0 targets
   /// Where the time-0 point p0 is at time t.
   Vec3 apply(Real t, const Vec3& p0) const;
@@ -168,8 +168,16 @@ void prepare_batches(Model& model);
 /// constraints) so that solvers rebuild what they derived from it.
 void mark_changed(Model& model);
 
+struct TriangleMesh;
+struct TetMesh;
+/// Turns a closed surface into tetrahedra of at most `max_edge` (m); `where` names the input in
+/// errors. taut::io provides one, taut::tetrahedralize (Gmsh).
+using Tetrahedralizer = TetMesh (*)(const TriangleMesh& surface, double max_edge, const std::string& where);
+
 /// Builds the model (particles, masses, constraints, colliders) from a validated scene.
-/// Throws InputError for problems only visible after meshing (e.g. a degenerate OBJ).
-Model build_model(const SceneDesc& scene);
+/// Throws InputError for problems only visible after meshing (e.g. a degenerate OBJ), and for a
+/// `mesh` object with `tetrahedralize` when no tetrahedralizer is given (taut::core alone
+/// links no mesher: pass taut::tetrahedralize).
+Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer = nullptr);
 
 }  // namespace taut

@@ -1,4 +1,5 @@
 #include <taut/bench.hpp>
+#include <taut/io.hpp>
 #include <taut/taut.hpp>
 
 #include "elements/lane_math.hpp"
@@ -45,7 +46,7 @@ std::vector<BenchCase> default_bench_suite() {
 
 BenchResult run_bench_case(const BenchCase& bench, int threads) {
   const SceneDesc scene = load_scene(bench.scene, bench.overrides);
-  const Model model = build_model(scene);
+  const Model model = build_model(scene, &tetrahedralize);
   auto solver = make_solver(scene.solver, model);
   State state = initial_state(model);
   const StepOptions options = step_options(scene, threads);

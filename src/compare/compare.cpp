@@ -138,7 +138,7 @@ CompareResult run_compare(const CompareOptions& options) {
   std::sort(r.iterations.begin(), r.iterations.end());
   r.iterations.erase(std::unique(r.iterations.begin(), r.iterations.end()), r.iterations.end());
 
-  const Model model = build_model(scene);
+  const Model model = build_model(scene, &tetrahedralize);
   IncrementalPotential potential(model);
   r.energy = potential.is_energy(r.energy_reason);
   if (!r.energy)
@@ -470,7 +470,7 @@ std::string write_compare(const CompareResult& result, const std::string& dir) {
   write_file(d / "reference.csv", compare_reference_csv(result));
   write_file(d / "plots.gp", compare_gnuplot_script(result));
   {
-    const Model model = build_model(result.scene);
+    const Model model = build_model(result.scene, &tetrahedralize);
     fs::create_directories(d / "reference");
     for (const auto& s : result.reference_states)
       write_obj_frame(frame_path((d / "reference").string(), s.frame, "obj"), model, s);

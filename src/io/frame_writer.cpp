@@ -1,4 +1,4 @@
-// The frame-format table, the OBJ writer behind it, and small helpers the writers share.
+// The frame-format table and the OBJ writer behind it (the shared helpers: io/file_util.cpp).
 #include "io/frame_writer.hpp"
 
 #include <taut/error.hpp>
@@ -52,24 +52,4 @@ std::unique_ptr<FrameWriter> make_frame_writer(const std::string& name) {
   return nullptr;
 }
 
-namespace io_detail {
-
-void write_file_atomically(const std::string& path, std::string_view bytes) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw InputError(path, "cannot write the frame file");
-    f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!f) throw InputError(path, "cannot write the frame file");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw InputError(path, "cannot write the frame file");
-}
-
-std::string shortest(double value) {
-  char buf[64];
-  auto [p, ec] = std::to_chars(buf, buf + sizeof buf, value);
-  return std::string(buf, p);
-}
-
-}  // namespace io_detail
 }  // namespace taut

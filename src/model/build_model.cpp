@@ -290,8 +290,10 @@ void apply_pins(Model& m, const ObjectDesc& o, const std::string& where, Index b
           pm.translate.push_back(key.translate);
           // Degrees about x, then y, then z: R = Rz Ry Rx.
           const Vec3 r = key.rotate * (std::numbers::pi / 180);
-          pm.rotate.push_back(Eigen::AngleAxis<Real>(r.z(), Vec3::UnitZ()) * Eigen::AngleAxis<Real>(r.y(), Vec3::UnitY()) *
-                              Eigen::AngleAxis<Real>(r.x(), Vec3::UnitX()));
+          const Eigen::Quaternion<Real> q(Eigen::AngleAxis<Real>(r.z(), Vec3::UnitZ()) *
+                                          Eigen::AngleAxis<Real>(r.y(), Vec3::UnitY()) *
+                                          Eigen::AngleAxis<Real>(r.x(), Vec3::UnitX()));
+          pm.rotate.push_back({q.x(), q.y(), q.z(), q.w()});
         }
         for (Index i : selected) pm.centroid += pin.target ? *pin.target : Vec3(m.rest_position[i] + pin.offset);
         pm.centroid /= Real(selected.size());
@@ -317,13 +319,17 @@ void apply_pins(Model& m, const ObjectDesc& o, const std::string& where, Index b
 }
 
 // Solids: a box or a tetrahedral mesh, lumped masses density * V / 4, one tet batch per material.
-void add_solid(Model& m, const ObjectDesc& o, const std::string& where) {
+void add_solid(Model& m, const ObjectDesc& o, const std::string& where, Tetrahedralizer tetrahedralizer) {
   std::vector<Vec3> position;
   std::vector<std::array<Index, 4>> tets;
   if (o.type == ObjectType::box) {
     make_box(o, position, tets);
   } else {
-    TetMesh mesh = o.tetrahedralize_max_edge > 0 ? tetrahedralize(read_obj(o.file), o.tetrahedralize_max_edge, o.file)
+    if (o.tetrahedralize_max_edge > 0 && !tetrahedralizer)
+      throw InputError(where + ".tetrahedralize",
+                       "tetrahedralising a surface needs Gmsh, which taut::core does not link: build the model with "
+                       "taut::tetrahedralize (taut::io), as `taut run` does");
+    TetMesh mesh = o.tetrahedralize_max_edge > 0 ? tetrahedralizer(read_obj(o.file), o.tetrahedralize_max_edge, o.file)
                                                  : read_tet_mesh(o.file);
     for (auto& v : mesh.vertices) v = v.cwiseProduct(o.scale) + o.translate;
     position = std::move(mesh.vertices);
@@ -391,7 +397,7 @@ void add_solid(Model& m, const ObjectDesc& o, const std::string& where) {
   m.objects.push_back(std::move(range));
 }
 
-Model build_model(const SceneDesc& scene) {
+Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
   Model m;
   m.scene_name = scene.name;
   m.gravity = scene.gravity;
@@ -404,7 +410,7 @@ Model build_model(const SceneDesc& scene) {
     const Real density = mat.density.value_or(o.type == ObjectType::rope ? 0.1 : 0.2);
 
     if (o.type == ObjectType::box || (o.type == ObjectType::mesh && o.volumetric)) {
-      add_solid(m, o, where);
+      add_solid(m, o, where, tetrahedralizer);
       continue;
     }
     ObjectGeometry g;
@@ -550,12 +556,15 @@ Vec3 PinMotion::apply(Real t, const Vec3& p0) const {
   // linear and rotation spherical-linear (Shoemake 1985).
   std::size_t k = 0;
   while (k + 1 < time.size() && t >= time[k + 1]) ++k;
+  // Quaternions are stored as arrays (x, y, z, w): Eigen's aligned types stay out of the
+  // public structs, whose layout must not depend on the -march a consumer uses.
+  auto quaternion = [&](std::size_t j) { return Eigen::Quaternion<Real>(rotate[j][3], rotate[j][0], rotate[j][1], rotate[j][2]); };
   Vec3 T = translate[k];
-  Eigen::Quaternion<Real> R = rotate[k];
+  Eigen::Quaternion<Real> R = quaternion(k);
   if (k + 1 < time.size() && t > time[k]) {
     const Real s = (t - time[k]) / (time[k + 1] - time[k]);
     T = (1 - s) * translate[k] + s * translate[k + 1];
-    R = rotate[k].slerp(s, rotate[k + 1]);
+    R = quaternion(k).slerp(s, quaternion(k + 1));
   }
   return centroid + T + R * (p0 - centroid);
 }
