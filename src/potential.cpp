@@ -48,6 +48,7 @@ bool IncrementalPotential::is_energy(std::string& reason) const {
   for (Real a : model_->volume.compliance)
     if (a == 0) { reason = "hard volume constraints (volume_compliance 0)"; return false; }
   if (!model_->colliders.empty()) { reason = "colliders (contacts are inequality constraints)"; return false; }
+  if (model_->tethers.size() > 0) { reason = "tethers (long-range attachments are inequality constraints)"; return false; }
   return true;
 }
 

@@ -25,6 +25,7 @@ std::map<std::string, std::size_t> constraint_counts(const Model& model) {
                                      : t.material == SolidMaterial::neo_hookean ? "tet_neo_hookean"
                                                                                  : "tet_corotated"] = t.size();
   if (model.volume.size()) c["volume"] = model.volume.size();
+  if (model.tethers.size()) c["tether"] = model.tethers.size();
   return c;
 }
 

@@ -15,6 +15,7 @@ add_executable(taut_tests
   solvers/test_vbd.cpp
   solvers/test_stable_constrained.cpp
   solvers/test_pipeline.cpp
+  solvers/test_tethers.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
   io/test_frame_writers.cpp

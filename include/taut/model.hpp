@@ -49,6 +49,18 @@ struct PinBatch {
   std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
 };
 
+/// Long-range attachments (src/elements/tether.hpp), C = |x_free - x_anchor| - max_length <= 0,
+/// hard and unilateral. The anchor is a kinematic particle (inverse mass 0), so tethers are
+/// coloured by their free particle alone: each free particle has at most one tether.
+struct TetherBatch {
+  std::vector<std::array<Index, 2>> particles;  // (n x 2) free particle, anchor
+  std::vector<Real> max_length;                 // (n) m, the rest geodesic distance
+  std::vector<Index> color_begin;
+  bool has_overflow = false;
+  std::size_t size() const { return particles.size(); }
+  std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
+};
+
 enum class SolidMaterial { stvk, neo_hookean, corotated };
 
 /// Tetrahedra of one material (METHODS.md section 2; src/elements/tet.hpp). Per element: rest
@@ -142,6 +154,7 @@ struct Model {
   MembraneBatch membranes;
   std::vector<TetBatch> tets;  // one batch per solid material in use
   VolumeBatch volume;
+  TetherBatch tethers;
   std::vector<Collider> colliders;
   std::vector<ObjectRange> objects;
   // World.

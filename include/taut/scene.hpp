@@ -72,6 +72,9 @@ struct ObjectDesc {
   MaterialDesc material;
   std::vector<PinDesc> pins;
   Vec3 velocity = Vec3::Zero();  // initial velocity of every particle
+  // cloth, mesh shell, rope: long-range attachments from every particle to its nearest hard pin
+  // along the mesh (Kim et al. 2012; scene key "tethers")
+  bool tethers = false;
 };
 
 enum class ColliderType { plane, sphere };

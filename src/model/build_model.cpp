@@ -22,6 +22,7 @@
 #include <limits>
 #include <map>
 #include <numbers>
+#include <queue>
 
 namespace taut {
 
@@ -225,6 +226,14 @@ void prepare_batches(Model& model) {
     permute(model.pins.compliance, order);
     permute(model.pins.motion, order);
   }
+  {
+    // Coloured by the free particle alone: the anchor does not move (inverse mass 0).
+    std::vector<std::array<Index, 1>> single;
+    for (const auto& p : model.tethers.particles) single.push_back({p[0]});
+    const auto order = color_constraints(single, model.particle_count(), model.tethers.color_begin, model.tethers.has_overflow);
+    permute(model.tethers.particles, order);
+    permute(model.tethers.max_length, order);
+  }
   // Kinematic particles: every particle with inverse mass 0, ascending, with the motion the
   // builder recorded for it (the last pin that selected it), else none.
   {
@@ -315,6 +324,46 @@ void apply_pins(Model& m, const ObjectDesc& o, const std::string& where, Index b
           m.pins.motion.push_back(motion);
         }
       }
+    }
+}
+
+// Long-range attachments of one object (Kim et al. 2012): from every free particle to the hard
+// pin nearest along the edges (multi-source Dijkstra on the rest geometry `position`, local
+// indices), with that geodesic distance as the tether's length. Particles no pin reaches (another
+// component of the mesh) get none.
+void add_tethers(Model& m, const std::vector<Vec3>& position, const std::vector<std::array<Index, 2>>& edges, Index base) {
+  const std::size_t n = position.size();
+  std::vector<std::vector<std::pair<Index, Real>>> adjacent(n);
+  for (const auto& e : edges) {
+    const Real l = (position[std::size_t(e[0])] - position[std::size_t(e[1])]).norm();
+    adjacent[std::size_t(e[0])].push_back({e[1], l});
+    adjacent[std::size_t(e[1])].push_back({e[0], l});
+  }
+  std::vector<Real> distance(n, std::numeric_limits<Real>::infinity());
+  std::vector<Index> anchor(n, -1);
+  using Entry = std::pair<Real, Index>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> queue;
+  for (std::size_t i = 0; i < n; ++i)
+    if (m.inverse_mass[base + i] == 0) {
+      distance[i] = 0;
+      anchor[i] = Index(i);
+      queue.push({0, Index(i)});
+    }
+  while (!queue.empty()) {
+    const auto [d, i] = queue.top();
+    queue.pop();
+    if (d > distance[std::size_t(i)]) continue;
+    for (const auto& [j, l] : adjacent[std::size_t(i)])
+      if (d + l < distance[std::size_t(j)]) {
+        distance[std::size_t(j)] = d + l;
+        anchor[std::size_t(j)] = anchor[std::size_t(i)];
+        queue.push({d + l, j});
+      }
+  }
+  for (std::size_t i = 0; i < n; ++i)
+    if (m.inverse_mass[base + i] > 0 && anchor[i] >= 0) {
+      m.tethers.particles.push_back({base + Index(i), base + anchor[i]});
+      m.tethers.max_length.push_back(distance[i]);
     }
 }
 
@@ -526,6 +575,14 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
     }
 
     apply_pins(m, o, where, base, count);
+    if (o.tethers) {
+      std::vector<std::array<Index, 2>> edges;
+      if (o.type == ObjectType::rope)
+        for (std::size_t s = 0; s + 1 < g.polyline.size(); ++s) edges.push_back({g.polyline[s], g.polyline[s + 1]});
+      else
+        edges = surface_topology(g.triangles, g.position).edges;
+      add_tethers(m, g.position, edges, base);
+    }
     m.objects.push_back(std::move(range));
   }
 

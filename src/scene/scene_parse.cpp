@@ -366,6 +366,10 @@ ObjectDesc parse_object(const json& j, const std::string& file, const std::strin
     else if (b == "none") o.bending = BendingModel::none;
     else r.fail("bending", "unknown bending model '" + b + "' (expected dihedral or none)");
   }
+  if (r.has("tethers")) {
+    if (solid) r.fail("tethers", "long-range attachments are for cloth, mesh shells and ropes, not solids");
+    o.tethers = r.boolean("tethers", false);
+  }
   if (r.has("material"))
     o.material = solid ? parse_solid_material(r.at("material"), file, r.child_path("material"))
                        : parse_material(r.at("material"), file, r.child_path("material"), o.type);

@@ -18,6 +18,7 @@ std::string unsupported(const Model& model) {
   if (!model.tets.empty()) return "elastic solids (tetrahedra)";
   if (model.membranes.size() > 0) return "St. Venant-Kirchhoff membranes (an energy)";
   if (!model.colliders.empty()) return "colliders";
+  if (model.tethers.size() > 0) return "tethers (inequality constraints)";
   return "";
 }
 }  // namespace

@@ -17,7 +17,11 @@ void NewtonSolver::prepare(const Model& model) {
   potential_ = IncrementalPotential(model);
   constraints_ = HardConstraints(model, potential_);
   pattern_analyzed_ = false;
-  // Hard constraints are equality constraints of the SQP below; contacts would be inequalities.
+  // Hard constraints are equality constraints of the SQP below; contacts and tethers would be
+  // inequalities.
+  if (model.tethers.size() > 0)
+    throw InputError("solver.name", "newton does not take tethers (long-range attachments are inequality constraints): "
+                                    "set \"tethers\": false or use pbd/xpbd");
   if (!model.colliders.empty())
     throw InputError("solver.name",
                      "newton does not take colliders (contacts are inequality constraints; it solves energies and "

@@ -18,6 +18,7 @@
 #include "elements/membrane.hpp"
 #include "elements/pin.hpp"
 #include "elements/tet_constraints.hpp"
+#include "elements/tether.hpp"
 
 #include <omp.h>
 
@@ -228,6 +229,17 @@ void pin_block(const PinBatch& pins, Index begin, Index end, const Real* scale, 
   }
 }
 
+// Tethers [begin, end) of one colour: hard and unilateral (no multiplier); the displacement is
+// kept with the contacts' (`inequality_dx`) for the primal residual and correction.
+void tether_block(const TetherBatch& t, Index begin, Index end, const Real* scale, Vec3* inequality_dx, const Sweep& s) {
+  for (Index j = begin; j < end; ++j) {
+    const Index i = t.particles[j][0], a = t.particles[j][1];
+    const Vec3 dx = scale[j] * elements::Tether::project(at(s.x, i), at(s.x, a), t.max_length[j]);
+    at(s.out, i) += dx;
+    inequality_dx[i] += dx;
+  }
+}
+
 elements::TetMaterial tet_material(SolidMaterial m) {
   return m == SolidMaterial::stvk ? elements::TetMaterial::stvk
          : m == SolidMaterial::corotated ? elements::TetMaterial::corotated
@@ -350,6 +362,7 @@ void PositionBasedSolver::prepare(const Model& model) {
   scale_distance_.resize(model.distance.size());
   scale_bending_.resize(model.bending.size());
   scale_pin_.resize(model.pins.size());
+  scale_tether_.resize(model.tethers.size());
   lambda_tets_.clear();
   scale_tets_.clear();
   for (const auto& t : model.tets) {
@@ -375,7 +388,7 @@ void PositionBasedSolver::prepare(const Model& model) {
   // Threads pay a barrier per colour: below ~4k constraints per thread they cost more than
   // they save, so small models run on fewer threads (results do not depend on the count).
   work_ = model.distance.size() + model.bending.size() + model.particle_count() + 4 * model.membranes.size() +
-          model.pins.size() + 8 * model.volume.size();
+          model.pins.size() + 8 * model.volume.size() + model.tethers.size();
   for (const auto& t : model.tets) work_ += 8 * t.size();
   prepared(model);
 }
@@ -404,6 +417,7 @@ void PositionBasedSolver::update_scales(const Model& model, int iterations) {
     for (const auto& t : model.tets) for (const auto& p : t.particles) for (Index i : p) ++valence[i];
     for (const auto& p : model.volume.particles) for (Index i : p) ++valence[i];
     for (const auto& p : model.membranes.particles) for (Index i : p) ++valence[i];
+    for (const auto& p : model.tethers.particles) ++valence[p[0]];  // the anchor does not move
   }
   auto factor = [&](Real k, const Index* p, int arity) {
     Real s = relaxation_ * (pbd ? 1 - std::pow(1 - k, Real(1) / iterations) : Real(1));
@@ -424,6 +438,7 @@ void PositionBasedSolver::update_scales(const Model& model, int iterations) {
   for (std::size_t j = 0; j < model.volume.size(); ++j) scale_volume_[j] = factor(1, model.volume.particles[j].data(), 4);
   for (std::size_t j = 0; j < model.membranes.size(); ++j)
     scale_membrane_[j] = factor(model.membranes.pbd_stiffness[j], model.membranes.particles[j].data(), 3);
+  for (std::size_t j = 0; j < model.tethers.size(); ++j) scale_tether_[j] = factor(1, model.tethers.particles[j].data(), 1);
 }
 
 // The iteration starts from the prediction, every multiplier from 0.
@@ -501,6 +516,7 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
         [&](Index b, Index e) { bending_block<Real>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); });
   };
   auto pin = [&](Index b, Index e) { pin_block(model.pins, b, e, scale_pin_.data(), lambda_pin_.data(), s); };
+  auto tether = [&](Index b, Index e) { tether_block(model.tethers, b, e, scale_tether_.data(), contact_dx_.data(), s); };
   auto membrane = [&] {
     auto block = [&](Index b, Index e) {
       membrane_block(model.membranes, b, e, scale_membrane_.data(), lambda_membrane_.data(), s);
@@ -534,7 +550,9 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
     bending();
     solids();
     for_each_color<Parallel>(model.pins, false, pin, pin);
+    for_each_color<Parallel>(model.tethers, false, tether, tether);
   } else {
+    for_each_color<Parallel>(model.tethers, true, tether, tether);
     for_each_color<Parallel>(model.pins, true, pin, pin);
     solids();
     bending();
@@ -725,6 +743,12 @@ void PositionBasedSolver::residuals(const Model& model, const State& state, cons
     const Vec3 r = Pin::value(x[model.pins.particle[j]], data.pin_target[j]) +
                    (xpbd ? Vec3(model.pins.compliance[j] * inv_h2 * lambda_pin_[j]) : Vec3::Zero());
     r2 += r.squaredNorm();
+  }
+  // Tethers: the violation of C <= 0.
+  for (std::size_t j = 0; j < model.tethers.size(); ++j) {
+    const auto& p = model.tethers.particles[j];
+    const Real c = std::max(Real(0), elements::Tether::value(x[p[0]], x[p[1]], model.tethers.max_length[j]));
+    r2 += c * c;
   }
   // Solids: their residuals, and grad C^T lambda into g (negated below).
   std::vector<Vec3>& g = accumulated_dx_;  // scratch, sized once

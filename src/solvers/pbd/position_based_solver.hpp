@@ -73,14 +73,15 @@ class PositionBasedSolver final : public Solver {
   bool primal_correction_;
   SolverDesc desc_;
   // Scratch, sized once.
-  std::vector<Vec3> contact_dx_, accumulated_dx_;
+  std::vector<Vec3> contact_dx_;  // displacement of the inequality projections (contacts, tethers)
+  std::vector<Vec3> accumulated_dx_;
   std::size_t work_ = 0;  // constraint work per iteration, for the thread count
   std::vector<Real, CacheAligned<Real>> rows_, accumulated_rows_;  // 4 reals per particle
   std::vector<Real> lambda_distance_, lambda_bending_;
   std::vector<Vec3> lambda_pin_;
   // Per-constraint factor on dlambda: PBD's iteration-corrected stiffness times, for Jacobi,
   // the relaxation omega over the constraint's largest particle valence.
-  std::vector<Real> scale_distance_, scale_bending_, scale_pin_;
+  std::vector<Real> scale_distance_, scale_bending_, scale_pin_, scale_tether_;
   // Tetrahedra: per batch, multipliers (stride per material) and scales; volume constraints.
   std::vector<std::vector<Real>> lambda_tets_, scale_tets_;
   std::vector<Real> lambda_volume_, scale_volume_;

@@ -27,6 +27,9 @@ void StableConstrainedSolver::prepare(const Model& model) {
                        "stable-constrained takes bending as an energy; hard bending constraints (compliance 0) are not supported");
   if (!model.colliders.empty())
     throw InputError("solver.name", "stable-constrained does not handle colliders (contacts are inequality constraints)");
+  if (model.tethers.size() > 0)
+    throw InputError("solver.name", "stable-constrained does not take tethers (long-range attachments are inequality "
+                                    "constraints): set \"tethers\": false or use pbd/xpbd");
   for (const ElementRef& e : potential_.elements())
     if (e.kind == ElementKind::tet || e.kind == ElementKind::bending || e.kind == ElementKind::membrane) energies_.push_back(e);
   volume_row_ = Eigen::Index(model.distance.size());
