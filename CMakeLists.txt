@@ -20,6 +20,15 @@ option(TAUT_BUILD_BENCH "Build the benchmarks" ${TAUT_TOP_LEVEL})
 set(TAUT_ARCH "native" CACHE STRING
   "-march target for the library (native: this machine; e.g. x86-64-v2 for a portable build; empty: compiler default)")
 
+# AddressSanitizer + UndefinedBehaviorSanitizer on everything built here (`make test-sanitize`,
+# docs/reliability.md). Directory-wide, before any target, so the library, the tests and the
+# command line agree; -fno-sanitize-recover=all makes every finding fatal (a test fails).
+option(TAUT_SANITIZE "build with -fsanitize=address,undefined" OFF)
+if(TAUT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)

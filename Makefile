@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS  ?= $(shell nproc 2>/dev/null || echo 2)
 SCENE ?= hanging_cloth
 
-.PHONY: deps test-deps configure build run test bench install clean
+.PHONY: deps test-deps configure build run test test-sanitize bench install clean
 
 deps:
 	@./scripts/install-deps.sh
@@ -28,6 +28,20 @@ run: build
 
 test: test-deps build
 	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+
+# ASan + UBSan (docs/reliability.md): the GoogleTest suite (floating-point traps on) and the
+# no-allocation check, in their own build directory at -O1. The shell tests of the command line,
+# rendering and formats stay in `make test`: they run the Release binary.
+SANITIZE_BUILD ?= build-sanitize
+test-sanitize: test-deps
+	@if [ ! -f $(SANITIZE_BUILD)/build.ninja ]; then \
+	  cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DTAUT_SANITIZE=ON -DTAUT_BUILD_BENCH=OFF; fi
+	@cmake --build $(SANITIZE_BUILD) -j $(JOBS) --target taut_tests taut_no_allocation_test
+	@cd $(SANITIZE_BUILD) && \
+	  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
+	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  ctest --output-on-failure -j $(JOBS) --label-exclude shell
 
 bench: build
 	@./$(BUILD)/bench/taut_bench_solvers

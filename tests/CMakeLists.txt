@@ -20,10 +20,11 @@ add_executable(taut_tests
   io/test_tet_mesh.cpp
   compare/test_compare.cpp
   render/test_render.cpp
+  test_main.cpp  # floating-point traps on (fp_traps.hpp)
 )
 # Tests reach internals (kernels, solver classes) through src/, on purpose and only here.
 target_include_directories(taut_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest_main taut_warnings)
+target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_CXX taut_warnings)
 target_compile_definitions(taut_tests PRIVATE TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60)
 
@@ -55,3 +56,6 @@ add_test(NAME cli_render
   COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
           bash ${PROJECT_SOURCE_DIR}/tests/render/test_render.sh)
 set_tests_properties(cli_render PROPERTIES TIMEOUT 300)
+
+# The shell tests run the taut binary many times; `make test-sanitize` leaves them out by label.
+set_tests_properties(cli_contract cli_compare io_formats_readers cli_render PROPERTIES LABELS shell)

@@ -196,7 +196,13 @@ int bench_cloth_size(const taut::BenchCase& c) {
 
 int cmd_bench(const BenchArgs& a) {
   if (a.threads && *a.threads < 0) throw taut::InputError("--threads", "must be >= 0 (0: all cores)");
-  if (a.json) check_output_file("--json", *a.json);
+  if (a.json) {
+    check_output_file("--json", *a.json);
+    // One file, no directories made: a mistyped path fails now, not after the whole suite.
+    const auto dir = std::filesystem::absolute(*a.json).parent_path();
+    if (!std::filesystem::is_directory(dir))
+      throw taut::InputError("--json " + *a.json, "directory '" + dir.string() + "' does not exist");
+  }
   if (a.peer) {
     if (*a.peer != "bullet") throw taut::InputError("--peer", "unknown peer '" + *a.peer + "' (expected bullet)");
 #ifndef TAUT_HAS_BULLET
@@ -474,8 +480,8 @@ int main(int argc, char** argv) {
   render_cmd->add_flag("--quiet", render.quiet, "no progress or summary output");
   TetmeshArgs tetmesh;
   CLI::App* tetmesh_cmd = app.add_subcommand("tetmesh", "tetrahedralise a closed OBJ surface (or convert a .msh/.node mesh)");
-  tetmesh_cmd->add_option("in", tetmesh.in, "closed triangle surface (.obj) or tetrahedral mesh (.msh, .node, .ele)")->required();
-  tetmesh_cmd->add_option("out", tetmesh.out, "output mesh: .msh (Gmsh ASCII 4.1) or .node (TetGen .node + .ele)")->required();
+  tetmesh_cmd->add_option("IN", tetmesh.in, "closed triangle surface (.obj) or tetrahedral mesh (.msh, .node, .ele)")->required();
+  tetmesh_cmd->add_option("OUT", tetmesh.out, "output mesh: .msh (Gmsh ASCII 4.1) or .node (TetGen .node + .ele)")->required();
   tetmesh_cmd->add_option("--max-edge", tetmesh.max_edge, "target tetrahedron edge length (default: bounding-box diagonal / 10)");
   CompareArgs compare;
   CLI::App* compare_cmd = app.add_subcommand(

@@ -138,8 +138,25 @@ struct Model {
 /// share a particle). build_model() calls it; call it yourself after filling a Model by hand.
 void prepare_batches(Model& model);
 
+/// Memory a run of the scene needs at least, known before anything is built: the particles of
+/// its generated objects (rope, cloth, box) times the peak resident bytes per particle measured
+/// for each kind with XPBD (docs/reliability.md). Mesh objects are not counted (their size is
+/// that of a file already read). Newton-type solvers need more than this.
+struct MemoryEstimate {
+  double bytes = 0;
+  double particles = 0;
+  int largest_object = -1;  // index in scene.objects of the object needing the most, -1: none
+};
+MemoryEstimate estimate_memory(const SceneDesc& scene);
+
+/// Bytes this process may still allocate: MemAvailable of /proc/meminfo, lowered by the
+/// environment variable TAUT_MEMORY_LIMIT (bytes) when it is set; 0 when neither is known.
+/// `source`, when given, receives which of the two it was.
+double available_memory(std::string* source = nullptr);
+
 /// Builds the model (particles, masses, constraints, colliders) from a validated scene.
-/// Throws InputError for problems only visible after meshing (e.g. a degenerate OBJ).
+/// Throws InputError for problems only visible after meshing (e.g. a degenerate OBJ), and,
+/// before allocating, when estimate_memory() exceeds available_memory().
 Model build_model(const SceneDesc& scene);
 
 }  // namespace taut

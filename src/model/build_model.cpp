@@ -18,6 +18,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <numbers>
@@ -341,7 +344,83 @@ void add_solid(Model& m, const ObjectDesc& o, const std::string& where) {
   m.objects.push_back(std::move(range));
 }
 
+// Peak resident bytes per particle of `taut run` with XPBD, measured with /usr/bin/time -v on
+// 1e6-particle objects (docs/reliability.md): model, state, solver work arrays and the transient
+// maps of surface_topology. Measured regression values, not derived.
+constexpr double kClothBytesPerParticle = 830;
+constexpr double kRopeBytesPerParticle = 390;
+constexpr double kBoxBytesPerParticle = 1500;
+
+MemoryEstimate estimate_memory(const SceneDesc& scene) {
+  MemoryEstimate e;
+  double largest = 0;
+  for (std::size_t oi = 0; oi < scene.objects.size(); ++oi) {
+    const ObjectDesc& o = scene.objects[oi];
+    double particles = 0, per_particle = 0;
+    switch (o.type) {
+      case ObjectType::rope: particles = double(o.segments) + 1, per_particle = kRopeBytesPerParticle; break;
+      case ObjectType::cloth: particles = double(o.resolution[0]) * o.resolution[1], per_particle = kClothBytesPerParticle; break;
+      case ObjectType::box:
+        particles = (o.cells[0] + 1.0) * (o.cells[1] + 1.0) * (o.cells[2] + 1.0), per_particle = kBoxBytesPerParticle;
+        break;
+      case ObjectType::mesh: break;
+    }
+    e.particles += particles;
+    e.bytes += particles * per_particle;
+    if (particles * per_particle > largest) largest = particles * per_particle, e.largest_object = int(oi);
+  }
+  return e;
+}
+
+double available_memory(std::string* source) {
+  double avail = 0;
+  if (source) *source = "MemAvailable";
+  if (std::ifstream f("/proc/meminfo"); f)
+    for (std::string key; f >> key;) {
+      double kib = 0;
+      f >> kib;
+      if (key == "MemAvailable:") { avail = kib * 1024; break; }
+      f.ignore(std::numeric_limits<std::streamsize>::max(), '\n');
+    }
+  if (const char* cap = std::getenv("TAUT_MEMORY_LIMIT")) {
+    char* end = nullptr;
+    const double c = std::strtod(cap, &end);
+    if (end != cap && *end == '\0' && c > 0 && (avail <= 0 || c < avail)) {
+      avail = c;
+      if (source) *source = "TAUT_MEMORY_LIMIT";
+    }
+  }
+  return avail;
+}
+
+namespace {
+
+std::string gigabytes(double bytes) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g GB", bytes / 1e9);
+  return buf;
+}
+
+// Refuses, before anything is allocated, a scene that cannot fit: exit 2 with the estimate
+// rather than std::bad_alloc (or the OOM killer) after minutes of building.
+void check_memory(const SceneDesc& scene) {
+  const MemoryEstimate e = estimate_memory(scene);
+  std::string source;
+  const double avail = available_memory(&source);
+  if (avail <= 0 || e.bytes <= avail) return;
+  const ObjectDesc& o = scene.objects[std::size_t(e.largest_object)];
+  const char* field = o.type == ObjectType::rope ? "segments" : o.type == ObjectType::cloth ? "resolution" : "cells";
+  char counts[64];
+  std::snprintf(counts, sizeof counts, "%.3g particles", e.particles);
+  throw InputError(scene.source + ":objects[" + std::to_string(e.largest_object) + "]." + field,
+                   "the scene needs at least " + gigabytes(e.bytes) + " of memory (" + counts +
+                       ", estimated), more than the " + gigabytes(avail) + " available (" + source + ")");
+}
+
+}  // namespace
+
 Model build_model(const SceneDesc& scene) {
+  check_memory(scene);
   Model m;
   m.scene_name = scene.name;
   m.gravity = scene.gravity;

@@ -669,6 +669,49 @@ else
   NO_STD=1 expect_bad "bench --peer bullet without Bullet" "built without Bullet" -- bench --peer bullet --quick
 fi
 
+# ---------------------------------------------------------------------------------------------
+# 7. Bad options of bench and tetmesh, and scenes too large for memory (docs/reliability.md).
+# ---------------------------------------------------------------------------------------------
+new_case
+NO_STD=1 expect_bad "bench --cases nosuch" "--cases" "no benchmark case starts with 'nosuch'" -- bench --cases nosuch --quick
+NO_STD=1 expect_bad "bench --threads -3" "--threads" "must be >= 0" -- bench --threads -3 --quick
+# --json into a directory that does not exist: refused before benchmarking, and nothing created
+NO_STD=1 expect_bad "bench --json into a missing directory" "--json" "nodir/sub" "does not exist" -- \
+  bench --cases rope --quick --json nodir/sub/b.json
+[ -e nodir ] && fail "[bench --json into a missing directory] nodir/ was created"
+NO_STD=1 expect_bad "tetmesh without arguments" "command line" "IN is required" -- tetmesh
+NO_STD=1 expect_bad "tetmesh without OUT" "command line" "OUT is required" -- tetmesh cube.obj
+NO_STD=1 expect_bad "tetmesh missing .obj" "nosuch.obj" "cannot open" -- tetmesh nosuch.obj m/x.msh
+NO_STD=1 expect_bad "tetmesh missing .msh" "nosuch.msh" "cannot open" -- tetmesh nosuch.msh m/x.node
+[ -e m ] && fail "[tetmesh missing input] m/ was created"
+
+# A model that cannot fit is refused before it is built: exit 2 with the estimate. 30000^2
+# particles need hundreds of GB; TAUT_MEMORY_LIMIT (bytes) lowers the limit below MemAvailable.
+scene "$(ok_scene '"type": "cloth", "resolution": [30000, 30000]')"
+expect_bad "cloth too large for memory" "scene.json:objects[0].resolution" "9e+08 particles" "GB of memory" \
+  "available (MemAvailable)" -- run s/scene.json --frames 1
+scene "$(ok_scene "$R" ', "colliders": []')"
+sed -i 's/}]/}, {"type": "cloth", "resolution": [200, 200]}]/' s/scene.json  # objects[1]: 4e4 particles
+TAUT_MEMORY_LIMIT=1000000 expect_bad "TAUT_MEMORY_LIMIT" "scene.json:objects[1].resolution" "than the 0.001 GB available (TAUT_MEMORY_LIMIT)" -- \
+  run s/scene.json --frames 1
+TAUT_MEMORY_LIMIT=1000000 expect_bad "TAUT_MEMORY_LIMIT (bench)" "objects[0].resolution" "TAUT_MEMORY_LIMIT" -- \
+  bench --cases "bench_cloth N=100" --quick
+TAUT_MEMORY_LIMIT=1000000000 expect_ok "under TAUT_MEMORY_LIMIT" -- run s/scene.json --frames 1 --out out --quiet
+# Past the estimate, an allocation that fails (here under ulimit -v) is exit 1 and one line, not
+# an abort. Needs the scene to pass the estimate, so MemAvailable must exceed ~4 GB.
+avail_kb=$(awk '/^MemAvailable:/ { print $2 }' /proc/meminfo)
+if [ "${avail_kb:-0}" -gt 4000000 ]; then
+  new_case
+  (ulimit -v 3000000; taut_run run bench_cloth --set 'objects.0.resolution=[2500,2500]' --frames 1 --out out --quiet
+   echo "$RC" >rc)
+  if [ "$(cat rc)" -ne 1 ]; then fail "[bad_alloc] exit code $(cat rc), expected 1"; show stderr
+  elif [ "$(awk 'END { print NR }' stderr)" -ne 1 ] || ! grep -q '^taut: error: .*out of memory' stderr; then
+    fail "[bad_alloc] stderr is not one 'taut: error: ... out of memory' line"; show stderr
+  else pass; fi
+else
+  echo "note: [bad_alloc] skipped: MemAvailable ${avail_kb:-?} kB is under 4 GB" >&2
+fi
+
 cd "$WORK" || exit 1
 if [ "$FAILS" -ne 0 ]; then
   echo "test_cli: $FAILS failure(s) (see FAIL lines above), $CHECKS checks passed" >&2

@@ -3,6 +3,8 @@
 #include <taut/error.hpp>
 #include <taut/io.hpp>
 
+#include "fp_traps.hpp"
+
 #include <gmsh.h>
 #include <gtest/gtest.h>
 
@@ -406,6 +408,7 @@ double max_edge_length(const TetMesh& m) {
 }
 
 TEST(Tetrahedralize, BoxVolumeIsExactAndEdgesRespectMaxEdge) {
+  const taut_test::FpTrapsOff third_party_fp;  // gmsh's GMRES (gmm) divides by zero
   const TriangleMesh s = box_surface(Vec3(1.0, 0.5, 0.25), 1);  // 12 triangles
   ASSERT_NEAR(enclosed_volume(s), 0.125, 1e-15);
   const double h = 0.1;
@@ -422,6 +425,7 @@ TEST(Tetrahedralize, BoxVolumeIsExactAndEdgesRespectMaxEdge) {
 }
 
 TEST(Tetrahedralize, IcosphereVolumeAndWriteReadBack) {
+  const taut_test::FpTrapsOff third_party_fp;  // gmsh's GMRES (gmm) divides by zero
   const TriangleMesh s = icosphere(1.0, 3);  // 1280 triangles
   const double surface_volume = enclosed_volume(s);
   const double h = 0.25;
@@ -441,6 +445,7 @@ TEST(Tetrahedralize, IcosphereVolumeAndWriteReadBack) {
 }
 
 TEST(Tetrahedralize, OpenSurfaceIsNamed) {
+  const taut_test::FpTrapsOff third_party_fp;  // gmsh's GMRES (gmm) divides by zero
   TriangleMesh s = box_surface(Vec3(1, 1, 1), 1);
   s.triangles.erase(s.triangles.begin() + 10, s.triangles.begin() + 12);  // drop one face
   s.triangle_line.resize(10);
@@ -456,6 +461,7 @@ TEST(Tetrahedralize, OpenSurfaceIsNamed) {
 }
 
 TEST(Tetrahedralize, SurfaceProblemsAreNamed) {
+  const taut_test::FpTrapsOff third_party_fp;  // gmsh's GMRES (gmm) divides by zero
   auto message = [](const TriangleMesh& s, double max_edge = 0.2) {
     try {
       tetrahedralize(s, max_edge, "s.obj");

@@ -2,6 +2,7 @@
 // whole sequence, pictures do not depend on the thread count, render.json round-trips.
 #include <taut/taut.hpp>
 
+#include "fp_traps.hpp"
 #include "test_util.hpp"
 
 #include <gtest/gtest.h>
@@ -59,6 +60,7 @@ bool is_grey(const std::array<int, 3>& c) {
 }
 
 TEST(Render, ProjectedPointsShowTheirObject) {
+  const taut_test::FpTrapsOff third_party_fp;  // Embree's SIMD ray traversal computes NaN lanes by design
   const Rendered r = render_scene(kScene, 320, 240);
   // The cloth's centre particle, a rope particle, a ground point in front of everything, the
   // sphere's nearest point to the camera.
@@ -129,6 +131,7 @@ TEST(Render, FittedCameraFramesEveryFrame) {
 }
 
 TEST(Render, PicturesDoNotDependOnThreadsAndAreNotBlank) {
+  const taut_test::FpTrapsOff third_party_fp;  // Embree's SIMD ray traversal computes NaN lanes by design
   const Rendered one = render_scene(kScene, 160, 120, 1);
   const Rendered two = render_scene(kScene, 160, 120, 2);
   ASSERT_EQ(one.image.rgb.size(), std::size_t(160 * 120 * 3));
@@ -163,6 +166,7 @@ TEST(Render, SetupJsonRoundTrips) {
 }
 
 TEST(Render, SolidsShowTheirBoundary) {
+  const taut_test::FpTrapsOff third_party_fp;  // Embree's SIMD ray traversal computes NaN lanes by design
   // A box solid: the OBJ frame's triangles are its boundary, and they are what is drawn.
   const char* box = R"({"name": "b", "frames": 0, "objects": [{"name": "jelly", "type": "box", "size": [0.4, 0.4, 0.4],
     "cells": [2, 2, 2], "center": [0, 0.3, 0], "material": {"model": "corotated", "young": 1e4, "poisson": 0.3, "density": 1000}}]})";

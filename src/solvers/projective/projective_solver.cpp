@@ -22,10 +22,8 @@ Mat3 corotated_projection(const Mat3& F, Real w_dev, Real w_vol) {
 }  // namespace
 
 ProjectiveSolver::ProjectiveSolver(const SolverDesc& desc, const Model& model)
-    : potential_(model), system_(model, ProjectiveWeights{}) {
+    : potential_(model), system_(require_all_energy(potential_, model, "projective"), ProjectiveWeights{}) {
   (void)desc;
-  std::string reason;
-  if (!potential_.is_energy(reason)) throw InputError("solver.name", "projective needs a scene that is all energy; this one has " + reason);
   if (model.bending.size() > 0)
     throw InputError("solver.name", "projective: dihedral bending is not of projective form and is not supported; "
                                     "give the cloth \"bending\": \"none\", or use quasi-newton or newton");

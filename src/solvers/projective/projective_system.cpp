@@ -51,6 +51,13 @@ void for_each_entry(const Model& model, const ProjectiveWeights& weights, F&& f)
 
 }  // namespace
 
+const Model& require_all_energy(const IncrementalPotential& potential, const Model& model, const std::string& solver) {
+  std::string reason;
+  if (!potential.is_energy(reason))
+    throw InputError("solver.name", solver + " needs a scene that is all energy; this one has " + reason);
+  return model;
+}
+
 ProjectiveSystem::ProjectiveSystem(const Model& model, ProjectiveWeights weights) : model_(model), weights_(weights) {
   free_.assign(model.particle_count(), -1);
   for (std::size_t i = 0; i < model.particle_count(); ++i)

@@ -12,6 +12,7 @@
 // The matrix is ordered once (AMD) and factored with a sparse Cholesky whenever h changes; the
 // permutation is applied by hand so that solve() allocates nothing.
 #include <taut/model.hpp>
+#include <taut/potential.hpp>
 
 #include <Eigen/Sparse>
 
@@ -25,6 +26,10 @@ struct ProjectiveWeights {
 
 /// Where a substep's iterations start: x_n, y, or whichever of the two has the lower G.
 enum class InitialGuess { previous_position, inertial_target, lower_potential };
+
+/// `model`, once `potential` is all energy; else InputError("solver.name") naming `solver`. Called
+/// before a ProjectiveSystem is built, whose weight 1/compliance of a hard constraint is 1/0.
+const Model& require_all_energy(const IncrementalPotential& potential, const Model& model, const std::string& solver);
 
 class ProjectiveSystem {
  public:

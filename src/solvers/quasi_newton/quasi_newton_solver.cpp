@@ -8,9 +8,8 @@
 namespace taut {
 
 QuasiNewtonSolver::QuasiNewtonSolver(const SolverDesc& desc, const Model& model, int history, ProjectiveWeights weights)
-    : tolerance_(desc.tolerance), history_(std::max(1, history)), potential_(model), system_(model, weights) {
-  std::string reason;
-  if (!potential_.is_energy(reason)) throw InputError("solver.name", "quasi-newton needs a scene that is all energy; this one has " + reason);
+    : tolerance_(desc.tolerance), history_(std::max(1, history)), potential_(model),
+      system_(require_all_energy(potential_, model, "quasi-newton"), weights) {
   assert(potential_.dofs() == 3 * Eigen::Index(system_.free_count()));
   const Eigen::Index n = potential_.dofs();
   x_start_.resize(model.particle_count());
