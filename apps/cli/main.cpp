@@ -532,7 +532,9 @@ int main(int argc, char** argv) {
   } catch (const std::filesystem::filesystem_error& e) {
     return error_exit(e.path1().string(), e.code().message(), 2);
   } catch (const std::bad_alloc&) {
-    return error_exit("", "out of memory (is the scene too large?)", 1);
+    // Past the estimate of build_model (the solver, frames kept for --render, a Newton factor):
+    // one line and exit 1 (INTERFACE.md), never an abort.
+    return error_exit("out of memory", "an allocation failed; make the scene smaller (resolution, segments, cells)", 1);
   } catch (const std::exception& e) {
     return error_exit("", e.what(), 1);
   }

@@ -694,19 +694,19 @@ scene "$(ok_scene "$R" ', "colliders": []')"
 sed -i 's/}]/}, {"type": "cloth", "resolution": [200, 200]}]/' s/scene.json  # objects[1]: 4e4 particles
 TAUT_MEMORY_LIMIT=1000000 expect_bad "TAUT_MEMORY_LIMIT" "scene.json:objects[1].resolution" "than the 0.001 GB available (TAUT_MEMORY_LIMIT)" -- \
   run s/scene.json --frames 1
-TAUT_MEMORY_LIMIT=1000000 expect_bad "TAUT_MEMORY_LIMIT (bench)" "objects[0].resolution" "TAUT_MEMORY_LIMIT" -- \
+TAUT_MEMORY_LIMIT=1000000 NO_STD=1 expect_bad "TAUT_MEMORY_LIMIT (bench)" "objects[0].resolution" "TAUT_MEMORY_LIMIT" -- \
   bench --cases "bench_cloth N=100" --quick
 TAUT_MEMORY_LIMIT=1000000000 expect_ok "under TAUT_MEMORY_LIMIT" -- run s/scene.json --frames 1 --out out --quiet
 # Past the estimate, an allocation that fails (here under ulimit -v) is exit 1 and one line, not
-# an abort. Needs the scene to pass the estimate, so MemAvailable must exceed ~4 GB.
+# an abort (4e6 particles need ~3.3 GB). Needs the scene to pass the estimate: MemAvailable > 4 GB.
 avail_kb=$(awk '/^MemAvailable:/ { print $2 }' /proc/meminfo)
 if [ "${avail_kb:-0}" -gt 4000000 ]; then
   new_case
-  (ulimit -v 3000000; taut_run run bench_cloth --set 'objects.0.resolution=[2500,2500]' --frames 1 --out out --quiet
+  (ulimit -v 600000; taut_run run bench_cloth --set 'objects.0.resolution=[2000,2000]' --frames 1 --out out --quiet
    echo "$RC" >rc)
   if [ "$(cat rc)" -ne 1 ]; then fail "[bad_alloc] exit code $(cat rc), expected 1"; show stderr
-  elif [ "$(awk 'END { print NR }' stderr)" -ne 1 ] || ! grep -q '^taut: error: .*out of memory' stderr; then
-    fail "[bad_alloc] stderr is not one 'taut: error: ... out of memory' line"; show stderr
+  elif [ "$(awk 'END { print NR }' stderr)" -ne 1 ] || ! grep -q '^taut: error: out of memory: .' stderr; then
+    fail "[bad_alloc] stderr is not one 'taut: error: out of memory: ...' line"; show stderr
   else pass; fi
 else
   echo "note: [bad_alloc] skipped: MemAvailable ${avail_kb:-?} kB is under 4 GB" >&2
