@@ -22,10 +22,11 @@ add_executable(taut_tests
   io/test_tet_mesh.cpp
   compare/test_compare.cpp
   render/test_render.cpp
+  test_main.cpp  # floating-point traps on (fp_traps.hpp)
 )
 # Tests reach internals (kernels, solver classes) through src/, on purpose and only here.
 target_include_directories(taut_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest_main taut_warnings)
+target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_CXX taut_warnings)
 # The tests reach the kernels inline (lane math, sweeps): compiled as the library is.
 target_compile_options(taut_tests PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
 target_compile_definitions(taut_tests PRIVATE TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -60,10 +61,13 @@ add_test(NAME cli_render
           bash ${PROJECT_SOURCE_DIR}/tests/render/test_render.sh)
 set_tests_properties(cli_render PROPERTIES TIMEOUT 300)
 
+# The shell tests run the taut binary many times; `make test-sanitize` leaves them out by label.
+set_tests_properties(cli_contract cli_compare io_formats_readers cli_render PROPERTIES LABELS shell)
+
 # An installed taut consumed as a package: install this build to a prefix, move the prefix (the
 # package must be relocatable), then configure, build and run examples/consumer, which links
 # taut::core alone.
 add_test(NAME install_consumer
   COMMAND ${CMAKE_COMMAND} -E env BUILD=${PROJECT_BINARY_DIR} SRC=${PROJECT_SOURCE_DIR}
           CXX=${CMAKE_CXX_COMPILER} bash ${PROJECT_SOURCE_DIR}/tests/install/test_install.sh)
-set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
+set_tests_properties(install_consumer PROPERTIES TIMEOUT 600 LABELS shell)

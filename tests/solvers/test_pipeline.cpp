@@ -2,6 +2,7 @@
 // State are exact for every solver, controls (kinematic and pin targets, external forces) and
 // scene motions are followed, the step reports non-finite states, and a solver re-prepares
 // for another model.
+#include "fp_traps.hpp"
 #include "test_util.hpp"
 
 #include <gtest/gtest.h>
@@ -189,6 +190,7 @@ TEST(Pipeline, ReportsNonFiniteStatesAndBadSizes) {
   State state = initial_state(model);
   const Index bad = 7;
   ASSERT_GT(model.inverse_mass[bad], 0);
+  const taut_test::FpTrapsOff traps_off;  // the NaN below is the point of the test
   state.velocity[bad] = Vec3(std::numeric_limits<Real>::quiet_NaN(), 0, 0);
   const StepReport report = solver->step(model, state, step_options(scene, 1));
   EXPECT_EQ(report.status, StepStatus::non_finite);

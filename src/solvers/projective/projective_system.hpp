@@ -12,6 +12,7 @@
 // The matrix is ordered once (AMD) and factored with a sparse Cholesky whenever h changes; the
 // permutation is applied by hand so that solve() allocates nothing.
 #include <taut/model.hpp>
+#include <taut/potential.hpp>
 
 #include <Eigen/Sparse>
 

@@ -14,9 +14,10 @@ QuasiNewtonSolver::QuasiNewtonSolver(const SolverDesc& desc, const Model& model,
 
 void QuasiNewtonSolver::prepare(const Model& model) {
   potential_ = IncrementalPotential(model);
-  system_.emplace(model, weights_);
+  // Refuse before building the system: a hard constraint's compliance 0 would put 1/0 in it.
   std::string reason;
   if (!potential_.is_energy(reason)) throw InputError("solver.name", "quasi-newton needs a scene that is all energy; this one has " + reason);
+  system_.emplace(model, weights_);
   assert(potential_.dofs() == 3 * Eigen::Index(system_->free_count()));
   const Eigen::Index n = potential_.dofs();
   trial_.resize(model.particle_count());
