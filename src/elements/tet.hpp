@@ -151,6 +151,17 @@ struct Corotated {
   }
 };
 
+/// Cauchy (true) stress sigma = P F^T / J, J = det F > 0 (Bonet & Wood 2008, eq. 5.9).
+inline Mat3 cauchy_stress(const Mat3& P, const Mat3& F) { return P * F.transpose() / F.determinant(); }
+
+/// von Mises equivalent stress sqrt(3/2 s:s) of a symmetric stress, s = sigma - tr(sigma)/3 I
+/// its deviator: |sigma_11| under uniaxial stress, 0 under pressure.
+inline Real von_mises(const Mat3& sigma) {
+  const Mat3 sym = Real(0.5) * (sigma + sigma.transpose());
+  const Mat3 s = sym - sym.trace() / 3 * Mat3::Identity();
+  return std::sqrt(Real(1.5) * s.squaredNorm());
+}
+
 template <class Material>
 struct TetElement {
   /// E = V psi(F).

@@ -213,3 +213,58 @@ TEST(TetMaterials, VertexHessianIsTheDiagonalBlock) {
   check(NeoHookean{});
   check(Corotated{});
 }
+
+// The frame writers colour solids by the stress P(F) itself (docs/formats.md), so check
+// P = dpsi/dF directly, entry by entry, not only through the element gradient V P b_k.
+TEST(TetMaterials, FirstPiolaIsTheDerivativeOfTheEnergyDensity) {
+  auto check = [&](auto material) {
+    using M = decltype(material);
+    for (unsigned seed = 1; seed <= 3; ++seed) {
+      const Mat3 F0 = deformation_gradient(deformed(seed), rest_inverse());
+      const Eigen::VectorXd f0 = Eigen::Map<const Eigen::VectorXd>(F0.data(), 9);
+      auto psi = [&](const Eigen::VectorXd& f) { return M::psi(Eigen::Map<const Mat3>(f.data()), lame); };
+      const Mat3 P = M::stress(F0, lame);
+      test::expect_gradient_matches(psi, Eigen::Map<const Eigen::VectorXd>(P.data(), 9), f0, 1e-6);
+    }
+  };
+  check(StVK{});
+  check(NeoHookean{});
+  check(Corotated{});
+}
+
+TEST(TetMaterials, VonMisesOfUniaxialShearAndPressure) {
+  // Uniaxial stress: sigma_vm = |sigma_11|; pure shear tau: sqrt(3) tau; pressure: 0.
+  EXPECT_NEAR(von_mises(Vec3(-7, 0, 0).asDiagonal()), 7.0, 1e-14);
+  Mat3 shear = Mat3::Zero();
+  shear(0, 1) = shear(1, 0) = 2;
+  EXPECT_NEAR(von_mises(shear), 2 * std::sqrt(3.0), 1e-14);
+  EXPECT_NEAR(von_mises(3.5 * Mat3::Identity()), 0.0, 1e-14);
+  // Invariant under rotation: it depends on the principal stresses only.
+  const Mat3 R = Eigen::AngleAxisd(0.8, Vec3(1, -2, 0.5).normalized()).toRotationMatrix();
+  const Mat3 s = Vec3(3, -1, 0.5).asDiagonal();
+  EXPECT_NEAR(von_mises(R * s * R.transpose()), von_mises(s), 1e-13);
+}
+
+// F = diag(a, 1, 1) (a stretch along x with the sides held): the Cauchy stress of each law in
+// closed form, sigma = P F^T / a with P F^T diagonal.
+TEST(TetMaterials, CauchyStressOfAStretchAlongX) {
+  const Real a = 1.3, mu = lame.mu, lam = lame.lambda;
+  const Mat3 F = Vec3(a, 1, 1).asDiagonal();
+  // Stable neo-Hookean: P F^T = mu F F^T + lambda (J - gamma) J I.
+  const Real g = NeoHookean::gamma(lame);
+  const Vec3 nh = (Vec3(mu * a * a, mu, mu) + Vec3::Constant(lam * (a - g) * a)) / a;
+  // StVK: e = (a^2 - 1)/2, S = diag(2 mu e + lambda e, lambda e, lambda e), P F^T = F S F^T.
+  const Real e = (a * a - 1) / 2;
+  const Vec3 stvk = Vec3(a * a * (2 * mu + lam) * e, lam * e, lam * e) / a;
+  // Corotated (R = I): P = 2 mu (F - I) + lambda (a - 1) I.
+  const Vec3 corot = Vec3(2 * mu * (a - 1) * a + lam * (a - 1) * a, lam * (a - 1), lam * (a - 1)) / a;
+  auto expect = [&](const Mat3& sigma, const Vec3& want, const char* name) {
+    EXPECT_LT((sigma - Mat3(want.asDiagonal())).norm(), 1e-12 * want.norm()) << name << "\n" << sigma;
+    EXPECT_NEAR(von_mises(sigma), std::abs(want[0] - want[1]), 1e-12 * want.norm()) << name;
+  };
+  expect(cauchy_stress(NeoHookean::stress(F, lame), F), nh, "neo-Hookean");
+  expect(cauchy_stress(StVK::stress(F, lame), F), stvk, "StVK");
+  expect(cauchy_stress(Corotated::stress(F, lame), F), corot, "corotated");
+  // neo-Hookean's pressure term drops out of the deviator: sigma_vm = mu |a^2 - 1| / a.
+  EXPECT_NEAR(von_mises(cauchy_stress(NeoHookean::stress(F, lame), F)), mu * (a * a - 1) / a, 1e-12 * mu);
+}
