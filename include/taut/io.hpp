@@ -61,13 +61,16 @@ void write_tetgen(const std::string& node_or_ele_path, const TetMesh& mesh);
 TetMesh tetrahedralize(const TriangleMesh& surface, double max_edge, const std::string& where);
 
 /// Writes one frame as OBJ: every object as `o <name>`, every particle as a vertex (particle
-/// order), cloth/mesh triangles as `f`, ropes as `l`; numbers in the shortest form that
+/// order), cloth/mesh triangles and solids' surface triangles as `f`, ropes as one `l a b` per
+/// segment (which every common reader loads whole); numbers in the shortest form that
 /// round-trips exactly (std::to_chars), so a frame is the state itself.
 void write_obj_frame(const std::string& path, const Model& model, const State& state);
 
 /// One OBJ frame read back, the inverse of write_obj_frame (taut render reads these): `o` starts
 /// an object, `v` adds a vertex to it, `f` (fan-triangulated) and `l` records (global, 0-based
-/// indices after reading) belong to the object they follow. Errors (InputError) name `path:line`.
+/// indices after reading) belong to the object they follow; an `l` starting at the vertex where
+/// the object's previous `l` ended extends that polyline, so a rope written segment by segment
+/// reads back as one polyline. Errors (InputError) name `path:line`.
 struct ObjFrame {
   struct Object {
     std::string name;

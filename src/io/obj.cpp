@@ -125,7 +125,13 @@ ObjFrame read_obj_frame(const std::string& path) {
     } else if (key == "l") {
       parse_indices(s, where, "line", frame.vertices.size(), idx);
       if (idx.size() < 2) throw InputError(where, "a line needs at least 2 vertices");
-      current().polylines.push_back(idx);
+      // An `l` that starts where the object's previous one ended continues it: the frames
+      // write a rope as one `l a b` per segment, and it comes back as one polyline.
+      auto& lines = current().polylines;
+      if (!lines.empty() && lines.back().back() == idx.front())
+        lines.back().insert(lines.back().end(), idx.begin() + 1, idx.end());
+      else
+        lines.push_back(idx);
     }
   }
   if (frame.vertices.empty()) throw InputError(path, "the frame has no vertices");
@@ -162,11 +168,10 @@ void write_obj_frame(const std::string& path, const Model& model, const State& s
     }
     for (const auto& t : o.triangles)
       out += "f " + std::to_string(t[0] + 1) + " " + std::to_string(t[1] + 1) + " " + std::to_string(t[2] + 1) + "\n";
-    if (!o.polyline.empty()) {
-      out += "l";
-      for (Index i : o.polyline) out += " " + std::to_string(i + 1);
-      out += '\n';
-    }
+    // One two-vertex `l` per segment: Blender 3.4's default OBJ importer (wm.obj_import) keeps
+    // only the first two vertices of a longer `l` record, and every reader takes two-vertex lines.
+    for (std::size_t s = 0; s + 1 < o.polyline.size(); ++s)
+      out += "l " + std::to_string(o.polyline[s] + 1) + " " + std::to_string(o.polyline[s + 1] + 1) + "\n";
   }
   // Written to a temporary name and renamed, so a frame file is never half-written.
   io_detail::write_file_atomically(path, out);

@@ -5,6 +5,9 @@
 
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
 
 using namespace taut;
 
@@ -54,5 +57,29 @@ TEST(ObjFrames, ReadObjFrameRecoversObjectsAndTopology) {
   ASSERT_EQ(back.objects[1].polylines.size(), 1u);
   EXPECT_EQ(back.objects[1].polylines[0], model.objects[1].polyline);
   EXPECT_TRUE(back.objects[0].polylines.empty());
+  // On disk the rope is one two-vertex `l` per segment (what Blender's importer reads whole).
+  std::ifstream in(path);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("l ", 0) == 0) lines.push_back(line);
+  const auto& rope = model.objects[1].polyline;
+  ASSERT_EQ(lines.size(), rope.size() - 1);
+  for (std::size_t s = 0; s + 1 < rope.size(); ++s)
+    EXPECT_EQ(lines[s], "l " + std::to_string(rope[s] + 1) + " " + std::to_string(rope[s + 1] + 1));
+  std::filesystem::remove_all(dir);
+}
+
+// `l` records that continue one another join into one polyline; a gap starts a new one; a long
+// `l` is read whole.
+TEST(ObjFrames, ReadObjFrameJoinsChainedLines) {
+  const std::string dir = (std::filesystem::temp_directory_path() / "taut_obj_frame_lines").string();
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/lines.obj";
+  std::ofstream(path) << "o a\nv 0 0 0\nv 1 0 0\nv 2 0 0\nv 3 0 0\nv 4 0 0\n"
+                         "l 1 2\nl 2 3\nl 4 5\no b\nv 0 1 0\nv 1 1 0\nv 2 1 0\nl 6 7 8\n";
+  const ObjFrame back = read_obj_frame(path);
+  ASSERT_EQ(back.objects.size(), 2u);
+  EXPECT_EQ(back.objects[0].polylines, (std::vector<std::vector<Index>>{{0, 1, 2}, {3, 4}}));
+  EXPECT_EQ(back.objects[1].polylines, (std::vector<std::vector<Index>>{{5, 6, 7}}));
   std::filesystem::remove_all(dir);
 }
