@@ -1,21 +1,24 @@
 // VTK XML unstructured grids for ParaView: DIR/frame_NNNN.vtu per frame and the series file
-// DIR/frames.pvd listing every frame written so far with its time.
+// DIR/frames.pvd listing every frame written so far with its time (docs/formats.md).
 //
 // Arrays are inline binary (format="binary": base64 of a UInt64 byte count followed by the
 // little-endian values), so the files are well-formed XML and keep doubles exact.
-//   Points      Float64 x 3, particle order
-//   Cells       cloth/mesh triangles (VTK_TRIANGLE = 5), rope segments (VTK_LINE = 3)
-//   PointData   velocity (Float64 x 3, m/s), mass (Float64, kg)
-//   CellData    object_id (Int32, index of the object in the scene, OBJ `o` order),
-//               strain (Float64): relative change of the cell's measure from the rest state,
-//               length/rest_length - 1 for a segment, area/rest_area - 1 for a triangle
+//   Points      Float64 x 3, every particle in particle order
+//   Cells       object by object: solids' tetrahedra (VTK_TETRA = 10), cloth/mesh triangles
+//               (VTK_TRIANGLE = 5), rope segments (VTK_LINE = 3)
+//   PointData   velocity, displacement (x - rest position) (Float64 x 3), mass (Float64)
+//   CellData    object_id (Int32), J, strain, strain_energy_density, von_mises (Float64)
 //   FieldData   TimeValue (Float64, seconds)
+// Energies and stresses come from the elements' own laws (src/elements/tet.hpp, membrane.hpp).
+#include "elements/membrane.hpp"
+#include "elements/tet.hpp"
 #include "io/frame_writer.hpp"
 
 #include <taut/model.hpp>
 #include <taut/state.hpp>
 
 #include <cstdint>
+#include <map>
 
 namespace taut {
 
@@ -23,6 +26,7 @@ namespace {
 
 constexpr std::uint8_t vtk_line = 3;
 constexpr std::uint8_t vtk_triangle = 5;
+constexpr std::uint8_t vtk_tetra = 10;
 
 std::string base64(std::string_view bytes) {
   static constexpr char digits[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
@@ -78,8 +82,11 @@ std::string xml_escape(const std::string& s) {
   return out;
 }
 
-Real triangle_area(const std::vector<Vec3>& x, const std::array<Index, 3>& t) {
-  return 0.5 * (x[t[1]] - x[t[0]]).cross(x[t[2]] - x[t[0]]).norm();
+// Von Mises of a Kirchhoff stress tau = J sigma: that of sigma = tau / J where J > 0; an
+// inverted or flat element (J <= 0) has no Cauchy stress, and gets tau's.
+Real von_mises_of_kirchhoff(const Mat3& tau, Real J) {
+  const Real vm = elements::von_mises(tau);
+  return J > 0 ? vm / J : vm;
 }
 
 class VtuWriter final : public FrameWriter {
@@ -87,30 +94,66 @@ class VtuWriter final : public FrameWriter {
   void begin(const Model& model, const std::string& dir, double) override {
     dir_ = dir;
     series_.clear();
+    tets_.clear();
     triangles_.clear();
     segments_.clear();
+    cells_.clear();
+    // The batches are stored colour by colour (prepare_batches); find each object cell's
+    // element by its particles, which the batches keep in the object's order.
+    std::map<std::array<Index, 4>, std::pair<std::size_t, std::size_t>> tet_element;
+    for (std::size_t b = 0; b < model.tets.size(); ++b)
+      for (std::size_t j = 0; j < model.tets[b].size(); ++j) tet_element[model.tets[b].particles[j]] = {b, j};
+    std::map<std::array<Index, 4>, std::size_t> volume_element;
+    for (std::size_t j = 0; j < model.volume.size(); ++j) volume_element[model.volume.particles[j]] = j;
+    std::map<std::array<Index, 3>, std::size_t> membrane_element;
+    for (std::size_t j = 0; j < model.membranes.size(); ++j) membrane_element[model.membranes.particles[j]] = j;
+
     std::vector<std::int64_t> connectivity, offsets;
     std::vector<std::uint8_t> types;
     std::vector<std::int32_t> object_id;
-    // Triangles first, then segments: strain() walks the cells in the same order.
-    for (std::size_t k = 0; k < model.objects.size(); ++k)
-      for (const auto& t : model.objects[k].triangles) {
-        for (Index v : t) connectivity.push_back(v);
-        offsets.push_back(std::int64_t(connectivity.size()));
-        types.push_back(vtk_triangle);
-        object_id.push_back(std::int32_t(k));
-        triangles_.push_back({t, triangle_area(model.rest_position, t)});
-      }
+    const auto& X = model.rest_position;
     for (std::size_t k = 0; k < model.objects.size(); ++k) {
-      const auto& line = model.objects[k].polyline;
-      for (std::size_t s = 0; s + 1 < line.size(); ++s) {
-        connectivity.push_back(line[s]);
-        connectivity.push_back(line[s + 1]);
+      const ObjectRange& o = model.objects[k];
+      auto add_cell = [&](const Index* v, int count, std::uint8_t type, Kind kind, std::size_t index) {
+        for (int i = 0; i < count; ++i) connectivity.push_back(v[i]);
         offsets.push_back(std::int64_t(connectivity.size()));
-        types.push_back(vtk_line);
+        types.push_back(type);
         object_id.push_back(std::int32_t(k));
-        segments_.push_back({{line[s], line[s + 1]},
-                             (model.rest_position[line[s + 1]] - model.rest_position[line[s]]).norm()});
+        cells_.push_back({kind, index});
+      };
+      if (!o.tetrahedra.empty()) {
+        // A solid: its tetrahedra (its OBJ surface is their boundary, so it is not repeated).
+        for (const auto& t : o.tetrahedra) {
+          Tet c{t, Mat3::Zero(), -1, {}, 0};
+          Mat3 Dm;
+          Dm << X[t[1]] - X[t[0]], X[t[2]] - X[t[0]], X[t[3]] - X[t[0]];
+          c.rest_inverse = Dm.inverse();
+          if (auto e = tet_element.find(t); e != tet_element.end()) {
+            const TetBatch& batch = model.tets[e->second.first];
+            c.material = int(batch.material);
+            c.lame = {batch.mu[e->second.second], batch.lambda[e->second.second]};
+          }
+          if (auto e = volume_element.find(t); e != volume_element.end() && model.volume.compliance[e->second] > 0)
+            c.volume_compliance = model.volume.compliance[e->second] * model.volume.rest_volume[e->second];
+          add_cell(t.data(), 4, vtk_tetra, Kind::tet, tets_.size());
+          tets_.push_back(c);
+        }
+      } else {
+        for (const auto& t : o.triangles) {
+          Tri c{t, {}, -1};
+          Real area = 0;
+          c.rest_inverse = elements::Membrane::rest_inverse(X[t[0]], X[t[1]], X[t[2]], area);
+          if (!(area > 0) || !c.rest_inverse.allFinite()) c.rest_inverse.setZero();  // no rest shape: J 1, strain 0
+          if (auto e = membrane_element.find(t); e != membrane_element.end()) c.membrane = std::int64_t(e->second);
+          add_cell(t.data(), 3, vtk_triangle, Kind::triangle, triangles_.size());
+          triangles_.push_back(c);
+        }
+      }
+      // Each rope segment is its own VTK_LINE, so that its strain is a cell value.
+      for (std::size_t s = 0; s + 1 < o.polyline.size(); ++s) {
+        const std::array<Index, 2> v{o.polyline[s], o.polyline[s + 1]};
+        add_cell(v.data(), 2, vtk_line, Kind::segment, segments_.size());
+        segments_.push_back({v, (X[v[1]] - X[v[0]]).norm()});
       }
     }
     cells_xml_ = "      <Cells>\n" + data_array("Int64", "connectivity", 1, connectivity) +
@@ -122,15 +165,18 @@ class VtuWriter final : public FrameWriter {
 
   void write(const Model& model, const State& state) override {
     const std::size_t n = model.particle_count();
-    const std::size_t cells = triangles_.size() + segments_.size();
-    std::vector<double> points(3 * n), velocity(3 * n);
+    points_.resize(3 * n);
+    velocity_.resize(3 * n);
+    displacement_.resize(3 * n);
     for (std::size_t i = 0; i < n; ++i)
       for (int k = 0; k < 3; ++k) {
-        points[3 * i + k] = state.position[i][k];
-        velocity[3 * i + k] = state.velocity[i][k];
+        points_[3 * i + k] = state.position[i][k];
+        velocity_[3 * i + k] = state.velocity[i][k];
+        displacement_[3 * i + k] = state.position[i][k] - model.rest_position[i][k];
       }
+    cell_fields(model, state);
     std::string out;
-    out.reserve(1024 + cells_xml_.size() + mass_xml_.size() * 8);
+    out.reserve(1024 + cells_xml_.size() + mass_xml_.size() * 12 + cells_.size() * 48);
     out += "<?xml version=\"1.0\"?>\n";
     out += "<!-- taut frame " + std::to_string(state.frame) + " -->\n";
     out += "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n";
@@ -139,16 +185,21 @@ class VtuWriter final : public FrameWriter {
     out += "      <DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">" +
            io_detail::shortest(state.time) + "</DataArray>\n";
     out += "    </FieldData>\n";
-    out += "    <Piece NumberOfPoints=\"" + std::to_string(n) + "\" NumberOfCells=\"" + std::to_string(cells) + "\">\n";
+    out += "    <Piece NumberOfPoints=\"" + std::to_string(n) + "\" NumberOfCells=\"" + std::to_string(cells_.size()) +
+           "\">\n";
     out += "      <PointData Vectors=\"velocity\">\n";
-    out += data_array("Float64", "velocity", 3, velocity);
+    out += data_array("Float64", "velocity", 3, velocity_);
+    out += data_array("Float64", "displacement", 3, displacement_);
     out += mass_xml_;
     out += "      </PointData>\n";
     out += "      <CellData Scalars=\"strain\">\n";
     out += object_id_xml_;
-    out += data_array("Float64", "strain", 1, strain(state));
+    out += data_array("Float64", "J", 1, J_);
+    out += data_array("Float64", "strain", 1, strain_);
+    out += data_array("Float64", "strain_energy_density", 1, energy_density_);
+    out += data_array("Float64", "von_mises", 1, von_mises_);
     out += "      </CellData>\n";
-    out += "      <Points>\n" + data_array("Float64", "", 3, points) + "      </Points>\n";
+    out += "      <Points>\n" + data_array("Float64", "", 3, points_) + "      </Points>\n";
     out += cells_xml_;
     out += "    </Piece>\n  </UnstructuredGrid>\n</VTKFile>\n";
     const std::string path = frame_path(dir_, state.frame, "vtu");
@@ -160,18 +211,86 @@ class VtuWriter final : public FrameWriter {
   void finish(const Model&) override { write_series(); }
 
  private:
-  struct Triangle { std::array<Index, 3> v; Real rest_area; };
+  enum class Kind : std::uint8_t { tet, triangle, segment };
+  struct Cell { Kind kind; std::size_t index; };
+  struct Tet {
+    std::array<Index, 4> v;
+    Mat3 rest_inverse;
+    int material;  // SolidMaterial, -1: no tet batch holds it (no material fields)
+    elements::Lame lame;
+    Real volume_compliance;  // 1/Pa of its volume constraint, 0: none
+  };
+  struct Tri {
+    std::array<Index, 3> v;
+    elements::Mat2 rest_inverse;  // in the rest triangle's frame (elements::Membrane)
+    std::int64_t membrane;        // its membrane element, -1: edge springs carry its stretch
+  };
   struct Segment { std::array<Index, 2> v; Real rest_length; };
 
-  std::vector<double> strain(const State& state) const {
-    std::vector<double> e;
-    e.reserve(triangles_.size() + segments_.size());
-    for (const auto& t : triangles_)
-      e.push_back(t.rest_area > 0 ? triangle_area(state.position, t.v) / t.rest_area - 1 : 0.0);
-    for (const auto& s : segments_)
-      e.push_back(s.rest_length > 0 ? (state.position[s.v[1]] - state.position[s.v[0]]).norm() / s.rest_length - 1
-                                    : 0.0);
-    return e;
+  // Per cell: J (the measure ratio: det F, area / rest area, length / rest length), strain,
+  // strain energy density psi (Pa) and von Mises stress (Pa); docs/formats.md has the table.
+  void cell_fields(const Model& model, const State& state) {
+    const std::size_t cells = cells_.size();
+    J_.resize(cells);
+    strain_.resize(cells);
+    energy_density_.resize(cells);
+    von_mises_.resize(cells);
+    const auto& x = state.position;
+    for (std::size_t c = 0; c < cells; ++c) {
+      Real J = 1, strain = 0, psi = 0, vm = 0;
+      switch (cells_[c].kind) {
+        case Kind::tet: {
+          const Tet& t = tets_[cells_[c].index];
+          const Mat3 F = elements::deformation_gradient({x[t.v[0]], x[t.v[1]], x[t.v[2]], x[t.v[3]]}, t.rest_inverse);
+          J = F.determinant();
+          strain = (Real(0.5) * (F.transpose() * F - Mat3::Identity())).norm();  // |Green strain|
+          if (t.material >= 0) {
+            auto law = [&](auto m) {
+              using M = decltype(m);
+              psi = M::psi(F, t.lame);
+              vm = von_mises_of_kirchhoff(M::stress(F, t.lame) * F.transpose(), J);
+            };
+            switch (SolidMaterial(t.material)) {
+              case SolidMaterial::stvk: law(elements::StVK{}); break;
+              case SolidMaterial::neo_hookean: law(elements::NeoHookean{}); break;
+              case SolidMaterial::corotated: law(elements::Corotated{}); break;
+            }
+          }
+          // The volume constraint's energy (J - 1)^2 / (2 alpha V) per volume; its stress is a
+          // pressure, which von Mises does not see.
+          if (t.volume_compliance > 0) psi += (J - 1) * (J - 1) / (2 * t.volume_compliance);
+          break;
+        }
+        case Kind::triangle: {
+          const Tri& t = triangles_[cells_[c].index];
+          if (t.rest_inverse.isZero(0)) break;
+          const elements::Mat32 F =
+              elements::Membrane::deformation_gradient({x[t.v[0]], x[t.v[1]], x[t.v[2]]}, t.rest_inverse);
+          J = std::sqrt(std::max(Real(0), (F.transpose() * F).determinant()));
+          strain = elements::Membrane::green_strain(F).norm();
+          if (t.membrane >= 0) {
+            const std::size_t j = std::size_t(t.membrane);
+            const elements::Lame l{model.membranes.mu[j], model.membranes.lambda[j]};
+            psi = elements::Membrane::psi(F, l);
+            // Plane stress, thickness taken as unchanged: sigma = F S F^T / (area / rest area).
+            vm = von_mises_of_kirchhoff(F * elements::Membrane::second_piola(F, l) * F.transpose(), J);
+          }
+          break;
+        }
+        case Kind::segment: {
+          const Segment& s = segments_[cells_[c].index];
+          if (s.rest_length > 0) {
+            J = (x[s.v[1]] - x[s.v[0]]).norm() / s.rest_length;
+            strain = J - 1;  // engineering strain
+          }
+          break;
+        }
+      }
+      J_[c] = J;
+      strain_[c] = strain;
+      energy_density_[c] = psi;
+      von_mises_[c] = vm;
+    }
   }
 
   void write_series() const {
@@ -185,8 +304,11 @@ class VtuWriter final : public FrameWriter {
   }
 
   std::string dir_;
-  std::vector<Triangle> triangles_;
+  std::vector<Cell> cells_;
+  std::vector<Tet> tets_;
+  std::vector<Tri> triangles_;
   std::vector<Segment> segments_;
+  std::vector<double> points_, velocity_, displacement_, J_, strain_, energy_density_, von_mises_;
   std::string cells_xml_, mass_xml_, object_id_xml_;
   std::vector<std::pair<double, std::string>> series_;
 };
