@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Exchange formats read back by the real readers (docs/formats.md), not by a twin of our writer:
-#   VTK (Debian python3-vtk9): every frame_NNNN.vtu and frames.pvd, and the PLY (vtkPLYReader)
-#   Blender (Debian blender, headless): frame_0000.obj + Mesh Cache modifier on frames.pc2 at
+#   VTK (Debian python3-vtk9): every frame_NNNN.vtu and frames.pvd, the OBJ (vtkOBJReader, as
+#   ParaView) and the PLY (vtkPLYReader)
+#   Blender (Debian blender, headless): every OBJ frame split by object (both importers), and
+#   frame_0000.obj + Mesh Cache modifier on frames.pc2 at
 #   every frame, and the PLY through Blender's PLY importer
 # against the OBJ frames, which are the state (17 digits).
 #
@@ -22,7 +24,7 @@ case $TAUT in /*) ;; *) TAUT=$(pwd)/$TAUT ;; esac
 # VTK's Python module is Debian's: the first python3 on PATH may be another one (pyenv, venv).
 PY=""
 for p in python3 /usr/bin/python3; do
-  if command -v "$p" >/dev/null && "$p" -c 'import vtkmodules.vtkIOXML, vtkmodules.vtkIOPLY' 2>/dev/null; then
+  if command -v "$p" >/dev/null && "$p" -c 'import vtkmodules.vtkIOXML, vtkmodules.vtkIOPLY, vtkmodules.vtkIOGeometry' 2>/dev/null; then
     PY=$p; break
   fi
 done
@@ -37,8 +39,9 @@ cd "$WORK" || exit 1
 FAILS=0
 fail() { echo "FAIL: $*" >&2; FAILS=$((FAILS + 1)); }
 
-# Cloth (triangles) and a rope (segments) in one scene; one substep so that a frame's velocity
-# is (x_k - x_(k-1)) / dt, which the VTK check uses.
+# Cloth (triangles), a rope (segments) and a soft box hanging from its top face (tetrahedra,
+# stretched by its weight) in one scene; one substep so that a frame's velocity is
+# (x_k - x_(k-1)) / dt, which the VTK check uses.
 FRAMES=4
 cat >scene.json <<'JSON'
 {"name": "formats", "dt": 0.02, "frames": 4, "gravity": [0, -9.81, 0],
@@ -48,7 +51,10 @@ cat >scene.json <<'JSON'
    "normal": [0, 0.3, 1], "material": {"density": 0.2, "stretch_compliance": 1e-6, "bend_compliance": 1e-3},
    "pin": {"box_min": [-1, 1.3, -1], "box_max": [1, 1.5, 1]}},
   {"name": "rope", "type": "rope", "start": [0, 2, 0], "end": [1, 2.2, 0.1], "segments": 7,
-   "material": {"density": 0.1, "stretch_compliance": 1e-4}, "pin": {"indices": [0]}}]}
+   "material": {"density": 0.1, "stretch_compliance": 1e-4}, "pin": {"indices": [0]}},
+  {"name": "jelly", "type": "box", "size": [0.3, 0.2, 0.1], "cells": [3, 2, 1], "center": [2, 1, 0],
+   "material": {"model": "neo-hookean", "young": 1e4, "poisson": 0.3, "density": 1000},
+   "pin": {"box_min": [1.8, 1.099, -1], "box_max": [2.2, 1.101, 1]}}]}
 JSON
 if ! timeout -k 5 30 "$TAUT" run scene.json --format obj,ply,vtu,pc2 --out out --quiet 2>err; then
   fail "taut run --format obj,ply,vtu,pc2 failed"; sed 's/^/    | /' err >&2; exit 1
@@ -90,7 +96,7 @@ fi
 
 if [ -n "$PY" ]; then
   echo "VTK: $("$PY" -c 'import vtkmodules.vtkCommonCore as c; print(c.vtkVersion.GetVTKVersion())') ($PY)"
-  "$PY" "$HERE/check_vtk.py" out "$FRAMES" 0.02 "$BAD" blowup || FAILS=$((FAILS + 1))
+  "$PY" "$HERE/check_vtk.py" out "$FRAMES" 0.02 scene.json "$BAD" blowup || FAILS=$((FAILS + 1))
 fi
 if [ -n "$BLENDER" ]; then
   echo "Blender: $("$BLENDER" --version 2>/dev/null | head -n 1)"
