@@ -43,6 +43,13 @@ target_include_directories(taut
 target_link_libraries(taut PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json
   OpenMP::OpenMP_CXX $<BUILD_INTERFACE:taut_warnings>)
 target_compile_definitions(taut PUBLIC TAUT_VERSION="${PROJECT_VERSION}")
+# The lane type of the constraint kernels (src/elements/lane_math.hpp): std::experimental::simd
+# where the standard library has it, else (or with this option) taut's own FixedLanes. PUBLIC:
+# the tests instantiate the kernels too, and must see the same RealLanes as the library.
+option(TAUT_PORTABLE_LANES "Constraint kernels on taut's FixedLanes instead of std::experimental::simd" OFF)
+if(TAUT_PORTABLE_LANES)
+  target_compile_definitions(taut PUBLIC TAUT_PORTABLE_LANES)
+endif()
 # The kernels are branch-free lane loops (src/elements/lane_math.hpp): they vectorise only with
 # SSE4.1 or newer and without errno-setting sqrt.
 target_compile_options(taut PRIVATE -fno-math-errno)
@@ -86,7 +93,10 @@ if(TAUT_BUILD_TESTS)
 endif()
 if(TAUT_BUILD_BENCH)
   find_package(benchmark QUIET)
-  if(benchmark_FOUND)
+  # bench_solvers' layout study times std::experimental::simd lanes of float and double itself.
+  include(CheckIncludeFileCXX)
+  check_include_file_cxx(experimental/simd TAUT_HAS_EXPERIMENTAL_SIMD)
+  if(benchmark_FOUND AND TAUT_HAS_EXPERIMENTAL_SIMD)
     add_subdirectory(bench)
   endif()
 endif()

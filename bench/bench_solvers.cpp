@@ -8,6 +8,8 @@
 
 #include <benchmark/benchmark.h>
 
+#include <experimental/simd>  // the layout study below uses stdx lanes whatever RealLanes is
+
 #include <immintrin.h>
 // (GCC 12's false -Wmaybe-uninitialized on AVX-512 intrinsics, bug 105593, is switched off
 // for GCC < 13 in the top-level CMakeLists.txt.)
@@ -75,7 +77,6 @@ void BM_SolverSweep(benchmark::State& st, std::string part) {
 // already in lanes (contiguous, in cache), no gathers or stores of particles. Against
 // BM_SolverSweep/bending it splits a hinge's cost into arithmetic and data movement.
 void BM_BendingLanes(benchmark::State& st) {
-  namespace stdx = std::experimental;
   using L = taut::elements::RealLanes;
   constexpr int W = int(L::size());
   const int blocks = 2048;
@@ -88,17 +89,17 @@ void BM_BendingLanes(benchmark::State& st) {
       const double* p = in.data() + std::size_t(b) * 12 * W;
       taut::elements::V3T<L> x[4], g[4];
       for (int k = 0; k < 4; ++k)
-        x[k] = {L(p + (3 * k) * W, stdx::element_aligned), L(p + (3 * k + 1) * W, stdx::element_aligned),
-                L(p + (3 * k + 2) * W, stdx::element_aligned)};
+        x[k] = {L(p + (3 * k) * W, taut::elements::element_aligned), L(p + (3 * k + 1) * W, taut::elements::element_aligned),
+                L(p + (3 * k + 2) * W, taut::elements::element_aligned)};
       const L one(1.0);
       const L dl = taut::elements::Bending::solve<L>(x[0], x[1], x[2], x[3], one, one, one, one, L(0.1), L(1e-3),
                                                      L(0.0), g[0], g[1], g[2], g[3]);
       double* o = out.data() + std::size_t(b) * 13 * W;
-      dl.copy_to(o, stdx::element_aligned);
+      dl.copy_to(o, taut::elements::element_aligned);
       for (int k = 0; k < 4; ++k) {
-        g[k].x.copy_to(o + (1 + 3 * k) * W, stdx::element_aligned);
-        g[k].y.copy_to(o + (2 + 3 * k) * W, stdx::element_aligned);
-        g[k].z.copy_to(o + (3 + 3 * k) * W, stdx::element_aligned);
+        g[k].x.copy_to(o + (1 + 3 * k) * W, taut::elements::element_aligned);
+        g[k].y.copy_to(o + (2 + 3 * k) * W, taut::elements::element_aligned);
+        g[k].z.copy_to(o + (3 + 3 * k) * W, taut::elements::element_aligned);
       }
     }
     benchmark::ClobberMemory();
@@ -295,7 +296,7 @@ struct Points {
 };
 
 template <class S, Access A>
-__attribute__((always_inline)) inline V3T<Lanes<S>> load3(const Points<S>& q, const Index* i) {
+TAUT_KERNEL V3T<Lanes<S>> load3(const Points<S>& q, const Index* i) {
   using T = Lanes<S>;
   if constexpr (A == Access::aos_scalar)
     return {T([&](auto l) { return q.p[i[l]][0]; }), T([&](auto l) { return q.p[i[l]][1]; }),
@@ -315,7 +316,7 @@ __attribute__((always_inline)) inline V3T<Lanes<S>> load3(const Points<S>& q, co
 
 // q[i] += v, lane by lane or by gather-add-scatter (no two lanes share a real particle).
 template <class S, Access A>
-__attribute__((always_inline)) inline void add3(const Points<S>& q, const Index* i, const V3T<Lanes<S>>& v) {
+TAUT_KERNEL void add3(const Points<S>& q, const Index* i, const V3T<Lanes<S>>& v) {
   constexpr int W = int(Lanes<S>::size());
   if constexpr (A == Access::aos_scalar) {
     for (int l = 0; l < W; ++l) q.p[i[l]] += P3<S>(v.x[l], v.y[l], v.z[l]);
@@ -337,7 +338,7 @@ __attribute__((always_inline)) inline void add3(const Points<S>& q, const Index*
 }
 
 template <class S, Access A>
-__attribute__((always_inline)) inline Lanes<S> gather_w(const DistanceSet<S>& s, const Index* i) {
+TAUT_KERNEL Lanes<S> gather_w(const DistanceSet<S>& s, const Index* i) {
   if constexpr (A == Access::aos_hw || A == Access::soa_hw) return Hw<S>::gather(s.w.data(), Hw<S>::load(i));
   else return Lanes<S>([&](auto l) { return s.w[i[l]]; });
 }

@@ -3,6 +3,7 @@ include(GoogleTest)
 
 add_executable(taut_tests
   elements/test_gradients.cpp
+  elements/test_lanes.cpp
   elements/test_tet.cpp
   elements/test_membrane.cpp
   solvers/test_projection.cpp

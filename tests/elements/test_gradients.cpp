@@ -97,7 +97,7 @@ TEST(Projection, BendingMovesAlongInverseMassWeightedGradient) {
 // and normal to float precision: a few ulp of float (2^-23 ~ 1.2e-7) relative to the terms'
 // magnitude: every input and each of the few operations rounds by at most 2^-24 relative.
 TEST(Projection, DistanceFloatLanesMatchDouble) {
-  using F = elements::stdx::native_simd<float>;
+  using F = elements::NativeLanes<float>;
   constexpr int W = int(F::size());
   std::mt19937 rng(7);
   std::normal_distribution<double> g(0.0, 1.0);

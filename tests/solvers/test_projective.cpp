@@ -136,7 +136,8 @@ TEST(Projective, StartsFromTheLowerPotentialOfPreviousPositionAndInertialTarget)
   const char* rope = R"({"dt": 0.016666666666666666, "objects": [{"type": "rope", "start": [0, 2, 0], "end": [1, 2, 0],
     "segments": 20, "material": {"density": 0.1, "young": 1e5, "radius": 0.005}, "pin": {"indices": [0]}}]})";
   std::vector<bool> from_y;
-  for (auto [json, frames] : {std::pair<const char*, int>{rope, 0}, {spring_cloth, 10}}) {
+  for (const auto& [scene_json, frames] : {std::pair<const char*, int>{rope, 0}, {spring_cloth, 10}}) {
+    const char* json = scene_json;  // clang 14 cannot capture a structured binding (P1091)
     const SceneDesc scene = test::scene_from_json(json);
     const Model model = build_model(scene);
     const State start = moving_state(model, scene, frames);

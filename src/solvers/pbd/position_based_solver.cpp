@@ -20,7 +20,11 @@
 
 #include <omp.h>
 
-#if defined(__AVX512F__) && defined(__AVX512VL__) && defined(__AVX512DQ__) && !defined(TAUT_NO_INTRINSICS)
+#include "elements/lane_math.hpp"
+
+// The AVX-512 gathers convert native_simd<double> to and from __m512d, so they need stdx lanes.
+#if TAUT_STDX_LANES && defined(__AVX512F__) && defined(__AVX512VL__) && defined(__AVX512DQ__) && \
+    !defined(TAUT_NO_INTRINSICS)
 #include <immintrin.h>
 #define TAUT_AVX512_LANES 1
 #else
@@ -39,7 +43,6 @@ using elements::Pin;
 namespace {
 
 using elements::RealLanes;
-namespace stdx = elements::stdx;
 using elements::V3T;
 constexpr int lanes = int(RealLanes::size());
 
@@ -75,11 +78,11 @@ template <> struct LaneOps<Real> {
 template <> struct LaneOps<RealLanes> {
   static constexpr int width = int(RealLanes::size());
   TAUT_KERNEL static RealLanes load(const Real* v, int count) {
-    if (count == width) return RealLanes(v, stdx::element_aligned);
+    if (count == width) return RealLanes(v, elements::element_aligned);
     return RealLanes([&](auto l) { return v[std::min(int(l), count - 1)]; });
   }
   TAUT_KERNEL static void store(Real* v, const RealLanes& value, int count) {
-    if (count == width) return value.copy_to(v, stdx::element_aligned);
+    if (count == width) return value.copy_to(v, elements::element_aligned);
     for (int l = 0; l < count; ++l) v[l] = value[l];
   }
 #if TAUT_AVX512_LANES
