@@ -36,14 +36,22 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 # Warnings as an interface target, applied to our own targets only.
 add_library(taut_warnings INTERFACE)
 target_compile_options(taut_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow
-  -Wconversion -Wno-sign-conversion -Wnon-virtual-dtor -Wold-style-cast
-  -Wno-restrict)  # GCC 12 false positive in std::string concatenation (GCC bug 105329)
+  -Wconversion -Wno-sign-conversion -Wnon-virtual-dtor -Wold-style-cast)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC 12 false positive in std::string concatenation (GCC bug 105329); clang has no such flag.
+  target_compile_options(taut_warnings INTERFACE -Wno-restrict)
+endif()
 # GCC 12 warns that Eigen's AVX-512 reductions use _mm512_undefined_pd() uninitialised (GCC bug
 # 105593, fixed in GCC 13); nothing of ours is behind it.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   target_compile_options(taut_warnings INTERFACE -Wno-maybe-uninitialized)
 endif()
 
+# The lane type of the constraint kernels (src/elements/lane_math.hpp): std::experimental::simd
+# where the standard library has it, else (or with this option) taut's own FixedLanes. PUBLIC
+# (src/CMakeLists.txt): the tests instantiate the kernels too, and must see the same RealLanes
+# as the library.
+option(TAUT_PORTABLE_LANES "Constraint kernels on taut's FixedLanes instead of std::experimental::simd" OFF)
 include(GNUInstallDirs)
 set(TAUT_MARCH_FLAG "")
 if(TAUT_ARCH)
@@ -82,7 +90,10 @@ if(TAUT_BUILD_TESTS)
 endif()
 if(TAUT_BUILD_BENCH)
   find_package(benchmark QUIET)
-  if(benchmark_FOUND)
+  # bench_solvers' layout study times std::experimental::simd lanes of float and double itself.
+  include(CheckIncludeFileCXX)
+  check_include_file_cxx(experimental/simd TAUT_HAS_EXPERIMENTAL_SIMD)
+  if(benchmark_FOUND AND TAUT_HAS_EXPERIMENTAL_SIMD)
     add_subdirectory(bench)
   endif()
 endif()

@@ -17,7 +17,7 @@ function(taut_library target)
     PRIVATE ${PROJECT_SOURCE_DIR}/src)
   target_link_libraries(${target} PRIVATE $<BUILD_INTERFACE:taut_warnings>)
   target_compile_definitions(${target} PUBLIC TAUT_VERSION="${PROJECT_VERSION}"
-    EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64)
+    EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=64 $<$<BOOL:${TAUT_PORTABLE_LANES}>:TAUT_PORTABLE_LANES>)
   # The kernels are branch-free lane loops (src/elements/lane_math.hpp): they vectorise only
   # with SSE4.1 or newer and without errno-setting sqrt.
   target_compile_options(${target} PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
