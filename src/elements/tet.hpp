@@ -102,15 +102,18 @@ struct StVK {
 struct NeoHookean {
   // Stable neo-Hookean without the log term, as in Macklin & Mueller 2021:
   //   psi = mu/2 (tr(F^T F) - 3) + lambda/2 (J - gamma)^2 - mu^2/(2 lambda),  gamma = 1 + mu/lambda
-  // (the constant makes psi(I) = 0). Defined for inverted F (J < 0).
+  // (the constant makes psi(I) = 0). Expanded about J = 1 it is
+  //   psi = mu/2 (tr(F^T F) - 3) - mu (J - 1) + lambda/2 (J - 1)^2,  P = mu F + (lambda (J - 1) - mu) cof F,
+  // the form evaluated here: no division by lambda, and no cancellation of two mu^2/lambda terms.
+  // `lambda` is the model's lambda_Lame + mu (build_model.cpp), so lambda >= mu > 0 for nu in (-1, 0.5).
+  // Defined for inverted F (J < 0).
   static Real gamma(Lame l) { return 1 + l.mu / l.lambda; }
   static Real psi(const Mat3& F, Lame l) {
-    const Real J = F.determinant(), g = gamma(l);
-    return Real(0.5) * l.mu * (F.squaredNorm() - 3) + Real(0.5) * l.lambda * (J - g) * (J - g) -
-           l.mu * l.mu / (2 * l.lambda);
+    const Real j1 = F.determinant() - 1;
+    return Real(0.5) * l.mu * (F.squaredNorm() - 3) - l.mu * j1 + Real(0.5) * l.lambda * j1 * j1;
   }
   static Mat3 stress(const Mat3& F, Lame l) {
-    return l.mu * F + l.lambda * (F.determinant() - gamma(l)) * cofactor(F);
+    return l.mu * F + (l.lambda * (F.determinant() - 1) - l.mu) * cofactor(F);
   }
   static Mat3 stress_differential(const Mat3& F, const Mat3& dF, Lame l) {
     const Mat3 C = cofactor(F);
@@ -118,7 +121,7 @@ struct NeoHookean {
     Mat3 dC;
     dC << dF.col(1).cross(F.col(2)) + F.col(1).cross(dF.col(2)), dF.col(2).cross(F.col(0)) + F.col(2).cross(dF.col(0)),
         dF.col(0).cross(F.col(1)) + F.col(0).cross(dF.col(1));
-    return l.mu * dF + l.lambda * dJ * C + l.lambda * (F.determinant() - gamma(l)) * dC;
+    return l.mu * dF + l.lambda * dJ * C + (l.lambda * (F.determinant() - 1) - l.mu) * dC;
   }
 };
 

@@ -4,9 +4,11 @@
 // a vector constraint solves its small block system):
 //   StVK         C = Voigt(E) = (e00, e11, e22, 2e12, 2e02, 2e01),  alpha = (V K)^-1 (6 x 6)
 //   neo-Hookean  C_H = det F - gamma, alpha_H = 1/(lambda V);  C_D = |F|_F, alpha_D = 1/(mu V)
-//                (Macklin & Mueller 2021), projected one after the other
+//                (Macklin & Mueller 2021), projected one after the other; lambda here is
+//                lambda_Lame + mu >= mu > 0 (build_model.cpp)
 //   corotated    C_dev = F - R (9 rows, R fixed while projecting), alpha = 1/(2 mu V);
-//                C_vol = tr(R^T F) - 3, alpha = 1/(lambda V)   (dpsi/dF is exact with R fixed)
+//                C_vol = tr(R^T F) - 3, alpha = 1/(lambda V)   (dpsi/dF is exact with R fixed;
+//                absent at lambda = 0, nu = 0)
 //   volume       C = det F - 1, alpha = volume_compliance / V
 // Each projection writes dx (unscaled) and adds to the element's multipliers `lambda`.
 #include "elements/tet.hpp"
@@ -133,7 +135,9 @@ struct CorotatedConstraints {
     F = deformation_gradient(x, B);
     std::array<Vec3, 4> g;
     for (int k = 0; k < 4; ++k) g[k] = R * b[k];
-    project_scalar(x, w, g, (R.transpose() * F).trace() - 3, inv_h2 / (l.lambda * volume), lambda[9], scale);
+    // lambda = 0 (nu = 0) is infinite compliance: the row carries no force and is not projected.
+    if (l.lambda != 0)
+      project_scalar(x, w, g, (R.transpose() * F).trace() - 3, inv_h2 / (l.lambda * volume), lambda[9], scale);
     for (int k = 0; k < 4; ++k) dx[k] = x[k] - x0[k];
   }
 };
@@ -179,8 +183,10 @@ inline void tet_constraint_force(TetMaterial m, const std::array<Vec3, 4>& x, co
       Eigen::Map<const Mat3> Lambda(lambda);
       for (int k = 0; k < 4; ++k) f[k] = Lambda * b[k] + lambda[9] * (R * b[k]);
       residual2 = ((F - R) + inv_h2 / (2 * l.mu * volume) * Lambda).squaredNorm();
-      const Real rv = (R.transpose() * F).trace() - 3 + inv_h2 / (l.lambda * volume) * lambda[9];
-      residual2 += rv * rv;
+      if (l.lambda != 0) {  // nu = 0: no volume row (CorotatedConstraints)
+        const Real rv = (R.transpose() * F).trace() - 3 + inv_h2 / (l.lambda * volume) * lambda[9];
+        residual2 += rv * rv;
+      }
       break;
     }
   }
