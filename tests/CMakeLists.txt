@@ -14,6 +14,7 @@ add_executable(taut_tests
   solvers/test_constrained.cpp
   solvers/test_vbd.cpp
   solvers/test_stable_constrained.cpp
+  solvers/test_rest.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
   io/test_frame_writers.cpp
