@@ -64,7 +64,9 @@ struct Bending {
     T theta, tip2[2];
     angle_and_gradient(xa, xb, xc, xd, theta, ga, gb, gc, gd, tip2);
     const T denom = wa * dot(ga, ga) + wb * dot(gb, gb) + wc * tip2[0] + wd * tip2[1] + alpha_tilde;
-    const auto ok = denom > T(1e-300);
+    // A degenerate hinge (zero-area wing or edge: tip2 = 0) has no angle and no gradient; it
+    // gets dlambda = 0, not a multiplier growing against a made-up theta = 0.
+    const auto ok = (denom > T(1e-300)) && (tip2[0] > zero);
     return select(ok, (-wrap(theta - rest) - alpha_tilde * lambda) / select(ok, denom, one), zero);
   }
 
