@@ -107,8 +107,11 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
     for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - data.start_position[i]) / h;
     state.time = t_end;
   }
-  // Targets reached: the next step starts from them.
+  // Targets reached: the next step starts from them, and a moving compliant pin's target is
+  // where its path is now (the diagnostics' pin energy reads it).
   for (std::size_t k = 0; k < model.kinematic.size(); ++k) state.controls.kinematic_target[k] = x[std::size_t(model.kinematic[k])];
+  for (std::size_t j = 0; j < model.pins.size(); ++j)
+    if (model.pins.motion[j] >= 0) state.controls.pin_target[j] = data.pin_target[j];
   data.warnings = report.warnings;
   report.contacts = data.contacts.size();
   for (std::size_t i = 0; i < x.size(); ++i)

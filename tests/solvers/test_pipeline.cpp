@@ -127,6 +127,19 @@ TEST(Pipeline, MovingPinSitsOnItsPath) {
   EXPECT_LT((end - (c + Vec3(0.5, 0, 0.05))).norm(), 1e-15);
   // Before the first key the pose is the first key's (held).
   EXPECT_EQ(motion.apply(0.1, model.rest_position[1]), model.rest_position[1]);
+  // A compliant pin with a motion: its target in the controls follows the path.
+  const SceneDesc soft = test::scene_from_json(R"({"name": "m", "dt": 0.05, "frames": 4,
+    "solver": {"name": "xpbd", "iterations": 5},
+    "objects": [{"name": "rope", "type": "rope", "start": [0, 1, 0], "end": [1, 1, 0], "segments": 4,
+      "material": {"density": 0.1, "young": 1e6, "radius": 0.005},
+      "pin": {"indices": [0], "compliance": 1e-6, "motion": [{"time": 0}, {"time": 1, "translate": [0, 0.5, 0]}]}}]})");
+  const Model sm = build_model(soft);
+  ASSERT_EQ(sm.pins.size(), 1u);
+  State ss = initial_state(sm);
+  auto ssolver = make_solver(soft.solver, sm);
+  for (int f = 1; f <= 4; ++f) ssolver->step(sm, ss, step_options(soft, 1));
+  EXPECT_LT((ss.controls.pin_target[0] - (sm.pins.target[0] + Vec3(0, 0.1, 0))).norm(), 1e-12);
+  EXPECT_GT(ss.position[0].y(), 1.05);  // pulled up along
   // Halfway between keys: half the translation and 45 degrees (slerp).
   const Vec3 mid = motion.apply(0.6, model.rest_position[0]);
   const Real r = 0.05 / std::sqrt(2.0);
