@@ -1,6 +1,7 @@
 // The GoogleTest main of taut_tests: floating-point traps on (tests/fp_traps.hpp), and a SIGFPE
 // handler that names the test and prints a backtrace before the process dies, so a NaN or Inf
-// is reported where it was made. TAUT_FP_TRAPS=0 in the environment turns the traps off.
+// is reported where it was made. TAUT_FP_TRAPS=0 in the environment turns the traps off, =1 on
+// (the default with GCC; with clang they are off by default, see main).
 #include "fp_traps.hpp"
 
 #include <gtest/gtest.h>
@@ -68,8 +69,18 @@ class FpTrapListener : public testing::EmptyTestEventListener {
 
 int main(int argc, char** argv) {
   testing::InitGoogleTest(&argc, argv);
+  // On by default with GCC. Clang compiles with -ffp-exception-behavior=ignore: it may compute
+  // a division or square root on both sides of a select and keep one (measured: the lane
+  // kernels' dead lanes trap under clang 14 and not under GCC 12), so there the traps are off
+  // unless TAUT_FP_TRAPS=1 asks for them.
+#if defined(__clang__)
+  constexpr bool traps_by_default = false;
+#else
+  constexpr bool traps_by_default = true;
+#endif
   const char* env = std::getenv("TAUT_FP_TRAPS");
-  if (!(env && std::strcmp(env, "0") == 0)) {
+  const bool traps = env ? std::strcmp(env, "0") != 0 : traps_by_default;
+  if (traps) {
     struct sigaction sa {};
     sa.sa_sigaction = on_sigfpe;
     sa.sa_flags = SA_SIGINFO;
