@@ -3,63 +3,24 @@
 #include <taut/state.hpp>
 
 #include "collision/contacts.hpp"
-#include "elements/bending.hpp"
-#include "elements/distance.hpp"
-#include "elements/membrane.hpp"
-#include "elements/pin.hpp"
-#include "elements/tet_constraints.hpp"
+#include "elements/element_types.hpp"
 
 #include <algorithm>
 #include <cmath>
 
 namespace taut {
 
-using elements::Bending;
-using elements::Distance;
-using elements::Pin;
-
 Real elastic_energy(const Model& model, const std::vector<Vec3>& x, const std::vector<Vec3>& pin_target) {
+  // Every compliant element's energy, the same E the potential and the constraints encode.
   Real e = 0;
-  const auto& d = model.distance;
-  for (std::size_t j = 0; j < d.size(); ++j) {
-    if (d.compliance[j] == 0) continue;
-    const Real c = Distance::value(x[d.particles[j][0]], x[d.particles[j][1]], d.rest_length[j]);
-    e += c * c / (2 * d.compliance[j]);
-  }
-  const auto& b = model.bending;
-  for (std::size_t j = 0; j < b.size(); ++j) {
-    if (b.compliance[j] == 0) continue;
-    const auto& p = b.particles[j];
-    const Real c = Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], b.rest_angle[j]);
-    e += c * c / (2 * b.compliance[j]);
-  }
-  for (std::size_t j = 0; j < model.pins.size(); ++j)
-    e += Pin::value(x[model.pins.particle[j]], pin_target[j]).squaredNorm() / (2 * model.pins.compliance[j]);
-  const auto& mb = model.membranes;
-  for (std::size_t j = 0; j < mb.size(); ++j) {
-    const auto& p = mb.particles[j];
-    e += elements::Membrane::energy({x[p[0]], x[p[1]], x[p[2]]}, elements::Membrane::rest_matrix(mb.rest_inverse[j]),
-                                    mb.measure[j], {mb.mu[j], mb.lambda[j]});
-  }
-  // Solids: V psi(F) of their material (src/elements/tet.hpp), the same energy their constraints encode.
-  for (const auto& t : model.tets)
-    for (std::size_t j = 0; j < t.size(); ++j) {
-      const auto& p = t.particles[j];
-      const std::array<Vec3, 4> xe{x[p[0]], x[p[1]], x[p[2]], x[p[3]]};
-      const elements::Lame l{t.mu[j], t.lambda[j]};
-      switch (t.material) {
-        case SolidMaterial::stvk: e += elements::TetElement<elements::StVK>::energy(xe, t.rest_inverse[j], t.rest_volume[j], l); break;
-        case SolidMaterial::neo_hookean: e += elements::TetElement<elements::NeoHookean>::energy(xe, t.rest_inverse[j], t.rest_volume[j], l); break;
-        case SolidMaterial::corotated: e += elements::TetElement<elements::Corotated>::energy(xe, t.rest_inverse[j], t.rest_volume[j], l); break;
-      }
-    }
-  const auto& v = model.volume;
-  for (std::size_t j = 0; j < v.size(); ++j) {
-    if (v.compliance[j] == 0) continue;
-    const auto& p = v.particles[j];
-    const Real c = elements::VolumeConstraint::value(elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, v.rest_inverse[j]));
-    e += c * c / (2 * v.compliance[j]);
-  }
+  const elements::ElementContext context{pin_target.data()};
+  elements::for_each_element_type([&]<class E>() {
+    if constexpr (E::has_energy)
+      elements::for_each_element_of<E>(model, [&](const auto& batch, std::size_t, Index j) {
+        if (E::in_energy(batch, j))
+          e += E::energy_terms(batch, j, elements::gather(x, E::particles(batch, j)), context, nullptr, nullptr, false);
+      });
+  });
   return e;
 }
 
@@ -89,14 +50,18 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
   f.kinetic_energy = ke;
   f.potential_energy = pe + f.elastic_energy;
 
-  // Hard constraints: distance and bending with zero compliance, contact penetration.
+  // Hard constraints (compliance 0, tethers) and contact penetration.
   Real worst = 0, strain = 0;
+  const elements::ElementContext context{state.controls.pin_target.data()};
+  elements::for_each_element_type([&]<class E>() {
+    if constexpr (E::constraint_reason != nullptr)
+      elements::for_each_element_of<E>(model, [&](const auto& batch, std::size_t, Index j) {
+        worst = std::max(worst, E::violation(batch, j, elements::gather(x, E::particles(batch, j)), context));
+      });
+  });
   const auto& d = model.distance;
-  for (std::size_t j = 0; j < d.size(); ++j) {
-    const Real c = Distance::value(x[d.particles[j][0]], x[d.particles[j][1]], d.rest_length[j]);
-    if (d.compliance[j] == 0) worst = std::max(worst, std::abs(c));
-    strain += std::abs(c) / d.rest_length[j];
-  }
+  for (std::size_t j = 0; j < d.size(); ++j)
+    strain += std::abs(elements::Distance::value(x[d.particles[j][0]], x[d.particles[j][1]], d.rest_length[j])) / d.rest_length[j];
   // Membranes have no edge constraints: their triangles' edges, each counted once per triangle,
   // rest lengths from the element's own rest shape Dm = B^-1 (columns X1 - X0, X2 - X0).
   const auto& mb = model.membranes;
@@ -108,19 +73,6 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
   }
   const std::size_t edges = d.size() + 3 * mb.size();
   f.mean_edge_strain = edges ? strain / Real(edges) : 0;
-  const auto& b = model.bending;
-  for (std::size_t j = 0; j < b.size(); ++j) {
-    if (b.compliance[j] != 0) continue;
-    const auto& p = b.particles[j];
-    worst = std::max(worst, std::abs(Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], b.rest_angle[j])));
-  }
-  const auto& vol = model.volume;
-  for (std::size_t j = 0; j < vol.size(); ++j) {
-    if (vol.compliance[j] != 0) continue;
-    const auto& p = vol.particles[j];
-    worst = std::max(worst, std::abs(elements::VolumeConstraint::value(
-                                elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, vol.rest_inverse[j]))));
-  }
   f.max_violation = std::max(worst, collision::max_penetration(model, x));
   f.residual = report.primal_residual;
   f.constraint_residual = report.constraint_residual;

@@ -1,18 +1,11 @@
 // The incremental potential G of a step and its derivatives (include/taut/potential.hpp).
 #include <taut/potential.hpp>
 
-#include "elements/bending.hpp"
-#include "elements/distance.hpp"
-#include "elements/membrane.hpp"
-#include "elements/tet.hpp"
-#include "elements/tet_constraints.hpp"
+#include "elements/element_types.hpp"
 
 #include <cmath>
 
 namespace taut {
-
-using elements::Bending;
-using elements::Distance;
 
 IncrementalPotential::IncrementalPotential(const Model& model) : model_(&model) {
   dof_.assign(model.particle_count(), -1);
@@ -41,15 +34,23 @@ void IncrementalPotential::set_step(const Model& model, const StepData& data) {
 }
 
 bool IncrementalPotential::is_energy(std::string& reason) const {
-  for (Real a : model_->distance.compliance)
-    if (a == 0) { reason = "inextensible (hard) stretch constraints: give stretch_compliance > 0 or young"; return false; }
-  for (Real a : model_->bending.compliance)
-    if (a == 0) { reason = "hard bending constraints"; return false; }
-  for (Real a : model_->volume.compliance)
-    if (a == 0) { reason = "hard volume constraints (volume_compliance 0)"; return false; }
-  if (!model_->colliders.empty()) { reason = "colliders (contacts are inequality constraints)"; return false; }
-  if (model_->tethers.size() > 0) { reason = "tethers (long-range attachments are inequality constraints)"; return false; }
-  return true;
+  bool energy = true;
+  elements::for_each_element_type([&]<class E>() {
+    if constexpr (E::constraint_reason != nullptr) {
+      if (!energy) return;
+      elements::for_each_element_of<E>(*model_, [&](const auto& batch, std::size_t, Index j) {
+        if (energy && !E::in_energy(batch, j)) {
+          reason = E::constraint_reason;
+          energy = false;
+        }
+      });
+    }
+  });
+  if (energy && !model_->colliders.empty()) {
+    reason = "colliders (contacts are inequality constraints)";
+    energy = false;
+  }
+  return energy;
 }
 
 Real IncrementalPotential::value(const std::vector<Vec3>& x) const { return assemble(x, nullptr, nullptr); }
@@ -67,17 +68,12 @@ Real IncrementalPotential::gradient_norm(const std::vector<Vec3>& x) const {
 // Compliance-0 elements are constraints, not energies (newton's SQP, src/solvers/hard_constraints).
 template <class F>
 void IncrementalPotential::for_each_element(F&& f) const {
-  const Model& m = *model_;
-  for (std::size_t j = 0; j < m.distance.size(); ++j)
-    if (m.distance.compliance[j] != 0) f(ElementRef{ElementKind::spring, 0, Index(j)});
-  for (std::size_t j = 0; j < m.bending.size(); ++j)
-    if (m.bending.compliance[j] != 0) f(ElementRef{ElementKind::bending, 0, Index(j)});
-  for (std::size_t j = 0; j < m.pins.size(); ++j) f(ElementRef{ElementKind::pin, 0, Index(j)});
-  for (std::size_t j = 0; j < m.membranes.size(); ++j) f(ElementRef{ElementKind::membrane, 0, Index(j)});
-  for (std::size_t b = 0; b < m.tets.size(); ++b)
-    for (std::size_t j = 0; j < m.tets[b].size(); ++j) f(ElementRef{ElementKind::tet, std::uint32_t(b), Index(j)});
-  for (std::size_t j = 0; j < m.volume.size(); ++j)
-    if (m.volume.compliance[j] != 0) f(ElementRef{ElementKind::volume, 0, Index(j)});
+  elements::for_each_element_type([&]<class E>() {
+    if constexpr (E::has_energy)
+      elements::for_each_element_of<E>(*model_, [&](const auto& batch, std::size_t b, Index j) {
+        if (E::in_energy(batch, j)) f(ElementRef{E::kind, std::uint32_t(b), j});
+      });
+  });
 }
 
 std::vector<ElementRef> IncrementalPotential::elements() const {
@@ -87,35 +83,14 @@ std::vector<ElementRef> IncrementalPotential::elements() const {
 }
 
 int IncrementalPotential::element_particles(ElementRef e, Index* p) const {
-  auto copy = [&](const auto& a) {
-    for (std::size_t k = 0; k < a.size(); ++k) p[k] = a[k];
-    return int(a.size());
-  };
-  switch (e.kind) {
-    case ElementKind::spring: return copy(model_->distance.particles[e.index]);
-    case ElementKind::bending: return copy(model_->bending.particles[e.index]);
-    case ElementKind::pin: p[0] = model_->pins.particle[e.index]; return 1;
-    case ElementKind::membrane: return copy(model_->membranes.particles[e.index]);
-    case ElementKind::tet: return copy(model_->tets[e.batch].particles[e.index]);
-    case ElementKind::volume: return copy(model_->volume.particles[e.index]);
-  }
-  return 0;
+  int n = 0;
+  elements::with_element_type(e.kind, [&]<class E>() {
+    const auto q = E::particles(E::batches(*model_)[e.batch], e.index);
+    for (std::size_t k = 0; k < q.size(); ++k) p[k] = q[k];
+    n = int(q.size());
+  });
+  return n;
 }
-
-namespace {
-
-// Calls f(material tag) for a tet batch's material.
-template <class F>
-decltype(auto) with_material(SolidMaterial m, F&& f) {
-  switch (m) {
-    case SolidMaterial::stvk: return f(elements::StVK{});
-    case SolidMaterial::neo_hookean: return f(elements::NeoHookean{});
-    case SolidMaterial::corotated: break;
-  }
-  return f(elements::Corotated{});
-}
-
-}  // namespace
 
 Real IncrementalPotential::element_energy(ElementRef e, const std::vector<Vec3>& x) const {
   return element_terms(e, x, nullptr, nullptr);
@@ -123,132 +98,29 @@ Real IncrementalPotential::element_energy(ElementRef e, const std::vector<Vec3>&
 
 Real IncrementalPotential::element_terms(ElementRef e, const std::vector<Vec3>& x, Vec3* grad, Mat3* hess,
                                          bool psd) const {
-  const Model& model = *model_;
-  const Index j = e.index;
-  switch (e.kind) {
-    case ElementKind::spring: {
-      const auto& d = model.distance;
-      const Index a = d.particles[j][0], b = d.particles[j][1];
-      const Real alpha = d.compliance[j];
-      const Real c = Distance::value(x[a], x[b], d.rest_length[j]);
-      if (grad) {
-        Distance::gradient(x[a], x[b], grad[0], grad[1]);
-        grad[0] *= c / alpha;
-        grad[1] *= c / alpha;
-      }
-      if (hess) {
-        const Mat3 K = Distance::hessian_block(x[a], x[b], d.rest_length[j], alpha, psd);
-        hess[0] = hess[3] = K;
-        hess[1] = hess[2] = -K;
-      }
-      return c * c / (2 * alpha);
+  Real energy = 0;
+  const elements::ElementContext context{pin_target_.data()};
+  elements::with_element_type(e.kind, [&]<class E>() {
+    if constexpr (E::has_energy) {
+      const auto& batch = E::batches(*model_)[e.batch];
+      energy = E::energy_terms(batch, e.index, elements::gather(x, E::particles(batch, e.index)), context, grad, hess, psd);
     }
-    case ElementKind::bending: {
-      // Exact gradient, Gauss-Newton Hessian (1/alpha) grad theta grad theta^T (PSD).
-      const auto& bb = model.bending;
-      const auto& p = bb.particles[j];
-      const Real c = Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], bb.rest_angle[j]);
-      const Real k = 1 / bb.compliance[j];
-      if (grad || hess) {
-        Vec3 gr[4];
-        Bending::gradient(x[p[0]], x[p[1]], x[p[2]], x[p[3]], gr[0], gr[1], gr[2], gr[3]);
-        for (int a = 0; a < 4; ++a) {
-          if (grad) grad[a] = k * c * gr[a];
-          if (hess)
-            for (int b = 0; b < 4; ++b) hess[4 * a + b] = k * gr[a] * gr[b].transpose();
-        }
-      }
-      return Real(0.5) * k * c * c;
-    }
-    case ElementKind::pin: {
-      const Index i = model.pins.particle[j];
-      const Real k = 1 / model.pins.compliance[j];
-      const Vec3 c = x[i] - pin_target_[j];
-      if (grad) grad[0] = k * c;
-      if (hess) hess[0] = k * Mat3::Identity();
-      return Real(0.5) * k * c.squaredNorm();
-    }
-    case ElementKind::membrane: {
-      // A t psi(F) of the plane-stress StVK membrane, its gradient and (PSD-projected) Hessian.
-      const auto& mb = model.membranes;
-      const auto& p = mb.particles[j];
-      const std::array<Vec3, 3> xe{x[p[0]], x[p[1]], x[p[2]]};
-      const elements::Mat2 B = elements::Membrane::rest_matrix(mb.rest_inverse[j]);
-      const elements::Lame l{mb.mu[j], mb.lambda[j]};
-      if (grad) {
-        const elements::Vec9 ge = elements::Membrane::gradient(xe, B, mb.measure[j], l);
-        for (int a = 0; a < 3; ++a) grad[a] = ge.segment<3>(3 * a);
-      }
-      if (hess) {
-        elements::Mat9 He = elements::Membrane::hessian(xe, B, mb.measure[j], l);
-        if (psd) He = elements::project_psd(He);
-        for (int a = 0; a < 3; ++a)
-          for (int b = 0; b < 3; ++b) hess[3 * a + b] = He.block<3, 3>(3 * a, 3 * b);
-      }
-      return elements::Membrane::energy(xe, B, mb.measure[j], l);
-    }
-    case ElementKind::tet: {
-      // V psi(F), its gradient and the (PSD-projected) Hessian of its material.
-      const auto& t = model.tets[e.batch];
-      const auto& p = t.particles[j];
-      const std::array<Vec3, 4> xe{x[p[0]], x[p[1]], x[p[2]], x[p[3]]};
-      const elements::Lame l{t.mu[j], t.lambda[j]};
-      return with_material(t.material, [&](auto material) {
-        using M = elements::TetElement<decltype(material)>;
-        if (grad) {
-          const elements::Vec12 ge = M::gradient(xe, t.rest_inverse[j], t.rest_volume[j], l);
-          for (int a = 0; a < 4; ++a) grad[a] = ge.segment<3>(3 * a);
-        }
-        if (hess) {
-          elements::Mat12 He = M::hessian(xe, t.rest_inverse[j], t.rest_volume[j], l);
-          if (psd) He = elements::project_psd(He);
-          for (int a = 0; a < 4; ++a)
-            for (int b = 0; b < 4; ++b) hess[4 * a + b] = He.block<3, 3>(3 * a, 3 * b);
-        }
-        return M::energy(xe, t.rest_inverse[j], t.rest_volume[j], l);
-      });
-    }
-    case ElementKind::volume: {
-      // Compliant volume constraint: exact gradient, Gauss-Newton Hessian.
-      const auto& v = model.volume;
-      const auto& p = v.particles[j];
-      const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, v.rest_inverse[j]);
-      const Real c = F.determinant() - 1, k = 1 / v.compliance[j];
-      if (grad || hess) {
-        const Mat3 C = elements::cofactor(F);
-        const auto b = elements::shape_gradients(v.rest_inverse[j]);
-        Vec3 gr[4];
-        for (int a = 0; a < 4; ++a) gr[a] = C * b[a];
-        for (int a = 0; a < 4; ++a) {
-          if (grad) grad[a] = k * c * gr[a];
-          if (hess)
-            for (int b2 = 0; b2 < 4; ++b2) hess[4 * a + b2] = k * gr[a] * gr[b2].transpose();
-        }
-      }
-      return Real(0.5) * k * c * c;
-    }
-  }
-  return 0;
+  });
+  return energy;
 }
 
 void IncrementalPotential::vertex_terms(ElementRef e, int local, const std::vector<Vec3>& x, Vec3& grad,
                                         Mat3& hess) const {
-  if (e.kind == ElementKind::tet) {
-    // The exact 3 x 3 block (3 stress differentials, not 12) clamped to PSD.
-    const auto& t = model_->tets[e.batch];
-    const Index j = e.index;
-    const auto& p = t.particles[j];
-    const std::array<Vec3, 4> xe{x[p[0]], x[p[1]], x[p[2]], x[p[3]]};
-    const elements::Lame l{t.mu[j], t.lambda[j]};
-    with_material(t.material, [&](auto material) {
-      using M = elements::TetElement<decltype(material)>;
-      const Mat3 F = elements::deformation_gradient(xe, t.rest_inverse[j]);
-      grad = t.rest_volume[j] * (decltype(material)::stress(F, l) * elements::shape_gradients(t.rest_inverse[j])[local]);
-      hess = elements::project_psd(M::vertex_hessian(xe, t.rest_inverse[j], t.rest_volume[j], l, local));
-      return 0;
-    });
-    return;
-  }
+  const elements::ElementContext context{pin_target_.data()};
+  bool done = false;
+  elements::with_element_type(e.kind, [&]<class E>() {
+    if constexpr (requires { &E::vertex_terms; }) {
+      const auto& batch = E::batches(*model_)[e.batch];
+      E::vertex_terms(batch, e.index, elements::gather(x, E::particles(batch, e.index)), context, local, grad, hess);
+      done = true;
+    }
+  });
+  if (done) return;
   // The other elements are cheap: their full pieces, one row of blocks kept.
   Vec3 g[4];
   Mat3 H[16];

@@ -61,8 +61,6 @@ struct TetherBatch {
   std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
 };
 
-enum class SolidMaterial { stvk, neo_hookean, corotated };
-
 /// Tetrahedra of one material (METHODS.md section 2; src/elements/tet.hpp). Per element: rest
 /// shape matrix inverse B = Dm^-1, rest volume V, Lame parameters.
 struct TetBatch {

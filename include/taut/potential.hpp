@@ -17,10 +17,13 @@
 
 namespace taut {
 
-/// One element of E: its batch kind, its tet batch (0 for the others) and its entry. Every
+/// One element of E: its type (the index of its traits in src/elements/element_types.hpp's
+/// ElementTypes, whose order this enum follows), its batch (the material's batch for
+/// tetrahedra, 0 for the others) and its entry. Every
 /// solver that works element by element (Newton's assembly, VBD's vertex blocks,
 /// stable-constrained's KKT system) reads the elements' pieces through IncrementalPotential.
-enum class ElementKind : std::uint8_t { spring, bending, pin, tet, volume, membrane };
+enum class ElementKind : std::uint8_t { spring, membrane, bending, tet, volume, pin, tether };
+inline constexpr std::size_t element_kind_count = 7;
 struct ElementRef {
   ElementKind kind;
   std::uint32_t batch;
@@ -64,7 +67,7 @@ class IncrementalPotential {
   /// Every element of E (compliant springs, bending, pins, membranes, tetrahedra, compliant
   /// volume), in assembly order; compliance-0 elements are constraints and are left out.
   std::vector<ElementRef> elements() const;
-  /// The particles of an element (its arity: 2, 4, 1, 4, 4, 3 in ElementKind's order) into p.
+  /// The particles of an element (its arity, at most 4: src/elements/element_types.hpp) into p.
   int element_particles(ElementRef e, Index* p) const;
   /// E_e(x).
   Real element_energy(ElementRef e, const std::vector<Vec3>& x) const;

@@ -19,8 +19,6 @@ using Mat9 = Eigen::Matrix<Real, 9, 9>;
 using Vec12 = Eigen::Matrix<Real, 12, 1>;
 using Mat12 = Eigen::Matrix<Real, 12, 12>;
 
-enum class TetMaterial { stvk, neo_hookean, corotated };
-
 struct Lame {
   Real mu, lambda;
   static Lame from_young_poisson(Real young, Real poisson) {

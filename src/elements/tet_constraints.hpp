@@ -19,11 +19,11 @@ using Vec6 = Eigen::Matrix<Real, 6, 1>;
 using Mat6 = Eigen::Matrix<Real, 6, 6>;
 
 /// Number of multipliers per element.
-inline int tet_lambda_stride(TetMaterial m) {
+inline int tet_lambda_stride(SolidMaterial m) {
   switch (m) {
-    case TetMaterial::stvk: return 6;
-    case TetMaterial::neo_hookean: return 2;
-    case TetMaterial::corotated: return 10;
+    case SolidMaterial::stvk: return 6;
+    case SolidMaterial::neo_hookean: return 2;
+    case SolidMaterial::corotated: return 10;
   }
   return 0;
 }
@@ -144,32 +144,37 @@ struct CorotatedConstraints {
 
 struct VolumeConstraint {
   static Real value(const Mat3& F) { return F.determinant() - 1; }
+  /// grad_k C = cof(F) b_k (d det F / dF = cof F).
+  static std::array<Vec3, 4> gradient(const Mat3& F, const Mat3& B) {
+    const auto b = shape_gradients(B);
+    const Mat3 C = cofactor(F);
+    std::array<Vec3, 4> g;
+    for (int k = 0; k < 4; ++k) g[k] = C * b[k];
+    return g;
+  }
   static void project(const std::array<Vec3, 4>& x0, const Real* w, const Mat3& B, Real alpha_tilde, Real& lambda,
                       Real scale, std::array<Vec3, 4>& dx) {
-    const auto b = shape_gradients(B);
-    std::array<Vec3, 4> x = x0, g;
+    std::array<Vec3, 4> x = x0;
     const Mat3 F = deformation_gradient(x, B);
-    const Mat3 C = cofactor(F);
-    for (int k = 0; k < 4; ++k) g[k] = C * b[k];
-    project_scalar(x, w, g, value(F), alpha_tilde, lambda, scale);
+    project_scalar(x, w, gradient(F, B), value(F), alpha_tilde, lambda, scale);
     for (int k = 0; k < 4; ++k) dx[k] = x[k] - x0[k];
   }
 };
 
 /// grad C^T lambda per node (the multipliers' force times h^2) and |C + alpha~ lambda|^2 of one
 /// element, for residuals and the primal restore.
-inline void tet_constraint_force(TetMaterial m, const std::array<Vec3, 4>& x, const Mat3& B, Real volume, Lame l,
+inline void tet_constraint_force(SolidMaterial m, const std::array<Vec3, 4>& x, const Mat3& B, Real volume, Lame l,
                                  Real inv_h2, const Real* lambda, std::array<Vec3, 4>& f, Real& residual2) {
   const auto b = shape_gradients(B);
   const Mat3 F = deformation_gradient(x, B);
   switch (m) {
-    case TetMaterial::stvk: {
+    case SolidMaterial::stvk: {
       Eigen::Map<const Vec6> lam(lambda);
       for (int k = 0; k < 4; ++k) f[k] = StvkConstraint::jacobian(F, b[k]).transpose() * lam;
       residual2 = (StvkConstraint::value(F) + StvkConstraint::inverse_stiffness(l) * (inv_h2 / volume) * lam).squaredNorm();
       break;
     }
-    case TetMaterial::neo_hookean: {
+    case SolidMaterial::neo_hookean: {
       const Real norm = F.norm();
       const Mat3 C = cofactor(F);
       for (int k = 0; k < 4; ++k) f[k] = lambda[0] * (norm > 0 ? Vec3(F * b[k] / norm) : Vec3::Zero()) + lambda[1] * (C * b[k]);
@@ -178,7 +183,7 @@ inline void tet_constraint_force(TetMaterial m, const std::array<Vec3, 4>& x, co
       residual2 = rd * rd + rh * rh;
       break;
     }
-    case TetMaterial::corotated: {
+    case SolidMaterial::corotated: {
       const Mat3 R = rotation_of(F);
       Eigen::Map<const Mat3> Lambda(lambda);
       for (int k = 0; k < 4; ++k) f[k] = Lambda * b[k] + lambda[9] * (R * b[k]);

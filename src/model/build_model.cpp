@@ -10,9 +10,7 @@
 #include <taut/model.hpp>
 #include <taut/state.hpp>
 
-#include "elements/bending.hpp"
-#include "elements/membrane.hpp"
-#include "elements/tet.hpp"
+#include "elements/element_types.hpp"
 #include "model/coloring.hpp"
 #include "model/mesh_topology.hpp"
 
@@ -176,67 +174,18 @@ const ObjectRange& Model::object_of(Index particle) const {
 
 void prepare_batches(Model& model) {
   // Each batch colour by colour: a Gauss-Seidel sweep in this order has no dependency
-  // chain between neighbouring constraints, and each colour is a parallel batch.
-  {
-    const auto order = color_constraints(model.distance.particles, model.particle_count(), model.distance.color_begin,
-                                         model.distance.has_overflow);
-    permute(model.distance.particles, order);
-    permute(model.distance.rest_length, order);
-    permute(model.distance.compliance, order);
-    permute(model.distance.pbd_stiffness, order);
-  }
-  {
-    const auto order = color_constraints(model.bending.particles, model.particle_count(), model.bending.color_begin,
-                                         model.bending.has_overflow);
-    permute(model.bending.particles, order);
-    permute(model.bending.rest_angle, order);
-    permute(model.bending.compliance, order);
-    permute(model.bending.pbd_stiffness, order);
-  }
-  {
-    auto& t = model.membranes;
-    const auto order = color_constraints(t.particles, model.particle_count(), t.color_begin, t.has_overflow);
-    permute(t.particles, order);
-    permute(t.rest_inverse, order);
-    permute(t.measure, order);
-    permute(t.mu, order);
-    permute(t.lambda, order);
-    permute(t.pbd_stiffness, order);
-  }
-  for (auto& t : model.tets) {
-    const auto order = color_constraints(t.particles, model.particle_count(), t.color_begin, t.has_overflow);
-    permute(t.particles, order);
-    permute(t.rest_inverse, order);
-    permute(t.rest_volume, order);
-    permute(t.mu, order);
-    permute(t.lambda, order);
-  }
-  {
-    auto& v = model.volume;
-    const auto order = color_constraints(v.particles, model.particle_count(), v.color_begin, v.has_overflow);
-    permute(v.particles, order);
-    permute(v.rest_inverse, order);
-    permute(v.rest_volume, order);
-    permute(v.compliance, order);
-  }
-  {
-    std::vector<std::array<Index, 1>> single;
-    for (Index i : model.pins.particle) single.push_back({i});
-    const auto order = color_constraints(single, model.particle_count(), model.pins.color_begin, model.pins.has_overflow);
-    model.pins.motion.resize(model.pins.size(), -1);  // hand-built models: no motion
-    permute(model.pins.particle, order);
-    permute(model.pins.target, order);
-    permute(model.pins.compliance, order);
-    permute(model.pins.motion, order);
-  }
-  {
-    // Coloured by the free particle alone: the anchor does not move (inverse mass 0).
-    std::vector<std::array<Index, 1>> single;
-    for (const auto& p : model.tethers.particles) single.push_back({p[0]});
-    const auto order = color_constraints(single, model.particle_count(), model.tethers.color_begin, model.tethers.has_overflow);
-    permute(model.tethers.particles, order);
-    permute(model.tethers.max_length, order);
-  }
+  // chain between neighbouring constraints, and each colour is a parallel batch. Coloured by
+  // the particles a projection moves (a tether's kinematic anchor is not one; two pins on one
+  // particle get different colours).
+  model.pins.motion.resize(model.pins.size(), -1);  // hand-built models: no motion
+  elements::for_each_element_type([&]<class E>() {
+    for (auto& batch : E::batches(model)) {
+      std::vector<decltype(E::moved(batch, 0))> moved(batch.size());
+      for (std::size_t j = 0; j < batch.size(); ++j) moved[j] = E::moved(batch, Index(j));
+      const auto order = color_constraints(moved, model.particle_count(), batch.color_begin, batch.has_overflow);
+      E::permute(batch, order);
+    }
+  });
   // Kinematic particles: every particle with inverse mass 0, ascending, with the motion the
   // builder recorded for it (the last pin that selected it), else none.
   {

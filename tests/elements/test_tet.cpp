@@ -71,11 +71,11 @@ void check_patch() {
 
 }  // namespace
 
-TEST(TetMaterials, StvkDerivatives) { check_material_derivatives<StVK>(); }
-TEST(TetMaterials, NeoHookeanDerivatives) { check_material_derivatives<NeoHookean>(); }
-TEST(TetMaterials, CorotatedDerivatives) { check_material_derivatives<Corotated>(); }
+TEST(SolidMaterials, StvkDerivatives) { check_material_derivatives<StVK>(); }
+TEST(SolidMaterials, NeoHookeanDerivatives) { check_material_derivatives<NeoHookean>(); }
+TEST(SolidMaterials, CorotatedDerivatives) { check_material_derivatives<Corotated>(); }
 
-TEST(TetMaterials, NeoHookeanDerivativesWhenInverted) {
+TEST(SolidMaterials, NeoHookeanDerivativesWhenInverted) {
   const Mat3 B = rest_inverse();
   const Real V = rest_volume();
   std::array<Vec3, 4> x = rest_tet;
@@ -88,7 +88,7 @@ TEST(TetMaterials, NeoHookeanDerivativesWhenInverted) {
   test::expect_jacobian_matches(gradient, TetElement<NeoHookean>::hessian(unflatten(q), B, V, lame), q, 1e-5);
 }
 
-TEST(TetMaterials, PatchTestRigidMotionsAreFree) {
+TEST(SolidMaterials, PatchTestRigidMotionsAreFree) {
   check_patch<StVK>();
   check_patch<NeoHookean>();
   check_patch<Corotated>();
@@ -103,7 +103,7 @@ TEST(TetMaterials, PatchTestRigidMotionsAreFree) {
   EXPECT_LT(std::abs(VolumeConstraint::value(F)), 1e-14);
 }
 
-TEST(TetMaterials, PsdProjectionKeepsPsdPartAndRemovesNegative) {
+TEST(SolidMaterials, PsdProjectionKeepsPsdPartAndRemovesNegative) {
   const Mat3 B = rest_inverse();
   const Real V = rest_volume();
   std::array<Vec3, 4> x = rest_tet;
@@ -142,7 +142,7 @@ TEST(TetConstraints, ForcesAndEnergiesOfTheConstraintForms) {
   const Mat3 B = rest_inverse();
   const Real V = rest_volume();
   const Eigen::VectorXd q = flatten(deformed(9, 0.1));
-  for (TetMaterial m : {TetMaterial::stvk, TetMaterial::neo_hookean, TetMaterial::corotated}) {
+  for (SolidMaterial m : {SolidMaterial::stvk, SolidMaterial::neo_hookean, SolidMaterial::corotated}) {
     const int n = tet_lambda_stride(m);
     std::vector<Real> lambda(n);
     for (int i = 0; i < n; ++i) lambda[i] = 0.3 + 0.1 * i;
@@ -150,9 +150,9 @@ TEST(TetConstraints, ForcesAndEnergiesOfTheConstraintForms) {
     auto lambda_dot_c = [&](const Eigen::VectorXd& y) {
       const Mat3 F = deformation_gradient(unflatten(y), B);
       switch (m) {
-        case TetMaterial::stvk: return Eigen::Map<const Vec6>(lambda.data()).dot(StvkConstraint::value(F));
-        case TetMaterial::neo_hookean: return lambda[0] * F.norm() + lambda[1] * (F.determinant() - NeoHookean::gamma(lame));
-        case TetMaterial::corotated: {
+        case SolidMaterial::stvk: return Eigen::Map<const Vec6>(lambda.data()).dot(StvkConstraint::value(F));
+        case SolidMaterial::neo_hookean: return lambda[0] * F.norm() + lambda[1] * (F.determinant() - NeoHookean::gamma(lame));
+        case SolidMaterial::corotated: {
           // R held at its value at q: the constraint gradient is taken with R fixed.
           const Mat3 R = rotation_of(deformation_gradient(unflatten(q), B));
           return (Eigen::Map<const Mat3>(lambda.data()).array() * (F - R).array()).sum() +
@@ -199,7 +199,7 @@ TEST(TetConstraints, DeterminantHessianMatchesFiniteDifferences) {
 }
 
 // VBD's vertex block: the diagonal 3 x 3 blocks of the (FD-checked) element Hessian.
-TEST(TetMaterials, VertexHessianIsTheDiagonalBlock) {
+TEST(SolidMaterials, VertexHessianIsTheDiagonalBlock) {
   const Mat3 B = rest_inverse();
   const Real V = rest_volume();
   const auto x = deformed(2);
@@ -216,7 +216,7 @@ TEST(TetMaterials, VertexHessianIsTheDiagonalBlock) {
 
 // The frame writers colour solids by the stress P(F) itself (docs/formats.md), so check
 // P = dpsi/dF directly, entry by entry, not only through the element gradient V P b_k.
-TEST(TetMaterials, FirstPiolaIsTheDerivativeOfTheEnergyDensity) {
+TEST(SolidMaterials, FirstPiolaIsTheDerivativeOfTheEnergyDensity) {
   auto check = [&](auto material) {
     using M = decltype(material);
     for (unsigned seed = 1; seed <= 3; ++seed) {
@@ -232,7 +232,7 @@ TEST(TetMaterials, FirstPiolaIsTheDerivativeOfTheEnergyDensity) {
   check(Corotated{});
 }
 
-TEST(TetMaterials, VonMisesOfUniaxialShearAndPressure) {
+TEST(SolidMaterials, VonMisesOfUniaxialShearAndPressure) {
   // Uniaxial stress: sigma_vm = |sigma_11|; pure shear tau: sqrt(3) tau; pressure: 0.
   EXPECT_NEAR(von_mises(Vec3(-7, 0, 0).asDiagonal()), 7.0, 1e-14);
   Mat3 shear = Mat3::Zero();
@@ -247,7 +247,7 @@ TEST(TetMaterials, VonMisesOfUniaxialShearAndPressure) {
 
 // F = diag(a, 1, 1) (a stretch along x with the sides held): the Cauchy stress of each law in
 // closed form, sigma = P F^T / a with P F^T diagonal.
-TEST(TetMaterials, CauchyStressOfAStretchAlongX) {
+TEST(SolidMaterials, CauchyStressOfAStretchAlongX) {
   const Real a = 1.3, mu = lame.mu, lam = lame.lambda;
   const Mat3 F = Vec3(a, 1, 1).asDiagonal();
   // Stable neo-Hookean: P F^T = mu F F^T + lambda (J - gamma) J I.

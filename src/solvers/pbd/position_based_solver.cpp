@@ -13,12 +13,7 @@
 #include <taut/error.hpp>
 
 #include "collision/contacts.hpp"
-#include "elements/bending.hpp"
-#include "elements/distance.hpp"
-#include "elements/membrane.hpp"
-#include "elements/pin.hpp"
-#include "elements/tet_constraints.hpp"
-#include "elements/tether.hpp"
+#include "elements/element_types.hpp"
 
 #include <omp.h>
 
@@ -38,8 +33,6 @@
 
 namespace taut {
 
-using elements::Bending;
-using elements::Distance;
 using elements::Pin;
 
 namespace {
@@ -147,6 +140,7 @@ struct Sweep {
   Real inv_h2;         // 1/h^2 for XPBD, 0 for PBD (alpha~ = 0)
   bool xpbd;
   const Vec3* pin_target;  // (pins) this substep's compliant pin targets
+  Vec3* inequality_dx;     // (n) displacement of the inequality projections (tethers, contacts)
 };
 
 // out[idx] += d: Gauss-Seidel adds to the rows (p, w) it gathered (no second load), Jacobi to
@@ -220,38 +214,34 @@ void bending_block(const BendingBatch& b, Index begin, Index end, const Real* sc
   }
 }
 
-void pin_block(const PinBatch& pins, Index begin, Index end, const Real* scale, Vec3* lambda, const Sweep& s) {
+void pin_block(const PinBatch& pins, Index begin, Index end, const Real* scale, Real* lambdas, const Sweep& s) {
   for (Index j = begin; j < end; ++j) {
     const Index i = pins.particle[j];
+    Eigen::Map<Vec3> lambda(lambdas + 3 * std::size_t(j));
     Vec3 dx;
     // PBD has no compliance: it treats a compliant pin as hard (alpha~ = 0).
     const Vec3 dl = Pin::project(at(s.x, i), s.w[i], s.pin_target[j], pins.compliance[j] * s.inv_h2,
-                                 s.xpbd ? lambda[j] : Vec3::Zero(), dx);
-    if (s.xpbd) lambda[j] += scale[j] * dl;
+                                 s.xpbd ? Vec3(lambda) : Vec3::Zero(), dx);
+    if (s.xpbd) lambda += scale[j] * dl;
     at(s.out, i) += scale[j] * dx;
   }
 }
 
 // Tethers [begin, end) of one colour: hard and unilateral (no multiplier); the displacement is
 // kept with the contacts' (`inequality_dx`) for the primal residual and correction.
-void tether_block(const TetherBatch& t, Index begin, Index end, const Real* scale, Vec3* inequality_dx, const Sweep& s) {
+void tether_block(const TetherBatch& t, Index begin, Index end, const Real* scale, const Sweep& s) {
   for (Index j = begin; j < end; ++j) {
     const Index i = t.particles[j][0], a = t.particles[j][1];
     const Vec3 dx = scale[j] * elements::Tether::project(at(s.x, i), at(s.x, a), t.max_length[j]);
     at(s.out, i) += dx;
-    inequality_dx[i] += dx;
+    s.inequality_dx[i] += dx;
   }
-}
-
-elements::TetMaterial tet_material(SolidMaterial m) {
-  return m == SolidMaterial::stvk ? elements::TetMaterial::stvk
-         : m == SolidMaterial::corotated ? elements::TetMaterial::corotated
-                                         : elements::TetMaterial::neo_hookean;
 }
 
 // Tetrahedra [begin, end) of one colour, one at a time (a block solve each).
 template <class Constraint>
-void tet_block(const TetBatch& t, Index begin, Index end, const Real* scale, Real* lambda, int stride, const Sweep& s) {
+void tet_block(const TetBatch& t, Index begin, Index end, const Real* scale, Real* lambda, const Sweep& s) {
+  const int stride = elements::tet_lambda_stride(t.material);
   for (Index j = begin; j < end; ++j) {
     const auto& p = t.particles[j];
     const std::array<Vec3, 4> x{at(s.x, p[0]), at(s.x, p[1]), at(s.x, p[2]), at(s.x, p[3])};
@@ -319,6 +309,54 @@ void for_each_color(const Batch& batch, bool backward, const Block& block, const
   }
 }
 
+// One batch of each element type through its block function, colour by colour: distance and
+// bending constraints `lanes` at a time (one at a time in the serial overflow group), the others
+// one at a time.
+template <bool Parallel>
+void sweep_batch(const DistanceBatch& d, Real* lambda, const Real* scale, const Sweep& s, bool backward) {
+  for_each_color<Parallel>(
+      d, backward, [&](Index b, Index e) { distance_block<RealLanes>(d, b, e, scale, lambda, s); },
+      [&](Index b, Index e) { distance_block<Real>(d, b, e, scale, lambda, s); });
+}
+template <bool Parallel>
+void sweep_batch(const BendingBatch& bb, Real* lambda, const Real* scale, const Sweep& s, bool backward) {
+  for_each_color<Parallel>(
+      bb, backward, [&](Index b, Index e) { bending_block<RealLanes>(bb, b, e, scale, lambda, s); },
+      [&](Index b, Index e) { bending_block<Real>(bb, b, e, scale, lambda, s); });
+}
+template <bool Parallel>
+void sweep_batch(const PinBatch& pins, Real* lambda, const Real* scale, const Sweep& s, bool backward) {
+  auto block = [&](Index b, Index e) { pin_block(pins, b, e, scale, lambda, s); };
+  for_each_color<Parallel>(pins, backward, block, block);
+}
+template <bool Parallel>
+void sweep_batch(const TetherBatch& t, Real*, const Real* scale, const Sweep& s, bool backward) {
+  auto block = [&](Index b, Index e) { tether_block(t, b, e, scale, s); };
+  for_each_color<Parallel>(t, backward, block, block);
+}
+template <bool Parallel>
+void sweep_batch(const MembraneBatch& m, Real* lambda, const Real* scale, const Sweep& s, bool backward) {
+  auto block = [&](Index b, Index e) { membrane_block(m, b, e, scale, lambda, s); };
+  for_each_color<Parallel>(m, backward, block, block);
+}
+template <bool Parallel>
+void sweep_batch(const VolumeBatch& v, Real* lambda, const Real* scale, const Sweep& s, bool backward) {
+  auto block = [&](Index b, Index e) { volume_block(v, b, e, scale, lambda, s); };
+  for_each_color<Parallel>(v, backward, block, block);
+}
+template <bool Parallel>
+void sweep_batch(const TetBatch& t, Real* lambda, const Real* scale, const Sweep& s, bool backward) {
+  auto run = [&](auto constraint) {
+    auto block = [&](Index b, Index e) { tet_block<decltype(constraint)>(t, b, e, scale, lambda, s); };
+    for_each_color<Parallel>(t, backward, block, block);
+  };
+  switch (t.material) {
+    case SolidMaterial::stvk: run(elements::StvkConstraint{}); break;
+    case SolidMaterial::neo_hookean: run(elements::NeoHookeanConstraints{}); break;
+    case SolidMaterial::corotated: run(elements::CorotatedConstraints{}); break;
+  }
+}
+
 // Every index in [0, n): shared among the threads (Parallel) or in one loop.
 template <bool Parallel, class F>
 void for_each_index(Index n, const F& f) {
@@ -359,40 +397,29 @@ void PositionBasedSolver::prepare(const Model& model) {
   rows_.resize(row * n);
   accumulated_rows_.assign(row * n, Real(0));
   scales_for_iterations_ = -1;
-  lambda_distance_.resize(model.distance.size());
-  lambda_bending_.resize(model.bending.size());
-  lambda_pin_.resize(model.pins.size());
-  scale_distance_.resize(model.distance.size());
-  scale_bending_.resize(model.bending.size());
-  scale_pin_.resize(model.pins.size());
-  scale_tether_.resize(model.tethers.size());
-  lambda_tets_.clear();
-  scale_tets_.clear();
-  for (const auto& t : model.tets) {
-    lambda_tets_.emplace_back(t.size() * std::size_t(elements::tet_lambda_stride(tet_material(t.material))));
-    scale_tets_.emplace_back(t.size());
-  }
-  lambda_volume_.resize(model.volume.size());
-  scale_volume_.resize(model.volume.size());
-  lambda_membrane_.resize(3 * model.membranes.size());
-  scale_membrane_.resize(model.membranes.size());
+  // Multipliers and scales per element type and batch; threads pay a barrier per colour: below
+  // ~4k constraints per thread they cost more than they save, so small models run on fewer
+  // threads (results do not depend on the count).
+  work_ = model.particle_count();
+  elements::for_each_element_type([&]<class E>() {
+    const auto batches = E::batches(model);
+    auto& lambda = lambda_[std::size_t(E::kind)];
+    auto& scale = scale_[std::size_t(E::kind)];
+    lambda.assign(batches.size(), {});
+    scale.assign(batches.size(), {});
+    for (std::size_t b = 0; b < batches.size(); ++b) {
+      lambda[b].assign(batches[b].size() * std::size_t(E::multipliers(batches[b])), Real(0));
+      scale[b].assign(batches[b].size(), Real(0));
+      work_ += std::size_t(E::projection_cost) * batches[b].size();
+    }
+  });
   if (desc_.chebyshev) {
     for (int k = 0; k < 2; ++k) {
       cheb_x_[k].resize(n);
-      cheb_pin_[k].resize(model.pins.size());
-      cheb_distance_[k].resize(model.distance.size());
-      cheb_bending_[k].resize(model.bending.size());
-      cheb_volume_[k].resize(model.volume.size());
-      cheb_membrane_[k].resize(lambda_membrane_.size());
-      cheb_tets_[k] = lambda_tets_;
+      cheb_lambda_[k] = lambda_;
     }
     cheb_rho_ = desc_.chebyshev_auto ? 0 : desc_.chebyshev_rho;
   }
-  // Threads pay a barrier per colour: below ~4k constraints per thread they cost more than
-  // they save, so small models run on fewer threads (results do not depend on the count).
-  work_ = model.distance.size() + model.bending.size() + model.particle_count() + 4 * model.membranes.size() +
-          model.pins.size() + 8 * model.volume.size() + model.tethers.size();
-  for (const auto& t : model.tets) work_ += 8 * t.size();
   prepared(model);
 }
 
@@ -414,34 +441,28 @@ void PositionBasedSolver::update_scales(const Model& model, int iterations) {
   std::vector<int> valence;
   if (scheme_ == IterationScheme::jacobi) {
     valence.assign(model.particle_count(), 0);
-    for (const auto& p : model.distance.particles) for (Index i : p) ++valence[i];
-    for (const auto& p : model.bending.particles) for (Index i : p) ++valence[i];
-    for (Index i : model.pins.particle) ++valence[i];
-    for (const auto& t : model.tets) for (const auto& p : t.particles) for (Index i : p) ++valence[i];
-    for (const auto& p : model.volume.particles) for (Index i : p) ++valence[i];
-    for (const auto& p : model.membranes.particles) for (Index i : p) ++valence[i];
-    for (const auto& p : model.tethers.particles) ++valence[p[0]];  // the anchor does not move
+    elements::for_each_element_type([&]<class E>() {
+      elements::for_each_element_of<E>(model, [&](const auto& batch, std::size_t, Index j) {
+        for (Index i : E::moved(batch, j)) ++valence[i];
+      });
+    });
   }
-  auto factor = [&](Real k, const Index* p, int arity) {
-    Real s = relaxation_ * (pbd ? 1 - std::pow(1 - k, Real(1) / iterations) : Real(1));
-    if (!valence.empty()) {
-      int most = 1;
-      for (int a = 0; a < arity; ++a) most = std::max(most, valence[p[a]]);
-      s /= most;
-    }
-    return s;
-  };
-  for (std::size_t j = 0; j < model.distance.size(); ++j)
-    scale_distance_[j] = factor(model.distance.pbd_stiffness[j], model.distance.particles[j].data(), 2);
-  for (std::size_t j = 0; j < model.bending.size(); ++j)
-    scale_bending_[j] = factor(model.bending.pbd_stiffness[j], model.bending.particles[j].data(), 4);
-  for (std::size_t j = 0; j < model.pins.size(); ++j) scale_pin_[j] = factor(1, &model.pins.particle[j], 1);
-  for (std::size_t b = 0; b < model.tets.size(); ++b)
-    for (std::size_t j = 0; j < model.tets[b].size(); ++j) scale_tets_[b][j] = factor(1, model.tets[b].particles[j].data(), 4);
-  for (std::size_t j = 0; j < model.volume.size(); ++j) scale_volume_[j] = factor(1, model.volume.particles[j].data(), 4);
-  for (std::size_t j = 0; j < model.membranes.size(); ++j)
-    scale_membrane_[j] = factor(model.membranes.pbd_stiffness[j], model.membranes.particles[j].data(), 3);
-  for (std::size_t j = 0; j < model.tethers.size(); ++j) scale_tether_[j] = factor(1, model.tethers.particles[j].data(), 1);
+  elements::for_each_element_type([&]<class E>() {
+    elements::for_each_element_of<E>(model, [&](const auto& batch, std::size_t b, Index j) {
+      Real k = relaxation_ * (pbd ? 1 - std::pow(1 - E::pbd_stiffness(batch, j), Real(1) / iterations) : Real(1));
+      if (!valence.empty()) {
+        int most = 1;
+        for (Index i : E::moved(batch, j)) most = std::max(most, valence[i]);
+        k /= most;
+      }
+      scale_[std::size_t(E::kind)][b][std::size_t(j)] = k;
+    });
+  });
+}
+
+void PositionBasedSolver::zero_multipliers() {
+  for (auto& type : lambda_)
+    for (auto& batch : type) std::fill(batch.begin(), batch.end(), Real(0));
 }
 
 // The iteration starts from the prediction, every multiplier from 0.
@@ -449,12 +470,7 @@ void PositionBasedSolver::start(const Model& model, const StepData& data, std::v
   for (std::size_t i = 0; i < x.size(); ++i)
     if (model.inverse_mass[i] != 0) x[i] = data.inertial_target[i];
   std::fill(contact_dx_.begin(), contact_dx_.end(), Vec3::Zero());
-  std::fill(lambda_distance_.begin(), lambda_distance_.end(), Real(0));
-  std::fill(lambda_bending_.begin(), lambda_bending_.end(), Real(0));
-  std::fill(lambda_pin_.begin(), lambda_pin_.end(), Vec3::Zero());
-  for (auto& l : lambda_tets_) std::fill(l.begin(), l.end(), Real(0));
-  std::fill(lambda_volume_.begin(), lambda_volume_.end(), Real(0));
-  std::fill(lambda_membrane_.begin(), lambda_membrane_.end(), Real(0));
+  zero_multipliers();
   // The neo-Hookean pair is not zero at rest (C_D = sqrt(3), C_H = 1 - gamma): from lambda = 0 it
   // needs iterations to build the balancing multipliers (docs/solvers.md).
 }
@@ -503,65 +519,20 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
   Real* x = rows_.data();
   Real* acc = accumulated_rows_.data();
   const Sweep s{x, jacobi ? acc : x, model.inverse_mass.data(), xpbd ? 1 / (h * h) : Real(0), xpbd,
-                data.pin_target.data()};
+                data.pin_target.data(), contact_dx_.data()};
   const Index n = Index(model.particle_count());
   if (jacobi) for_each_index<Parallel>(n, [&](Index i) { at(acc, i).setZero(); });
-  auto distance = [&] {
-    for_each_color<Parallel>(
-        model.distance, backward,
-        [&](Index b, Index e) { distance_block<RealLanes>(model.distance, b, e, scale_distance_.data(), lambda_distance_.data(), s); },
-        [&](Index b, Index e) { distance_block<Real>(model.distance, b, e, scale_distance_.data(), lambda_distance_.data(), s); });
-  };
-  auto bending = [&] {
-    for_each_color<Parallel>(
-        model.bending, backward,
-        [&](Index b, Index e) { bending_block<RealLanes>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); },
-        [&](Index b, Index e) { bending_block<Real>(model.bending, b, e, scale_bending_.data(), lambda_bending_.data(), s); });
-  };
-  auto pin = [&](Index b, Index e) { pin_block(model.pins, b, e, scale_pin_.data(), lambda_pin_.data(), s); };
-  auto tether = [&](Index b, Index e) { tether_block(model.tethers, b, e, scale_tether_.data(), contact_dx_.data(), s); };
-  auto membrane = [&] {
-    auto block = [&](Index b, Index e) {
-      membrane_block(model.membranes, b, e, scale_membrane_.data(), lambda_membrane_.data(), s);
-    };
-    for_each_color<Parallel>(model.membranes, backward, block, block);
-  };
-  auto solids = [&] {
-    for (std::size_t k = 0; k < model.tets.size(); ++k) {
-      const std::size_t bi = backward ? model.tets.size() - 1 - k : k;
-      const TetBatch& t = model.tets[bi];
-      const int stride = elements::tet_lambda_stride(tet_material(t.material));
-      Real* lam = lambda_tets_[bi].data();
-      const Real* sc = scale_tets_[bi].data();
-      auto run = [&](auto constraint) {
-        using C = decltype(constraint);
-        auto block = [&](Index b, Index e) { tet_block<C>(t, b, e, sc, lam, stride, s); };
-        for_each_color<Parallel>(t, backward, block, block);
-      };
-      switch (t.material) {
-        case SolidMaterial::stvk: run(elements::StvkConstraint{}); break;
-        case SolidMaterial::neo_hookean: run(elements::NeoHookeanConstraints{}); break;
-        case SolidMaterial::corotated: run(elements::CorotatedConstraints{}); break;
-      }
-    }
-    auto vol = [&](Index b, Index e) { volume_block(model.volume, b, e, scale_volume_.data(), lambda_volume_.data(), s); };
-    for_each_color<Parallel>(model.volume, backward, vol, vol);
-  };
-  if (!backward) {
-    distance();
-    membrane();
-    bending();
-    solids();
-    for_each_color<Parallel>(model.pins, false, pin, pin);
-    for_each_color<Parallel>(model.tethers, false, tether, tether);
-  } else {
-    for_each_color<Parallel>(model.tethers, true, tether, tether);
-    for_each_color<Parallel>(model.pins, true, pin, pin);
-    solids();
-    bending();
-    membrane();
-    distance();
-  }
+  // Every element type in list order (backward: types, batches and colours reversed).
+  elements::for_each_element_type(
+      [&]<class E>() {
+        const auto batches = E::batches(model);
+        for (std::size_t k = 0; k < batches.size(); ++k) {
+          const std::size_t b = backward ? batches.size() - 1 - k : k;
+          sweep_batch<Parallel>(batches[b], lambda_[std::size_t(E::kind)][b].data(),
+                                scale_[std::size_t(E::kind)][b].data(), s, backward);
+        }
+      },
+      backward);
   if (jacobi) for_each_index<Parallel>(n, [&](Index i) { at(x, i) += at(acc, i); });
   // Contacts (the collide stage's list, sorted by particle) touch one particle each: every
   // scheme visits them alike, one particle's run of contacts per task, in parallel.
@@ -588,12 +559,7 @@ void PositionBasedSolver::chebyshev(const Model& model, std::vector<Vec3>& x, in
   auto& [prev_x, cur_x] = cheb_x_;
   if (k == 0) {
     cur_x = x;
-    cheb_distance_[1] = lambda_distance_;
-    cheb_bending_[1] = lambda_bending_;
-    cheb_pin_[1] = lambda_pin_;
-    cheb_volume_[1] = lambda_volume_;
-    cheb_tets_[1] = lambda_tets_;
-    cheb_membrane_[1] = lambda_membrane_;
+    cheb_lambda_[1] = lambda_;
     cheb_omega_ = 1;
     return;
   }
@@ -610,12 +576,9 @@ void PositionBasedSolver::chebyshev(const Model& model, std::vector<Vec3>& x, in
     }
   };
   extrapolate(x, prev_x, cur_x);
-  extrapolate(lambda_distance_, cheb_distance_[0], cheb_distance_[1]);
-  extrapolate(lambda_bending_, cheb_bending_[0], cheb_bending_[1]);
-  extrapolate(lambda_pin_, cheb_pin_[0], cheb_pin_[1]);
-  extrapolate(lambda_volume_, cheb_volume_[0], cheb_volume_[1]);
-  extrapolate(lambda_membrane_, cheb_membrane_[0], cheb_membrane_[1]);
-  for (std::size_t b = 0; b < lambda_tets_.size(); ++b) extrapolate(lambda_tets_[b], cheb_tets_[0][b], cheb_tets_[1][b]);
+  for (std::size_t t = 0; t < lambda_.size(); ++t)
+    for (std::size_t b = 0; b < lambda_[t].size(); ++b)
+      extrapolate(lambda_[t][b], cheb_lambda_[0][t][b], cheb_lambda_[1][t][b]);
 }
 
 // chebyshev "auto": the spectral radius of the plain iteration, estimated once, at the first
@@ -641,53 +604,26 @@ void PositionBasedSolver::estimate_spectral_radius(const Model& model, const Ste
   cheb_rho_ = std::clamp(Real(0.95) * ratio, Real(0), Real(0.99));
   x = x0;
   contact_dx_ = contact0;
-  std::fill(lambda_distance_.begin(), lambda_distance_.end(), Real(0));
-  std::fill(lambda_bending_.begin(), lambda_bending_.end(), Real(0));
-  std::fill(lambda_pin_.begin(), lambda_pin_.end(), Vec3::Zero());
-  for (auto& l : lambda_tets_) std::fill(l.begin(), l.end(), Real(0));
-  std::fill(lambda_volume_.begin(), lambda_volume_.end(), Real(0));
-  std::fill(lambda_membrane_.begin(), lambda_membrane_.end(), Real(0));
+  zero_multipliers();
 }
 
-// Adds grad C^T lambda of every membrane, tetrahedron and volume constraint to f (per particle)
-// and their |C + alpha~ lambda|^2 to residual2.
-void PositionBasedSolver::add_solid_forces(const Model& model, const std::vector<Vec3>& x, Real inv_h2,
-                                           std::vector<Vec3>& f, Real& residual2) const {
-  const MembraneBatch& mb = model.membranes;
-  for (std::size_t j = 0; j < mb.size(); ++j) {
-    const auto& p = mb.particles[j];
-    std::array<Vec3, 3> g;
-    Real r2 = 0;
-    elements::Membrane::constraint_force({x[p[0]], x[p[1]], x[p[2]]}, elements::Membrane::rest_matrix(mb.rest_inverse[j]),
-                                         mb.measure[j], {mb.mu[j], mb.lambda[j]}, inv_h2, lambda_membrane_.data() + 3 * j,
-                                         g, r2);
-    for (int k = 0; k < 3; ++k) f[p[k]] += g[k];
-    residual2 += r2;
-  }
-  for (std::size_t b = 0; b < model.tets.size(); ++b) {
-    const TetBatch& t = model.tets[b];
-    const auto material = tet_material(t.material);
-    const int stride = elements::tet_lambda_stride(material);
-    for (std::size_t j = 0; j < t.size(); ++j) {
-      const auto& p = t.particles[j];
-      std::array<Vec3, 4> g;
-      Real r2 = 0;
-      elements::tet_constraint_force(material, {x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, t.rest_inverse[j], t.rest_volume[j],
-                                     {t.mu[j], t.lambda[j]}, inv_h2, lambda_tets_[b].data() + j * stride, g, r2);
-      for (int k = 0; k < 4; ++k) f[p[k]] += g[k];
-      residual2 += r2;
-    }
-  }
-  const VolumeBatch& v = model.volume;
-  for (std::size_t j = 0; j < v.size(); ++j) {
-    const auto& p = v.particles[j];
-    const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, v.rest_inverse[j]);
-    const Mat3 C = elements::cofactor(F);
-    const auto b = elements::shape_gradients(v.rest_inverse[j]);
-    for (int k = 0; k < 4; ++k) f[p[k]] += lambda_volume_[j] * (C * b[k]);
-    const Real r = elements::VolumeConstraint::value(F) + v.compliance[j] * inv_h2 * lambda_volume_[j];
-    residual2 += r * r;
-  }
+// grad C(x)^T lambda of every element into f (per particle); returns the sum of |C + alpha~ lambda|^2
+// (inv_h2 = 1/h^2 for XPBD's residual, 0 for PBD's |C|; tethers: their violation of C <= 0).
+Real PositionBasedSolver::constraint_forces(const Model& model, const std::vector<Vec3>& x, const StepData& data,
+                                            Real inv_h2, std::vector<Vec3>& f) const {
+  std::fill(f.begin(), f.end(), Vec3::Zero());
+  Real residual2 = 0;
+  const elements::ElementContext context{data.pin_target.data()};
+  elements::for_each_element_type([&]<class E>() {
+    elements::for_each_element_of<E>(model, [&](const auto& batch, std::size_t b, Index j) {
+      const auto p = E::particles(batch, j);
+      const Real* lambda = lambda_[std::size_t(E::kind)][b].data() + std::size_t(j) * std::size_t(E::multipliers(batch));
+      Vec3 fe[E::arity];
+      residual2 += E::constraint_force(batch, j, elements::gather(x, p), context, inv_h2, lambda, fe);
+      for (int k = 0; k < E::arity; ++k) f[p[k]] += fe[k];
+    });
+  });
+  return residual2;
 }
 
 // x <- y + M^-1 grad C(x)^T lambda + (contact displacement): removes the primal residual that
@@ -695,26 +631,8 @@ void PositionBasedSolver::add_solid_forces(const Model& model, const std::vector
 // exact minimiser of G.
 void PositionBasedSolver::restore_primal(const Model& model, const StepData& data, std::vector<Vec3>& x) {
   const auto& w = model.inverse_mass;
-  std::fill(accumulated_dx_.begin(), accumulated_dx_.end(), Vec3::Zero());
   auto& f = accumulated_dx_;  // grad C^T lambda per particle
-  const auto& d = model.distance;
-  for (std::size_t j = 0; j < d.size(); ++j) {
-    const Index a = d.particles[j][0], b = d.particles[j][1];
-    Vec3 ga, gb;
-    Distance::gradient(x[a], x[b], ga, gb);
-    f[a] += lambda_distance_[j] * ga;
-    f[b] += lambda_distance_[j] * gb;
-  }
-  const auto& bb = model.bending;
-  for (std::size_t j = 0; j < bb.size(); ++j) {
-    const auto& p = bb.particles[j];
-    Vec3 g[4];
-    Bending::gradient(x[p[0]], x[p[1]], x[p[2]], x[p[3]], g[0], g[1], g[2], g[3]);
-    for (int k = 0; k < 4; ++k) f[p[k]] += lambda_bending_[j] * g[k];
-  }
-  for (std::size_t j = 0; j < model.pins.size(); ++j) f[model.pins.particle[j]] += lambda_pin_[j];
-  Real unused = 0;
-  add_solid_forces(model, x, 1 / (data.h * data.h), f, unused);
+  constraint_forces(model, x, data, 1 / (data.h * data.h), f);
   for (std::size_t i = 0; i < x.size(); ++i)
     if (w[i] > 0) x[i] = data.inertial_target[i] + w[i] * f[i] + contact_dx_[i];
 }
@@ -725,63 +643,18 @@ void PositionBasedSolver::residuals(const Model& model, const State& state, cons
   if (h <= 0) return;  // no step yet
   const auto& w = model.inverse_mass;
   const bool xpbd = kind_ == PositionBasedKind::xpbd;
-  const Real inv_h2 = 1 / (h * h);
-  // Constraint residual r = C + alpha~ lambda (XPBD) or C (PBD).
-  Real r2 = 0;
-  const auto& d = model.distance;
-  for (std::size_t j = 0; j < d.size(); ++j) {
-    const Index a = d.particles[j][0], b = d.particles[j][1];
-    const Real r = Distance::value(x[a], x[b], d.rest_length[j]) +
-                   (xpbd ? d.compliance[j] * inv_h2 * lambda_distance_[j] : 0);
-    r2 += r * r;
-  }
-  const auto& bb = model.bending;
-  for (std::size_t j = 0; j < bb.size(); ++j) {
-    const auto& p = bb.particles[j];
-    const Real r = Bending::value(x[p[0]], x[p[1]], x[p[2]], x[p[3]], bb.rest_angle[j]) +
-                   (xpbd ? bb.compliance[j] * inv_h2 * lambda_bending_[j] : 0);
-    r2 += r * r;
-  }
-  for (std::size_t j = 0; j < model.pins.size(); ++j) {
-    const Vec3 r = Pin::value(x[model.pins.particle[j]], data.pin_target[j]) +
-                   (xpbd ? Vec3(model.pins.compliance[j] * inv_h2 * lambda_pin_[j]) : Vec3::Zero());
-    r2 += r.squaredNorm();
-  }
-  // Tethers: the violation of C <= 0.
-  for (std::size_t j = 0; j < model.tethers.size(); ++j) {
-    const auto& p = model.tethers.particles[j];
-    const Real c = std::max(Real(0), elements::Tether::value(x[p[0]], x[p[1]], model.tethers.max_length[j]));
-    r2 += c * c;
-  }
-  // Solids: their residuals, and grad C^T lambda into g (negated below).
-  std::vector<Vec3>& g = accumulated_dx_;  // scratch, sized once
-  std::fill(g.begin(), g.end(), Vec3::Zero());
-  add_solid_forces(model, x, xpbd ? inv_h2 : 0, g, r2);
-  for (auto& gi : g) gi = -gi;
-  report.constraint_residual = std::sqrt(r2);
+  // Constraint residual r = C + alpha~ lambda (XPBD) or C (PBD), and grad C^T lambda.
+  std::vector<Vec3>& f = accumulated_dx_;  // scratch, sized once
+  report.constraint_residual = std::sqrt(constraint_forces(model, x, data, xpbd ? 1 / (h * h) : Real(0), f));
   if (!xpbd) {
     report.primal_residual = report.constraint_residual;
     return;
   }
   // Primal residual g = M (x - y) - grad C^T lambda - M (contact displacement).
-  for (std::size_t j = 0; j < d.size(); ++j) {
-    const Index a = d.particles[j][0], b = d.particles[j][1];
-    Vec3 ga, gb;
-    Distance::gradient(x[a], x[b], ga, gb);
-    g[a] -= lambda_distance_[j] * ga;
-    g[b] -= lambda_distance_[j] * gb;
-  }
-  for (std::size_t j = 0; j < bb.size(); ++j) {
-    const auto& p = bb.particles[j];
-    Vec3 gr[4];
-    Bending::gradient(x[p[0]], x[p[1]], x[p[2]], x[p[3]], gr[0], gr[1], gr[2], gr[3]);
-    for (int k = 0; k < 4; ++k) g[p[k]] -= lambda_bending_[j] * gr[k];
-  }
-  for (std::size_t j = 0; j < model.pins.size(); ++j) g[model.pins.particle[j]] -= lambda_pin_[j];
   Real g2 = 0;
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (w[i] == 0) continue;
-    g2 += (g[i] + model.mass[i] * (x[i] - data.inertial_target[i] - contact_dx_[i])).squaredNorm();
+    g2 += (model.mass[i] * (x[i] - data.inertial_target[i] - contact_dx_[i]) - f[i]).squaredNorm();
   }
   report.primal_residual = std::sqrt(g2);
 }

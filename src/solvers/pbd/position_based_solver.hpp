@@ -4,7 +4,10 @@
 // projection does lives in the kernels of src/elements/.
 #include <taut/model.hpp>
 #include <taut/solver.hpp>
+#include <taut/potential.hpp>
 #include <taut/state.hpp>
+
+#include <array>
 
 #include <new>
 
@@ -54,7 +57,7 @@ class PositionBasedSolver final : public Solver {
   void store_rows(std::vector<Vec3>& x) const;
 
   /// Multipliers of the last substep (XPBD), for tests: lambda = -alpha~^-1 C at convergence.
-  const std::vector<Real>& distance_lambda() const { return lambda_distance_; }
+  const std::vector<Real>& distance_lambda() const { return lambda_[std::size_t(ElementKind::spring)][0]; }
 
  private:
   void start(const Model& model, const StepData& data, std::vector<Vec3>& x);
@@ -63,8 +66,9 @@ class PositionBasedSolver final : public Solver {
   void chebyshev(const Model& model, std::vector<Vec3>& x, int k);
   void estimate_spectral_radius(const Model& model, const StepData& data, std::vector<Vec3>& x, int threads);
   void restore_primal(const Model& model, const StepData& data, std::vector<Vec3>& x);
-  void add_solid_forces(const Model& model, const std::vector<Vec3>& x, Real inv_h2, std::vector<Vec3>& f,
-                        Real& residual2) const;
+  Real constraint_forces(const Model& model, const std::vector<Vec3>& x, const StepData& data, Real inv_h2,
+                         std::vector<Vec3>& f) const;
+  void zero_multipliers();
   void update_scales(const Model& model, int iterations);
 
   PositionBasedKind kind_;
@@ -77,20 +81,16 @@ class PositionBasedSolver final : public Solver {
   std::vector<Vec3> accumulated_dx_;
   std::size_t work_ = 0;  // constraint work per iteration, for the thread count
   std::vector<Real, CacheAligned<Real>> rows_, accumulated_rows_;  // 4 reals per particle
-  std::vector<Real> lambda_distance_, lambda_bending_;
-  std::vector<Vec3> lambda_pin_;
-  // Per-constraint factor on dlambda: PBD's iteration-corrected stiffness times, for Jacobi,
-  // the relaxation omega over the constraint's largest particle valence.
-  std::vector<Real> scale_distance_, scale_bending_, scale_pin_, scale_tether_;
-  // Tetrahedra: per batch, multipliers (stride per material) and scales; volume constraints.
-  std::vector<std::vector<Real>> lambda_tets_, scale_tets_;
-  std::vector<Real> lambda_volume_, scale_volume_;
-  std::vector<Real> lambda_membrane_, scale_membrane_;  // 3 multipliers per membrane
+  // Per element type (ElementKind, the order of src/elements/element_types.hpp) and batch: the
+  // multipliers (E::multipliers per element) and a factor per element on dlambda, PBD's
+  // iteration-corrected stiffness times, for Jacobi, the relaxation omega over the element's
+  // largest particle valence.
+  using PerBatch = std::vector<std::vector<Real>>;
+  std::array<PerBatch, element_kind_count> lambda_, scale_;
   int scales_for_iterations_ = -1;
   // Chebyshev: the two previous iterates q_k, q_(k-1) of positions and multipliers.
-  std::vector<Vec3> cheb_x_[2], cheb_pin_[2];
-  std::vector<Real> cheb_distance_[2], cheb_bending_[2], cheb_volume_[2], cheb_membrane_[2];
-  std::vector<std::vector<Real>> cheb_tets_[2];
+  std::vector<Vec3> cheb_x_[2];
+  std::array<PerBatch, element_kind_count> cheb_lambda_[2];
   Real cheb_omega_ = 1, cheb_rho_ = 0;
 
  public:

@@ -1,0 +1,453 @@
+#pragma once
+// The one table of element types. Every consumer that works element by element (the incremental
+// potential and the solvers built on it, the PBD/XPBD multipliers and residuals, the diagnostics,
+// the colouring of prepare_batches) iterates ElementTypes instead of naming batches, so a new
+// element is one traits struct here (its mathematics in its own header) plus one list entry.
+//
+// A traits struct E has, all static:
+//   Batch, kind (its ElementKind = its index in the list), arity (particles per element)
+//   batches(model)           the model's batches of this type (one, or one per material)
+//   particles(b, j)          the element's particles; moved(b, j) the ones its projection moves
+//   in_energy(b, j)          an element of E (compliant) rather than a hard constraint
+//   has_energy               whether any element of the type can be one (tethers: never)
+//   constraint_reason        why a hard element of the type is not an energy (nullptr: never hard)
+//   energy_terms(...)        E_e, its gradient and Hessian blocks (psd: each as Newton assembles it)
+//   multipliers(b)           XPBD multipliers per element (the constraint form's rows)
+//   constraint_force(...)    grad C^T lambda per particle and |C + alpha~ lambda|^2
+//   violation(...)           |C| of a hard element (0 for compliant ones)
+//   pbd_stiffness(b, j)      PBD's per-iteration stiffness k (1: none)
+//   permute(b, order)        reorders every per-element array (colouring)
+//   projection_cost          work of one projection relative to a distance's (thread counts)
+// The XPBD projection kernels stay with each element's mathematics (distance.hpp, bending.hpp,
+// ...); how they are swept (lanes, colours, threads) is the solver's scheme.
+#include <taut/model.hpp>
+#include <taut/potential.hpp>
+
+#include "elements/bending.hpp"
+#include "elements/distance.hpp"
+#include "elements/membrane.hpp"
+#include "elements/pin.hpp"
+#include "elements/tet.hpp"
+#include "elements/tet_constraints.hpp"
+#include "elements/tether.hpp"
+#include "model/coloring.hpp"
+
+#include <span>
+#include <tuple>
+#include <utility>
+
+namespace taut::elements {
+
+/// What an element reads besides the positions: the step's compliant pin targets.
+struct ElementContext {
+  const Vec3* pin_target = nullptr;
+};
+
+template <std::size_t N>
+using Nodes = std::array<Vec3, N>;
+
+template <std::size_t N>
+Nodes<N> gather(const std::vector<Vec3>& x, const std::array<Index, N>& p) {
+  Nodes<N> xe;
+  for (std::size_t k = 0; k < N; ++k) xe[k] = x[p[k]];
+  return xe;
+}
+
+/// Calls f(material tag) with the tag type of a solid material.
+template <class F>
+decltype(auto) with_material(SolidMaterial m, F&& f) {
+  switch (m) {
+    case SolidMaterial::stvk: return f(StVK{});
+    case SolidMaterial::neo_hookean: return f(NeoHookean{});
+    case SolidMaterial::corotated: break;
+  }
+  return f(Corotated{});
+}
+
+/// Distance springs and inextensible edges: C = |x_a - x_b| - l0, E = C^2 / (2 alpha).
+struct SpringElement {
+  using Batch = DistanceBatch;
+  static constexpr ElementKind kind = ElementKind::spring;
+  static constexpr int arity = 2;
+  static constexpr int projection_cost = 1;  // relative to one distance projection
+  static constexpr bool has_energy = true;
+  static constexpr const char* constraint_reason =
+      "inextensible (hard) stretch constraints: give stretch_compliance > 0 or young";
+  static std::span<const Batch> batches(const Model& m) { return {&m.distance, 1}; }
+  static std::span<Batch> batches(Model& m) { return {&m.distance, 1}; }
+  static std::array<Index, 2> particles(const Batch& b, Index j) { return b.particles[j]; }
+  static std::array<Index, 2> moved(const Batch& b, Index j) { return b.particles[j]; }
+  static bool in_energy(const Batch& b, Index j) { return b.compliance[j] != 0; }
+  static Real pbd_stiffness(const Batch& b, Index j) { return b.pbd_stiffness[j]; }
+  static int multipliers(const Batch&) { return 1; }
+  static Real energy_terms(const Batch& b, Index j, const Nodes<2>& x, const ElementContext&, Vec3* grad, Mat3* hess,
+                           bool psd) {
+    const Real alpha = b.compliance[j];
+    const Real c = Distance::value(x[0], x[1], b.rest_length[j]);
+    if (grad) {
+      Distance::gradient(x[0], x[1], grad[0], grad[1]);
+      grad[0] *= c / alpha;
+      grad[1] *= c / alpha;
+    }
+    if (hess) {
+      const Mat3 K = Distance::hessian_block(x[0], x[1], b.rest_length[j], alpha, psd);
+      hess[0] = hess[3] = K;
+      hess[1] = hess[2] = -K;
+    }
+    return c * c / (2 * alpha);
+  }
+  static Real constraint_force(const Batch& b, Index j, const Nodes<2>& x, const ElementContext&, Real inv_h2,
+                               const Real* lambda, Vec3* f) {
+    Distance::gradient(x[0], x[1], f[0], f[1]);
+    f[0] *= lambda[0];
+    f[1] *= lambda[0];
+    const Real r = Distance::value(x[0], x[1], b.rest_length[j]) + b.compliance[j] * inv_h2 * lambda[0];
+    return r * r;
+  }
+  static Real violation(const Batch& b, Index j, const Nodes<2>& x, const ElementContext&) {
+    return b.compliance[j] == 0 ? std::abs(Distance::value(x[0], x[1], b.rest_length[j])) : Real(0);
+  }
+  static void permute(Batch& b, const std::vector<Index>& order) {
+    taut::permute(b.particles, order);
+    taut::permute(b.rest_length, order);
+    taut::permute(b.compliance, order);
+    taut::permute(b.pbd_stiffness, order);
+  }
+};
+
+/// Plane-stress St. Venant-Kirchhoff triangles (membrane.hpp): always an energy.
+struct MembraneElement {
+  using Batch = MembraneBatch;
+  static constexpr ElementKind kind = ElementKind::membrane;
+  static constexpr int arity = 3;
+  static constexpr int projection_cost = 4;  // relative to one distance projection
+  static constexpr bool has_energy = true;
+  static constexpr const char* constraint_reason = nullptr;
+  static std::span<const Batch> batches(const Model& m) { return {&m.membranes, 1}; }
+  static std::span<Batch> batches(Model& m) { return {&m.membranes, 1}; }
+  static std::array<Index, 3> particles(const Batch& b, Index j) { return b.particles[j]; }
+  static std::array<Index, 3> moved(const Batch& b, Index j) { return b.particles[j]; }
+  static bool in_energy(const Batch&, Index) { return true; }
+  static Real pbd_stiffness(const Batch& b, Index j) { return b.pbd_stiffness[j]; }
+  static int multipliers(const Batch&) { return 3; }
+  static Real energy_terms(const Batch& b, Index j, const Nodes<3>& x, const ElementContext&, Vec3* grad, Mat3* hess,
+                           bool psd) {
+    const Mat2 B = Membrane::rest_matrix(b.rest_inverse[j]);
+    const Lame l{b.mu[j], b.lambda[j]};
+    if (grad) {
+      const Vec9 ge = Membrane::gradient(x, B, b.measure[j], l);
+      for (int a = 0; a < 3; ++a) grad[a] = ge.segment<3>(3 * a);
+    }
+    if (hess) {
+      Mat9 He = Membrane::hessian(x, B, b.measure[j], l);
+      if (psd) He = project_psd(He);
+      for (int a = 0; a < 3; ++a)
+        for (int c = 0; c < 3; ++c) hess[3 * a + c] = He.block<3, 3>(3 * a, 3 * c);
+    }
+    return Membrane::energy(x, B, b.measure[j], l);
+  }
+  static Real constraint_force(const Batch& b, Index j, const Nodes<3>& x, const ElementContext&, Real inv_h2,
+                               const Real* lambda, Vec3* f) {
+    std::array<Vec3, 3> g;
+    Real r2 = 0;
+    Membrane::constraint_force(x, Membrane::rest_matrix(b.rest_inverse[j]), b.measure[j], {b.mu[j], b.lambda[j]}, inv_h2,
+                               lambda, g, r2);
+    for (int k = 0; k < 3; ++k) f[k] = g[k];
+    return r2;
+  }
+  static Real violation(const Batch&, Index, const Nodes<3>&, const ElementContext&) { return 0; }
+  static void permute(Batch& b, const std::vector<Index>& order) {
+    taut::permute(b.particles, order);
+    taut::permute(b.rest_inverse, order);
+    taut::permute(b.measure, order);
+    taut::permute(b.mu, order);
+    taut::permute(b.lambda, order);
+    taut::permute(b.pbd_stiffness, order);
+  }
+};
+
+/// Dihedral bending: C = theta - theta0; exact gradient, Gauss-Newton Hessian (PSD).
+struct BendingElement {
+  using Batch = BendingBatch;
+  static constexpr ElementKind kind = ElementKind::bending;
+  static constexpr int arity = 4;
+  static constexpr int projection_cost = 1;  // relative to one distance projection
+  static constexpr bool has_energy = true;
+  static constexpr const char* constraint_reason = "hard bending constraints";
+  static std::span<const Batch> batches(const Model& m) { return {&m.bending, 1}; }
+  static std::span<Batch> batches(Model& m) { return {&m.bending, 1}; }
+  static std::array<Index, 4> particles(const Batch& b, Index j) { return b.particles[j]; }
+  static std::array<Index, 4> moved(const Batch& b, Index j) { return b.particles[j]; }
+  static bool in_energy(const Batch& b, Index j) { return b.compliance[j] != 0; }
+  static Real pbd_stiffness(const Batch& b, Index j) { return b.pbd_stiffness[j]; }
+  static int multipliers(const Batch&) { return 1; }
+  static Real energy_terms(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&, Vec3* grad, Mat3* hess,
+                           bool) {
+    const Real c = Bending::value(x[0], x[1], x[2], x[3], b.rest_angle[j]);
+    const Real k = 1 / b.compliance[j];
+    if (grad || hess) {
+      Vec3 gr[4];
+      Bending::gradient(x[0], x[1], x[2], x[3], gr[0], gr[1], gr[2], gr[3]);
+      for (int a = 0; a < 4; ++a) {
+        if (grad) grad[a] = k * c * gr[a];
+        if (hess)
+          for (int d = 0; d < 4; ++d) hess[4 * a + d] = k * gr[a] * gr[d].transpose();
+      }
+    }
+    return Real(0.5) * k * c * c;
+  }
+  static Real constraint_force(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&, Real inv_h2,
+                               const Real* lambda, Vec3* f) {
+    Bending::gradient(x[0], x[1], x[2], x[3], f[0], f[1], f[2], f[3]);
+    for (int k = 0; k < 4; ++k) f[k] *= lambda[0];
+    const Real r = Bending::value(x[0], x[1], x[2], x[3], b.rest_angle[j]) + b.compliance[j] * inv_h2 * lambda[0];
+    return r * r;
+  }
+  static Real violation(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&) {
+    return b.compliance[j] == 0 ? std::abs(Bending::value(x[0], x[1], x[2], x[3], b.rest_angle[j])) : Real(0);
+  }
+  static void permute(Batch& b, const std::vector<Index>& order) {
+    taut::permute(b.particles, order);
+    taut::permute(b.rest_angle, order);
+    taut::permute(b.compliance, order);
+    taut::permute(b.pbd_stiffness, order);
+  }
+};
+
+/// Linear tetrahedra of a hyperelastic material (tet.hpp), one batch per material in use; as
+/// constraints, the material's pair or block of tet_constraints.hpp.
+struct SolidElement {
+  using Batch = TetBatch;
+  static constexpr ElementKind kind = ElementKind::tet;
+  static constexpr int arity = 4;
+  static constexpr int projection_cost = 8;  // relative to one distance projection
+  static constexpr bool has_energy = true;
+  static constexpr const char* constraint_reason = nullptr;
+  static std::span<const Batch> batches(const Model& m) { return {m.tets.data(), m.tets.size()}; }
+  static std::span<Batch> batches(Model& m) { return {m.tets.data(), m.tets.size()}; }
+  static std::array<Index, 4> particles(const Batch& b, Index j) { return b.particles[j]; }
+  static std::array<Index, 4> moved(const Batch& b, Index j) { return b.particles[j]; }
+  static bool in_energy(const Batch&, Index) { return true; }
+  static Real pbd_stiffness(const Batch&, Index) { return 1; }
+  static int multipliers(const Batch& b) { return tet_lambda_stride(b.material); }
+  static Real energy_terms(const Batch& t, Index j, const Nodes<4>& x, const ElementContext&, Vec3* grad, Mat3* hess,
+                           bool psd) {
+    const Lame l{t.mu[j], t.lambda[j]};
+    return with_material(t.material, [&](auto material) {
+      using M = TetElement<decltype(material)>;
+      if (grad) {
+        const Vec12 ge = M::gradient(x, t.rest_inverse[j], t.rest_volume[j], l);
+        for (int a = 0; a < 4; ++a) grad[a] = ge.segment<3>(3 * a);
+      }
+      if (hess) {
+        Mat12 He = M::hessian(x, t.rest_inverse[j], t.rest_volume[j], l);
+        if (psd) He = project_psd(He);
+        for (int a = 0; a < 4; ++a)
+          for (int c = 0; c < 4; ++c) hess[4 * a + c] = He.block<3, 3>(3 * a, 3 * c);
+      }
+      return M::energy(x, t.rest_inverse[j], t.rest_volume[j], l);
+    });
+  }
+  /// dE/dx_a and the exact 3 x 3 block d2E/dx_a2 (3 stress differentials, not 12), clamped to PSD.
+  static void vertex_terms(const Batch& t, Index j, const Nodes<4>& x, const ElementContext&, int local, Vec3& grad,
+                           Mat3& hess) {
+    const Lame l{t.mu[j], t.lambda[j]};
+    with_material(t.material, [&](auto material) {
+      using Material = decltype(material);
+      const Mat3 F = deformation_gradient(x, t.rest_inverse[j]);
+      grad = t.rest_volume[j] * (Material::stress(F, l) * shape_gradients(t.rest_inverse[j])[local]);
+      hess = project_psd(TetElement<Material>::vertex_hessian(x, t.rest_inverse[j], t.rest_volume[j], l, local));
+      return 0;
+    });
+  }
+  static Real constraint_force(const Batch& t, Index j, const Nodes<4>& x, const ElementContext&, Real inv_h2,
+                               const Real* lambda, Vec3* f) {
+    std::array<Vec3, 4> g;
+    Real r2 = 0;
+    tet_constraint_force(t.material, x, t.rest_inverse[j], t.rest_volume[j], {t.mu[j], t.lambda[j]}, inv_h2, lambda, g, r2);
+    for (int k = 0; k < 4; ++k) f[k] = g[k];
+    return r2;
+  }
+  static Real violation(const Batch&, Index, const Nodes<4>&, const ElementContext&) { return 0; }
+  static void permute(Batch& b, const std::vector<Index>& order) {
+    taut::permute(b.particles, order);
+    taut::permute(b.rest_inverse, order);
+    taut::permute(b.rest_volume, order);
+    taut::permute(b.mu, order);
+    taut::permute(b.lambda, order);
+  }
+};
+
+/// Volume preservation C = det F - 1 (hard, or compliant: E = C^2 / (2 alpha)); Gauss-Newton
+/// Hessian as an energy.
+struct VolumeElement {
+  using Batch = VolumeBatch;
+  static constexpr ElementKind kind = ElementKind::volume;
+  static constexpr int arity = 4;
+  static constexpr int projection_cost = 8;  // relative to one distance projection
+  static constexpr bool has_energy = true;
+  static constexpr const char* constraint_reason = "hard volume constraints (volume_compliance 0)";
+  static std::span<const Batch> batches(const Model& m) { return {&m.volume, 1}; }
+  static std::span<Batch> batches(Model& m) { return {&m.volume, 1}; }
+  static std::array<Index, 4> particles(const Batch& b, Index j) { return b.particles[j]; }
+  static std::array<Index, 4> moved(const Batch& b, Index j) { return b.particles[j]; }
+  static bool in_energy(const Batch& b, Index j) { return b.compliance[j] != 0; }
+  static Real pbd_stiffness(const Batch&, Index) { return 1; }
+  static int multipliers(const Batch&) { return 1; }
+  static Real energy_terms(const Batch& v, Index j, const Nodes<4>& x, const ElementContext&, Vec3* grad, Mat3* hess,
+                           bool) {
+    const Mat3 F = deformation_gradient(x, v.rest_inverse[j]);
+    const Real c = VolumeConstraint::value(F), k = 1 / v.compliance[j];
+    if (grad || hess) {
+      const auto gr = VolumeConstraint::gradient(F, v.rest_inverse[j]);
+      for (int a = 0; a < 4; ++a) {
+        if (grad) grad[a] = k * c * gr[a];
+        if (hess)
+          for (int d = 0; d < 4; ++d) hess[4 * a + d] = k * gr[a] * gr[d].transpose();
+      }
+    }
+    return Real(0.5) * k * c * c;
+  }
+  static Real constraint_force(const Batch& v, Index j, const Nodes<4>& x, const ElementContext&, Real inv_h2,
+                               const Real* lambda, Vec3* f) {
+    const Mat3 F = deformation_gradient(x, v.rest_inverse[j]);
+    const auto gr = VolumeConstraint::gradient(F, v.rest_inverse[j]);
+    for (int k = 0; k < 4; ++k) f[k] = lambda[0] * gr[k];
+    const Real r = VolumeConstraint::value(F) + v.compliance[j] * inv_h2 * lambda[0];
+    return r * r;
+  }
+  static Real violation(const Batch& v, Index j, const Nodes<4>& x, const ElementContext&) {
+    return v.compliance[j] == 0 ? std::abs(VolumeConstraint::value(deformation_gradient(x, v.rest_inverse[j]))) : Real(0);
+  }
+  static void permute(Batch& b, const std::vector<Index>& order) {
+    taut::permute(b.particles, order);
+    taut::permute(b.rest_inverse, order);
+    taut::permute(b.rest_volume, order);
+    taut::permute(b.compliance, order);
+  }
+};
+
+/// Compliant pins C = x - target (3 rows, the target from the step): E = |C|^2 / (2 alpha).
+struct PinElement {
+  using Batch = PinBatch;
+  static constexpr ElementKind kind = ElementKind::pin;
+  static constexpr int arity = 1;
+  static constexpr int projection_cost = 1;  // relative to one distance projection
+  static constexpr bool has_energy = true;
+  static constexpr const char* constraint_reason = nullptr;  // hard pins are kinematic particles
+  static std::span<const Batch> batches(const Model& m) { return {&m.pins, 1}; }
+  static std::span<Batch> batches(Model& m) { return {&m.pins, 1}; }
+  static std::array<Index, 1> particles(const Batch& b, Index j) { return {b.particle[j]}; }
+  static std::array<Index, 1> moved(const Batch& b, Index j) { return {b.particle[j]}; }
+  static bool in_energy(const Batch&, Index) { return true; }
+  static Real pbd_stiffness(const Batch&, Index) { return 1; }
+  static int multipliers(const Batch&) { return 3; }
+  static Real energy_terms(const Batch& b, Index j, const Nodes<1>& x, const ElementContext& ctx, Vec3* grad,
+                           Mat3* hess, bool) {
+    const Real k = 1 / b.compliance[j];
+    const Vec3 c = Pin::value(x[0], ctx.pin_target[j]);
+    if (grad) grad[0] = k * c;
+    if (hess) hess[0] = k * Mat3::Identity();
+    return Real(0.5) * k * c.squaredNorm();
+  }
+  static Real constraint_force(const Batch& b, Index j, const Nodes<1>& x, const ElementContext& ctx, Real inv_h2,
+                               const Real* lambda, Vec3* f) {
+    const Eigen::Map<const Vec3> lam(lambda);
+    f[0] = lam;
+    const Vec3 r = Pin::value(x[0], ctx.pin_target[j]) + Vec3(b.compliance[j] * inv_h2 * lam);
+    return r.squaredNorm();
+  }
+  static Real violation(const Batch&, Index, const Nodes<1>&, const ElementContext&) { return 0; }
+  static void permute(Batch& b, const std::vector<Index>& order) {
+    taut::permute(b.particle, order);
+    taut::permute(b.target, order);
+    taut::permute(b.compliance, order);
+    taut::permute(b.motion, order);
+  }
+};
+
+/// Long-range attachments |x - a| - d <= 0 (tether.hpp): hard and unilateral, never an energy;
+/// the anchor a is kinematic, so only the free particle moves.
+struct TetherElement {
+  using Batch = TetherBatch;
+  static constexpr ElementKind kind = ElementKind::tether;
+  static constexpr int arity = 2;
+  static constexpr int projection_cost = 1;  // relative to one distance projection
+  static constexpr bool has_energy = false;
+  static constexpr const char* constraint_reason = "tethers (long-range attachments are inequality constraints)";
+  static std::span<const Batch> batches(const Model& m) { return {&m.tethers, 1}; }
+  static std::span<Batch> batches(Model& m) { return {&m.tethers, 1}; }
+  static std::array<Index, 2> particles(const Batch& b, Index j) { return b.particles[j]; }
+  static std::array<Index, 1> moved(const Batch& b, Index j) { return {b.particles[j][0]}; }
+  static bool in_energy(const Batch&, Index) { return false; }
+  static Real pbd_stiffness(const Batch&, Index) { return 1; }
+  static int multipliers(const Batch&) { return 0; }
+  /// No multiplier: the residual is the violation of C <= 0, and no force.
+  static Real constraint_force(const Batch& b, Index j, const Nodes<2>& x, const ElementContext&, Real, const Real*,
+                               Vec3* f) {
+    f[0] = f[1] = Vec3::Zero();
+    const Real c = std::max(Real(0), Tether::value(x[0], x[1], b.max_length[j]));
+    return c * c;
+  }
+  static Real violation(const Batch& b, Index j, const Nodes<2>& x, const ElementContext&) {
+    return std::max(Real(0), Tether::value(x[0], x[1], b.max_length[j]));
+  }
+  static void permute(Batch& b, const std::vector<Index>& order) {
+    taut::permute(b.particles, order);
+    taut::permute(b.max_length, order);
+  }
+};
+
+template <class... E>
+struct TypeList {
+  static constexpr std::size_t size = sizeof...(E);
+};
+
+/// Every element type, in the order solvers sweep them (and the potential assembles them).
+using ElementTypes =
+    TypeList<SpringElement, MembraneElement, BendingElement, SolidElement, VolumeElement, PinElement, TetherElement>;
+inline constexpr std::size_t element_type_count = ElementTypes::size;
+
+namespace detail {
+template <class... E, std::size_t... I>
+constexpr bool kinds_in_list_order(TypeList<E...>, std::index_sequence<I...>) {
+  return ((std::size_t(E::kind) == I) && ...);
+}
+template <class F, class... E>
+void for_each_type(TypeList<E...>, F& f) {
+  (f.template operator()<E>(), ...);
+}
+template <class F, class... E, std::size_t... I>
+void for_each_type_reverse(TypeList<E...>, F& f, std::index_sequence<I...>) {
+  using T = std::tuple<E...>;
+  (f.template operator()<std::tuple_element_t<sizeof...(E) - 1 - I, T>>(), ...);
+}
+}  // namespace detail
+static_assert(element_type_count == element_kind_count, "one ElementKind per element type");
+static_assert(detail::kinds_in_list_order(ElementTypes{}, std::make_index_sequence<element_type_count>{}),
+              "ElementKind (include/taut/potential.hpp) must list the element types in ElementTypes' order");
+
+/// f.template operator()<E>() for every element type E, in list order (backward: reversed).
+template <class F>
+void for_each_element_type(F&& f, bool backward = false) {
+  if (backward) detail::for_each_type_reverse(ElementTypes{}, f, std::make_index_sequence<element_type_count>{});
+  else detail::for_each_type(ElementTypes{}, f);
+}
+
+/// f.template operator()<E>() for the element type of kind k.
+template <class F>
+void with_element_type(ElementKind k, F&& f) {
+  for_each_element_type([&]<class E>() {
+    if (E::kind == k) f.template operator()<E>();
+  });
+}
+
+/// f(batch, batch_index, element_index) for every element of type E.
+template <class E, class M, class F>
+void for_each_element_of(M& model, F&& f) {
+  const auto batches = E::batches(model);
+  for (std::size_t b = 0; b < batches.size(); ++b)
+    for (std::size_t j = 0; j < batches[b].size(); ++j) f(batches[b], b, Index(j));
+}
+
+}  // namespace taut::elements
