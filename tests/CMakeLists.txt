@@ -2,6 +2,7 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 
 add_executable(taut_tests
+  elements/test_element_table.cpp
   elements/test_gradients.cpp
   elements/test_lanes.cpp
   elements/test_tet.cpp

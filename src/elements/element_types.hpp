@@ -14,7 +14,10 @@
 //   energy_terms(...)        E_e, its gradient and Hessian blocks (psd: each as Newton assembles it)
 //   multipliers(b)           XPBD multipliers per element (the constraint form's rows)
 //   constraint_force(...)    grad C^T lambda per particle and |C + alpha~ lambda|^2
+//   constraint_value(...)    the constraint form's rows C (multipliers(b) of them)
+//   constraint_energy(...)   1/2 C^T alpha^-1 C: the element's energy up to a constant
 //   violation(...)           |C| of a hard element (0 for compliant ones)
+//   constraint_scale/_curvature  a hard equality row of newton's SQP: C's unit, lambda d2C (PSD)
 //   pbd_stiffness(b, j)      PBD's per-iteration stiffness k (1: none)
 //   permute(b, order)        reorders every per-element array (colouring)
 //   projection_cost          work of one projection relative to a distance's (thread counts)
@@ -104,6 +107,25 @@ struct SpringElement {
     const Real r = Distance::value(x[0], x[1], b.rest_length[j]) + b.compliance[j] * inv_h2 * lambda[0];
     return r * r;
   }
+  /// The constraint form: rows C (multipliers() of them) and 1/2 C^T alpha^-1 C, which equals
+  /// energy_terms' E up to a constant (tests/elements/test_element_table.cpp).
+  static void constraint_value(const Batch& b, Index j, const Nodes<2>& x, const ElementContext&, Real* c) {
+    c[0] = Distance::value(x[0], x[1], b.rest_length[j]);
+  }
+  static Real constraint_energy(const Batch& b, Index j, const Nodes<2>& x, const ElementContext& ctx) {
+    Real c;
+    constraint_value(b, j, x, ctx, &c);
+    return c * c / (2 * b.compliance[j]);
+  }
+  /// As an equality of newton's SQP (hard_constraints.hpp): C / scale is a strain, and the
+  /// curvature lambda d2C, (lambda / |d|)(I - n n^T) (x) [[1, -1], [-1, 1]], PSD for lambda >= 0
+  /// and dropped otherwise.
+  static Real constraint_scale(const Batch& b, Index j) { return b.rest_length[j]; }
+  static void constraint_curvature(const Batch&, Index, const Nodes<2>& x, Real lambda, Mat3* blocks) {
+    const Mat3 K = lambda > 0 ? Mat3(lambda * Distance::constraint_hessian_block(x[0], x[1])) : Mat3::Zero();
+    blocks[0] = blocks[3] = K;
+    blocks[1] = blocks[2] = -K;
+  }
   static Real violation(const Batch& b, Index j, const Nodes<2>& x, const ElementContext&) {
     return b.compliance[j] == 0 ? std::abs(Distance::value(x[0], x[1], b.rest_length[j])) : Real(0);
   }
@@ -155,6 +177,16 @@ struct MembraneElement {
     for (int k = 0; k < 3; ++k) f[k] = g[k];
     return r2;
   }
+  /// C = (e00, e11, 2 e01), alpha = (A t K)^-1.
+  static void constraint_value(const Batch& b, Index j, const Nodes<3>& x, const ElementContext&, Real* c) {
+    Eigen::Map<Vec3> rows(c);
+    rows = Membrane::value(Membrane::deformation_gradient(x, Membrane::rest_matrix(b.rest_inverse[j])));
+  }
+  static Real constraint_energy(const Batch& b, Index j, const Nodes<3>& x, const ElementContext& ctx) {
+    Vec3 c;
+    constraint_value(b, j, x, ctx, c.data());
+    return Real(0.5) * b.measure[j] * c.dot(Membrane::inverse_stiffness({b.mu[j], b.lambda[j]}).inverse() * c);
+  }
   static Real violation(const Batch&, Index, const Nodes<3>&, const ElementContext&) { return 0; }
   static void permute(Batch& b, const std::vector<Index>& order) {
     taut::permute(b.particles, order);
@@ -202,6 +234,19 @@ struct BendingElement {
     for (int k = 0; k < 4; ++k) f[k] *= lambda[0];
     const Real r = Bending::value(x[0], x[1], x[2], x[3], b.rest_angle[j]) + b.compliance[j] * inv_h2 * lambda[0];
     return r * r;
+  }
+  static void constraint_value(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&, Real* c) {
+    c[0] = Bending::value(x[0], x[1], x[2], x[3], b.rest_angle[j]);
+  }
+  static Real constraint_energy(const Batch& b, Index j, const Nodes<4>& x, const ElementContext& ctx) {
+    Real c;
+    constraint_value(b, j, x, ctx, &c);
+    return c * c / (2 * b.compliance[j]);
+  }
+  /// Curvature dropped (Gauss-Newton: no closed-form Hessian of the dihedral angle here).
+  static Real constraint_scale(const Batch&, Index) { return 1; }
+  static void constraint_curvature(const Batch&, Index, const Nodes<4>&, Real, Mat3* blocks) {
+    for (int k = 0; k < 16; ++k) blocks[k].setZero();
   }
   static Real violation(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&) {
     return b.compliance[j] == 0 ? std::abs(Bending::value(x[0], x[1], x[2], x[3], b.rest_angle[j])) : Real(0);
@@ -268,6 +313,45 @@ struct SolidElement {
     for (int k = 0; k < 4; ++k) f[k] = g[k];
     return r2;
   }
+  /// The material's rows (tet_constraints.hpp): StVK Voigt(E) with alpha = (V K)^-1; neo-Hookean
+  /// (|F|, det F - gamma) with (1/(mu V), 1/(lambda V)); corotated (F - R column-major, tr(R^T F) - 3)
+  /// with (1/(2 mu V), 1/(lambda V)), R the rotation of F (held fixed by the projection).
+  static void constraint_value(const Batch& t, Index j, const Nodes<4>& x, const ElementContext&, Real* c) {
+    const Mat3 F = deformation_gradient(x, t.rest_inverse[j]);
+    switch (t.material) {
+      case SolidMaterial::stvk: {
+        Eigen::Map<Vec6> rows(c);
+        rows = StvkConstraint::value(F);
+        return;
+      }
+      case SolidMaterial::neo_hookean:
+        c[0] = F.norm();
+        c[1] = F.determinant() - NeoHookean::gamma({t.mu[j], t.lambda[j]});
+        return;
+      case SolidMaterial::corotated: {
+        const Mat3 R = rotation_of(F);
+        Eigen::Map<Mat3> rows(c);
+        rows = F - R;
+        c[9] = (R.transpose() * F).trace() - 3;
+        return;
+      }
+    }
+  }
+  static Real constraint_energy(const Batch& t, Index j, const Nodes<4>& x, const ElementContext& ctx) {
+    Real c[10];
+    constraint_value(t, j, x, ctx, c);
+    const Real V = t.rest_volume[j], mu = t.mu[j], lambda = t.lambda[j];
+    switch (t.material) {
+      case SolidMaterial::stvk: {
+        const Eigen::Map<const Vec6> cv(c);
+        return Real(0.5) * V * cv.dot(StvkConstraint::inverse_stiffness({mu, lambda}).inverse() * cv);
+      }
+      case SolidMaterial::neo_hookean: return Real(0.5) * V * (mu * c[0] * c[0] + lambda * c[1] * c[1]);
+      case SolidMaterial::corotated: break;
+    }
+    const Real dev = Eigen::Map<const Eigen::Matrix<Real, 9, 1>>(c).squaredNorm();
+    return mu * V * dev + Real(0.5) * lambda * V * c[9] * c[9];  // nu = 0: lambda = 0, no volume row
+  }
   static Real violation(const Batch&, Index, const Nodes<4>&, const ElementContext&) { return 0; }
   static void permute(Batch& b, const std::vector<Index>& order) {
     taut::permute(b.particles, order);
@@ -316,6 +400,26 @@ struct VolumeElement {
     const Real r = VolumeConstraint::value(F) + v.compliance[j] * inv_h2 * lambda[0];
     return r * r;
   }
+  static void constraint_value(const Batch& v, Index j, const Nodes<4>& x, const ElementContext&, Real* c) {
+    c[0] = VolumeConstraint::value(deformation_gradient(x, v.rest_inverse[j]));
+  }
+  static Real constraint_energy(const Batch& v, Index j, const Nodes<4>& x, const ElementContext& ctx) {
+    Real c;
+    constraint_value(v, j, x, ctx, &c);
+    return c * c / (2 * v.compliance[j]);
+  }
+  /// lambda d2(det F), the blocks -lambda [F (b_a x b_c)]_x, projected to PSD by eigenvalue clamping.
+  static Real constraint_scale(const Batch&, Index) { return 1; }
+  static void constraint_curvature(const Batch& v, Index j, const Nodes<4>& x, Real lambda, Mat3* blocks) {
+    const Mat3 F = deformation_gradient(x, v.rest_inverse[j]);
+    const auto b = shape_gradients(v.rest_inverse[j]);
+    Mat12 K;
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 4; ++c) K.block<3, 3>(3 * a, 3 * c) = lambda * det_hessian_block(F, b[a], b[c]);
+    K = project_psd(K);
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 4; ++c) blocks[4 * a + c] = K.block<3, 3>(3 * a, 3 * c);
+  }
   static Real violation(const Batch& v, Index j, const Nodes<4>& x, const ElementContext&) {
     return v.compliance[j] == 0 ? std::abs(VolumeConstraint::value(deformation_gradient(x, v.rest_inverse[j]))) : Real(0);
   }
@@ -356,6 +460,13 @@ struct PinElement {
     f[0] = lam;
     const Vec3 r = Pin::value(x[0], ctx.pin_target[j]) + Vec3(b.compliance[j] * inv_h2 * lam);
     return r.squaredNorm();
+  }
+  static void constraint_value(const Batch&, Index j, const Nodes<1>& x, const ElementContext& ctx, Real* c) {
+    Eigen::Map<Vec3> rows(c);
+    rows = Pin::value(x[0], ctx.pin_target[j]);
+  }
+  static Real constraint_energy(const Batch& b, Index j, const Nodes<1>& x, const ElementContext& ctx) {
+    return Pin::value(x[0], ctx.pin_target[j]).squaredNorm() / (2 * b.compliance[j]);
   }
   static Real violation(const Batch&, Index, const Nodes<1>&, const ElementContext&) { return 0; }
   static void permute(Batch& b, const std::vector<Index>& order) {

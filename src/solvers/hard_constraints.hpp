@@ -18,9 +18,9 @@ namespace taut {
 
 class HardConstraints {
  public:
-  enum class Kind { distance, bending, volume };
   struct Row {
-    Kind kind;
+    ElementKind kind;               // a hard equality of the element table
+    std::uint32_t batch;            // its batch
     Index element;                  // index into its batch
     int arity;                      // 2 or 4 particles
     std::array<Index, 4> particle;  // global indices
@@ -61,14 +61,13 @@ class HardConstraints {
   static bool any(const Model& model);
 
  private:
+  template <class F>
+  void with_row(std::size_t j, const std::vector<Vec3>& x, F&& f) const;
+
   const Model* model_;  // the model it was built for (the solver rebuilds it in prepare)
   std::vector<Index> dof_;  // (particles) first DOF, -1 pinned
   std::vector<Row> rows_;
   std::vector<std::array<Vec3, 4>> grad_;  // (rows) per-particle gradients; pinned slots too
 };
-
-/// Hessian of J = det F with respect to nodes a and b of a tetrahedron with shape gradients
-/// b_a, b_b: d^2 J / dx_a dx_b = -[F (b_a x b_b)]_x (skew; METHODS.md section 2).
-Mat3 determinant_hessian_block(const Mat3& F, const Vec3& ba, const Vec3& bb);
 
 }  // namespace taut

@@ -86,11 +86,6 @@ Real lagrangian_gradient_norm(const Model& model, const IncrementalPotential& po
 const char* kHardRope = R"({"name": "hard_rope", "frames": 1,
   "objects": [{"type": "rope", "start": [0, 2, 0], "end": [1, 2, 0], "segments": 20,
                "material": {"density": 0.1}, "pin": {"indices": [0]}}]})";
-const char* kHardCloth = R"({"name": "hard_cloth", "frames": 1,
-  "objects": [{"type": "cloth", "size": [1, 1], "resolution": [8, 8], "center": [0, 1, 0], "normal": [0, 1, 0],
-               "material": {"density": 0.2},
-               "pin": [{"indices": [0]}, {"indices": [7]}]}]})";
-
 // A state in motion: `frames` SQP steps from rest.
 State moving_state(const Model& model, Real dt, int frames) {
   NewtonSolver newton(desc_of("newton", 50, 1e-12), model);
@@ -129,7 +124,7 @@ TEST(HardConstraints, DeterminantHessianMatchesFiniteDifferences) {
   const Mat3 F = elements::deformation_gradient(positions(q), B);
   Eigen::MatrixXd H(12, 12);
   for (int a = 0; a < 4; ++a)
-    for (int c = 0; c < 4; ++c) H.block<3, 3>(3 * a, 3 * c) = determinant_hessian_block(F, b[a], b[c]);
+    for (int c = 0; c < 4; ++c) H.block<3, 3>(3 * a, 3 * c) = elements::det_hessian_block(F, b[a], b[c]);
   test::expect_jacobian_matches(grad, H, q);
 }
 
