@@ -40,6 +40,14 @@ std::map<std::string, std::size_t> color_counts(const Model& model) {
   return c;
 }
 
+StepReport step_frame(Solver& solver, const Model& model, State& state, const StepOptions& options) {
+  const bool on_grid = state.time == state.frame * options.dt;
+  StepReport report = solver.step(model, state, options);
+  ++state.frame;
+  if (on_grid) state.time = state.frame * options.dt;  // exact frame times, free of substep round-off
+  return report;
+}
+
 StepOptions step_options(const SceneDesc& scene, int threads) {
   StepOptions step;
   step.dt = scene.dt;
@@ -125,11 +133,9 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
   };
   for (int f = 1; f <= scene.frames; ++f) {
     const auto t0 = clock::now();
-    StepReport report = solver->step(model, state, step);
+    StepReport report = step_frame(*solver, model, state, step);  // frame f, time f * dt
     const auto t1 = clock::now();
     solver->residuals(model, state, report);
-    state.frame = f;
-    state.time = f * scene.dt;  // exact frame times, free of substep round-off
     const double wall_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
     simulated_s += wall_ms / 1000;
     if (report.status == StepStatus::non_finite) {

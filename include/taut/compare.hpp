@@ -28,6 +28,9 @@ struct CompareOptions {
   std::string scene;                   // .json file or built-in scene name
   std::vector<std::string> overrides;  // PATH=VALUE (`--set`): the scene, and so the reference's
                                        // settings (solver.iterations, solver.tolerance, ...)
+  /// Instead of `scene` and `overrides`: a scene already parsed (the Python API's edited scene).
+  /// Its substeps are forced to 1 with a note, as a file's are.
+  std::optional<SceneDesc> scene_desc;
   std::vector<std::string> solvers;    // names from solver_list(); empty or "all": every
                                        // registered solver that accepts the scene; "-NAME"
                                        // leaves NAME out of all ("-newton" alone: all but it)

@@ -141,6 +141,22 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
 SceneDesc load_scene(const std::string& file_or_name,
                      const std::vector<std::string>& overrides = {});
 
+/// A scene's text as load_scene reads it, with what parse_scene needs besides: `where` (the
+/// file, or "builtin:<name>") and `base_dir` (where its relative mesh paths start).
+struct SceneSource {
+  std::string text, where, base_dir;
+};
+/// Reads a .json file or a built-in scene's text (InputError as load_scene: missing file,
+/// directory, unknown name). load_scene = parse_scene of this.
+SceneSource read_scene_source(const std::string& file_or_name);
+
+/// Applies `PATH=VALUE` overrides (`--set`) to scene JSON text and returns the edited JSON
+/// (keys sorted, numbers in the shortest form that reads back exactly). Errors as
+/// parse_scene's: invalid JSON at `where:line:column`, a bad override at `--set PATH`. The
+/// scene itself is not validated: parse_scene the result for that.
+std::string override_scene_json(const std::string& text, const std::string& where,
+                                const std::vector<std::string>& overrides);
+
 struct BuiltinSceneInfo {
   std::string name, description;
 };

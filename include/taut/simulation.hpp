@@ -43,6 +43,13 @@ struct RunOptions {
 /// (0: all cores).
 StepOptions step_options(const SceneDesc& scene, int threads = 0);
 
+/// One frame as the run loop takes it: step(), then state.frame + 1 and, when the state was on
+/// the frame grid of options.dt (time == frame * dt, as every state of `taut run` is), the exact
+/// frame time (frame + 1) * dt instead of the substeps' sum, so that a run's times (which a pin's
+/// `motion` reads) carry no round-off. Off the grid (dt changed between frames) the time is the
+/// pipeline's t + substeps * (dt / substeps). The Python API steps through this too.
+StepReport step_frame(Solver& solver, const Model& model, State& state, const StepOptions& options);
+
 /// Constraint counts by type, for stats and benchmarks.
 std::map<std::string, std::size_t> constraint_counts(const Model& model);
 /// Colours (parallel groups) per batch.

@@ -119,7 +119,7 @@ CompareResult run_compare(const CompareOptions& options) {
   for (const auto& e : excluded) names.erase(std::remove(names.begin(), names.end(), e), names.end());
 
   CompareResult r;
-  SceneDesc scene = load_scene(options.scene, options.overrides);
+  SceneDesc scene = options.scene_desc ? *options.scene_desc : load_scene(options.scene, options.overrides);
   bool substeps_set = false;
   for (const auto& o : options.overrides)
     if (o.rfind("solver.substeps=", 0) == 0) substeps_set = true;

@@ -489,13 +489,10 @@ std::string line_column(const std::string& text, std::size_t byte) {
   return std::to_string(line) + ":" + std::to_string(col);
 }
 
-}  // namespace
-
-SceneDesc parse_scene(const std::string& text, const std::string& where,
-                      const std::string& base_dir, const std::vector<std::string>& overrides) {
-  json j;
+// Scene text -> JSON, with taut's own error messages (line:column for syntax errors).
+json parse_scene_json(const std::string& text, const std::string& where) {
   try {
-    j = json::parse(text);
+    return json::parse(text);
   } catch (const json::parse_error& e) {
     std::string what = e.what();
     // "[json.exception.parse_error.101] parse error at line 1, column 14: syntax error ..."
@@ -508,6 +505,13 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
     if (auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
     throw InputError(where, "invalid JSON: " + what + " (numbers must be finite doubles)");
   }
+}
+
+}  // namespace
+
+SceneDesc parse_scene(const std::string& text, const std::string& where,
+                      const std::string& base_dir, const std::vector<std::string>& overrides) {
+  json j = parse_scene_json(text, where);
   // The root must be an object before overrides can edit it.
   if (!j.is_object()) ObjectReader r0(j, where, "");
   for (const auto& o : overrides) apply_override(j, o);
@@ -549,10 +553,18 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
   return s;
 }
 
-SceneDesc load_scene(const std::string& file_or_name, const std::vector<std::string>& overrides) {
+std::string override_scene_json(const std::string& text, const std::string& where,
+                                const std::vector<std::string>& overrides) {
+  json j = parse_scene_json(text, where);
+  if (!j.is_object()) ObjectReader r0(j, where, "");
+  for (const auto& o : overrides) apply_override(j, o);
+  return j.dump();
+}
+
+SceneSource read_scene_source(const std::string& file_or_name) {
   // Built-in scenes resolve their mesh files against the scenes/ folder they came from.
   for (const auto& b : builtin_scenes()) {
-    if (file_or_name == b.name) return parse_scene(b.json, "builtin:" + file_or_name, TAUT_SCENE_DIR, overrides);
+    if (file_or_name == b.name) return {b.json, "builtin:" + file_or_name, TAUT_SCENE_DIR};
   }
   std::ifstream in(file_or_name, std::ios::binary);
   if (!in) {
@@ -565,8 +577,12 @@ SceneDesc load_scene(const std::string& file_or_name, const std::vector<std::str
   if (std::filesystem::is_directory(file_or_name)) throw InputError(file_or_name, "is a directory, not a scene file");
   std::stringstream ss;
   ss << in.rdbuf();
-  return parse_scene(ss.str(), file_or_name,
-                     std::filesystem::path(file_or_name).parent_path().string(), overrides);
+  return {ss.str(), file_or_name, std::filesystem::path(file_or_name).parent_path().string()};
+}
+
+SceneDesc load_scene(const std::string& file_or_name, const std::vector<std::string>& overrides) {
+  const SceneSource source = read_scene_source(file_or_name);
+  return parse_scene(source.text, source.where, source.base_dir, overrides);
 }
 
 std::vector<BuiltinSceneInfo> list_builtin_scenes() {
