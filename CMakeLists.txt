@@ -16,6 +16,7 @@ endif()
 option(TAUT_BUILD_APPS "Build the taut executable" ${TAUT_TOP_LEVEL})
 option(TAUT_BUILD_TESTS "Build the tests" ${TAUT_TOP_LEVEL})
 option(TAUT_BUILD_BENCH "Build the benchmarks" ${TAUT_TOP_LEVEL})
+option(TAUT_BUILD_PYTHON "Build the Python module when pybind11, Python 3 development files and numpy are found" ${TAUT_TOP_LEVEL})
 
 set(TAUT_ARCH "native" CACHE STRING
   "-march target for the library (native: this machine; e.g. x86-64-v2 for a portable build; empty: compiler default)")
@@ -83,6 +84,9 @@ add_subdirectory(src)
 
 if(TAUT_BUILD_APPS)
   add_subdirectory(apps/cli)
+endif()
+if(TAUT_BUILD_PYTHON)
+  add_subdirectory(python)  # sets TAUT_PYTHON_BUILT, or TAUT_PYTHON_MISSING (what was not found)
 endif()
 if(TAUT_BUILD_TESTS)
   enable_testing()

@@ -17,12 +17,17 @@ packages=(
   libembree-dev          # Embree 3 CPU ray casting: taut render, headless (docs/rendering.md)
   libpng-dev             # PNG frames of taut render
   ffmpeg                 # taut render --video: MP4 (libx264) and GIF; ffprobe checks them in tests
+  pybind11-dev           # the Python module taut (python/, docs/python.md) is built with pybind11
+  python3-dev            # ... against /usr/bin/python3's headers
+  python3-numpy          # ... with state arrays as numpy views (CMake looks for numpy's headers)
 )
 if [ "${1:-}" = "--test" ]; then
   packages+=(
     python3              # the CLI contract test reads JSON and OBJ with the standard library
     python3-vtk9         # VTK's own readers check the vtu/pvd/ply output (tests/io)
     blender              # Blender reads the pc2 point cache and the PLY in a test (tests/io)
+    python3-pytest       # runs tests/python, the Python module's tests (ctest: python)
+    python3-matplotlib   # examples/python/energies.py plots with it (Agg, headless) in those tests
   )
 fi
 missing=()

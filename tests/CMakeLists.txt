@@ -68,8 +68,32 @@ set_tests_properties(cli_contract cli_compare io_formats_readers cli_render PROP
 
 # An installed taut consumed as a package: install this build to a prefix, move the prefix (the
 # package must be relocatable), then configure, build and run examples/consumer, which links
-# taut::core alone.
+# taut::core alone; when the Python module is built, import and step it from the moved prefix.
 add_test(NAME install_consumer
   COMMAND ${CMAKE_COMMAND} -E env BUILD=${PROJECT_BINARY_DIR} SRC=${PROJECT_SOURCE_DIR}
-          CXX=${CMAKE_CXX_COMPILER} bash ${PROJECT_SOURCE_DIR}/tests/install/test_install.sh)
+          CXX=${CMAKE_CXX_COMPILER} "PYTHON_SITE=$<$<BOOL:${TAUT_PYTHON_BUILT}>:${TAUT_PYTHON_INSTALL_DIR}>"
+          PYTHON=${TAUT_PYTHON} bash ${PROJECT_SOURCE_DIR}/tests/install/test_install.sh)
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600 LABELS shell)
+
+# The Python module (docs/python.md) with pytest against build/python: the same bits as the
+# taut executable, numpy views, pin controls, errors, no leak, the example headless. Skipped
+# (exit 77) only when pybind11 alone is missing; a module missing anything else, or pytest,
+# fails the test (scripts/install-deps.sh installs them all).
+if(NOT TAUT_BUILD_PYTHON)
+  # -DTAUT_BUILD_PYTHON=OFF: asked for no module, so no test of it
+elseif(TAUT_PYTHON_BUILT)
+  add_test(NAME python
+    COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${PROJECT_BINARY_DIR}/python TAUT=$<TARGET_FILE:taut_cli>
+            SRC=${PROJECT_SOURCE_DIR} MPLBACKEND=Agg PYTHONDONTWRITEBYTECODE=1
+            ${TAUT_PYTHON} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python)
+  set_tests_properties(python PROPERTIES TIMEOUT 600)
+elseif(TAUT_PYTHON_MISSING STREQUAL " pybind11 (pybind11-dev);")
+  add_test(NAME python COMMAND bash -c "echo 'python: skipped: the module was not built, pybind11 (pybind11-dev) is missing'; exit 77")
+  set_tests_properties(python PROPERTIES SKIP_RETURN_CODE 77)
+else()
+  add_test(NAME python COMMAND bash -c "echo 'python: the module was not built, missing:${TAUT_PYTHON_MISSING}'; exit 1")
+endif()
+if(TAUT_BUILD_PYTHON)
+  # It loads the Release library into /usr/bin/python3: `make test-sanitize` leaves it out by label.
+  set_tests_properties(python PROPERTIES LABELS shell)
+endif()

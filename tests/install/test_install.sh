@@ -25,4 +25,15 @@ if grep -E -- "^ *FLAGS = .*-march" "$tmp/consumer/build.ninja" >/dev/null; then
   echo "FAIL: the consumer inherited -march"; exit 1
 fi
 "$tmp/consumer/taut_consumer" || { echo "FAIL: the consumer's rope"; exit 1; }
+# The Python module, when built, is installed too and imports from the moved prefix.
+if [ -n "${PYTHON_SITE:-}" ]; then
+  PYTHONPATH="$tmp/moved/$PYTHON_SITE" "${PYTHON:-/usr/bin/python3}" -c '
+import taut, sys
+assert taut.__file__.startswith(sys.argv[1]), taut.__file__
+model = taut.build_model("rope")
+state = taut.initial_state(model)
+taut.make_solver("rope", model).step(model, state)
+assert state.frame == 1 and model.particle_count == 21' "$tmp/moved/" ||
+    { echo "FAIL: the installed Python module (under $PYTHON_SITE)"; exit 1; }
+fi
 echo "install_consumer: 1 passed, 0 failed"

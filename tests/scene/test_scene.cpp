@@ -36,6 +36,33 @@ TEST(Scene, OverridesAreValidatedLikeTheFile) {
   EXPECT_EQ(where_of(json, {"objects.3.segments=2"}), "--set objects.3.segments");
 }
 
+// The two halves of load_scene the Python module uses: the source text, and overrides applied
+// to text. Validating the overridden text gives what load_scene with the overrides gives.
+TEST(Scene, SourceAndOverriddenTextAreLoadScenesOwn) {
+  const SceneSource src = read_scene_source("rope");
+  EXPECT_EQ(src.where, "builtin:rope");
+  const std::vector<std::string> set = {"solver.iterations=7", "dt=0.001", "objects.0.segments=4"};
+  const std::string text = override_scene_json(src.text, src.where, set);
+  const SceneDesc a = parse_scene(text, src.where, src.base_dir);
+  const SceneDesc b = load_scene("rope", set);
+  EXPECT_EQ(a.solver.iterations, 7);
+  EXPECT_EQ(a.dt, b.dt);  // the text holds the double that reads back exactly
+  EXPECT_EQ(a.objects[0].segments, 4);
+  EXPECT_EQ(a.objects[0].material.young, b.objects[0].material.young);
+  try {
+    override_scene_json(src.text, src.where, {"objects.9.segments=2"});
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "--set objects.9.segments");
+  }
+  try {
+    read_scene_source("no_such_scene.json");
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.where(), "no_such_scene.json");
+  }
+}
+
 TEST(Scene, ClothGridAndMassesFollowTheScene) {
   const Model m = build_model(test::scene_from_json(R"({"objects": [{"type": "cloth", "size": [2, 1],
       "resolution": [5, 3], "material": {"density": 0.3}}]})"));

@@ -146,6 +146,27 @@ TEST(Pipeline, MovingPinSitsOnItsPath) {
   EXPECT_LT((mid - (c + Vec3(0.25, 0, 0) + Vec3(-r, 0, r))).norm(), 1e-14);
 }
 
+// step_frame, the run loop's frame (and the Python module's step): frame + 1 and the exact frame
+// time f * dt while the state is on the grid of its dt, which is what a pin's motion reads; off
+// that grid (another dt) the pipeline's own clock t0 + substeps * h.
+TEST(Pipeline, StepFrameKeepsExactFrameTimes) {
+  const SceneDesc scene = load_scene("rope", {"dt=0.1", "solver.substeps=3"});
+  const Model model = build_model(scene);
+  auto solver = make_solver(scene.solver, model);
+  State state = initial_state(model);
+  const StepOptions step = step_options(scene, 1);
+  for (int f = 1; f <= 10; ++f) {
+    step_frame(*solver, model, state, step);
+    ASSERT_EQ(state.frame, f);
+    ASSERT_EQ(state.time, f * 0.1);
+  }
+  StepOptions other = step;
+  other.dt = 0.05;  // 1.0 is not 10 * 0.05: off this dt's grid
+  step_frame(*solver, model, state, other);
+  EXPECT_EQ(state.frame, 11);
+  EXPECT_EQ(state.time, 1.0 + 3 * (0.05 / 3));
+}
+
 // Controls set through the API between steps: a kinematic particle follows its target on a
 // straight line over the substeps; a compliant pin target pulls; an external force enters
 // the prediction y = x + h v + h^2 (g + f/m).
