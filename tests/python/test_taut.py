@@ -101,11 +101,13 @@ def test_step_releases_the_gil():
 # --- Same bits as `taut run` -------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name,frames", [("rope", 60), ("hanging_cloth", 30), ("flag", 40)])
-def test_stepping_gives_the_bits_of_taut_run(tmp_path, name, frames):
+@pytest.mark.parametrize("name,frames,threads", [("rope", 60, 0), ("hanging_cloth", 30, 1), ("flag", 40, 0)])
+def test_stepping_gives_the_bits_of_taut_run(tmp_path, name, frames, threads):
     """Stepping from Python with the scene's defaults writes nothing different from `taut run`:
-    every frame's positions equal the CLI's frame files bit for bit (flag: a pin moving on a keyed
-    path, which reads the state's time)."""
+    every frame's positions equal the CLI's frame files bit for bit. The cloth steps on one thread
+    here and on every core in the CLI (colour-sorted sweeps: the same bits for any count). The
+    flag's pins move on a keyed path, which reads the state's time: with the clock t0 + dt
+    instead of step_frame's exact f * dt its frames differ from frame 7 on (by 7e-16 m)."""
     assert TAUT, "TAUT (the taut executable) is not set"
     out = tmp_path / "cli"
     subprocess.run([TAUT, "run", name, "--frames", str(frames), "--out", str(out), "--quiet"], check=True)
@@ -115,7 +117,7 @@ def test_stepping_gives_the_bits_of_taut_run(tmp_path, name, frames):
     state = taut.initial_state(model)
     assert same_bits(state.position, read_obj_vertices(out / "frame_0000.obj"))
     for f in range(1, frames + 1):
-        report = solver.step(model, state)
+        report = solver.step(model, state, threads=threads)
         assert report.status == "ok" and state.frame == f
         assert same_bits(state.position, read_obj_vertices(out / ("frame_%04d.obj" % f))), "frame %d differs" % f
     # The run loop from Python (taut.run) is the same loop again.
