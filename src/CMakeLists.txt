@@ -1,7 +1,7 @@
 # The library in four parts, each a target (docs/architecture.md, "Targets"):
 #   taut::core    scene, model, elements, solvers, collision, potential, diagnostics, the mesh
 #                 readers build_model needs (OBJ, TetGen, Gmsh text): Eigen and OpenMP only
-#   taut::io      frame writers (obj, ply, vtu, pc2), stats JSON, tetrahedralisation (Gmsh)
+#   taut::io      frame writers (obj, ply, vtu, pc2), stats JSON, checkpoints, tetrahedralisation (Gmsh)
 #   taut::render  taut render: Embree ray casting, PNG, ffmpeg
 #   taut::tools   the run loop, taut compare, taut bench
 # taut::taut is all four.
@@ -71,6 +71,7 @@ target_sources(taut_io PRIVATE
   io/pc2.cpp
   io/vtu.cpp
   io/stats.cpp
+  io/checkpoint.cpp
   io/tetrahedralize.cpp
 )
 target_link_libraries(taut_io PUBLIC taut_core PRIVATE nlohmann_json::nlohmann_json taut::gmsh)

@@ -1,6 +1,7 @@
 // The run loop: scene -> model -> state -> (step, diagnostics, write) per frame.
 #include "io/frame_writer.hpp"
 
+#include <taut/checkpoint.hpp>
 #include <taut/error.hpp>
 #include <taut/io.hpp>
 #include <taut/render.hpp>
@@ -75,6 +76,9 @@ std::vector<std::unique_ptr<FrameWriter>> make_writers(const std::vector<std::st
 void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& info) {
   using clock = std::chrono::steady_clock;
   const auto run_start = clock::now();
+  if (options.checkpoint_every < 0) throw InputError("--checkpoint-every", "must be >= 1 (frames between checkpoints)");
+  if ((options.resume || options.checkpoint_every > 0) && options.out_dir.empty())
+    throw InputError(options.resume ? "--resume" : "--checkpoint-every", "needs an output directory");
   // Without an output directory nothing is written, but the names are still checked.
   std::vector<std::unique_ptr<FrameWriter>> writers = make_writers(options.formats);
   if (options.out_dir.empty()) writers.clear();
@@ -98,32 +102,80 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
   info.pinned_particles = std::size_t(std::count(model.inverse_mass.begin(), model.inverse_mass.end(), Real(0)));
   info.particles = model.particle_count();
   info.frames.clear();
+  info.stopped = false;
+
+  // A checkpoint holds the State (controls and solver memory included) and the stats so far, so
+  // stepping on from it gives the bits of a run never stopped (tests/solvers/test_pipeline.cpp,
+  // Restart; tests/cli/test_checkpoint.sh). It is read and checked before anything is written.
+  const bool checkpointing = options.resume || options.checkpoint_every > 0;
+  const std::uint64_t hash = checkpointing ? scene_hash(scene, model) : 0;
+  const std::string checkpoint_file = checkpointing ? checkpoint_path(options.out_dir) : std::string();
+  State state;
+  double simulated_s = 0, earlier_total_s = 0;
+  if (options.resume) {
+    Checkpoint c = read_checkpoint(checkpoint_file);
+    check_checkpoint(c, hash, model, checkpoint_file);
+    if (c.frames.size() != std::size_t(c.state.frame))
+      throw InputError(checkpoint_file, "holds the statistics of " + std::to_string(c.frames.size()) +
+                                            " frames but is at frame " + std::to_string(c.state.frame) +
+                                            " (not written by taut run)");
+    if (c.state.frame > scene.frames)
+      throw InputError(scene.source + ":frames", "is " + std::to_string(scene.frames) + ", but the checkpoint " +
+                                                     checkpoint_file + " is at frame " + std::to_string(c.state.frame) +
+                                                     " already (give --frames " + std::to_string(c.state.frame) +
+                                                     " or more)");
+    state = std::move(c.state);
+    info.frames = std::move(c.frames);
+    simulated_s = c.simulate_wall_s;
+    earlier_total_s = c.total_wall_s;
+  } else {
+    state = initial_state(model);
+  }
 
   if (!options.out_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(options.out_dir, ec);
     if (ec || !std::filesystem::is_directory(options.out_dir))
       throw InputError(options.out_dir, "cannot create the output directory");
-    // What `taut render DIR` needs besides the frames: colliders, camera, up, dt (docs/rendering.md).
-    io_detail::write_file_atomically(options.out_dir + "/render.json", render_setup_json(render_setup(scene)));
   }
-  for (auto& w : writers) w->begin(model, options.out_dir, scene.dt);
+  // Before render.json: a series file that cannot be resumed is refused with nothing changed.
+  for (auto& w : writers) {
+    if (options.resume) w->resume(model, options.out_dir, scene.dt, state.frame);
+    else w->begin(model, options.out_dir, scene.dt);
+  }
+  // What `taut render DIR` needs besides the frames: colliders, camera, up, dt (docs/rendering.md).
+  if (!options.out_dir.empty())
+    io_detail::write_file_atomically(options.out_dir + "/render.json", render_setup_json(render_setup(scene)));
   auto write_frame = [&](const State& s) {
     for (auto& w : writers) w->write(model, s);
   };
+  auto elapsed_s = [&] { return earlier_total_s + std::chrono::duration<double>(clock::now() - run_start).count(); };
+  int checkpoint_frame = options.resume ? state.frame : -1;  // the frame checkpoint_file holds
+  auto save_checkpoint = [&] {
+    Checkpoint c;
+    c.scene_hash = hash;
+    c.state = state;
+    c.frames = info.frames;
+    c.simulate_wall_s = simulated_s;
+    c.total_wall_s = elapsed_s();
+    write_checkpoint(checkpoint_file, c);
+    checkpoint_frame = state.frame;
+  };
+  auto stop_requested = [&] { return options.stop != nullptr && *options.stop != 0; };
 
   if (options.on_start) options.on_start(model);
-  State state = initial_state(model);
-  write_frame(state);
-  if (options.on_frame) options.on_frame(state, compute_diagnostics(model, state, StepReport{}));
+  if (!options.resume) {
+    write_frame(state);
+    if (options.on_frame) options.on_frame(state, compute_diagnostics(model, state, StepReport{}));
+  }
 
-  double simulated_s = 0;
   auto finish = [&] {
     info.simulate_wall_s = simulated_s;
     for (auto& w : writers) w->finish(model);  // also before a SimulationError: files stay valid
-    info.total_wall_s = std::chrono::duration<double>(clock::now() - run_start).count();
+    info.total_wall_s = elapsed_s();
   };
-  for (int f = 1; f <= scene.frames; ++f) {
+  // The stop flag is read between frames: a frame once begun is finished and written whole.
+  for (int f = state.frame + 1; f <= scene.frames && !stop_requested(); ++f) {
     const auto t0 = clock::now();
     StepReport report = solver->step(model, state, step);
     const auto t1 = clock::now();
@@ -146,7 +198,12 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
     info.frames.push_back(d);
     write_frame(state);
     if (options.on_frame) options.on_frame(state, d);
+    // After the frame's files, so a checkpoint never runs ahead of the frames on disk.
+    if (options.checkpoint_every > 0 && (f % options.checkpoint_every == 0 || f == scene.frames)) save_checkpoint();
   }
+  info.stopped = state.frame < scene.frames;  // only a stop request ends the loop early
+  // A stopped run (and one of zero frames) ends with a checkpoint of where it is.
+  if (options.checkpoint_every > 0 && checkpoint_frame != state.frame) save_checkpoint();
   finish();
 }
 

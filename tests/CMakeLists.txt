@@ -22,6 +22,7 @@ add_executable(taut_tests
   io/test_obj.cpp
   io/test_frame_writers.cpp
   io/test_tet_mesh.cpp
+  io/test_checkpoint.cpp
   compare/test_compare.cpp
   render/test_render.cpp
   test_main.cpp  # floating-point traps on (fp_traps.hpp)
@@ -38,6 +39,13 @@ gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60)
 add_test(NAME cli_contract
   COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
           bash ${PROJECT_SOURCE_DIR}/tests/cli/test_cli.sh)
+
+# Checkpoint, resume and signals (docs/reliability.md): every solver and scheme resumed to the bits
+# of an uninterrupted run, bad checkpoints refused with exit 2, SIGINT/SIGTERM exit 130/143.
+add_test(NAME cli_checkpoint
+  COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
+          bash ${PROJECT_SOURCE_DIR}/tests/cli/test_checkpoint.sh)
+set_tests_properties(cli_checkpoint PROPERTIES TIMEOUT 300)
 
 # taut compare: files, plots, agreement with separate `taut run` calls, bad options.
 add_test(NAME cli_compare
@@ -64,7 +72,7 @@ add_test(NAME cli_render
 set_tests_properties(cli_render PROPERTIES TIMEOUT 300)
 
 # The shell tests run the taut binary many times; `make test-sanitize` leaves them out by label.
-set_tests_properties(cli_contract cli_compare io_formats_readers cli_render PROPERTIES LABELS shell)
+set_tests_properties(cli_contract cli_checkpoint cli_compare io_formats_readers cli_render PROPERTIES LABELS shell)
 
 # An installed taut consumed as a package: install this build to a prefix, move the prefix (the
 # package must be relocatable), then configure, build and run examples/consumer, which links

@@ -11,6 +11,7 @@
 #include <charconv>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -41,6 +42,8 @@ struct RunArgs {
   std::optional<int> frames, substeps, iterations, threads;
   std::optional<double> dt;
   std::optional<std::string> solver, scheme, out, stats;
+  std::optional<int> checkpoint_every;
+  std::optional<std::string> resume;  // the --out DIR of the run to continue
   std::string format = "obj";
   std::vector<std::string> sets;
   bool quiet = false;
@@ -70,13 +73,45 @@ void print_render_result(const taut::RenderDirResult& r) {
   if (!r.videos.empty()) std::printf("taut: render: ffmpeg took %.2f s\n", r.video_s);
 }
 
+// Through a temporary and a rename: a stats or bench file is never seen half-written, not even
+// when a signal stops taut run.
 void write_text_file(const std::string& path, const std::string& text) {
   const auto parent = std::filesystem::path(path).parent_path();
   if (!parent.empty()) std::filesystem::create_directories(parent);
-  std::ofstream f(path, std::ios::binary | std::ios::trunc);
-  if (!f) throw taut::InputError(path, "cannot write the file");
-  f << text;
+  taut::write_file_atomically(path, text);
 }
+
+// SIGINT / SIGTERM during taut run: the handler only records the signal (async-signal-safe);
+// the run loop reads it between frames (RunOptions::stop), finishes, and taut exits 128 + signal.
+// SA_RESETHAND: a second signal takes its default action at once, for a frame that takes too long.
+// A signal the parent set to be ignored (a shell's background job ignores SIGINT) stays ignored.
+volatile std::sig_atomic_t stop_signal = 0;
+
+void record_stop_signal(int sig) { stop_signal = sig; }
+
+class StopHandlers {
+ public:
+  StopHandlers() {
+    for (int k = 0; k < 2; ++k) {
+      sigaction(signals_[k], nullptr, &old_[k]);
+      if (old_[k].sa_handler == SIG_IGN) continue;
+      struct sigaction sa {};
+      sigemptyset(&sa.sa_mask);
+      sa.sa_handler = record_stop_signal;
+      sa.sa_flags = SA_RESETHAND | SA_RESTART;
+      sigaction(signals_[k], &sa, nullptr);
+    }
+  }
+  ~StopHandlers() {
+    for (int k = 0; k < 2; ++k) sigaction(signals_[k], &old_[k], nullptr);
+  }
+  StopHandlers(const StopHandlers&) = delete;
+  StopHandlers& operator=(const StopHandlers&) = delete;
+
+ private:
+  const int signals_[2] = {SIGINT, SIGTERM};
+  struct sigaction old_[2] {};
+};
 
 // Fails now, before simulating, if `path` can never be written as a file (INTERFACE.md:
 // bad input writes nothing).
@@ -102,6 +137,17 @@ int cmd_run(const RunArgs& a) {
   if (a.stats) check_output_file("--stats", *a.stats);
   if (a.out && std::filesystem::exists(*a.out) && !std::filesystem::is_directory(*a.out))
     throw taut::InputError("--out " + *a.out, "exists and is not a directory");
+  if (a.checkpoint_every && *a.checkpoint_every < 1)
+    throw taut::InputError("--checkpoint-every", "must be >= 1 (frames between checkpoints)");
+  if (a.resume) {
+    namespace fs = std::filesystem;
+    if (a.out && fs::weakly_canonical(*a.out) != fs::weakly_canonical(*a.resume))
+      throw taut::InputError("--out " + *a.out, "differs from --resume " + *a.resume +
+                                                    " (a resumed run writes on in the directory it continues)");
+    if (a.render)
+      throw taut::InputError("--render", "cannot be combined with --resume (the earlier frames are not in memory): "
+                                         "render the finished run with taut render " + *a.resume);
+  }
   // Command-line options are overrides like --set, so they are validated like the file.
   std::vector<std::string> overrides;
   if (a.frames) overrides.push_back("frames=" + std::to_string(*a.frames));
@@ -118,7 +164,10 @@ int cmd_run(const RunArgs& a) {
 
   taut::SceneDesc scene = taut::load_scene(a.scene, overrides);
   taut::RunOptions options;
-  options.out_dir = a.out ? *a.out : "out/" + scene.name;
+  options.out_dir = a.resume ? *a.resume : a.out ? *a.out : "out/" + scene.name;
+  options.checkpoint_every = a.checkpoint_every.value_or(0);
+  options.resume = a.resume.has_value();
+  options.stop = &stop_signal;
   options.formats = split_list(a.format);
   if (options.formats.empty()) options.formats = {"obj"};
   options.threads = a.threads.value_or(0);
@@ -157,15 +206,31 @@ int cmd_run(const RunArgs& a) {
 
   taut::RunInfo info;
   int code = 0;
-  try {
-    taut::run_simulation(scene, options, info);
-  } catch (const taut::SimulationError& e) {
-    if (printed) std::fputc('\n', stderr);
-    printed = false;
-    code = error_exit(scene.source, e.what(), 1);
+  {
+    const StopHandlers handlers;  // until the run returns; then (stats, pictures) a signal acts at once
+    try {
+      taut::run_simulation(scene, options, info);
+    } catch (const taut::SimulationError& e) {
+      if (printed) std::fputc('\n', stderr);
+      printed = false;
+      code = error_exit(scene.source, e.what(), 1);
+    }
   }
-  if (printed) std::fprintf(stderr, "\rtaut: %s: frame %d/%d\n", scene.name.c_str(), scene.frames, scene.frames);
+  const int frames_done = int(info.frames.size());
+  if (printed) std::fprintf(stderr, "\rtaut: %s: frame %d/%d\n", scene.name.c_str(), frames_done, scene.frames);
+  if (code == 0 && stop_signal != 0) {
+    info.signal = stop_signal;
+    code = 128 + stop_signal;  // the shell's convention: 130 for SIGINT, 143 for SIGTERM
+  }
   if (a.stats) write_text_file(*a.stats, taut::stats_json(info));
+  if (info.signal != 0) {
+    std::fprintf(stderr, "taut: %s: stopped by %s after frame %d of %d%s\n", scene.name.c_str(),
+                 info.signal == SIGINT ? "SIGINT" : "SIGTERM", frames_done, scene.frames,
+                 options.checkpoint_every > 0
+                     ? ("; continue with taut run " + a.scene + " --resume " + options.out_dir).c_str()
+                     : "");
+    return code;
+  }
   if (code == 0 && !a.quiet) {
     std::printf("taut: %s: %d frames, %zu particles, %.3f s simulating -> %s/\n", scene.name.c_str(),
                 scene.frames, info.particles, info.simulate_wall_s, options.out_dir.c_str());
@@ -447,6 +512,9 @@ int main(int argc, char** argv) {
   std::string scheme_help = "iteration scheme:";
   for (const auto& s : taut::scheme_list()) scheme_help += " " + s;
   CLI::App* run_cmd = app.add_subcommand("run", "simulate a scene (a .json file or a built-in scene name)");
+  run_cmd->footer("Exit status: 0 done; 1 the simulation failed (NaN/Inf), frames before it written; 2 bad usage or "
+                  "input, nothing written; 130 (SIGINT) or 143 (SIGTERM): stopped after the frame in progress, with "
+                  "its frames, --stats and (with --checkpoint-every) a checkpoint written.");
   run_cmd->add_option("scene", run.scene, "scene file or built-in scene name")->required();
   run_cmd->add_option("--frames", run.frames, "frames to simulate (frame 0 is the initial state)");
   run_cmd->add_option("--dt", run.dt, "frame time step in seconds");
@@ -459,6 +527,13 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--format", run.format, format_help);
   run_cmd->add_option("--stats", run.stats, "write the statistics JSON here");
   run_cmd->add_option("--set", run.sets, "override a scene field: PATH=VALUE (repeatable)");
+  run_cmd->add_option("--checkpoint-every", run.checkpoint_every,
+                      "write DIR/checkpoint.taut every K frames, after the last frame and when stopped by SIGINT/SIGTERM "
+                      "(docs/reliability.md)");
+  run_cmd->add_option("--resume", run.resume,
+                      "continue the run in DIR from DIR/checkpoint.taut, bit for bit; give the same scene and options "
+                      "(only --frames may differ)")
+      ->check(CLI::ExistingDirectory);
   run_cmd->add_flag("--quiet", run.quiet, "no progress output");
   const std::string video_help = "also encode DIR/<scene>.mp4 (H.264) and/or .gif with ffmpeg: mp4, gif, both or none (default)";
   CLI::Option* render_flag = run_cmd->add_flag("--render", run.render,

@@ -5,6 +5,7 @@
 
 #include <array>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace taut {
@@ -93,5 +94,11 @@ std::string frame_path(const std::string& dir, int frame, const std::string& ext
 struct RunInfo;
 /// The statistics JSON of INTERFACE.md.
 std::string stats_json(const RunInfo& run);
+
+/// Writes `bytes` to `path + ".tmp"` in the same directory and renames it onto `path`, so
+/// `path` is never half-written: a reader sees the old file or the new one. `durable`: fsync
+/// the file before the rename and the directory after it (checkpoints), so the new file also
+/// survives a power cut. On failure the temporary is removed and an InputError names `path`.
+void write_file_atomically(const std::string& path, std::string_view bytes, bool durable = false);
 
 }  // namespace taut

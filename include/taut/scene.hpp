@@ -128,6 +128,9 @@ struct SceneDesc {
   std::vector<ColliderDesc> colliders;
   std::optional<CameraDesc> camera;  // none: taut render fits one to the frames
   std::string source;  // file it came from, or "builtin:<name>"
+  // The scene JSON after the overrides, as one canonical text (keys sorted, numbers in
+  // nlohmann's round-trip form): what the checkpoint's scene hash is taken over.
+  std::string resolved_json;
 };
 
 /// Parses and validates scene JSON text. `where` names the source in errors; `base_dir`

@@ -7,6 +7,7 @@
 #include <taut/solver.hpp>
 #include <taut/state.hpp>
 
+#include <csignal>
 #include <functional>
 #include <map>
 #include <string>
@@ -25,8 +26,10 @@ struct RunInfo {
   std::size_t colliders = 0, pinned_particles = 0;
   std::size_t particles = 0;
   std::vector<FrameDiagnostics> frames;
-  double total_wall_s = 0.0;     // the whole run, output included
+  double total_wall_s = 0.0;     // the whole run, output included (a resumed run: summed over its parts)
   double simulate_wall_s = 0.0;  // sum of the frames' wall_ms, in seconds
+  bool stopped = false;          // RunOptions::stop ended the run before its last frame
+  int signal = 0;                // set by the caller (taut run): the signal that stopped it, for the stats
 };
 
 struct RunOptions {
@@ -37,6 +40,17 @@ struct RunOptions {
   std::function<void(const Model&)> on_start;
   /// Called after each frame (frame 0 included) with the state, e.g. for progress output.
   std::function<void(const State&, const FrameDiagnostics&)> on_frame;
+  /// > 0: write out_dir/checkpoint.taut (include/taut/checkpoint.hpp) after every K-th frame, after
+  /// the last frame, and when `stop` ends the run.
+  int checkpoint_every = 0;
+  /// Continue from out_dir/checkpoint.taut instead of frame 0: the frames after the checkpoint's
+  /// and the stats are then bit for bit those of a run never stopped. The checkpoint must have been
+  /// written for this scene (scene_hash; only `frames` may differ) and not past its last frame.
+  bool resume = false;
+  /// When non-null and non-zero (a signal handler sets it), the run stops after the frame in
+  /// progress: that frame is written, a checkpoint too with checkpoint_every, the writers are
+  /// finished, and run_simulation returns with RunInfo::stopped.
+  const volatile std::sig_atomic_t* stop = nullptr;
 };
 
 /// A scene's step options: dt, substeps and iterations from its solver block; `threads` as given
@@ -49,7 +63,9 @@ std::map<std::string, std::size_t> constraint_counts(const Model& model);
 std::map<std::string, std::size_t> color_counts(const Model& model);
 
 /// Runs a whole scene. Throws SimulationError (after writing every good frame) when the
-/// state becomes non-finite; `info` then holds the frames done so far.
+/// state becomes non-finite; `info` then holds the frames done so far. With `resume`, a
+/// checkpoint that is missing, corrupt, of another version or scene, or past `scene.frames` is an
+/// InputError (the checkpoint's file, or the scene's `frames`), thrown before anything is written.
 void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& info);
 
 }  // namespace taut

@@ -1,5 +1,6 @@
 #pragma once
 // Umbrella header of the public API.
+#include <taut/checkpoint.hpp>
 #include <taut/diagnostics.hpp>
 #include <taut/error.hpp>
 #include <taut/io.hpp>

@@ -4,10 +4,16 @@
 //
 //   begin(model, dir, dt)   before frame 0: open series files, write their headers
 //   write(model, state)     every frame, frame 0 included, in order
-//   finish(model)           after the last good frame (also when the run stops with exit 1)
+//   finish(model)           after the last good frame (also when the run stops with exit 1,
+//                           or early on SIGINT / SIGTERM)
+//
+// A resumed run (`taut run --resume DIR`, docs/reliability.md) calls resume(model, dir, dt,
+// frame) instead of begin: frames 0..frame are on disk from before, and the next write() is
+// frame + 1. Series files pick up from there (frames.pvd lists the earlier frames again,
+// frames.pc2 keeps its first frame + 1 samples and drops any later ones).
 //
 // Every writer leaves its files valid after each write() (temp-file-then-rename, or a header
-// patched in place), so a run stopped by a SimulationError keeps readable output.
+// patched in place), so a run stopped by a SimulationError or a signal keeps readable output.
 #include <taut/io.hpp>
 
 #include <bit>
@@ -28,6 +34,11 @@ class FrameWriter {
  public:
   virtual ~FrameWriter() = default;
   virtual void begin(const Model& model, const std::string& dir, double dt) = 0;
+  /// Per-frame formats need nothing more than begin; series formats override this.
+  virtual void resume(const Model& model, const std::string& dir, double dt, int frame) {
+    (void)frame;
+    begin(model, dir, dt);
+  }
   virtual void write(const Model& model, const State& state) = 0;
   virtual void finish(const Model& model) { (void)model; }
 };
@@ -52,9 +63,8 @@ std::unique_ptr<FrameWriter> make_pc2_writer();
 
 namespace io_detail {
 
-/// Writes `bytes` to `path + ".tmp"` and renames it onto `path`, so `path` is never
-/// half-written. Throws InputError naming `path`.
-void write_file_atomically(const std::string& path, std::string_view bytes);
+/// The frame writers' name for taut::write_file_atomically (include/taut/io.hpp).
+using taut::write_file_atomically;
 
 /// Appends the little-endian bytes of a number (PLY, PC2 and VTU are little-endian files).
 template <class T>

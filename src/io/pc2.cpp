@@ -14,6 +14,7 @@
 #include <taut/state.hpp>
 
 #include <cstdint>
+#include <filesystem>
 #include <fstream>
 
 namespace taut {
@@ -39,6 +40,36 @@ class Pc2Writer final : public FrameWriter {
     io_detail::put_le<float>(header, 1.0f);
     io_detail::put_le<std::int32_t>(header, 0);
     put(0, header);
+  }
+
+  // Frames 0..frame are in the cache from before: keep their frame + 1 samples, drop any later
+  // ones (written after the checkpoint by the run that stopped), and append from there.
+  void resume(const Model& model, const std::string& dir, double, int frame) override {
+    dir_ = dir;
+    path_ = dir + "/frames.pc2";
+    points_ = model.particle_count();
+    samples_ = std::size_t(frame) + 1;
+    const std::uintmax_t keep = std::uintmax_t(header_bytes) + samples_ * points_ * 12;
+    std::error_code ec;
+    const std::uintmax_t size = std::filesystem::file_size(path_, ec);
+    if (ec) throw InputError(path_, "cannot resume the point cache: " + ec.message() + " (was the run written with --format pc2?)");
+    file_.open(path_, std::ios::binary | std::ios::in | std::ios::out);
+    std::string header(std::size_t(header_bytes), '\0');
+    if (file_) file_.read(header.data(), header_bytes);
+    std::uint32_t points = 0;  // numPoints, little-endian at byte 16
+    for (int b = 3; b >= 0; --b) points = points << 8 | std::uint8_t(header[std::size_t(16 + b)]);
+    if (!file_ || header.compare(0, 12, std::string("POINTCACHE2\0", 12)) != 0 || points != points_ ||
+        size < keep)
+      throw InputError(path_, "cannot resume the point cache: it does not hold the " + std::to_string(samples_) +
+                                  " samples of " + std::to_string(points_) + " points the checkpoint needs");
+    file_.close();
+    std::filesystem::resize_file(path_, keep, ec);
+    if (ec) throw InputError(path_, "cannot resume the point cache: " + ec.message());
+    file_.open(path_, std::ios::binary | std::ios::in | std::ios::out);
+    if (!file_) throw InputError(path_, "cannot write the point cache");
+    std::string count;
+    io_detail::put_le<std::int32_t>(count, std::int32_t(samples_));
+    put(samples_field, count);
   }
 
   void write(const Model& model, const State& state) override {

@@ -4,6 +4,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <csignal>
+
 namespace taut {
 
 namespace {
@@ -55,6 +57,9 @@ std::string stats_json(const RunInfo& run) {
   j["frames"] = std::move(frames);
   j["total_wall_s"] = run.total_wall_s;
   j["simulate_wall_s"] = run.simulate_wall_s;
+  // Only in the stats of a run a signal stopped early (taut run exits 130 / 143).
+  if (run.signal != 0)
+    j["stopped_by"] = run.signal == SIGINT ? "SIGINT" : run.signal == SIGTERM ? "SIGTERM" : "signal " + std::to_string(run.signal);
   return j.dump(2) + "\n";
 }
 

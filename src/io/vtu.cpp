@@ -208,6 +208,17 @@ class VtuWriter final : public FrameWriter {
     write_series();  // valid after every frame, not only at the end of a run
   }
 
+  // Frames 0..frame are on disk: the series lists them again, with the times the run loop gave
+  // them (State::time = f * dt exactly, frame 0 at 0), so frames.pvd ends as an uninterrupted
+  // run's does.
+  void resume(const Model& model, const std::string& dir, double dt, int frame) override {
+    begin(model, dir, dt);
+    for (int f = 0; f <= frame; ++f) {
+      const std::string path = frame_path(dir_, f, "vtu");
+      series_.push_back({f * dt, path.substr(dir_.size() + 1)});
+    }
+  }
+
   void finish(const Model&) override { write_series(); }
 
  private:

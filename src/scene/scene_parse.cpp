@@ -515,6 +515,7 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
   ObjectReader r(j, where, "");
   SceneDesc s;
   s.source = where;
+  s.resolved_json = j.dump();
   s.name = r.string("name", std::filesystem::path(where).stem().string());
   // The name becomes the default output folder out/<name>/.
   require(!s.name.empty() && s.name.find_first_of("/\\ \t\r\n") == std::string::npos && s.name != "." &&

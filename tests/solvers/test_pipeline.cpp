@@ -36,7 +36,8 @@ struct RestartCase {
 };
 
 // Six frames in one go against three, a copy of the State into a fresh solver, three more:
-// the same bits (everything a solver carries lives in State).
+// the same bits (everything a solver carries lives in State). The copy goes through a
+// checkpoint's bytes (include/taut/checkpoint.hpp), as `taut run --resume` reads it.
 class Restart : public ::testing::TestWithParam<RestartCase> {};
 
 TEST_P(Restart, FromACopiedStateIsBitIdentical) {
@@ -50,7 +51,9 @@ TEST_P(Restart, FromACopiedStateIsBitIdentical) {
   auto first = make_solver(scene.solver, model);
   State b = initial_state(model);
   for (int f = 0; f < 3; ++f) first->step(model, b, options);
-  const State copy = b;
+  Checkpoint saved;
+  saved.state = b;
+  const State copy = decode_checkpoint(encode_checkpoint(saved), "checkpoint").state;
   first.reset();
   auto second = make_solver(scene.solver, model);
   State c = copy;
