@@ -48,7 +48,7 @@ void write_file_atomically(const std::string& path, std::string_view bytes, bool
     ::unlink(tmp.c_str());  // nothing half-written is left behind, not even the temporary
     throw InputError(path, std::string("cannot write the file (") + std::strerror(err) + ")");
   };
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);  // less the umask, as ofstream
   if (fd < 0) throw InputError(path, std::string("cannot write the file (") + std::strerror(errno) + ")");
   if (!write_all(fd, bytes) || (durable && fsync_retrying(fd) != 0)) {
     const int err = errno;

@@ -14,10 +14,12 @@
 #include "elements/tet.hpp"
 #include "io/frame_writer.hpp"
 
+#include <taut/error.hpp>
 #include <taut/model.hpp>
 #include <taut/state.hpp>
 
 #include <cstdint>
+#include <filesystem>
 #include <map>
 
 namespace taut {
@@ -215,6 +217,8 @@ class VtuWriter final : public FrameWriter {
     begin(model, dir, dt);
     for (int f = 0; f <= frame; ++f) {
       const std::string path = frame_path(dir_, f, "vtu");
+      if (!std::filesystem::exists(path))  // a series listing files that are not there is broken
+        throw InputError(path, "missing: cannot resume the VTK series (was the run written with --format vtu?)");
       series_.push_back({f * dt, path.substr(dir_.size() + 1)});
     }
   }

@@ -224,6 +224,7 @@ expect_refused "--out differs from --resume" "--out other: differs from --resume
 expect_refused "--render with --resume" "--render: cannot be combined with --resume" : -- "${R[@]}" --render
 expect_refused "--checkpoint-every 0" "--checkpoint-every: must be >= 1" : -- run cloth.json --quiet --stats stats.json --out bad --checkpoint-every 0
 expect_refused "pc2 never written" "frames.pc2: cannot resume the point cache" : -- "${R[@]}" --format obj,pc2
+expect_refused "vtu never written" "frame_0000.vtu: missing: cannot resume the VTK series" : -- "${R[@]}" --format vtu
 [ -e other ] && fail "[--out differs] created the directory 'other'"
 
 # --- 3. signals -----------------------------------------------------------------------------
