@@ -155,10 +155,16 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
     Checkpoint c;
     c.scene_hash = hash;
     c.state = state;
-    c.frames = info.frames;
+    c.frames = std::move(info.frames);  // lent, not copied: a long run's stats grow with every frame
     c.simulate_wall_s = simulated_s;
     c.total_wall_s = elapsed_s();
-    write_checkpoint(checkpoint_file, c);
+    try {
+      write_checkpoint(checkpoint_file, c);
+    } catch (...) {
+      info.frames = std::move(c.frames);
+      throw;
+    }
+    info.frames = std::move(c.frames);
     checkpoint_frame = state.frame;
   };
   auto stop_requested = [&] { return options.stop != nullptr && *options.stop != 0; };
