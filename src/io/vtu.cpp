@@ -14,10 +14,12 @@
 #include "elements/tet.hpp"
 #include "io/frame_writer.hpp"
 
+#include <taut/error.hpp>
 #include <taut/model.hpp>
 #include <taut/state.hpp>
 
 #include <cstdint>
+#include <filesystem>
 #include <map>
 
 namespace taut {
@@ -206,6 +208,19 @@ class VtuWriter final : public FrameWriter {
     io_detail::write_file_atomically(path, out);
     series_.push_back({state.time, path.substr(dir_.size() + 1)});
     write_series();  // valid after every frame, not only at the end of a run
+  }
+
+  // Frames 0..frame are on disk: the series lists them again, with the times the run loop gave
+  // them (State::time = f * dt exactly, frame 0 at 0), so frames.pvd ends as an uninterrupted
+  // run's does.
+  void resume(const Model& model, const std::string& dir, double dt, int frame) override {
+    begin(model, dir, dt);
+    for (int f = 0; f <= frame; ++f) {
+      const std::string path = frame_path(dir_, f, "vtu");
+      if (!std::filesystem::exists(path))  // a series listing files that are not there is broken
+        throw InputError(path, "missing: cannot resume the VTK series (was the run written with --format vtu?)");
+      series_.push_back({f * dt, path.substr(dir_.size() + 1)});
+    }
   }
 
   void finish(const Model&) override { write_series(); }
