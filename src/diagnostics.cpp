@@ -67,6 +67,7 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
   FrameDiagnostics f;
   f.frame = state.frame;
   f.time = state.time;
+  f.contacts = report.contacts;
   const auto& x = state.position;
   const auto& v = state.velocity;
   Real mass = 0, ke = 0, pe = 0;

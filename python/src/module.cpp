@@ -155,6 +155,7 @@ py::dict diagnostics_dict(const taut::FrameDiagnostics& d) {
   r["bbox_min"] = vec3_array(d.bbox_min);
   r["bbox_max"] = vec3_array(d.bbox_max);
   r["mean_edge_strain"] = d.mean_edge_strain;
+  r["contacts"] = d.contacts;
   return r;
 }
 
@@ -163,6 +164,7 @@ py::dict diagnostics_arrays(const std::vector<taut::FrameDiagnostics>& frames) {
   const auto n = py::ssize_t(frames.size());
   py::array_t<int> frame(n);
   py::array_t<double> time(n), wall(n), ke(n), pe(n), ee(n), viol(n), res(n), cres(n), strain(n);
+  py::array_t<std::int64_t> contacts(n);
   py::array_t<double> com({n, py::ssize_t(3)}), lo({n, py::ssize_t(3)}), hi({n, py::ssize_t(3)});
   for (py::ssize_t f = 0; f < n; ++f) {
     const auto& d = frames[std::size_t(f)];
@@ -176,6 +178,7 @@ py::dict diagnostics_arrays(const std::vector<taut::FrameDiagnostics>& frames) {
     res.mutable_at(f) = d.residual;
     cres.mutable_at(f) = d.constraint_residual;
     strain.mutable_at(f) = d.mean_edge_strain;
+    contacts.mutable_at(f) = std::int64_t(d.contacts);
     for (int k = 0; k < 3; ++k) {
       com.mutable_at(f, k) = d.center_of_mass[k];
       lo.mutable_at(f, k) = d.bbox_min[k];
@@ -196,6 +199,7 @@ py::dict diagnostics_arrays(const std::vector<taut::FrameDiagnostics>& frames) {
   r["bbox_min"] = lo;
   r["bbox_max"] = hi;
   r["mean_edge_strain"] = strain;
+  r["contacts"] = contacts;
   return r;
 }
 
@@ -570,7 +574,7 @@ the model raises taut.InputError (where 'state').)doc")
       py::arg("model"), py::arg("state"), py::arg("report") = py::none(),
       "The frame's diagnostics as taut run's stats report them: kinetic_energy, potential_energy (gravity + elastic), "
       "elastic_energy (J), max_violation, residual and constraint_residual (from the report), center_of_mass, bbox_min, "
-      "bbox_max, mean_edge_strain.");
+      "bbox_max, mean_edge_strain, contacts (of the report's last substep; 0 without a report).");
 
   m.def(
       "solver_list",

@@ -438,6 +438,8 @@ for f in fr:
         if not num(f.get(k)): errors.append("frame %s: %s is %r" % (n, k, f.get(k)))
     for k in ("center_of_mass", "bbox_min", "bbox_max"):
         if not vec(f.get(k)): errors.append("frame %s: %s is %r" % (n, k, f.get(k)))
+    if not isinstance(f.get("contacts"), int) or isinstance(f.get("contacts"), bool) or f["contacts"] < 0:
+        errors.append("frame %s: contacts is %r" % (n, f.get("contacts")))
     if errors: continue
     if abs(f["time"] - n * dt) > 1e-9: errors.append("frame %s: time %r != frame*dt" % (n, f["time"]))
     if f["wall_ms"] < 0 or f["kinetic_energy"] < 0 or f["max_violation"] < 0:

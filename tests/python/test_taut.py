@@ -360,9 +360,24 @@ def test_diagnostics_and_residuals_are_those_of_taut_run():
         report = solver.step(model, state)
     solver.residuals(model, state, report)
     d = taut.diagnostics(model, state, report)
-    for key in ("kinetic_energy", "potential_energy", "elastic_energy", "residual", "mean_edge_strain"):
+    for key in ("kinetic_energy", "potential_energy", "elastic_energy", "residual", "mean_edge_strain", "contacts"):
         assert d[key] == r[key][-1], key
     assert same_bits(d["center_of_mass"], r["center_of_mass"][-1])
+
+
+def test_contacts_are_the_step_reports(tmp_path):
+    """The stats' and taut.run's per-frame contacts are the StepReport's of that frame's step
+    (0 at frame 0, before any step): the drape's cloth meets its sphere from frame 13 on."""
+    scene = taut.load_scene("drape", ["frames=16"])
+    r = taut.run(scene, stats=tmp_path / "stats.json")
+    model = taut.build_model(scene)
+    solver = taut.make_solver(scene, model)
+    state = taut.initial_state(model)
+    reports = [solver.step(model, state).contacts for _ in range(16)]
+    assert r["contacts"].tolist() == [0] + reports and max(reports) > 0
+    with open(tmp_path / "stats.json") as f:
+        assert [fr["contacts"] for fr in json.load(f)["frames"]] == reports
+    assert taut.diagnostics(model, state)["contacts"] == 0  # no report: none counted
 
 
 def test_compare_returns_arrays():
