@@ -35,7 +35,7 @@ set_target_properties(taut_python PROPERTIES OUTPUT_NAME _taut LIBRARY_OUTPUT_DI
 target_link_libraries(taut_python PRIVATE taut::taut taut_warnings)
 
 # The pure-Python half, copied beside the compiled module on every build that changes it.
-set(py_files __init__.py __init__.pyi py.typed)
+set(py_files __init__.py __init__.pyi py.typed _sweep.py __main__.py)
 set(py_outputs "")
 foreach(f IN LISTS py_files)
   add_custom_command(OUTPUT ${TAUT_PYTHON_PACKAGE_DIR}/${f}
@@ -56,4 +56,10 @@ set(TAUT_PYTHON_INSTALL_DIR "${TAUT_PYTHON_SITE}" CACHE PATH
   "where `make install` puts the Python package taut, relative to the install prefix")
 install(TARGETS taut_python LIBRARY DESTINATION ${TAUT_PYTHON_INSTALL_DIR}/taut)
 install(FILES ${py_outputs} DESTINATION ${TAUT_PYTHON_INSTALL_DIR}/taut)
+# `taut sweep` execs this interpreter on `-m taut sweep` (taut/__main__.py), found beside the executable (build tree:
+# build/python) or under the prefix (bin/../TAUT_PYTHON_INSTALL_DIR): apps/cli/sweep_launch.cpp.
+if(TARGET taut_cli)
+  target_compile_definitions(taut_cli PRIVATE TAUT_PYTHON_EXE="${TAUT_PYTHON}"
+                             TAUT_PYTHON_SITE="${TAUT_PYTHON_INSTALL_DIR}")
+endif()
 set(TAUT_PYTHON_BUILT ON PARENT_SCOPE)

@@ -20,6 +20,7 @@ packages=(
   pybind11-dev           # the Python module taut (python/, docs/python.md) is built with pybind11
   python3-dev            # ... against /usr/bin/python3's headers
   python3-numpy          # ... with state arrays as numpy views (CMake looks for numpy's headers)
+  python3-distributed    # Dask distributed: taut sweep / taut.sweep run their runs as Dask tasks (docs/python.md)
 )
 if [ "${1:-}" = "--test" ]; then
   packages+=(

@@ -85,8 +85,15 @@ elseif(TAUT_PYTHON_BUILT)
   add_test(NAME python
     COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${PROJECT_BINARY_DIR}/python TAUT=$<TARGET_FILE:taut_cli>
             SRC=${PROJECT_SOURCE_DIR} MPLBACKEND=Agg PYTHONDONTWRITEBYTECODE=1
-            ${TAUT_PYTHON} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python)
+            ${TAUT_PYTHON} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python
+            --ignore=${PROJECT_SOURCE_DIR}/tests/python/test_sweep.py)
   set_tests_properties(python PROPERTIES TIMEOUT 600)
+  # taut sweep / taut.sweep on Dask (python3-distributed): a local cluster of 2 workers on 127.0.0.1.
+  add_test(NAME python_sweep
+    COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${PROJECT_BINARY_DIR}/python TAUT=$<TARGET_FILE:taut_cli>
+            SRC=${PROJECT_SOURCE_DIR} PYTHONDONTWRITEBYTECODE=1
+            ${TAUT_PYTHON} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python/test_sweep.py)
+  set_tests_properties(python_sweep PROPERTIES TIMEOUT 300 LABELS shell)
 elseif(TAUT_PYTHON_MISSING STREQUAL " pybind11 (pybind11-dev);")
   add_test(NAME python COMMAND bash -c "echo 'python: skipped: the module was not built, pybind11 (pybind11-dev) is missing'; exit 77")
   set_tests_properties(python PROPERTIES SKIP_RETURN_CODE 77)

@@ -1,5 +1,5 @@
 find_package(CLI11 REQUIRED)
-add_executable(taut_cli main.cpp)
+add_executable(taut_cli main.cpp sweep_launch.cpp)
 set_target_properties(taut_cli PROPERTIES OUTPUT_NAME taut RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 target_link_libraries(taut_cli PRIVATE taut::taut CLI11::CLI11 taut_warnings)
 # `taut bench --peer bullet` (apps/cli/bullet_peer.cpp): only when Bullet is installed.

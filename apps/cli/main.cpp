@@ -4,6 +4,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "sweep_launch.hpp"
+
 #ifdef TAUT_HAS_BULLET
 #include "bullet_peer.hpp"
 #endif
@@ -507,6 +509,23 @@ int main(int argc, char** argv) {
   bench_cmd->add_flag("--quick", bench.quick, "few steps per case (a smoke test, not a measurement)");
   bench_cmd->add_option("--peer", bench.peer,
                         "also time another engine on the same cloth in the same run: bullet (bench_cloth N <= 100)");
+  taut_cli::SweepArgs sweep;
+  CLI::App* sweep_cmd = app.add_subcommand(
+      "sweep", "run a scene for every combination of parameter values on Dask: DIR/sweep.csv, DIR/runs/<id>/ (docs/python.md)");
+  sweep_cmd->add_option("scene", sweep.scene, "scene file or built-in scene name")->required();
+  sweep_cmd->add_option("--param", sweep.params,
+                        "PATH=V1,V2,...: a scene field (the dotted path of --set) and its values; commas inside [] or {} "
+                        "belong to a value (repeatable)")->required();
+  sweep_cmd->add_flag("--zip", sweep.zip, "the i-th values of every --param together, not every combination");
+  sweep_cmd->add_option("--frames", sweep.frames, "frames of each run (default: the scene's)");
+  sweep_cmd->add_option("--scheduler", sweep.scheduler,
+                        "the address of a running dask scheduler (tcp://HOST:8786); default: a local cluster");
+  sweep_cmd->add_option("--workers", sweep.workers, "worker processes of the local cluster (default: all cores)");
+  sweep_cmd->add_option("--threads", sweep.threads, "threads of each run (default 1: runs in parallel, not threads)");
+  sweep_cmd->add_option("--format", sweep.format, "also write each run's frames in these formats to DIR/runs/<id>/");
+  sweep_cmd->add_option("--retries", sweep.retries, "times a task that raised is tried again (default 2)");
+  sweep_cmd->add_option("--out", sweep.out, "the sweep's folder (sweep.csv, runs/)")->required();
+  sweep_cmd->add_flag("--quiet", sweep.quiet, "no progress bar or summary");
 
   try {
     app.parse(argc, argv);
@@ -527,6 +546,7 @@ int main(int argc, char** argv) {
     if (tetmesh_cmd->parsed()) return cmd_tetmesh(tetmesh);
     if (bench_cmd->parsed()) return cmd_bench(bench);
     if (compare_cmd->parsed()) return cmd_compare(compare);
+    if (sweep_cmd->parsed()) return taut_cli::exec_sweep(sweep);
   } catch (const taut::InputError& e) {
     return error_exit(e.where(), e.message(), 2);
   } catch (const std::filesystem::filesystem_error& e) {

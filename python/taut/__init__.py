@@ -42,7 +42,7 @@ from ._taut import (  # noqa: F401  (re-exported)
 
 __all__ = [
     "Scene", "load_scene", "builtin_scenes", "build_model", "make_solver", "initial_state", "run", "compare",
-    "diagnostics", "solver_list", "scheme_list", "frame_formats", "Model", "State", "Controls", "Solver",
+    "sweep", "diagnostics", "solver_list", "scheme_list", "frame_formats", "Model", "State", "Controls", "Solver",
     "StepReport", "ObjectRange", "SceneDesc", "TautError", "InputError", "SimulationError", "__version__",
 ]
 
@@ -184,7 +184,7 @@ def run(scene, out=None, formats=("obj",), threads=0, positions=False, stats=Non
 
     Returns a dict: per-frame numpy arrays indexed by frame 0..N (``frame``, ``time``,
     ``wall_ms``, ``kinetic_energy``, ``potential_energy``, ``elastic_energy``,
-    ``max_violation``, ``residual``, ``constraint_residual``, ``mean_edge_strain``, and (N+1, 3)
+    ``max_violation``, ``residual``, ``constraint_residual``, ``mean_edge_strain``, ``contacts``, and (N+1, 3)
     ``center_of_mass``, ``bbox_min``, ``bbox_max``), with ``positions`` an (N+1, n, 3) array of
     every frame's positions when asked; and ``scene``, ``solver``, ``residual_name``,
     ``particles``, ``frames``, ``total_wall_s``, ``simulate_wall_s``, ``constraint_counts``,
@@ -212,3 +212,6 @@ def compare(scene, solvers=None, reference="newton", frames=10, iterations=(1, 2
     s = _scene(scene)
     return _taut.compare(s.validate(), [] if solvers is None else [solvers] if isinstance(solvers, str) else list(solvers),
                          reference, frames, list(iterations), threads, "" if out is None else _os.fspath(out))
+
+
+from ._sweep import sweep  # noqa: E402  (after the names it uses)

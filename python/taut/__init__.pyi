@@ -126,3 +126,7 @@ def run(scene: SceneLike, out: Optional[Union[str, os.PathLike]] = ..., formats:
 def compare(scene: SceneLike, solvers: Optional[Union[str, Sequence[str]]] = ..., reference: str = ...,
             frames: int = ..., iterations: Sequence[int] = ..., threads: int = ...,
             out: Optional[Union[str, os.PathLike]] = ...) -> Dict[str, Any]: ...
+def sweep(scene: SceneLike, params: Union[Dict[str, Sequence[Any]], Sequence[str]], out: Union[str, os.PathLike],
+          zip: bool = ..., frames: Optional[int] = ..., scheduler: Optional[Any] = ..., workers: Optional[int] = ...,
+          threads: int = ..., formats: Sequence[str] = ..., retries: int = ..., progress: Optional[bool] = ...,
+          on_row: Optional[Any] = ...) -> List[Dict[str, Any]]: ...
