@@ -252,9 +252,9 @@ def sweep(scene, params, out, zip=False, frames=None, scheduler=None, workers=No
     1 or 2 and its ``error``), not an exception."""
     items = parse_params(params)
     text, where, base_dir = _load_scene_source(scene)
-    base = ["frames=%d" % int(frames)] if frames is not None else []
-    if frames is not None and (int(frames) != frames):
+    if frames is not None and (isinstance(frames, bool) or int(frames) != frames):
         raise InputError("--frames", "must be an integer")
+    base = ["frames=%d" % int(frames)] if frames is not None else []
     base_scene = _taut.Scene(_json.loads(text), where, base_dir)
     if base:
         base_scene.override(*base)
@@ -286,8 +286,8 @@ def sweep(scene, params, out, zip=False, frames=None, scheduler=None, workers=No
     try:
         import distributed
     except ImportError:
-        raise InputError("taut sweep", "needs Dask distributed for /usr/bin/python3 (Debian python3-distributed; "
-                                       "scripts/install-deps.sh installs it)") from None
+        raise InputError("taut sweep", "needs Dask distributed for %s (Debian python3-distributed; "
+                                       "scripts/install-deps.sh installs it)" % _sys.executable) from None
 
     scene_sha = _hashlib.sha256(text.encode()).hexdigest()
     runs = []
@@ -373,8 +373,11 @@ def _sweep_on(client, runs, items, out, retries, progress, on_row):
     by_key = {}
     futures = []
     for run in pending:
-        # The key names the run: a resubmitted run (a second client, a retry) is the same task.
-        fut = client.submit(run_task, run["spec"], key="taut-run-" + run["id"], pure=False, retries=retries)
+        # The key names the run and its whole spec: a resubmitted run is the same task, and two
+        # sweeps on one scheduler that share an id but not a spec (another frame count, another
+        # DIR) are different tasks.
+        spec_hash = _hashlib.sha256(_json.dumps(run["spec"], sort_keys=True).encode()).hexdigest()[:12]
+        fut = client.submit(run_task, run["spec"], key="taut-run-%s-%s" % (run["id"], spec_hash), retries=retries)
         by_key[fut.key] = run
         futures.append(fut)
     for fut in distributed.as_completed(futures):

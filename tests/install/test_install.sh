@@ -35,5 +35,13 @@ state = taut.initial_state(model)
 taut.make_solver("rope", model).step(model, state)
 assert state.frame == 1 and model.particle_count == 21' "$tmp/moved/" ||
     { echo "FAIL: the installed Python module (under $PYTHON_SITE)"; exit 1; }
+  # taut sweep finds the installed module from bin/taut (bin/../$PYTHON_SITE), no PYTHONPATH.
+  if "${PYTHON:-/usr/bin/python3}" -c "import distributed" 2>/dev/null; then
+    env -u PYTHONPATH "$tmp/moved/bin/taut" sweep rope --param solver.iterations=2,3 --frames 2 --workers 1 \
+      --quiet --out "$tmp/sweep" || { echo "FAIL: taut sweep from the moved prefix"; exit 1; }
+    "${PYTHON:-/usr/bin/python3}" -c 'import csv, sys; r = list(csv.DictReader(open(sys.argv[1])))
+assert [x["exit_status"] for x in r] == ["0", "0"] and [x["frames"] for x in r] == ["2", "2"], r' "$tmp/sweep/sweep.csv" ||
+      { echo "FAIL: the rows of the sweep from the moved prefix"; exit 1; }
+  fi
 fi
 echo "install_consumer: 1 passed, 0 failed"

@@ -195,3 +195,27 @@ def test_the_progress_bar(cluster, tmp_path, capsys):
     taut.sweep("rope", {"solver.iterations": [3, 4]}, tmp_path / "s", frames=5, scheduler=client, progress=True)
     err = capsys.readouterr().err
     assert "taut: sweep: [" in err and "2/2 runs (0 failed, 0 skipped), 2 workers" in err and err.endswith("\n")
+
+
+def test_without_the_module_or_dask_one_line_exit_2(tmp_path):
+    """taut sweep finds the module beside the executable only (build tree or prefix); and the
+    module without Dask says which package to install. Nothing is written either way."""
+    import shutil
+    alone = tmp_path / "bin" / "taut"
+    alone.parent.mkdir()
+    shutil.copy(TAUT, alone)
+    out = tmp_path / "sweep"
+    r = subprocess.run([str(alone), "sweep", "rope", "--param", "solver.iterations=2,3", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and len(r.stderr.splitlines()) == 1 and "is not beside this executable" in r.stderr
+    # a distributed that fails to import, ahead of the real one on PYTHONPATH
+    fake = tmp_path / "fake" / "distributed"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("raise ImportError('no Dask here')\n")
+    env = dict(os.environ, PYTHONPATH=str(fake.parent))
+    r = subprocess.run([TAUT, "sweep", "rope", "--param", "solver.iterations=2,3", "--out", str(out)],
+                       capture_output=True, text=True, env=env)
+    lines = r.stderr.splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert lines[0].startswith("taut: error: taut sweep: needs Dask distributed for ") and "python3-distributed" in lines[0]
+    assert not out.exists()
