@@ -219,3 +219,21 @@ def test_without_the_module_or_dask_one_line_exit_2(tmp_path):
     assert r.returncode == 2 and len(lines) == 1, r.stderr
     assert lines[0].startswith("taut: error: taut sweep: needs Dask distributed for ") and "python3-distributed" in lines[0]
     assert not out.exists()
+
+
+def test_frames_when_asked_are_taut_runs(cluster, tmp_path):
+    """formats=["obj"] (--format obj): each run's frames in runs/<id>/, byte for byte taut run's."""
+    _, client = cluster
+    rows = taut.sweep("rope", {"solver.iterations": [3, 7]}, tmp_path / "s", frames=4, scheduler=client,
+                      formats=["obj"])
+    for r in rows:
+        serial = tmp_path / ("serial-" + r["id"])
+        subprocess.run([TAUT, "run", "rope", "--frames", "4", "--set", "solver.iterations=" + r["solver.iterations"],
+                        "--quiet", "--out", str(serial)], check=True)
+        mine = tmp_path / "s" / "runs" / r["id"]
+        for f in range(5):
+            name = "frame_%04d.obj" % f
+            assert (mine / name).read_bytes() == (serial / name).read_bytes(), name
+    with pytest.raises(taut.InputError) as e:
+        taut.sweep("rope", {"solver.iterations": [3]}, tmp_path / "t", scheduler=client, formats=["nosuch"])
+    assert e.value.where == "--format" and not (tmp_path / "t").exists()
