@@ -82,6 +82,7 @@ set(TAUT_SCENE_DIR "${PROJECT_SOURCE_DIR}/scenes" CACHE PATH "mesh files of the 
 add_subdirectory(src)
 
 if(TAUT_BUILD_APPS)
+  add_subdirectory(apps/viewer)
   add_subdirectory(apps/cli)
 endif()
 if(TAUT_BUILD_TESTS)

@@ -17,12 +17,17 @@ packages=(
   libembree-dev          # Embree 3 CPU ray casting: taut render, headless (docs/rendering.md)
   libpng-dev             # PNG frames of taut render
   ffmpeg                 # taut render --video: MP4 (libx264) and GIF; ffprobe checks them in tests
+  libglfw3-dev           # taut view: the window and its OpenGL 3.3 core context (docs/viewer.md)
+  libgl-dev libegl-dev   # taut view: OpenGL headers and libGL (GLVND), which GLFW's context loads
+  libimgui-dev           # taut view: Dear ImGui (libimgui.a) and the GLFW/OpenGL3 backend sources it ships
 )
 if [ "${1:-}" = "--test" ]; then
   packages+=(
     python3              # the CLI contract test reads JSON and OBJ with the standard library
     python3-vtk9         # VTK's own readers check the vtu/pvd/ply output (tests/io)
     blender              # Blender reads the pc2 point cache and the PLY in a test (tests/io)
+    xvfb xauth           # taut view's headless test runs it under xvfb-run (tests/viewer)
+    libgl1-mesa-dri      # Mesa's llvmpipe: OpenGL 3.3 in software under Xvfb, no GPU needed
   )
 fi
 missing=()

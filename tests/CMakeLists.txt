@@ -63,8 +63,16 @@ add_test(NAME cli_render
           bash ${PROJECT_SOURCE_DIR}/tests/render/test_render.sh)
 set_tests_properties(cli_render PROPERTIES TIMEOUT 300)
 
+# taut view headless under xvfb-run with Mesa (docs/viewer.md): no display, bad usage, the
+# screenshot against taut render's picture, scripted drags, recording; without the viewer built,
+# its one-line refusal.
+add_test(NAME cli_view
+  COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
+          bash ${PROJECT_SOURCE_DIR}/tests/viewer/test_view.sh)
+set_tests_properties(cli_view PROPERTIES TIMEOUT 300)
+
 # The shell tests run the taut binary many times; `make test-sanitize` leaves them out by label.
-set_tests_properties(cli_contract cli_compare io_formats_readers cli_render PROPERTIES LABELS shell)
+set_tests_properties(cli_contract cli_compare io_formats_readers cli_render cli_view PROPERTIES LABELS shell)
 
 # An installed taut consumed as a package: install this build to a prefix, move the prefix (the
 # package must be relocatable), then configure, build and run examples/consumer, which links

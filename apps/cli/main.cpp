@@ -7,6 +7,9 @@
 #ifdef TAUT_HAS_BULLET
 #include "bullet_peer.hpp"
 #endif
+#ifdef TAUT_HAS_VIEWER
+#include "viewer.hpp"
+#endif
 
 #include <charconv>
 #include <chrono>
@@ -92,17 +95,8 @@ void check_output_file(const std::string& option, const std::string& path) {
   }
 }
 
-int cmd_run(const RunArgs& a) {
-  if (a.threads && *a.threads < 0) throw taut::InputError("--threads", "must be >= 0 (0: all cores)");
-  std::optional<taut::RenderDirOptions> render;
-  if (a.render) {
-    render = render_options(a.width, a.height, a.video, a.fps, a.threads.value_or(0));
-    taut::check_render_options(*render);  // as taut render does, before simulating
-  }
-  if (a.stats) check_output_file("--stats", *a.stats);
-  if (a.out && std::filesystem::exists(*a.out) && !std::filesystem::is_directory(*a.out))
-    throw taut::InputError("--out " + *a.out, "exists and is not a directory");
-  // Command-line options are overrides like --set, so they are validated like the file.
+// Command-line options are overrides like --set, so they are validated like the file.
+std::vector<std::string> run_overrides(const RunArgs& a) {
   std::vector<std::string> overrides;
   if (a.frames) overrides.push_back("frames=" + std::to_string(*a.frames));
   if (a.dt) {
@@ -115,8 +109,20 @@ int cmd_run(const RunArgs& a) {
   if (a.solver) overrides.push_back("solver.name=\"" + *a.solver + "\"");
   if (a.scheme) overrides.push_back("solver.scheme=\"" + *a.scheme + "\"");
   for (const auto& s : a.sets) overrides.push_back(s);
+  return overrides;
+}
 
-  taut::SceneDesc scene = taut::load_scene(a.scene, overrides);
+int cmd_run(const RunArgs& a) {
+  if (a.threads && *a.threads < 0) throw taut::InputError("--threads", "must be >= 0 (0: all cores)");
+  std::optional<taut::RenderDirOptions> render;
+  if (a.render) {
+    render = render_options(a.width, a.height, a.video, a.fps, a.threads.value_or(0));
+    taut::check_render_options(*render);  // as taut render does, before simulating
+  }
+  if (a.stats) check_output_file("--stats", *a.stats);
+  if (a.out && std::filesystem::exists(*a.out) && !std::filesystem::is_directory(*a.out))
+    throw taut::InputError("--out " + *a.out, "exists and is not a directory");
+  taut::SceneDesc scene = taut::load_scene(a.scene, run_overrides(a));
   taut::RunOptions options;
   options.out_dir = a.out ? *a.out : "out/" + scene.name;
   options.formats = split_list(a.format);
@@ -426,6 +432,45 @@ int cmd_render(const RenderArgs& a) {
   return 0;
 }
 
+struct ViewArgs {
+  RunArgs run;  // the scene and its run options (--frames: play N frames, then exit)
+  int width = 960, height = 540;
+  std::optional<std::string> screenshot, record;
+  std::vector<double> drag;  // PARTICLE X Y Z
+};
+
+// `taut view SCENE`: the simulation live in a window (docs/viewer.md).
+int cmd_view(const ViewArgs& a) {
+#ifdef TAUT_HAS_VIEWER
+  if (a.run.threads && *a.run.threads < 0) throw taut::InputError("--threads", "must be >= 0 (0: all cores)");
+  if (a.screenshot) check_output_file("--screenshot", *a.screenshot);
+  taut_view::ViewerOptions o;
+  RunArgs scene_args = a.run;
+  scene_args.frames.reset();  // the viewer plays on; --frames N stops it after N frames
+  o.scene = taut::load_scene(a.run.scene, run_overrides(scene_args));
+  o.threads = a.run.threads.value_or(0);
+  o.width = a.width;
+  o.height = a.height;
+  o.frames = a.run.frames;
+  o.screenshot = a.screenshot;
+  o.record = a.record;
+  if (!a.drag.empty()) {
+    if (a.drag.size() != 4 || a.drag[0] < 0 || a.drag[0] != std::floor(a.drag[0]))
+      throw taut::InputError("--drag", "give PARTICLE X Y Z (a particle index and a target point in metres)");
+    o.drag = taut_view::ViewerOptions::Drag{taut::Index(a.drag[0]), taut::Vec3(a.drag[1], a.drag[2], a.drag[3])};
+  }
+  try {
+    return taut_view::run_viewer(o);
+  } catch (const taut_view::NoDisplay& e) {
+    return error_exit("view", std::string(e.what()) + "; use taut run SCENE --render (or taut render DIR) for pictures", 2);
+  }
+#else
+  (void)a;
+  return error_exit("view", "this taut was built without the viewer: install libglfw3-dev, libgl-dev and libimgui-dev "
+                            "(scripts/install-deps.sh does) and rebuild; taut run SCENE --render makes pictures", 2);
+#endif
+}
+
 int cmd_scenes() {
   for (const auto& s : taut::list_builtin_scenes()) std::printf("%-16s %s\n", s.name.c_str(), s.description.c_str());
   return 0;
@@ -499,6 +544,23 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("--threads", compare.threads, "worker threads (default: all cores)");
   compare_cmd->add_option("--set", compare.sets, "override a scene field: PATH=VALUE (repeatable)");
   compare_cmd->add_flag("--quiet", compare.quiet, "no progress output and no table (warnings still go to stderr)");
+  ViewArgs view;
+  CLI::App* view_cmd = app.add_subcommand("view", "watch a scene simulate live in a window, drag it, tune it (docs/viewer.md)");
+  view_cmd->add_option("scene", view.run.scene, "scene file or built-in scene name")->required();
+  view_cmd->add_option("--frames", view.run.frames, "play this many frames, then exit (with --screenshot: headless tests)");
+  view_cmd->add_option("--dt", view.run.dt, "frame time step in seconds");
+  view_cmd->add_option("--substeps", view.run.substeps, "substeps per frame (also in the panel)");
+  view_cmd->add_option("--iterations", view.run.iterations, "solver iterations per substep (also in the panel)");
+  view_cmd->add_option("--solver", view.run.solver, solver_help);
+  view_cmd->add_option("--scheme", view.run.scheme, scheme_help);
+  view_cmd->add_option("--threads", view.run.threads, "worker threads (default: all cores)");
+  view_cmd->add_option("--set", view.run.sets, "override a scene field: PATH=VALUE (repeatable)");
+  view_cmd->add_option("--width", view.width, "window width in pixels (default 960)");
+  view_cmd->add_option("--height", view.height, "window height in pixels (default 540)");
+  view_cmd->add_option("--screenshot", view.screenshot, "with --frames: write the window's picture here (PNG) at the end");
+  view_cmd->add_option("--record", view.record, "record the frames that play to DIR (frame_NNNN.obj + render.json, for taut render DIR)");
+  view_cmd->add_option("--drag", view.drag, "scripted mouse drag: hold particle PARTICLE at X Y Z from frame 0 (prints where it ends)")
+      ->expected(4);
   BenchArgs bench;
   CLI::App* bench_cmd = app.add_subcommand("bench", "run the fixed benchmark suite and print a table");
   bench_cmd->add_option("--json", bench.json, "also write the results as JSON here");
@@ -527,6 +589,7 @@ int main(int argc, char** argv) {
     if (tetmesh_cmd->parsed()) return cmd_tetmesh(tetmesh);
     if (bench_cmd->parsed()) return cmd_bench(bench);
     if (compare_cmd->parsed()) return cmd_compare(compare);
+    if (view_cmd->parsed()) return cmd_view(view);
   } catch (const taut::InputError& e) {
     return error_exit(e.where(), e.message(), 2);
   } catch (const std::filesystem::filesystem_error& e) {

@@ -94,6 +94,27 @@ struct Image {
 /// Base colour (linear RGB in [0, 1]) of object `index`; the ground and sky are grey and blue.
 std::array<float, 3> object_color(std::size_t index);
 
+/// What a picture shows besides the frames, shared by Renderer and `taut view`: the ground
+/// (the setup's plane colliders, or a plane normal to `up` 4 % of the scene radius below
+/// `bounds`), the directions towards the key and fill lights, and the scene's size, which sets
+/// the checker square and the fog distance.
+struct Stage {
+  struct Plane {
+    Vec3 point, normal, u, v;  // u, v: the checker's axes in the plane
+  };
+  std::vector<Plane> planes;
+  Vec3 key = Vec3::UnitY(), fill = Vec3::UnitY();  // unit, towards the lights
+  Real scene_radius = 1, checker = 0.1, fog_distance = 10;
+};
+Stage make_stage(const RenderSetup& setup, const Camera& camera, const Bounds& bounds);
+
+/// The renderer's fixed colours (linear RGB): sky gradient, checker squares, colliders.
+struct Palette {
+  static constexpr std::array<double, 3> sky_zenith{0.30, 0.50, 0.85}, sky_horizon{0.78, 0.85, 0.93};
+  static constexpr std::array<double, 3> ground_light{0.62, 0.62, 0.60}, ground_dark{0.38, 0.38, 0.37};
+  static constexpr std::array<double, 3> collider{0.55, 0.57, 0.60};
+};
+
 /// Ray casts frames with one camera and one ground: the setup's plane colliders, or, when there
 /// are none, a ground plane normal to `up` just below `bounds`. Shaded with a key light (with
 /// shadows), a fill light and a sky/ground ambient; one sample per pixel, 2x2 stratified where

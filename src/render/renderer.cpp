@@ -23,9 +23,9 @@ Rgb operator+(const Rgb& a, const Rgb& b) { return {a[0] + b[0], a[1] + b[1], a[
 Rgb operator*(const Rgb& a, const Rgb& b) { return {a[0] * b[0], a[1] * b[1], a[2] * b[2]}; }
 Rgb mix(const Rgb& a, const Rgb& b, double t) { return (1 - t) * a + t * b; }
 
-const Rgb sky_zenith{0.30, 0.50, 0.85}, sky_horizon{0.78, 0.85, 0.93};
-const Rgb ground_light{0.62, 0.62, 0.60}, ground_dark{0.38, 0.38, 0.37};
-const Rgb collider_color{0.55, 0.57, 0.60};
+constexpr Rgb sky_zenith = Palette::sky_zenith, sky_horizon = Palette::sky_horizon;
+constexpr Rgb ground_light = Palette::ground_light, ground_dark = Palette::ground_dark;
+constexpr Rgb collider_color = Palette::collider;
 
 // What a geometry ID is.
 struct GeomInfo {
@@ -33,10 +33,7 @@ struct GeomInfo {
   std::size_t object = 0;  // object index (surface, tube)
 };
 
-// A ground or collider plane with its checker frame.
-struct Plane {
-  Vec3 point, normal, u, v;
-};
+using Plane = Stage::Plane;
 
 // "Nice" checker size: 1, 2 or 5 times a power of ten, about a fifth of the scene's size.
 double checker_size(double scene_radius) {
@@ -73,6 +70,42 @@ std::array<float, 3> object_color(std::size_t index) {
   return palette[index % std::size(palette)];
 }
 
+Stage make_stage(const RenderSetup& setup, const Camera& camera, const Bounds& bounds) {
+  Stage st;
+  const Vec3 lo = bounds.empty() ? Vec3::Zero() : bounds.lo, hi = bounds.empty() ? Vec3::Zero() : bounds.hi;
+  // The scene's size sets the checker, the fog and the ray offsets: the half-height of the view
+  // at the target for a scene camera (then frames can be drawn before the sequence is known),
+  // else half the diagonal of all frames' bounds.
+  st.scene_radius = std::max(setup.camera ? (camera.target - camera.position).norm() * std::tan(camera.fov * std::numbers::pi / 360)
+                                          : (hi - lo).norm() / 2,
+                             1e-3);
+  st.checker = checker_size(st.scene_radius);
+  st.fog_distance = 12 * st.scene_radius;
+  const Vec3 up = setup.up.normalized();
+  auto add_plane = [&](const Vec3& point, const Vec3& normal) {
+    Plane p{point, normal.normalized(), {}, {}};
+    p.u = p.normal.cross(std::abs(p.normal.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitZ()).normalized();
+    p.v = p.normal.cross(p.u);
+    st.planes.push_back(p);
+  };
+  for (const auto& c : setup.colliders)
+    if (c.type == ColliderType::plane) add_plane(c.point, c.normal);
+  if (st.planes.empty() && !bounds.empty()) {  // a ground just below everything (needs_all_frames)
+    double lowest = std::numeric_limits<double>::max();
+    for (int k = 0; k < 8; ++k) {
+      const Vec3 corner((k & 1) ? hi.x() : lo.x(), (k & 2) ? hi.y() : lo.y(), (k & 4) ? hi.z() : lo.z());
+      lowest = std::min(lowest, corner.dot(up));
+    }
+    add_plane((lowest - 0.04 * st.scene_radius) * up, up);
+  }
+  Vec3 right, true_up, forward;
+  camera.basis(right, true_up, forward);
+  // Key light from above, over the camera's right shoulder; fill from the left.
+  st.key = (1.0 * up + 0.45 * right - 0.35 * forward).normalized();
+  st.fill = (0.35 * up - 0.8 * right - 0.3 * forward).normalized();
+  return st;
+}
+
 struct Renderer::Impl {
   RenderSetup setup;
   Camera camera;
@@ -93,38 +126,14 @@ Renderer::Renderer(const RenderSetup& setup, const Camera& camera, const Bounds&
   // One build thread: the BVH (and with it every hit) is the same on every run.
   m.device = rtcNewDevice("threads=1,set_affinity=0");
   if (!m.device) throw std::runtime_error("Embree: cannot create a device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
-  const Vec3 lo = bounds.empty() ? Vec3::Zero() : bounds.lo, hi = bounds.empty() ? Vec3::Zero() : bounds.hi;
-  // The scene's size sets the checker, the fog and the ray offsets: the half-height of the view
-  // at the target for a scene camera (then frames can be drawn before the sequence is known),
-  // else half the diagonal of all frames' bounds.
-  m.scene_radius = std::max(setup.camera ? (camera.target - camera.position).norm() * std::tan(camera.fov * std::numbers::pi / 360)
-                                         : (hi - lo).norm() / 2,
-                            1e-3);
+  const Stage stage = make_stage(setup, camera, bounds);
+  m.planes = stage.planes;
+  m.scene_radius = stage.scene_radius;
   m.eps = 1e-4 * m.scene_radius;
-  m.checker = checker_size(m.scene_radius);
-  m.fog_distance = 12 * m.scene_radius;
-  const Vec3 up = setup.up.normalized();
-  auto add_plane = [&](const Vec3& point, const Vec3& normal) {
-    Plane p{point, normal.normalized(), {}, {}};
-    p.u = p.normal.cross(std::abs(p.normal.x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitZ()).normalized();
-    p.v = p.normal.cross(p.u);
-    m.planes.push_back(p);
-  };
-  for (const auto& c : setup.colliders)
-    if (c.type == ColliderType::plane) add_plane(c.point, c.normal);
-  if (m.planes.empty() && !bounds.empty()) {  // a ground just below everything (needs_all_frames)
-    double lowest = std::numeric_limits<double>::max();
-    for (int k = 0; k < 8; ++k) {
-      const Vec3 corner((k & 1) ? hi.x() : lo.x(), (k & 2) ? hi.y() : lo.y(), (k & 4) ? hi.z() : lo.z());
-      lowest = std::min(lowest, corner.dot(up));
-    }
-    add_plane((lowest - 0.04 * m.scene_radius) * up, up);
-  }
-  Vec3 right, true_up, forward;
-  camera.basis(right, true_up, forward);
-  // Key light from above, over the camera's right shoulder; fill from the left.
-  m.key = (1.0 * up + 0.45 * right - 0.35 * forward).normalized();
-  m.fill = (0.35 * up - 0.8 * right - 0.3 * forward).normalized();
+  m.checker = stage.checker;
+  m.fog_distance = stage.fog_distance;
+  m.key = stage.key;
+  m.fill = stage.fill;
   // Ropes as tubes at least ~1.5 pixels wide at the target's distance.
   const double pixel = 2 * (camera.target - camera.position).norm() * std::tan(camera.fov * std::numbers::pi / 360) /
                        camera.height;

@@ -13,6 +13,7 @@ set -u
 TAUT=${TAUT:-}
 if [ -z "$TAUT" ] || [ ! -x "$TAUT" ]; then echo "FAIL: TAUT='$TAUT' is not an executable" >&2; exit 1; fi
 case $TAUT in /*) ;; *) TAUT=$(pwd)/$TAUT ;; esac
+SRC=$(cd "${SRC:-$(dirname "$0")/../..}" && pwd)
 command -v python3 >/dev/null || { echo "FAIL: python3 is needed" >&2; exit 1; }
 command -v ffprobe >/dev/null || { echo "FAIL: ffprobe is needed (scripts/install-deps.sh installs ffmpeg)" >&2; exit 1; }
 
@@ -23,47 +24,9 @@ FAILS=0
 fail() { echo "FAIL: $*" >&2; FAILS=$((FAILS + 1)); }
 show() { sed 's/^/    | /' "$1" | head -n 8 >&2; }
 
-# PNG reader (stdlib): prints "W H MEAN STDDEV" of the 8-bit RGB image; with "x,y" arguments,
-# also the RGB of those pixels.
-cat >png.py <<'EOF'
-import struct, sys, zlib
-def read_png(path):
-    data = open(path, "rb").read()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
-    pos, idat, w = 8, b"", None
-    while pos < len(data):
-        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
-        body = data[pos + 8:pos + 8 + n]
-        if kind == b"IHDR":
-            w, h, depth, ctype, _, _, interlace = struct.unpack(">IIBBBBB", body)
-            assert depth == 8 and ctype == 2 and interlace == 0, "expected 8-bit RGB, not interlaced"
-        elif kind == b"IDAT":
-            idat += body
-        pos += 12 + n
-    raw, stride, rows, prev = zlib.decompress(idat), 3 * w, [], bytearray(3 * w)
-    for y in range(h):
-        f, line = raw[y * (stride + 1)], bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
-        for i in range(stride):
-            a = line[i - 3] if i >= 3 else 0
-            b, c = prev[i], (prev[i - 3] if i >= 3 else 0)
-            if f == 1: line[i] = (line[i] + a) & 255
-            elif f == 2: line[i] = (line[i] + b) & 255
-            elif f == 3: line[i] = (line[i] + (a + b) // 2) & 255
-            elif f == 4:
-                p = a + b - c; pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                line[i] = (line[i] + (a if pa <= pb and pa <= pc else b if pb <= pc else c)) & 255
-        rows.append(line); prev = line
-    return w, h, rows
-w, h, rows = read_png(sys.argv[1])
-vals = [v for r in rows for v in r]
-mean = sum(vals) / len(vals)
-sd = (sum((v - mean) ** 2 for v in vals) / len(vals)) ** 0.5
-out = [str(w), str(h), "%.2f" % mean, "%.2f" % sd]
-for xy in sys.argv[2:]:
-    x, y = map(int, xy.split(","))
-    out.append("%d,%d,%d" % tuple(rows[y][3 * x:3 * x + 3]))
-print(" ".join(out))
-EOF
+# PNG reader (stdlib, tests/render/png_stats.py): prints "W H MEAN STDDEV" of the 8-bit RGB
+# image; with "x,y" arguments, also the RGB of those pixels.
+cp "$SRC/tests/render/png_stats.py" png.py || exit 1
 
 # --- a short run, rendered twice and with 1 and 2 threads --------------------------------------
 "$TAUT" run hanging_cloth --frames 6 --out run --quiet --set objects.0.resolution=[12,12] 2>err ||
