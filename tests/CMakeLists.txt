@@ -32,6 +32,11 @@ target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_
 # The tests reach the kernels inline (lane math, sweeps): compiled as the library is.
 target_compile_options(taut_tests PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
 target_compile_definitions(taut_tests PRIVATE TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# taut view's Session (no window needed), when the viewer is built.
+if(TARGET taut_viewer)
+  target_sources(taut_tests PRIVATE viewer/test_session.cpp)
+  target_link_libraries(taut_tests PRIVATE taut_viewer)
+endif()
 gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60)
 
 # The command line through the contract of INTERFACE.md (exit codes, messages, files).
