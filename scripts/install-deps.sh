@@ -20,6 +20,7 @@ packages=(
   libglfw3-dev           # taut view: the window and its OpenGL 3.3 core context (docs/viewer.md)
   libgl-dev libegl-dev   # taut view: OpenGL headers and libGL (GLVND), which GLFW's context loads
   libimgui-dev           # taut view: Dear ImGui (libimgui.a) and the GLFW/OpenGL3 backend sources it ships
+  libstb-dev             # taut view: stb_truetype / stb_rect_pack, which libimgui.a links against
 )
 if [ "${1:-}" = "--test" ]; then
   packages+=(

@@ -44,6 +44,7 @@ void main() {
   v_normal = a_normal;
   v_light = u_light_view_proj * vec4(a_position, 1.0);
   gl_Position = u_view_proj * vec4(a_position, 1.0);
+  gl_PointSize = 9.0;  // the held particle
 })";
 
 // As taut render's shade(): 0.32 x hemisphere ambient, 0.95 x key (shadowed), 0.30 x fill;
@@ -450,6 +451,7 @@ int run_viewer(const ViewerOptions& o) {
         if (p >= 0) {
           session.grab(p);
           dragging_particle = session.grabbed().has_value();
+          dragging_camera = !dragging_particle;  // on a scene motion path: not grabbed
           drag_plane_point = session.state().position[std::size_t(p)];
         } else {
           dragging_camera = true;
