@@ -53,7 +53,7 @@ const char* lit_fs = R"(#version 330 core
 in vec3 v_position, v_normal;
 in vec4 v_light;
 uniform vec3 u_color, u_key, u_fill, u_up, u_eye, u_sky_zenith, u_sky_horizon, u_ground_dark, u_ground_light;
-uniform int u_mode;  // 0 surface, 1 checker plane, 2 unlit (lines, points)
+uniform int u_mode;  // 0 surface, 1 checker plane, 2 unlit (points), 3 rope (no back faces)
 uniform vec3 u_plane_u, u_plane_v;
 uniform float u_checker, u_fog_distance;
 uniform sampler2DShadow u_shadow;
@@ -338,7 +338,7 @@ int run_viewer(const ViewerOptions& o) {
   const GLuint lit = program(lit_vs, lit_fs), depth = program(depth_vs, depth_fs), sky = program(sky_vs, sky_fs);
   GLuint empty_vao = 0;
   glGenVertexArrays(1, &empty_vao);
-  Mesh surfaces, lines, points, planes, spheres;
+  Mesh surfaces, lines, points, planes, spheres;  // lines: the ropes' ribbons
   surfaces.create();
   lines.create();
   points.create();
@@ -414,6 +414,7 @@ int run_viewer(const ViewerOptions& o) {
   double last_mx = 0, last_my = 0;
   Vec3 drag_plane_point = Vec3::Zero();
   int frames_played = 0;
+  bool auto_fit = !setup.camera;
 
   while (!glfwWindowShouldClose(glfw.window)) {
     glfwPollEvents();
@@ -421,6 +422,9 @@ int run_viewer(const ViewerOptions& o) {
     glfwGetFramebufferSize(glfw.window, &fb_w, &fb_h);
     glfwGetWindowSize(glfw.window, &win_w, &win_h);
     if (fb_w <= 0 || fb_h <= 0) continue;
+    // A fitted camera (no scene camera) follows taut render's framing of the frames seen so
+    // far, so a falling or swinging body stays in view, until the mouse moves the camera.
+    if (auto_fit) orbit.set_from(taut::make_camera(setup, seen, win_w, win_h));
     const taut::Camera cam = orbit.camera(win_w, win_h);
 
     // Simulation.
@@ -465,6 +469,7 @@ int run_viewer(const ViewerOptions& o) {
         const double denom = dir.dot(f);
         if (std::abs(denom) > 1e-9) session.move_grab(cam.position + ((drag_plane_point - cam.position).dot(f) / denom) * dir);
       }
+      if (dragging_camera || io.MouseWheel != 0) auto_fit = false;
       if (dragging_camera) {
         orbit.yaw -= 0.01 * (mx - last_mx);
         orbit.pitch = std::clamp(orbit.pitch + 0.01 * (my - last_my), -1.5, 1.5);
@@ -482,6 +487,7 @@ int run_viewer(const ViewerOptions& o) {
     // Geometry of this frame: render_mesh gives taut render's triangles and polylines.
     const taut::RenderMesh mesh = taut::render_mesh(session.model(), session.state());
     std::vector<float> tri, seg, pts, gnd;
+    const double pixel_size = 2 * (cam.target - cam.position).norm() * std::tan(cam.fov * std::numbers::pi / 360) / cam.height;
     std::vector<std::pair<GLint, GLint>> object_tris, object_lines;  // (first, count) per object
     taut::Bounds now;
     for (const auto& x : mesh.positions) now.add(x);
@@ -499,11 +505,28 @@ int run_viewer(const ViewerOptions& o) {
       for (const auto& t : ob.triangles)
         for (Index v : t) push(tri, mesh.positions[std::size_t(v)], n[std::size_t(v)].normalized());
       object_tris.emplace_back(first, GLint(tri.size() / 6) - first);
+      // Ropes as camera-facing ribbons shaded like tubes (normals from the edge, through the
+      // viewer at the centre line, to the other edge), with taut render's tube radius: the
+      // material radius, at least 1.5 pixels at the target's distance.
+      const std::size_t oi = std::size_t(&ob - mesh.objects.data());
+      const double material_radius = oi < setup.objects.size() ? setup.objects[oi].radius : 0;
+      const double tube = std::max(material_radius, 1.5 * pixel_size);
       const GLint lfirst = GLint(seg.size() / 6);
       for (const auto& line : ob.polylines)
         for (std::size_t k = 0; k + 1 < line.size(); ++k) {
-          push(seg, mesh.positions[std::size_t(line[k])], Vec3::UnitY());
-          push(seg, mesh.positions[std::size_t(line[k + 1])], Vec3::UnitY());
+          const Vec3 a = mesh.positions[std::size_t(line[k])], b = mesh.positions[std::size_t(line[k + 1])];
+          const Vec3 to_eye = (cam.position - (a + b) / 2).normalized();
+          Vec3 side = (b - a).cross(to_eye);
+          if (side.norm() < 1e-12) continue;
+          side.normalize();
+          const Vec3 offset = tube * side;
+          for (const double sgn : {-1.0, 1.0}) {
+            const Vec3 n_edge = sgn * side;
+            const Vec3 ea = a + sgn * offset, eb = b + sgn * offset;
+            for (const auto& [vp, vn] : {std::pair{ea, n_edge}, std::pair{eb, n_edge}, std::pair{b, to_eye},
+                                         std::pair{ea, n_edge}, std::pair{b, to_eye}, std::pair{a, to_eye}})
+              push(seg, vp, vn);
+          }
         }
       object_lines.emplace_back(lfirst, GLint(seg.size() / 6) - lfirst);
     }
@@ -533,6 +556,7 @@ int run_viewer(const ViewerOptions& o) {
     glUseProgram(depth);
     glUniformMatrix4fv(glGetUniformLocation(depth, "u_light_view_proj"), 1, GL_FALSE, light_vp.data());
     surfaces.draw(GL_TRIANGLES);
+    lines.draw(GL_TRIANGLES);
     spheres.draw(GL_TRIANGLES);
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
 
@@ -593,13 +617,14 @@ int run_viewer(const ViewerOptions& o) {
       glBindVertexArray(surfaces.vao);
       if (object_tris[k].second > 0) glDrawArrays(GL_TRIANGLES, object_tris[k].first, object_tris[k].second);
     }
-    glUniform1i(mode, 2);
+    glUniform1i(mode, 3);
     for (std::size_t k = 0; k < object_lines.size(); ++k) {
       const auto c = taut::object_color(k);
       glUniform3f(color, c[0], c[1], c[2]);
       glBindVertexArray(lines.vao);
-      if (object_lines[k].second > 0) glDrawArrays(GL_LINES, object_lines[k].first, object_lines[k].second);
+      if (object_lines[k].second > 0) glDrawArrays(GL_TRIANGLES, object_lines[k].first, object_lines[k].second);
     }
+    glUniform1i(mode, 2);
     glUniform3f(color, 1.0f, 1.0f, 0.2f);
     glEnable(GL_PROGRAM_POINT_SIZE);
     glDisable(GL_DEPTH_TEST);

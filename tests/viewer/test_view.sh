@@ -14,6 +14,7 @@ TAUT=${TAUT:-}
 if [ -z "$TAUT" ] || [ ! -x "$TAUT" ]; then echo "FAIL: TAUT='$TAUT' is not an executable" >&2; exit 1; fi
 case $TAUT in /*) ;; *) TAUT=$(pwd)/$TAUT ;; esac
 SRC=$(cd "${SRC:-$(dirname "$0")/../..}" && pwd)
+export PYTHONDONTWRITEBYTECODE=1  # view_masks.py imports png_stats.py from the source tree: leave it clean
 WORK=$(mktemp -d "${TMPDIR:-/tmp}/taut_view.XXXXXX")
 trap 'rm -rf "$WORK"' EXIT
 # A taut built without the viewer (no GLFW/OpenGL/imgui): one line, exit 2, and that is all.
