@@ -5,6 +5,7 @@
 // map instead of a shadow ray, gamma 2.2.
 #include "viewer.hpp"
 
+#include "picking.hpp"
 #include "session.hpp"
 
 #define GL_GLEXT_PROTOTYPES 1
@@ -246,32 +247,6 @@ struct OrbitCamera {
   }
 };
 
-// The world ray through window pixel (x, y) (pixel centres at +0.5, as taut::Camera).
-Vec3 pixel_ray(const taut::Camera& c, double x, double y) {
-  Vec3 right, true_up, forward;
-  c.basis(right, true_up, forward);
-  const double tan_half = std::tan(c.fov * std::numbers::pi / 360);
-  const double aspect = double(c.width) / double(c.height);
-  const double sx = (2 * x / c.width - 1) * tan_half * aspect, sy = (1 - 2 * y / c.height) * tan_half;
-  return (forward + sx * right + sy * true_up).normalized();
-}
-
-// The particle nearest the ray in angle, within 12 pixels; -1 if none.
-Index pick_particle(const taut::Camera& c, const std::vector<Vec3>& x, double px, double py) {
-  const Vec3 dir = pixel_ray(c, px, py);
-  const double pixel_angle = 2 * std::tan(c.fov * std::numbers::pi / 360) / c.height;
-  Index best = -1;
-  double best_angle = 12 * pixel_angle;
-  for (std::size_t i = 0; i < x.size(); ++i) {
-    const Vec3 q = x[i] - c.position;
-    const double t = q.dot(dir);
-    if (t <= 0) continue;
-    const double angle = (q - t * dir).norm() / t;
-    if (angle < best_angle) { best_angle = angle; best = Index(i); }
-  }
-  return best;
-}
-
 void write_screenshot(const std::string& path, int width, int height) {
   taut::Image image;
   image.width = width;
@@ -463,11 +438,7 @@ int run_viewer(const ViewerOptions& o) {
       }
       if (right && !dragging_particle) dragging_camera = true;
       if (dragging_particle) {
-        Vec3 r, u, f;
-        cam.basis(r, u, f);
-        const Vec3 dir = pixel_ray(cam, mx, my);
-        const double denom = dir.dot(f);
-        if (std::abs(denom) > 1e-9) session.move_grab(cam.position + ((drag_plane_point - cam.position).dot(f) / denom) * dir);
+        if (const auto target = drag_target(cam, drag_plane_point, mx, my)) session.move_grab(*target);
       }
       if (dragging_camera || io.MouseWheel != 0) auto_fit = false;
       if (dragging_camera) {

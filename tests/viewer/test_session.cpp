@@ -1,6 +1,7 @@
 // taut view's Session without a window (apps/viewer/session.hpp): it steps as the run loop does,
 // a drag is exact and leaves the model as it found it, stiffness edits scale from the scene's
 // values and undo exactly, a solver change keeps the State, a recording starts at frame 0.
+#include "picking.hpp"
 #include "session.hpp"
 #include "test_util.hpp"
 
@@ -41,7 +42,7 @@ TEST(ViewerSession, StepsAsTheRunLoop) {
 TEST(ViewerSession, DragIsExactAndReleaseRestoresTheModel) {
   Session s(small_cloth(), 1);
   const taut::Model before = s.model();
-  const taut::Index p = 60;  // a free particle in the middle of the 11 x 11 grid
+  const taut::Index p = 55;  // a free particle near the middle of the 10 x 10 grid
   ASSERT_NE(before.inverse_mass[std::size_t(p)], 0);
   s.grab(p);
   ASSERT_TRUE(s.grabbed());
@@ -151,3 +152,36 @@ TEST(ViewerSession, RecordingStartsAtFrameZero) {
 }
 
 }  // namespace
+
+// The mouse path of a drag, without a window (apps/viewer/picking.hpp): the pixel where a
+// particle projects (taut::Camera::project, the renderer's own projection) picks that particle,
+// and a drag there puts the target at the particle; a drag elsewhere stays in the plane facing
+// the camera and lands under the mouse.
+TEST(ViewerPicking, PickAndDragInvertTheCameraProjection) {
+  Session s(small_cloth(), 1);
+  const taut::RenderSetup setup = taut::render_setup(s.scene());
+  const taut::Bounds bounds = taut::frame_bounds(setup, {taut::render_mesh(s.model(), s.state())});
+  const taut::Camera cam = taut::make_camera(setup, bounds, 960, 540);
+  const auto& x = s.state().position;
+  ASSERT_EQ(x.size(), 100u);  // resolution [10, 10]: 10 x 10 particles
+  for (const taut::Index i : {0, 5, 55, 90, 99}) {
+    const auto px = cam.project(x[std::size_t(i)]);
+    ASSERT_TRUE(px);
+    EXPECT_EQ(taut_view::pick_particle(cam, x, (*px)[0], (*px)[1]), i);
+    const auto back = taut_view::drag_target(cam, x[std::size_t(i)], (*px)[0], (*px)[1]);
+    ASSERT_TRUE(back);
+    // Projection and its inverse in double: round-off of |x| ~ 1 m amplified by the camera
+    // distance (a few m) stays far below 1e-9 m.
+    EXPECT_LT((*back - x[std::size_t(i)]).norm(), 1e-9) << "particle " << i;
+    const auto moved = taut_view::drag_target(cam, x[std::size_t(i)], (*px)[0] + 40, (*px)[1] - 25);
+    ASSERT_TRUE(moved);
+    taut::Vec3 right, true_up, forward;
+    cam.basis(right, true_up, forward);
+    EXPECT_NEAR((*moved - x[std::size_t(i)]).dot(forward), 0, 1e-9);
+    const auto under = cam.project(*moved);
+    ASSERT_TRUE(under);
+    EXPECT_NEAR((*under)[0], (*px)[0] + 40, 1e-6);
+    EXPECT_NEAR((*under)[1], (*px)[1] - 25, 1e-6);
+  }
+  EXPECT_EQ(taut_view::pick_particle(cam, x, 1, 1), -1);  // the corner of the window: nothing there
+}

@@ -92,7 +92,8 @@ sys.exit(0 if d <= 1e-12 else 1)" || fail "--drag $p $x $y $z: particle ends at 
     fail "--drag $p failed"; show err
   fi
 }
-# particle 820: the middle of the 41 x 41 cloth at rest (0, 1, 0), lifted 0.4 m and moved sideways;
+# particle 820: row 20, column 20 of the 40 x 40 cloth, near its middle at rest (about (0, 1, 0)),
+# lifted 0.4 m and moved sideways;
 # particle 0: the hard-pinned corner (-0.5, 1, -0.5), pulled 0.3 m out.
 check_drag 820 0.2 1.4 0.1
 check_drag 0 -0.8 1.0 -0.5
