@@ -21,6 +21,10 @@ packages=(
   python3-dev            # ... against /usr/bin/python3's headers
   python3-numpy          # ... with state arrays as numpy views (CMake looks for numpy's headers)
   python3-distributed    # Dask distributed: taut sweep / taut.sweep run their runs as Dask tasks (docs/python.md)
+  libglfw3-dev           # taut view: the window and its OpenGL 3.3 core context (docs/viewer.md)
+  libgl-dev libegl-dev   # taut view: OpenGL headers and libGL (GLVND), which GLFW's context loads
+  libimgui-dev           # taut view: Dear ImGui (libimgui.a) and the GLFW/OpenGL3 backend sources it ships
+  libstb-dev             # taut view: stb_truetype / stb_rect_pack, which libimgui.a links against
 )
 if [ "${1:-}" = "--test" ]; then
   packages+=(
@@ -29,6 +33,8 @@ if [ "${1:-}" = "--test" ]; then
     blender              # Blender reads the pc2 point cache and the PLY in a test (tests/io)
     python3-pytest       # runs tests/python, the Python module's tests (ctest: python)
     python3-matplotlib   # examples/python/energies.py plots with it (Agg, headless) in those tests
+    xvfb xauth           # taut view's headless test runs it under xvfb-run (tests/viewer)
+    libgl1-mesa-dri      # Mesa's llvmpipe: OpenGL 3.3 in software under Xvfb, no GPU needed
   )
 fi
 missing=()

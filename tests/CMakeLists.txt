@@ -34,6 +34,11 @@ target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_
 # The tests reach the kernels inline (lane math, sweeps): compiled as the library is.
 target_compile_options(taut_tests PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
 target_compile_definitions(taut_tests PRIVATE TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# taut view's Session (no window needed), when the viewer is built.
+if(TARGET taut_viewer)
+  target_sources(taut_tests PRIVATE viewer/test_session.cpp)
+  target_link_libraries(taut_tests PRIVATE taut_viewer)
+endif()
 gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60)
 
 # The command line through the contract of INTERFACE.md (exit codes, messages, files).
@@ -72,8 +77,17 @@ add_test(NAME cli_render
           bash ${PROJECT_SOURCE_DIR}/tests/render/test_render.sh)
 set_tests_properties(cli_render PROPERTIES TIMEOUT 300)
 
+# taut view headless under xvfb-run with Mesa (docs/viewer.md): no display, bad usage, the
+# screenshot against taut render's picture, scripted drags, recording; without the viewer built,
+# its one-line refusal.
+add_test(NAME cli_view
+  COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
+          bash ${PROJECT_SOURCE_DIR}/tests/viewer/test_view.sh)
+set_tests_properties(cli_view PROPERTIES TIMEOUT 300)
+
 # The shell tests run the taut binary many times; `make test-sanitize` leaves them out by label.
 set_tests_properties(cli_contract cli_checkpoint cli_compare io_formats_readers cli_render PROPERTIES LABELS shell)
+set_tests_properties(cli_contract cli_compare io_formats_readers cli_render cli_view PROPERTIES LABELS shell)
 
 # An installed taut consumed as a package: install this build to a prefix, move the prefix (the
 # package must be relocatable), then configure, build and run examples/consumer, which links
