@@ -34,6 +34,7 @@ target_sources(taut_core PRIVATE
   model/build_model.cpp
   model/mesh_topology.cpp
   collision/contacts.cpp
+  collision/mesh_collider.cpp
   solvers/registry.cpp
   solvers/step.cpp
   solvers/pbd/position_based_solver.cpp

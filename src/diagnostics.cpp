@@ -121,7 +121,9 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
     worst = std::max(worst, std::abs(elements::VolumeConstraint::value(
                                 elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, vol.rest_inverse[j]))));
   }
-  f.max_violation = std::max(worst, collision::max_penetration(model, x));
+  f.max_penetration = collision::max_penetration(model, x, state.time);
+  f.max_violation = std::max(worst, f.max_penetration);
+  f.contacts = report.contacts;
   f.residual = report.primal_residual;
   f.constraint_residual = report.constraint_residual;
   return f;

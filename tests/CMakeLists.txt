@@ -18,6 +18,7 @@ add_executable(taut_tests
   solvers/test_pipeline.cpp
   solvers/test_tethers.cpp
   solvers/test_rest.cpp
+  collision/test_colliders.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
   io/test_frame_writers.cpp

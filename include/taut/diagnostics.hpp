@@ -21,6 +21,8 @@ struct FrameDiagnostics {
   Vec3 center_of_mass = Vec3::Zero();
   Vec3 bbox_min = Vec3::Zero(), bbox_max = Vec3::Zero();
   Real mean_edge_strain = 0.0;  // mean |l/l0 - 1| over distance constraints and membrane edges
+  std::size_t contacts = 0;     // particle-collider contact candidates of the last substep
+  Real max_penetration = 0.0;   // largest margin - signed distance over particles and colliders, m
 };
 
 FrameDiagnostics compute_diagnostics(const Model& model, const State& state,

@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -113,16 +114,32 @@ struct PinMotion {
   std::vector<Vec3> translate;                 // (keys) m
   std::vector<std::array<Real, 4>> rotate;     // (keys) unit quaternion (x, y, z, w) of R = Rz Ry Rx
   Vec3 centroid = Vec3::Zero();                // of the pinned particles' time-0 targets
+                                               // (a collider's: its reference point)
   /// Where the time-0 point p0 is at time t.
   Vec3 apply(Real t, const Vec3& p0) const;
+  /// The pose at time t: p0 -> centroid + translation + R(rotation) (p0 - centroid), rotation a
+  /// unit quaternion (x, y, z, w). apply() is this pose applied to one point.
+  void pose(Real t, std::array<Real, 4>& rotation, Vec3& translation) const;
 };
 
+/// A triangle-mesh collider's surface with its bounding-volume hierarchy and pseudonormals
+/// (src/collision/mesh_collider.hpp). Built once by build_model, shared by copies of a Model.
+struct ColliderMesh;
+
+/// A collider in its defined (scene) pose; `motion` moves it rigidly about `reference`
+/// (src/collision/contacts.hpp: ColliderPose, evaluated per substep by the collide stage).
 struct Collider {
   ColliderType type = ColliderType::plane;
-  Vec3 point = Vec3::Zero(), normal = Vec3::UnitY();
-  Vec3 center = Vec3::Zero();
-  Real radius = 1.0;
+  Vec3 point = Vec3::Zero(), normal = Vec3::UnitY();  // plane
+  Vec3 center = Vec3::Zero();                          // sphere, box
+  Real radius = 1.0;                                   // sphere, capsule
+  Vec3 a = Vec3::Zero(), b = Vec3::UnitY();            // capsule axis
+  Vec3 half_size = Vec3::Constant(0.5);                // box half edge lengths
+  Mat3 rotation = Mat3::Identity();                    // box: body -> world, R = Rz Ry Rx
+  std::shared_ptr<const ColliderMesh> mesh;            // mesh: surface in the defined pose
   Real friction = 0.0, static_friction = 0.0, margin = 0.0;
+  Index motion = -1;                                   // index into Model::motions, -1: static
+  Vec3 reference = Vec3::Zero();  // what the motion rotates about: point, center, a, mesh origin
 };
 
 /// One scene object's slice of the particle arrays and its surface for output.
@@ -146,7 +163,7 @@ struct Model {
   // State::controls.kinematic_target or a motion.
   std::vector<Index> kinematic;
   std::vector<Index> kinematic_motion;  // (kinematic) index into motions, -1: none
-  std::vector<PinMotion> motions;
+  std::vector<PinMotion> motions;       // pins' and colliders' scene motions
   // Constraint batches.
   DistanceBatch distance;
   BendingBatch bending;

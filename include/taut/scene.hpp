@@ -28,8 +28,9 @@ struct MaterialDesc {
   std::optional<Real> pbd_bend_stiffness;  // default 1 where bending exists
 };
 
-/// One key of a pin's motion: at `time`, the pinned particles are translated by `translate`
-/// and rotated by `rotate` (degrees about x, then y, then z) about their time-0 centroid.
+/// One key of a rigid motion (a pin's or a collider's): at `time`, the pinned particles (the
+/// collider) are translated by `translate` and rotated by `rotate` (degrees about x, then y,
+/// then z) about their time-0 centroid (the collider's reference point).
 struct PinKey {
   Real time = 0.0;
   Vec3 translate = Vec3::Zero();
@@ -77,16 +78,22 @@ struct ObjectDesc {
   bool tethers = false;
 };
 
-enum class ColliderType { plane, sphere };
+enum class ColliderType { plane, sphere, capsule, box, mesh };
 
 struct ColliderDesc {
   ColliderType type = ColliderType::plane;
   Vec3 point = Vec3::Zero(), normal = Vec3::UnitY();  // plane
-  Vec3 center = Vec3::Zero();                          // sphere
-  Real radius = 1.0;
+  Vec3 center = Vec3::Zero();                          // sphere, box
+  Real radius = 1.0;                                   // sphere, capsule
+  Vec3 a = Vec3::Zero(), b = Vec3::UnitY();            // capsule: the axis segment's ends
+  Vec3 size = Vec3::Ones();                            // box: edge lengths, m
+  Vec3 rotate = Vec3::Zero();                          // box, mesh: degrees about x, then y, then z
+  std::string file;                                    // mesh: resolved OBJ path
+  Vec3 scale = Vec3::Ones(), translate = Vec3::Zero(); // mesh: world = translate + R (scale * v)
   Real friction = 0.0;         // kinetic coefficient mu_k
   Real static_friction = 0.0;  // mu_s (defaults to friction)
   Real margin = 0.0;           // contact offset added to the surface, m
+  std::vector<PinKey> motion;  // rigid path about the reference point; empty: static
 };
 
 /// A fixed view for `taut render` (docs/rendering.md): pinhole camera at `position` looking at

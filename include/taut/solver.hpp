@@ -56,6 +56,16 @@ struct Contact {
   std::uint32_t collider;  // index into Model::colliders
 };
 
+/// Where a collider with a scene motion is during one substep, as two rigid poses about its
+/// reference point c: world = c + T + R (p - c), p in the collider's defined pose; `start` at the
+/// substep's start, `end` at its end (the collide stage evaluates both). Static colliders keep
+/// `moving` false and are used as defined, without a transform.
+struct ColliderPose {
+  bool moving = false;
+  Mat3 rotation = Mat3::Identity(), start_rotation = Mat3::Identity();
+  Vec3 translation = Vec3::Zero(), start_translation = Vec3::Zero();
+};
+
 /// Per-substep data: written by the pipeline's predict and collide stages, read by solve().
 /// Sized once per model; no allocation in a step after the first.
 struct StepData {
@@ -65,6 +75,7 @@ struct StepData {
   std::vector<Vec3> inertial_target;  // (n) y; kinematic particles: their substep target
   std::vector<Vec3> pin_target;       // (pins) compliant pin targets of this substep
   std::vector<Contact> contacts;      // sorted by particle, then collider
+  std::vector<ColliderPose> collider_pose;  // (colliders) this substep's poses
   std::vector<Vec3> kinematic_start;  // (kinematic) positions at the start of the step
   std::uint32_t warnings = 0;         // StepWarning bits the step's solves raised (its report's)
 };

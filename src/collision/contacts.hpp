@@ -1,34 +1,96 @@
 #pragma once
-// Particle contacts with static analytic colliders, as inequality constraints
-//   C(x) = signed_distance(x) - margin >= 0,  grad C = n (the surface normal at x),
+// Particle contacts with colliders (plane, sphere, capsule, box, triangle mesh), static or on a
+// rigid scene motion, as inequality constraints
+//   C(x) = signed_distance(x) - margin >= 0,  grad C = n (the outward surface normal at x),
 // projected only while violated (hard, lambda >= 0), with position-level static and kinetic
-// friction (Macklin et al. 2014, "Unified particle physics", sec. 6.1, eq. 24).
+// friction (Macklin et al. 2014, "Unified particle physics", sec. 6.1, eq. 24) on the motion
+// relative to the collider's surface.
 #include <taut/model.hpp>
 #include <taut/solver.hpp>
 
+#include "collision/mesh_collider.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
 namespace taut::collision {
 
-/// Signed distance from x to the collider surface and the outward normal there.
-inline Real signed_distance(const Collider& c, const Vec3& x, Vec3& normal) {
-  if (c.type == ColliderType::plane) {
-    normal = c.normal;
-    return (x - c.point).dot(c.normal);
+/// Signed distance from x to the collider surface in its defined pose, and the outward unit
+/// normal there (inside a solid shape too: the way out through the nearest surface). `side`:
+/// where the particle came from, which decides the outside of an open mesh shell (ignored by
+/// the other shapes). Distances beyond `reach` need not be exact for a mesh (may be infinity).
+inline Real signed_distance(const Collider& c, const Vec3& x, const Vec3* side, Real reach, Vec3& normal) {
+  switch (c.type) {
+    case ColliderType::plane:
+      normal = c.normal;
+      return (x - c.point).dot(c.normal);
+    case ColliderType::sphere: {
+      const Vec3 d = x - c.center;
+      const Real len = d.norm();
+      normal = len > 0 ? Vec3(d / len) : Vec3::UnitY();
+      return len - c.radius;
+    }
+    case ColliderType::capsule: {
+      // Distance to the axis segment a-b, minus the radius (a == b: a sphere).
+      const Vec3 ab = c.b - c.a;
+      const Real ll = ab.squaredNorm();
+      const Real t = ll > 0 ? std::clamp((x - c.a).dot(ab) / ll, Real(0), Real(1)) : Real(0);
+      const Vec3 d = x - (c.a + t * ab);
+      const Real len = d.norm();
+      if (len > 0) normal = d / len;
+      else normal = ll > 0 ? Vec3(ab.unitOrthogonal()) : Vec3::UnitY();  // on the axis: any way out
+      return len - c.radius;
+    }
+    case ColliderType::box: {
+      // In the box's frame q = R^T (x - center), e = |q| - h per axis. Outside (some e > 0):
+      // the distance to the nearest point of the box; inside: the nearest face, max e < 0.
+      const Vec3 q = c.rotation.transpose() * (x - c.center);
+      const Vec3 e = q.cwiseAbs() - c.half_size;
+      if (e.maxCoeff() > 0) {
+        Vec3 o = e.cwiseMax(0);
+        for (int k = 0; k < 3; ++k) o[k] = std::copysign(o[k], q[k]);
+        const Real len = o.norm();
+        normal = c.rotation * (o / len);
+        return len;
+      }
+      int k = 0;
+      const Real d = e.maxCoeff(&k);
+      normal = c.rotation.col(k) * (q[k] >= 0 ? Real(1) : Real(-1));
+      return d;
+    }
+    case ColliderType::mesh: return mesh_signed_distance(*c.mesh, x, side, reach, normal);
   }
-  const Vec3 d = x - c.center;
-  const Real len = d.norm();
-  normal = len > 0 ? Vec3(d / len) : Vec3::UnitY();
-  return len - c.radius;
+  normal = Vec3::UnitY();
+  return std::numeric_limits<Real>::infinity();
 }
 
-/// Projects one particle out of one collider and applies friction against the motion since
-/// the start of the substep (x_start). Returns the correction applied (zero if separated).
-inline Vec3 project_contact(const Collider& c, Vec3& x, const Vec3& x_start) {
+/// The exact signed distance in the defined pose (an open mesh: unsigned, seen from x).
+inline Real signed_distance(const Collider& c, const Vec3& x, Vec3& normal) {
+  return signed_distance(c, x, nullptr, std::numeric_limits<Real>::infinity(), normal);
+}
+
+/// The collider's pose at time t (its motion's; identity without one).
+void pose_at(const Model& model, const Collider& c, Real t, Mat3& rotation, Vec3& translation);
+
+/// Both poses of a substep [t_start, t_end] (the collide stage's ColliderPose).
+ColliderPose substep_pose(const Model& model, const Collider& c, Real t_start, Real t_end);
+
+/// World point -> the collider's defined pose, for the pose (R, T) about its reference.
+inline Vec3 to_defined_pose(const Collider& c, const Mat3& R, const Vec3& T, const Vec3& x) {
+  return c.reference + R.transpose() * (x - c.reference - T);
+}
+
+/// Projects one particle out of one collider in its defined pose and applies friction against
+/// its motion since `anchor`, the particle's start-of-substep position carried along by the
+/// collider (for a static one, x_start). Returns the correction applied (zero if separated).
+inline Vec3 project_defined(const Collider& c, Vec3& x, const Vec3& anchor) {
   Vec3 n;
-  const Real depth = c.margin - signed_distance(c, x, n);  // > 0: penetrating
+  const Real depth = c.margin - signed_distance(c, x, &anchor, c.margin, n);  // > 0: penetrating
   if (depth <= 0) return Vec3::Zero();
   Vec3 dx = depth * n;
-  // Tangential motion over the substep, after the normal correction.
-  const Vec3 motion = x + dx - x_start;
+  // Tangential motion relative to the surface over the substep, after the normal correction.
+  const Vec3 motion = x + dx - anchor;
   const Vec3 tangential = motion - motion.dot(n) * n;
   const Real t = tangential.norm();
   if (t > 0) {
@@ -39,15 +101,33 @@ inline Vec3 project_contact(const Collider& c, Vec3& x, const Vec3& x_start) {
   return dx;
 }
 
-/// The collide stage (include/taut/solver.hpp): every (free particle, collider) pair that the
-/// substep may bring into contact, sorted by particle. A pair is a candidate when the predicted
-/// position y lies within margin + |y - x_n| + the model's longest rest edge of the surface:
-/// the particle's own motion plus how far its elements' corrections can carry it (Jolt and
-/// Macklin et al. 2014 likewise fix a step's contact set from the prediction).
-void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
-             std::vector<Contact>& contacts);
+/// Projects one particle out of one collider at this substep's pose. A moving collider is
+/// solved in its defined pose: x through the end pose, x_start through the start pose, so the
+/// friction acts on the motion relative to the moving surface (a moving floor carries what
+/// sticks to it). Returns the world correction applied (zero if separated).
+inline Vec3 project_contact(const Collider& c, const ColliderPose& pose, Vec3& x, const Vec3& x_start) {
+  if (!pose.moving) return project_defined(c, x, x_start);
+  Vec3 q = to_defined_pose(c, pose.rotation, pose.translation, x);
+  const Vec3 anchor = to_defined_pose(c, pose.start_rotation, pose.start_translation, x_start);
+  const Vec3 dq = project_defined(c, q, anchor);
+  if (dq == Vec3::Zero()) return dq;
+  const Vec3 dx = pose.rotation * dq;
+  x += dx;
+  return dx;
+}
 
-/// Largest penetration (margin - signed distance) over all particles and colliders, >= 0.
-Real max_penetration(const Model& model, const std::vector<Vec3>& position);
+/// The collide stage (include/taut/solver.hpp): poses every collider at the substep
+/// [t_end - h, t_end] into `poses`, then lists every (free particle, collider) pair that the
+/// substep may bring into contact, sorted by particle. A pair is a candidate when the predicted
+/// position y lies within margin + |y - x_n| + the model's longest rest edge + the collider
+/// surface's own sweep at y over the substep: the relative motion plus how far its elements'
+/// corrections can carry it (Jolt and Macklin et al. 2014 likewise fix a step's contact set
+/// from the prediction).
+void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, Real t_end,
+             Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts);
+
+/// Largest penetration (margin - signed distance) over all particles and colliders at time t
+/// (the colliders at their pose then), >= 0. An open mesh counts from the particle's side.
+Real max_penetration(const Model& model, const std::vector<Vec3>& position, Real t);
 
 }  // namespace taut::collision

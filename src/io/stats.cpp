@@ -48,6 +48,8 @@ std::string stats_json(const RunInfo& run) {
                       {"residual", f.residual},
                       {"constraint_residual", f.constraint_residual},
                       {"mean_edge_strain", f.mean_edge_strain},
+                      {"contacts", f.contacts},
+                      {"max_penetration", f.max_penetration},
                       {"center_of_mass", vec(f.center_of_mass)},
                       {"bbox_min", vec(f.bbox_min)},
                       {"bbox_max", vec(f.bbox_max)}});

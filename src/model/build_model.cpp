@@ -10,6 +10,7 @@
 #include <taut/model.hpp>
 #include <taut/state.hpp>
 
+#include "collision/mesh_collider.hpp"
 #include "elements/bending.hpp"
 #include "elements/membrane.hpp"
 #include "elements/tet.hpp"
@@ -30,6 +31,25 @@
 namespace taut {
 
 namespace {
+
+// Degrees about x, then y, then z: R = Rz Ry Rx (pin motions, collider rotations and motions).
+Eigen::Quaternion<Real> rotation_from_degrees(const Vec3& degrees) {
+  const Vec3 r = degrees * (std::numbers::pi / 180);
+  return Eigen::Quaternion<Real>(Eigen::AngleAxis<Real>(r.z(), Vec3::UnitZ()) * Eigen::AngleAxis<Real>(r.y(), Vec3::UnitY()) *
+                                 Eigen::AngleAxis<Real>(r.x(), Vec3::UnitX()));
+}
+
+// The keys of a scene motion; the caller sets the centroid (what it rotates about).
+PinMotion make_motion(const std::vector<PinKey>& keys) {
+  PinMotion pm;
+  for (const PinKey& key : keys) {
+    pm.time.push_back(key.time);
+    pm.translate.push_back(key.translate);
+    const Eigen::Quaternion<Real> q = rotation_from_degrees(key.rotate);
+    pm.rotate.push_back({q.x(), q.y(), q.z(), q.w()});
+  }
+  return pm;
+}
 
 struct ObjectGeometry {
   std::vector<Vec3> position;
@@ -296,17 +316,7 @@ void apply_pins(Model& m, const ObjectDesc& o, const std::string& where, Index b
                                                  std::to_string(selected.size()) + " selected); use offset");
       Index motion = -1;
       if (!pin.motion.empty()) {
-        PinMotion pm;
-        for (const PinKey& key : pin.motion) {
-          pm.time.push_back(key.time);
-          pm.translate.push_back(key.translate);
-          // Degrees about x, then y, then z: R = Rz Ry Rx.
-          const Vec3 r = key.rotate * (std::numbers::pi / 180);
-          const Eigen::Quaternion<Real> q(Eigen::AngleAxis<Real>(r.z(), Vec3::UnitZ()) *
-                                          Eigen::AngleAxis<Real>(r.y(), Vec3::UnitY()) *
-                                          Eigen::AngleAxis<Real>(r.x(), Vec3::UnitX()));
-          pm.rotate.push_back({q.x(), q.y(), q.z(), q.w()});
-        }
+        PinMotion pm = make_motion(pin.motion);
         for (Index i : selected) pm.centroid += pin.target ? *pin.target : Vec3(m.rest_position[i] + pin.offset);
         pm.centroid /= Real(selected.size());
         motion = Index(m.motions.size());
@@ -667,17 +677,46 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
 
   prepare_batches(m);
 
-  for (const auto& c : scene.colliders) {
+  for (std::size_t ci = 0; ci < scene.colliders.size(); ++ci) {
+    const ColliderDesc& c = scene.colliders[ci];
     Collider k;
     k.type = c.type;
     k.point = c.point;
     k.normal = c.normal;
     k.center = c.center;
     k.radius = c.radius;
+    k.a = c.a;
+    k.b = c.b;
+    k.half_size = c.size / 2;
     k.friction = c.friction;
     k.static_friction = c.static_friction;
     k.margin = c.margin;
-    m.colliders.push_back(k);
+    switch (c.type) {
+      case ColliderType::plane: k.reference = c.point; break;
+      case ColliderType::sphere: k.reference = c.center; break;
+      case ColliderType::capsule: k.reference = c.a; break;
+      case ColliderType::box:
+        k.reference = c.center;
+        k.rotation = rotation_from_degrees(c.rotate).toRotationMatrix();
+        break;
+      case ColliderType::mesh: {
+        // world = translate + R (scale * v); the motion rotates about the mesh's origin, `translate`.
+        k.reference = c.translate;
+        TriangleMesh surface = read_obj(c.file);
+        const Mat3 R = rotation_from_degrees(c.rotate).toRotationMatrix();
+        for (auto& v : surface.vertices) v = c.translate + R * v.cwiseProduct(c.scale);
+        k.mesh = std::make_shared<const ColliderMesh>(
+            collision::make_collider_mesh(std::move(surface.vertices), std::move(surface.triangles), c.file, surface.triangle_line));
+        break;
+      }
+    }
+    if (!c.motion.empty()) {
+      PinMotion pm = make_motion(c.motion);
+      pm.centroid = k.reference;
+      k.motion = Index(m.motions.size());
+      m.motions.push_back(std::move(pm));
+    }
+    m.colliders.push_back(std::move(k));
   }
   return m;
 }
@@ -687,7 +726,7 @@ void mark_changed(Model& model) {
   model.revision = next.fetch_add(1);
 }
 
-Vec3 PinMotion::apply(Real t, const Vec3& p0) const {
+void PinMotion::pose(Real t, std::array<Real, 4>& rotation, Vec3& translation) const {
   // Before the first key and after the last the pose is held; between keys translation is
   // linear and rotation spherical-linear (Shoemake 1985).
   std::size_t k = 0;
@@ -695,14 +734,21 @@ Vec3 PinMotion::apply(Real t, const Vec3& p0) const {
   // Quaternions are stored as arrays (x, y, z, w): Eigen's aligned types stay out of the
   // public structs, whose layout must not depend on the -march a consumer uses.
   auto quaternion = [&](std::size_t j) { return Eigen::Quaternion<Real>(rotate[j][3], rotate[j][0], rotate[j][1], rotate[j][2]); };
-  Vec3 T = translate[k];
+  translation = translate[k];
   Eigen::Quaternion<Real> R = quaternion(k);
   if (k + 1 < time.size() && t > time[k]) {
     const Real s = (t - time[k]) / (time[k + 1] - time[k]);
-    T = (1 - s) * translate[k] + s * translate[k + 1];
+    translation = (1 - s) * translate[k] + s * translate[k + 1];
     R = quaternion(k).slerp(s, quaternion(k + 1));
   }
-  return centroid + T + R * (p0 - centroid);
+  rotation = {R.x(), R.y(), R.z(), R.w()};
+}
+
+Vec3 PinMotion::apply(Real t, const Vec3& p0) const {
+  std::array<Real, 4> q;
+  Vec3 T;
+  pose(t, q, T);
+  return centroid + T + Eigen::Quaternion<Real>(q[3], q[0], q[1], q[2]) * (p0 - centroid);
 }
 
 State initial_state(const Model& model) {

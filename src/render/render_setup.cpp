@@ -61,7 +61,10 @@ RenderSetup render_setup(const SceneDesc& scene) {
   s.dt = scene.dt;
   s.frames = scene.frames;
   if (scene.gravity.norm() > 0) s.up = -scene.gravity.normalized() + Vec3::Zero();  // + 0: no -0 in the file
-  s.colliders = scene.colliders;
+  // The renderer draws static planes and spheres; other shapes and moving colliders are not
+  // drawn yet (docs/rendering.md), so render.json does not describe them.
+  for (const auto& c : scene.colliders)
+    if ((c.type == ColliderType::plane || c.type == ColliderType::sphere) && c.motion.empty()) s.colliders.push_back(c);
   s.camera = scene.camera;
   for (const auto& o : scene.objects) s.objects.push_back({o.name, o.type, o.material.radius.value_or(0)});
   return s;

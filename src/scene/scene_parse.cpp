@@ -218,6 +218,27 @@ MaterialDesc parse_material(const json& j, const std::string& file, const std::s
   return m;
 }
 
+// A rigid scene motion (pins and colliders): keys {time, translate, rotate} with increasing times.
+std::vector<PinKey> parse_motion(ObjectReader& r, const std::string& file) {
+  std::vector<PinKey> motion;
+  if (!r.has("motion")) return motion;
+  const json& v = r.at("motion");
+  if (!v.is_array() || v.empty())
+    r.fail("motion", std::string("expected a non-empty array of keys {time, translate, rotate}, got ") + type_name(v));
+  for (std::size_t k = 0; k < v.size(); ++k) {
+    ObjectReader key(v[k], file, r.child_path("motion") + "[" + std::to_string(k) + "]");
+    PinKey pk;
+    pk.time = key.number("time");
+    pk.translate = key.vec3("translate", Vec3::Zero());
+    pk.rotate = key.vec3("rotate", Vec3::Zero());
+    if (!motion.empty() && !(pk.time > motion.back().time))
+      key.fail("time", "must be greater than the previous key's time (" + std::to_string(motion.back().time) + " s)");
+    key.finish("a motion key");
+    motion.push_back(pk);
+  }
+  return motion;
+}
+
 PinDesc parse_pin(const json& j, const std::string& file, const std::string& path) {
   ObjectReader r(j, file, path);
   PinDesc p;
@@ -242,22 +263,7 @@ PinDesc parse_pin(const json& j, const std::string& file, const std::string& pat
   p.offset = r.vec3("offset", Vec3::Zero());
   if (r.has("target")) p.target = r.vec3("target", Vec3::Zero());
   if (p.target && p.offset != Vec3::Zero()) r.fail("target", "give either target or offset, not both");
-  if (r.has("motion")) {
-    const json& v = r.at("motion");
-    if (!v.is_array() || v.empty())
-      r.fail("motion", std::string("expected a non-empty array of keys {time, translate, rotate}, got ") + type_name(v));
-    for (std::size_t k = 0; k < v.size(); ++k) {
-      ObjectReader key(v[k], file, r.child_path("motion") + "[" + std::to_string(k) + "]");
-      PinKey pk;
-      pk.time = key.number("time");
-      pk.translate = key.vec3("translate", Vec3::Zero());
-      pk.rotate = key.vec3("rotate", Vec3::Zero());
-      if (!p.motion.empty() && !(pk.time > p.motion.back().time))
-        key.fail("time", "must be greater than the previous key's time (" + std::to_string(p.motion.back().time) + " s)");
-      key.finish("a motion key");
-      p.motion.push_back(pk);
-    }
-  }
+  p.motion = parse_motion(r, file);
   r.finish("a pin");
   return p;
 }
@@ -387,7 +393,8 @@ ObjectDesc parse_object(const json& j, const std::string& file, const std::strin
   return o;
 }
 
-ColliderDesc parse_collider(const json& j, const std::string& file, const std::string& path) {
+ColliderDesc parse_collider(const json& j, const std::string& file, const std::string& path,
+                            const std::string& base_dir) {
   ObjectReader r(j, file, path);
   ColliderDesc c;
   const std::string type = r.string("type", "");
@@ -401,11 +408,42 @@ ColliderDesc parse_collider(const json& j, const std::string& file, const std::s
     c.type = ColliderType::sphere;
     c.center = r.vec3("center", Vec3::Zero());
     c.radius = positive(r, "radius", 1.0);
+  } else if (type == "capsule") {
+    // a == b is allowed: a sphere of that radius.
+    c.type = ColliderType::capsule;
+    if (!r.has("a")) r.fail("a", "missing (required): one end of the capsule's axis, m");
+    if (!r.has("b")) r.fail("b", "missing (required): the other end of the capsule's axis, m");
+    c.a = r.vec3("a", c.a);
+    c.b = r.vec3("b", c.b);
+    if (!r.has("radius")) r.fail("radius", "missing (required): the capsule's radius, m");
+    c.radius = positive(r, "radius", 1.0);
+  } else if (type == "box") {
+    c.type = ColliderType::box;
+    c.center = r.vec3("center", Vec3::Zero());
+    if (!r.has("size")) r.fail("size", "missing (required): the box's edge lengths [sx, sy, sz], m");
+    c.size = r.vec3("size", c.size);
+    require(c.size.minCoeff() > 0, r, "size", "must be positive in every coordinate");
+    c.rotate = r.vec3("rotate", Vec3::Zero());
+  } else if (type == "mesh") {
+    c.type = ColliderType::mesh;
+    const std::string f = r.string("file", "");
+    if (f.empty()) r.fail("file", "missing (required): path of an OBJ surface");
+    std::filesystem::path p(f);
+    if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
+    c.file = p.lexically_normal().string();
+    if (!std::filesystem::is_regular_file(c.file)) r.fail("file", "no such mesh file '" + c.file + "'");
+    if (std::filesystem::path(c.file).extension() != ".obj")
+      r.fail("file", "a mesh collider is an OBJ surface (.obj), got '" + c.file + "'");
+    c.scale = r.scalar_or_vec3("scale", Vec3::Ones());
+    require(c.scale.minCoeff() > 0, r, "scale", "must be positive");
+    c.translate = r.vec3("translate", Vec3::Zero());
+    c.rotate = r.vec3("rotate", Vec3::Zero());
   } else if (type.empty()) {
-    r.fail("type", "missing (required): plane or sphere");
+    r.fail("type", "missing (required): plane, sphere, capsule, box or mesh");
   } else {
-    r.fail("type", "unknown collider type '" + type + "' (expected plane or sphere)");
+    r.fail("type", "unknown collider type '" + type + "' (expected plane, sphere, capsule, box or mesh)");
   }
+  c.motion = parse_motion(r, file);
   c.friction = r.number("friction", 0.0);
   require(c.friction >= 0, r, "friction", "must be >= 0");
   c.static_friction = r.number("static_friction", c.friction);
@@ -542,7 +580,7 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
     const json& colliders = r.at("colliders");
     if (!colliders.is_array()) r.fail("colliders", "expected an array of colliders");
     for (std::size_t i = 0; i < colliders.size(); ++i)
-      s.colliders.push_back(parse_collider(colliders[i], where, "colliders[" + std::to_string(i) + "]"));
+      s.colliders.push_back(parse_collider(colliders[i], where, "colliders[" + std::to_string(i) + "]", base_dir));
   }
   if (r.has("camera")) s.camera = parse_camera(r.at("camera"), where, "camera");
   r.finish("the scene");

@@ -133,6 +133,29 @@ scene "$(ok_scene '"type": "blob"')"
 expect_bad "unknown object type" scene.json "objects[0].type" -- run s/scene.json --frames 2
 scene "$(ok_scene "$R" ', "colliders": [{"type": "cube"}]')"
 expect_bad "unknown collider type" scene.json "colliders[0].type" -- run s/scene.json --frames 2
+# collider shapes (docs/scene-format.md#colliders): degenerate ones name their key
+scene "$(ok_scene "$R" ', "colliders": [{"type": "capsule", "a": [0, 0, 0], "b": [1, 0, 0], "radius": 0}]')"
+expect_bad "capsule radius zero" scene.json "colliders[0].radius" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "capsule", "b": [1, 0, 0], "radius": 0.1}]')"
+expect_bad "capsule without a" scene.json "colliders[0].a" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "box", "size": [1, 0, 1]}]')"
+expect_bad "box size zero" scene.json "colliders[0].size" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "box", "size": [1, 1, 1], "rotate": [0, 0]}]')"
+expect_bad "box rotate of 2" scene.json "colliders[0].rotate" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "sphere", "motion": [{"time": 1}, {"time": 1}]}]')"
+expect_bad "collider motion times not increasing" scene.json "colliders[0].motion[1].time" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "plane", "motion": [{"time": 0, "spin": 1}]}]')"
+expect_bad "unknown key in a collider motion key" scene.json "colliders[0].motion[0].spin" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/nope.obj"}]')"
+expect_bad "missing mesh collider file" "colliders[0].file" nope.obj -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh"}]')"
+expect_bad "mesh collider without file" "colliders[0].file" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/m.obj"}]')"; mesh 'v 0 0 0\nv 1 x 0\nv 0 1 0\nf 1 2 3\n'
+expect_bad "mesh collider malformed OBJ" m.obj:2 -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/m.obj"}]')"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 4\n'
+expect_bad "mesh collider zero-area face" m.obj:6 -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/m.obj", "scale": 0}]')"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n'
+expect_bad "mesh collider scale zero" "colliders[0].scale" -- run s/scene.json --frames 2
 
 # wrong types
 scene "{\"dt\": \"0.01\", \"objects\": [{$R}]}"

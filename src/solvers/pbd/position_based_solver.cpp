@@ -573,7 +573,8 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
       if (k > 0 && contacts[std::size_t(k) - 1].particle == i) return;  // not the first of its run
       Vec3 p = at(x, i);
       for (Index q = k; q < nc && contacts[std::size_t(q)].particle == i; ++q)
-        contact_dx_[std::size_t(i)] += collision::project_contact(model.colliders[contacts[std::size_t(q)].collider], p,
+        contact_dx_[std::size_t(i)] += collision::project_contact(model.colliders[contacts[std::size_t(q)].collider],
+                                                                  data.collider_pose[contacts[std::size_t(q)].collider], p,
                                                                   data.start_position[std::size_t(i)]);
       at(x, i) = p;
     });

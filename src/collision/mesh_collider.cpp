@@ -1,0 +1,237 @@
+#include "collision/mesh_collider.hpp"
+
+#include <taut/error.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <utility>
+
+namespace taut::collision {
+
+TrianglePoint closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  // Ericson 2005, sec. 5.1.5: the Voronoi regions of the vertices, then of the edges, tested
+  // with the same dot products; what remains is the face, by barycentric coordinates.
+  const Vec3 ab = b - a, ac = c - a, ap = p - a;
+  const Real d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) return {a, TriangleFeature::vertex0};
+  const Vec3 bp = p - b;
+  const Real d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) return {b, TriangleFeature::vertex1};
+  const Real vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return {a + d1 / (d1 - d3) * ab, TriangleFeature::edge01};
+  const Vec3 cp = p - c;
+  const Real d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) return {c, TriangleFeature::vertex2};
+  const Real vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return {a + d2 / (d2 - d6) * ac, TriangleFeature::edge20};
+  const Real va = d3 * d6 - d5 * d4;
+  if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0)
+    return {b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b), TriangleFeature::edge12};
+  const Real denom = 1 / (va + vb + vc);
+  return {a + ab * (vb * denom) + ac * (vc * denom), TriangleFeature::face};
+}
+
+namespace {
+
+Real box_distance_squared(const ColliderMesh::Node& n, const Vec3& x) {
+  const Vec3 d = (n.lo - x).cwiseMax(x - n.hi).cwiseMax(0);
+  return d.squaredNorm();
+}
+
+// Median split on the longest axis of the centroids' box; leaves of at most 4 triangles. The
+// depth is at most ceil(log2(n / 4)) + 1, far below the query stack's 64.
+Index build_node(ColliderMesh& m, const std::vector<Vec3>& centroid, Index first, Index count) {
+  const Index self = Index(m.nodes.size());
+  m.nodes.emplace_back();
+  Vec3 lo = Vec3::Constant(std::numeric_limits<Real>::infinity()), hi = -lo;
+  Vec3 clo = lo, chi = hi;
+  for (Index k = first; k < first + count; ++k) {
+    const auto& t = m.triangles[std::size_t(m.order[std::size_t(k)])];
+    for (Index v : t) {
+      lo = lo.cwiseMin(m.vertices[std::size_t(v)]);
+      hi = hi.cwiseMax(m.vertices[std::size_t(v)]);
+    }
+    clo = clo.cwiseMin(centroid[std::size_t(m.order[std::size_t(k)])]);
+    chi = chi.cwiseMax(centroid[std::size_t(m.order[std::size_t(k)])]);
+  }
+  m.nodes[std::size_t(self)].lo = lo;
+  m.nodes[std::size_t(self)].hi = hi;
+  if (count <= 4) {
+    m.nodes[std::size_t(self)].first = first;
+    m.nodes[std::size_t(self)].count = count;
+    return self;
+  }
+  int axis = 0;
+  (chi - clo).maxCoeff(&axis);
+  const Index half = count / 2;
+  auto begin = m.order.begin() + first;
+  std::nth_element(begin, begin + half, begin + count, [&](Index p, Index q) {
+    const Real cp = centroid[std::size_t(p)][axis], cq = centroid[std::size_t(q)][axis];
+    return cp < cq || (cp == cq && p < q);  // a total order: the same tree on every platform
+  });
+  build_node(m, centroid, first, half);
+  const Index right = build_node(m, centroid, first + half, count - half);
+  m.nodes[std::size_t(self)].right = right;
+  return self;
+}
+
+}  // namespace
+
+MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distance_squared) {
+  MeshPoint best;
+  best.distance_squared = max_distance_squared;
+  TriangleFeature feature = TriangleFeature::face;
+  Index stack[64];
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const Index i = stack[--top];
+    const ColliderMesh::Node& n = mesh.nodes[std::size_t(i)];
+    if (box_distance_squared(n, x) >= best.distance_squared) continue;
+    if (n.count > 0) {
+      for (Index k = n.first; k < n.first + n.count; ++k) {
+        const Index t = mesh.order[std::size_t(k)];
+        const auto& tri = mesh.triangles[std::size_t(t)];
+        const TrianglePoint p = closest_point_on_triangle(x, mesh.vertices[std::size_t(tri[0])],
+                                                          mesh.vertices[std::size_t(tri[1])], mesh.vertices[std::size_t(tri[2])]);
+        const Real d2 = (x - p.point).squaredNorm();
+        if (d2 < best.distance_squared) {
+          best.distance_squared = d2;
+          best.triangle = t;
+          best.point = p.point;
+          feature = p.feature;
+        }
+      }
+      continue;
+    }
+    // Nearer child last, so it is searched first and prunes the other.
+    const Index l = i + 1, r = n.right;
+    const Real dl = box_distance_squared(mesh.nodes[std::size_t(l)], x), dr = box_distance_squared(mesh.nodes[std::size_t(r)], x);
+    if (dl < dr) {
+      stack[top++] = r;
+      stack[top++] = l;
+    } else {
+      stack[top++] = l;
+      stack[top++] = r;
+    }
+  }
+  if (best.triangle >= 0) {
+    const std::size_t t = std::size_t(best.triangle);
+    const auto& tri = mesh.triangles[t];
+    switch (feature) {
+      case TriangleFeature::vertex0: best.pseudonormal = mesh.vertex_normal[std::size_t(tri[0])]; break;
+      case TriangleFeature::vertex1: best.pseudonormal = mesh.vertex_normal[std::size_t(tri[1])]; break;
+      case TriangleFeature::vertex2: best.pseudonormal = mesh.vertex_normal[std::size_t(tri[2])]; break;
+      case TriangleFeature::edge01: best.pseudonormal = mesh.edge_normal[t][0]; break;
+      case TriangleFeature::edge12: best.pseudonormal = mesh.edge_normal[t][1]; break;
+      case TriangleFeature::edge20: best.pseudonormal = mesh.edge_normal[t][2]; break;
+      case TriangleFeature::face: best.pseudonormal = mesh.face_normal[t]; break;
+    }
+  }
+  return best;
+}
+
+ColliderMesh make_collider_mesh(std::vector<Vec3> vertices, std::vector<std::array<Index, 3>> triangles,
+                                const std::string& where, const std::vector<int>& triangle_line) {
+  ColliderMesh m;
+  m.vertices = std::move(vertices);
+  m.triangles = std::move(triangles);
+  const std::size_t nt = m.triangles.size();
+  if (nt == 0) throw InputError(where, "the mesh has no faces");
+  for (std::size_t t = 0; t < nt; ++t) {
+    const auto& f = m.triangles[t];
+    const Vec3 n = (m.vertices[std::size_t(f[1])] - m.vertices[std::size_t(f[0])])
+                       .cross(m.vertices[std::size_t(f[2])] - m.vertices[std::size_t(f[0])]);
+    if (!(n.norm() > 0))
+      throw InputError(t < triangle_line.size() ? where + ":" + std::to_string(triangle_line[t]) : where,
+                       "a zero-area face: a collider surface needs a normal on every triangle");
+  }
+  // Closed and consistently oriented: every directed edge once, and its reverse once.
+  std::map<std::pair<Index, Index>, int> directed;
+  for (const auto& f : m.triangles)
+    for (int e = 0; e < 3; ++e) ++directed[{f[std::size_t(e)], f[std::size_t((e + 1) % 3)]}];
+  m.closed = std::all_of(directed.begin(), directed.end(), [&](const auto& kv) {
+    const auto rev = directed.find({kv.first.second, kv.first.first});
+    return kv.second == 1 && rev != directed.end() && rev->second == 1;
+  });
+  if (m.closed) {
+    // Divergence theorem: 6 V = sum over faces of a . (b x c). Negative: the faces point inward.
+    Real six_volume = 0;
+    for (const auto& f : m.triangles)
+      six_volume += m.vertices[std::size_t(f[0])].dot(m.vertices[std::size_t(f[1])].cross(m.vertices[std::size_t(f[2])]));
+    if (six_volume < 0)
+      for (auto& f : m.triangles) std::swap(f[1], f[2]);
+  }
+  m.face_normal.resize(nt);
+  m.vertex_normal.assign(m.vertices.size(), Vec3::Zero());
+  m.edge_normal.resize(nt);
+  std::map<std::pair<Index, Index>, Vec3> edge_sum;
+  for (std::size_t t = 0; t < nt; ++t) {
+    const auto& f = m.triangles[t];
+    const Vec3& a = m.vertices[std::size_t(f[0])];
+    const Vec3& b = m.vertices[std::size_t(f[1])];
+    const Vec3& c = m.vertices[std::size_t(f[2])];
+    const Vec3 n = (b - a).cross(c - a).normalized();
+    m.face_normal[t] = n;
+    // Angle-weighted vertex pseudonormal (Baerentzen & Aanaes 2005, eq. 3; Thuermer & Wuethrich 1998).
+    const Vec3 p[3] = {a, b, c};
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 u = (p[(k + 1) % 3] - p[k]).normalized(), v = (p[(k + 2) % 3] - p[k]).normalized();
+      m.vertex_normal[std::size_t(f[std::size_t(k)])] += std::acos(std::clamp(u.dot(v), Real(-1), Real(1))) * n;
+    }
+    for (int e = 0; e < 3; ++e) {
+      const Index i = f[std::size_t(e)], j = f[std::size_t((e + 1) % 3)];
+      edge_sum.try_emplace({std::min(i, j), std::max(i, j)}, Vec3::Zero()).first->second += n;  // Eigen leaves a default Vec3 uninitialised
+    }
+  }
+  for (auto& n : m.vertex_normal)
+    if (n.norm() > 0) n.normalize();
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int e = 0; e < 3; ++e) {
+      const Index i = m.triangles[t][std::size_t(e)], j = m.triangles[t][std::size_t((e + 1) % 3)];
+      m.edge_normal[t][std::size_t(e)] = edge_sum[{std::min(i, j), std::max(i, j)}];
+    }
+  std::vector<Vec3> centroid(nt);
+  for (std::size_t t = 0; t < nt; ++t) {
+    const auto& f = m.triangles[t];
+    centroid[t] = (m.vertices[std::size_t(f[0])] + m.vertices[std::size_t(f[1])] + m.vertices[std::size_t(f[2])]) / 3;
+  }
+  m.order.resize(nt);
+  std::iota(m.order.begin(), m.order.end(), Index(0));
+  m.nodes.reserve(2 * nt);
+  build_node(m, centroid, 0, Index(nt));
+  return m;
+}
+
+Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal) {
+  constexpr Real inf = std::numeric_limits<Real>::infinity();
+  normal = Vec3::UnitY();
+  if (mesh.closed) {
+    // Outside the bounding box by more than reach: outside the solid, farther than reach.
+    if (box_distance_squared(mesh.nodes[0], x) > reach * reach) return inf;
+    reach = inf;  // a point inside is inside at any depth
+  } else if (side) {
+    reach = std::max(reach, (x - *side).norm());  // a shell crossed since `side` lies within this
+  }
+  const MeshPoint q = nearest_point(mesh, x, reach * reach);
+  if (q.triangle < 0) return inf;
+  const Real d = std::sqrt(q.distance_squared);
+  const Vec3 diff = x - q.point;
+  const Real s = diff.dot(q.pseudonormal);
+  Real sign = 1;
+  Vec3 out = q.pseudonormal;  // the outward direction where x lies on the surface
+  if (mesh.closed) {
+    sign = s >= 0 ? 1 : -1;
+  } else if (side) {
+    // A two-sided shell: outside is the side the particle came from.
+    const Real from = (*side - q.point).dot(q.pseudonormal);
+    if ((from > 0 && s < 0) || (from < 0 && s > 0)) sign = -1;
+    if (from < 0) out = -out;
+  }
+  normal = d > 0 ? Vec3(sign * diff / d) : Vec3(out.normalized());
+  return sign * d;
+}
+
+}  // namespace taut::collision

@@ -1,0 +1,73 @@
+#pragma once
+// Triangle-mesh colliders: closest point on a triangle (Ericson 2005, "Real-Time Collision
+// Detection", sec. 5.1.5), an axis-aligned bounding-volume hierarchy over the triangles, and the
+// inside test by the angle-weighted pseudonormal of the closest feature (Baerentzen & Aanaes
+// 2005, "Signed distance computation using the angle weighted pseudonormal", theorem 1): for a
+// closed, consistently oriented surface, x is outside exactly when (x - c) . n_feature >= 0,
+// c the closest point and n_feature the pseudonormal of the vertex, edge or face it lies on.
+// Everything is double precision.
+#include <taut/model.hpp>
+#include <taut/types.hpp>
+
+#include <array>
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace taut {
+
+struct ColliderMesh {
+  std::vector<Vec3> vertices;                    // in the collider's defined pose
+  std::vector<std::array<Index, 3>> triangles;   // outward (counter-clockwise) when closed
+  std::vector<Vec3> face_normal;                 // (triangles) unit
+  std::vector<Vec3> vertex_normal;               // (vertices) angle-weighted pseudonormal, unit
+  std::vector<std::array<Vec3, 3>> edge_normal;  // (triangles) edges 01, 12, 20: sum of the faces' normals
+  bool closed = false;  // every edge in exactly two triangles, traversed in opposite directions
+  // The hierarchy, depth first: an inner node's left child is the next node, its right child
+  // `right`; a leaf holds triangles order[first, first + count).
+  struct Node {
+    Vec3 lo, hi;
+    Index first = 0, count = 0, right = 0;
+  };
+  std::vector<Node> nodes;
+  std::vector<Index> order;
+};
+
+namespace collision {
+
+enum class TriangleFeature : std::uint8_t { vertex0, vertex1, vertex2, edge01, edge12, edge20, face };
+
+struct TrianglePoint {
+  Vec3 point;
+  TriangleFeature feature;
+};
+
+/// The point of triangle (a, b, c) closest to p and the feature it lies on (Ericson 5.1.5).
+TrianglePoint closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
+
+struct MeshPoint {
+  Real distance_squared = std::numeric_limits<Real>::infinity();
+  Index triangle = -1;  // -1: no triangle closer than the bound
+  Vec3 point = Vec3::Zero();
+  Vec3 pseudonormal = Vec3::UnitY();  // of the closest feature (not normalised for edges)
+};
+
+/// The closest surface point to x among triangles closer than sqrt(max_distance_squared).
+MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x,
+                        Real max_distance_squared = std::numeric_limits<Real>::infinity());
+
+/// Builds the hierarchy and pseudonormals of a surface (vertices already in the defined pose).
+/// A closed surface whose enclosed volume is negative is turned outward. Throws InputError
+/// naming `where`:line for a zero-area triangle (`triangle_line`, when given, holds the lines).
+ColliderMesh make_collider_mesh(std::vector<Vec3> vertices, std::vector<std::array<Index, 3>> triangles,
+                                const std::string& where, const std::vector<int>& triangle_line = {});
+
+/// Distance from x to the mesh, signed for a closed mesh (negative inside, at any depth); for an
+/// open mesh, positive on the side `side` lies on (where the particle came from; none: x's own
+/// side). Only distances below `reach` need be exact: beyond it, infinity may be returned.
+/// `normal` is the outward unit direction that moves x out (d > 0: away from the surface).
+Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal);
+
+}  // namespace collision
+}  // namespace taut

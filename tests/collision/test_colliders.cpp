@@ -1,0 +1,380 @@
+// Collider shapes, the mesh collider's closest points and hierarchy, moving colliders and
+// friction, against brute force and closed forms.
+#include <gtest/gtest.h>
+
+#include <taut/taut.hpp>
+
+#include "collision/contacts.hpp"
+#include "collision/mesh_collider.hpp"
+#include "test_util.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <random>
+
+namespace taut {
+namespace {
+
+using collision::signed_distance;
+
+Vec3 random_vec(std::mt19937_64& rng, Real lo, Real hi) {
+  std::uniform_real_distribution<Real> u(lo, hi);
+  return {u(rng), u(rng), u(rng)};
+}
+
+// The signed distance is 1-Lipschitz with gradient n wherever it is differentiable: a central
+// difference of step e matches n to O(e^2 * curvature); we skip points within 10 e of a kink
+// (the medial axis), where the difference straddles two branches.
+void expect_gradient_is_normal(const Collider& c, const Vec3& x, Real e = 1e-7) {
+  Vec3 n;
+  signed_distance(c, x, n);
+  Vec3 fd;
+  for (int k = 0; k < 3; ++k) {
+    Vec3 xp = x, xm = x, dummy;
+    xp[k] += e;
+    xm[k] -= e;
+    fd[k] = (signed_distance(c, xp, dummy) - signed_distance(c, xm, dummy)) / (2 * e);
+  }
+  EXPECT_NEAR((fd - n).norm(), 0, 1e-6) << "at " << x.transpose() << " fd " << fd.transpose() << " n " << n.transpose();
+  EXPECT_NEAR(n.norm(), 1, 1e-12);
+}
+
+Model model_of(const std::string& json) { return build_model(test::scene_from_json(json)); }
+
+std::string cloth_json(const std::string& colliders, const std::string& extra = "") {
+  return R"({"name": "t", "dt": 0.01, "frames": 1, "objects": [{"type": "cloth", "resolution": [2, 2], "center": [0, 5, 0]}],
+    "colliders": )" + colliders + extra + "}";
+}
+
+// Capsule: d = min over the axis segment of |x - p| - r, here by dense sampling of the segment
+// (sampling step s: the sampled minimum exceeds the exact one by at most s^2 / (8 dist), the
+// sagitta of the chord; we allow s).
+TEST(Colliders, CapsuleDistanceIsTheSegmentDistanceMinusTheRadius) {
+  const Model m = model_of(cloth_json(R"([{"type": "capsule", "a": [0.1, 0.2, -0.3], "b": [0.7, -0.4, 0.5], "radius": 0.25}])"));
+  const Collider& c = m.colliders[0];
+  std::mt19937_64 rng(3);
+  const int samples = 20000;
+  const Real step = (c.b - c.a).norm() / samples;
+  for (int trial = 0; trial < 300; ++trial) {
+    const Vec3 x = random_vec(rng, -1, 1.5);
+    Real brute = std::numeric_limits<Real>::infinity();
+    for (int s = 0; s <= samples; ++s) brute = std::min(brute, (x - (c.a + (c.b - c.a) * (Real(s) / samples))).norm());
+    Vec3 n;
+    const Real d = signed_distance(c, x, n);
+    EXPECT_LE(d, brute - c.radius + 1e-12);
+    EXPECT_GE(d, brute - c.radius - step);
+    if (std::abs(d + c.radius) > 1e-3) expect_gradient_is_normal(c, x);
+  }
+  // a == b: a sphere.
+  const Model s = model_of(cloth_json(R"([{"type": "capsule", "a": [0, 1, 0], "b": [0, 1, 0], "radius": 0.5}])"));
+  Vec3 n;
+  EXPECT_NEAR(signed_distance(s.colliders[0], Vec3(0, 1, 2), n), 1.5, 1e-15);
+  EXPECT_NEAR((n - Vec3(0, 0, 1)).norm(), 0, 1e-15);
+}
+
+// A closed OBJ box (12 outward triangles) as a mesh collider has the exact signed distance of
+// the box collider: two independent codes (per-axis box formula; Ericson closest points with
+// the pseudonormal sign) agree to rounding, outside, inside at any depth, and rotated.
+TEST(Colliders, BoxDistanceEqualsTheClosedMeshOfTheSameBox) {
+  const std::string dir = ::testing::TempDir() + "/taut_box_mesh";
+  std::filesystem::create_directories(dir);
+  {
+    std::ofstream f(dir + "/cube.obj");
+    f << "v -0.5 -0.5 -0.5\nv 0.5 -0.5 -0.5\nv 0.5 0.5 -0.5\nv -0.5 0.5 -0.5\n"
+         "v -0.5 -0.5 0.5\nv 0.5 -0.5 0.5\nv 0.5 0.5 0.5\nv -0.5 0.5 0.5\n"
+         "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 3 4 8 7\nf 2 3 7 6\nf 1 5 8 4\n";
+  }
+  const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "objects": [{"type": "cloth", "resolution": [2, 2], "center": [0, 5, 0]}],
+    "colliders": [{"type": "box", "center": [0.2, -0.1, 0.3], "size": [0.6, 0.4, 1.2], "rotate": [30, -20, 50]},
+                  {"type": "mesh", "file": "cube.obj", "translate": [0.2, -0.1, 0.3], "scale": [0.6, 0.4, 1.2], "rotate": [30, -20, 50]}]})",
+                                      "t.json", dir);
+  const Model m = build_model(scene);
+  const Collider& box = m.colliders[0];
+  const Collider& mesh = m.colliders[1];
+  ASSERT_TRUE(mesh.mesh->closed);
+  std::mt19937_64 rng(5);
+  int inside = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    const Vec3 x = box.center + random_vec(rng, -0.6, 0.6);
+    Vec3 nb, nm;
+    const Real db = signed_distance(box, x, nb), dm = signed_distance(mesh, x, nm);
+    inside += db < 0;
+    EXPECT_NEAR(db, dm, 1e-12) << x.transpose();
+    if (std::abs(db) > 1e-9) {
+      EXPECT_NEAR((nb - nm).norm(), 0, 1e-9) << x.transpose();
+    }
+    expect_gradient_is_normal(box, x);
+  }
+  EXPECT_GT(inside, 200);  // the sample reaches deep inside too (the box is 1/6 of its cube)
+  EXPECT_LT(inside, 1800);
+}
+
+// Ericson's closest point against an independent brute force: the projection onto the plane
+// when it lies inside (barycentrics >= 0), else the nearest of the three edges' closest points.
+TEST(MeshCollider, ClosestPointOnTriangleMatchesBruteForce) {
+  std::mt19937_64 rng(11);
+  auto segment = [](const Vec3& p, const Vec3& a, const Vec3& b) {
+    const Real t = std::clamp((p - a).dot(b - a) / (b - a).squaredNorm(), Real(0), Real(1));
+    return Vec3(a + t * (b - a));
+  };
+  for (int trial = 0; trial < 20000; ++trial) {
+    const Vec3 a = random_vec(rng, -1, 1), b = random_vec(rng, -1, 1), c = random_vec(rng, -1, 1);
+    const Vec3 p = random_vec(rng, -2, 2);
+    const Vec3 n = (b - a).cross(c - a);
+    if (n.norm() < 1e-3) continue;
+    const Vec3 q = p - (p - a).dot(n) / n.squaredNorm() * n;
+    const Real u = (c - b).cross(q - b).dot(n), v = (a - c).cross(q - c).dot(n), w = (b - a).cross(q - a).dot(n);
+    Vec3 brute;
+    if (u >= 0 && v >= 0 && w >= 0) {
+      brute = q;
+    } else {
+      const Vec3 e[3] = {segment(p, a, b), segment(p, b, c), segment(p, c, a)};
+      brute = e[0];
+      for (const Vec3& s : e)
+        if ((p - s).norm() < (p - brute).norm()) brute = s;
+    }
+    const collision::TrianglePoint cp = collision::closest_point_on_triangle(p, a, b, c);
+    EXPECT_NEAR((p - cp.point).norm(), (p - brute).norm(), 1e-12);
+    EXPECT_NEAR((cp.point - brute).norm(), 0, 1e-9);
+    // The feature is where the point lies.
+    using F = collision::TriangleFeature;
+    const Vec3 on = cp.feature == F::vertex0  ? a
+                    : cp.feature == F::vertex1 ? b
+                    : cp.feature == F::vertex2 ? c
+                    : cp.feature == F::edge01  ? segment(cp.point, a, b)
+                    : cp.feature == F::edge12  ? segment(cp.point, b, c)
+                    : cp.feature == F::edge20  ? segment(cp.point, c, a)
+                                               : cp.point;
+    EXPECT_NEAR((cp.point - on).norm(), 0, 1e-12);
+  }
+}
+
+// The hierarchy's nearest query returns exactly the brute-force minimum over all triangles (the
+// same closest-point routine, so equal bits), with and without a bound.
+TEST(MeshCollider, BvhQueryMatchesBruteForceOnRandomMeshes) {
+  std::mt19937_64 rng(17);
+  for (int mesh_trial = 0; mesh_trial < 5; ++mesh_trial) {
+    const int nt = 50 + 150 * mesh_trial;
+    std::vector<Vec3> v;
+    std::vector<std::array<Index, 3>> t;
+    for (int k = 0; k < nt; ++k) {
+      const Vec3 c = random_vec(rng, -1, 1);
+      for (int j = 0; j < 3; ++j) v.push_back(c + random_vec(rng, -0.1, 0.1));
+      t.push_back({3 * k, 3 * k + 1, 3 * k + 2});
+    }
+    const ColliderMesh mesh = collision::make_collider_mesh(v, t, "random");
+    EXPECT_FALSE(mesh.closed);
+    for (int q = 0; q < 400; ++q) {
+      const Vec3 x = random_vec(rng, -1.5, 1.5);
+      Real brute = std::numeric_limits<Real>::infinity();
+      Index arg = -1;
+      for (int k = 0; k < nt; ++k) {
+        const Real d2 = (x - collision::closest_point_on_triangle(x, v[std::size_t(3 * k)], v[std::size_t(3 * k + 1)],
+                                                                  v[std::size_t(3 * k + 2)]).point).squaredNorm();
+        if (d2 < brute) { brute = d2; arg = k; }
+      }
+      const collision::MeshPoint p = collision::nearest_point(mesh, x);
+      EXPECT_EQ(p.distance_squared, brute);
+      const Real d2 = (x - collision::closest_point_on_triangle(x, v[std::size_t(3 * p.triangle)], v[std::size_t(3 * p.triangle + 1)],
+                                                                v[std::size_t(3 * p.triangle + 2)]).point).squaredNorm();
+      EXPECT_EQ(d2, brute) << "triangle " << p.triangle << " vs " << arg;
+      // A bound below the distance finds nothing; above it, the same point.
+      EXPECT_EQ(collision::nearest_point(mesh, x, brute * 0.99).triangle, -1);
+      EXPECT_EQ(collision::nearest_point(mesh, x, brute * 1.01 + 1e-300).distance_squared, brute);
+    }
+  }
+}
+
+// The shipped torus (scripts/make_torus.py: R = 0.3, r = 0.12, 32 x 14) against the analytic
+// torus d = |(|x_xz| - R, y)| - r. The polygon lies within the chord sagitta of the true surface,
+// r (1 - cos(pi/14)) + (R + r)(1 - cos(pi/32)) = 3.0e-3 + 2.0e-3 m, so the two distances differ
+// by at most 5.1e-3 m everywhere, deep inside included: the pseudonormal sign is right there.
+TEST(MeshCollider, TorusMeshIsSolidAndMatchesTheAnalyticTorus) {
+  const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "objects": [{"type": "cloth", "resolution": [2, 2], "center": [0, 5, 0]}],
+    "colliders": [{"type": "mesh", "file": "torus.obj"}]})", "t.json", TAUT_SOURCE_DIR "/scenes");
+  const Model m = build_model(scene);
+  const Collider& c = m.colliders[0];
+  ASSERT_TRUE(c.mesh->closed);
+  const Real R = 0.3, r = 0.12;
+  const Real bound = r * (1 - std::cos(std::numbers::pi / 14)) + (R + r) * (1 - std::cos(std::numbers::pi / 32));
+  std::mt19937_64 rng(23);
+  int inside = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const Vec3 x = random_vec(rng, -0.5, 0.5);
+    const Real exact = std::hypot(std::hypot(x.x(), x.z()) - R, x.y()) - r;
+    Vec3 n;
+    const Real d = signed_distance(c, x, n);
+    EXPECT_NEAR(d, exact, bound * 1.02) << x.transpose();
+    if (exact < -bound) {
+      EXPECT_LT(d, 0);
+      ++inside;
+    } else if (exact > bound) {
+      EXPECT_GT(d, 0);
+    }
+  }
+  EXPECT_GT(inside, 100);
+}
+
+// A closed mesh given inside out is turned outward; removing a face makes it an open shell.
+TEST(MeshCollider, OrientationAndOpenShells) {
+  std::vector<Vec3> v = {{-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1}, {-1, -1, 1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}};
+  std::vector<std::array<Index, 3>> t = {{0, 3, 2}, {0, 2, 1}, {4, 5, 6}, {4, 6, 7}, {0, 1, 5}, {0, 5, 4},
+                                         {2, 3, 7}, {2, 7, 6}, {1, 2, 6}, {1, 6, 5}, {0, 4, 7}, {0, 7, 3}};
+  auto inverted = t;
+  for (auto& f : inverted) std::swap(f[1], f[2]);
+  Vec3 n;
+  for (const auto& faces : {t, inverted}) {
+    const ColliderMesh m = collision::make_collider_mesh(v, faces, "cube");
+    EXPECT_TRUE(m.closed);
+    EXPECT_NEAR(collision::mesh_signed_distance(m, Vec3(0.2, 0.1, 0), nullptr, std::numeric_limits<Real>::infinity(), n), -0.8, 1e-15);
+    EXPECT_NEAR((n - Vec3(1, 0, 0)).norm(), 0, 1e-15);
+  }
+  auto open = t;
+  open.pop_back();
+  const ColliderMesh m = collision::make_collider_mesh(v, open, "cube");
+  EXPECT_FALSE(m.closed);
+  // Open: the side the particle came from is outside. From inside the box, a point near the top
+  // face is 0.1 below it, outward pointing down; from above, it has crossed: -0.1, pointing up.
+  const Vec3 x(0, 0.9, 0), below(0, 0.5, 0), above(0, 1.5, 0);
+  EXPECT_NEAR(collision::mesh_signed_distance(m, x, &below, 1, n), 0.1, 1e-15);
+  EXPECT_NEAR((n - Vec3(0, -1, 0)).norm(), 0, 1e-15);
+  EXPECT_NEAR(collision::mesh_signed_distance(m, x, &above, 1, n), -0.1, 1e-15);
+  EXPECT_NEAR((n - Vec3(0, 1, 0)).norm(), 0, 1e-15);
+}
+
+// A single particle (a 2 x 2 cloth of four, moving rigidly: its springs stay at rest length)
+// on an incline of angle theta with mu_s = mu_k = mu. Each substep the prediction sinks it by
+// h^2 g cos(theta) and slides it by h v + h^2 g sin(theta); the contact removes the sinking
+// (depth) and at most mu * depth of the slide (Macklin et al. 2014, eq. 24). So it sticks
+// exactly when tan(theta) < mu, whatever h, and otherwise gains h g (sin - mu cos) of speed per
+// substep: a = g (sin - mu cos). Positions follow symplectic Euler, s_n = a h^2 n (n + 1) / 2,
+// which is a t^2 / 2 + a h t / 2: the tolerance against the closed form is that O(h) term.
+Real slide_distance(const std::string& collider, Real theta, Real mu, Real seconds, int substeps, Vec3 down_slope) {
+  const Vec3 n(-std::sin(theta), std::cos(theta), 0);
+  const std::string json = R"({"name": "incline", "dt": 0.01, "frames": )" + std::to_string(int(std::lround(seconds / 0.01))) +
+                           R"(, "gravity": [0, -9.81, 0], "solver": {"name": "xpbd", "iterations": 4, "substeps": )" +
+                           std::to_string(substeps) + R"(},
+    "objects": [{"type": "cloth", "size": [0.02, 0.02], "resolution": [2, 2], "center": [0, 0, 0],
+                 "normal": [)" + std::to_string(n.x()) + ", " + std::to_string(n.y()) + R"(, 0],
+                 "material": {"density": 0.1, "stretch_compliance": 0}, "bending": "none"}],
+    "colliders": [)" + collider + R"(]})";
+  SceneDesc scene = test::scene_from_json(json);
+  scene.colliders[0].friction = scene.colliders[0].static_friction = mu;
+  const Model model = build_model(scene);
+  Vec3 c0 = Vec3::Zero();
+  for (const Vec3& x : model.rest_position) c0 += x / Real(model.particle_count());
+  const State s = test::simulate(scene);
+  Vec3 c1 = Vec3::Zero();
+  for (const Vec3& x : s.position) c1 += x / Real(s.position.size());
+  return (c1 - c0).dot(down_slope);
+}
+
+TEST(Friction, InclinedPlaneAndRotatedBoxStickBelowTanThetaAndSlideWithTheClosedForm) {
+  const Real g = 9.81;
+  for (const Real theta_deg : {20.0, 35.0}) {
+    const Real theta = theta_deg * std::numbers::pi / 180;
+    // Down the slope (the incline rises towards +x).
+    const Vec3 down(-std::cos(theta), -std::sin(theta), 0);
+    const Vec3 n(-std::sin(theta), std::cos(theta), 0);
+    char plane[200], box[200];
+    std::snprintf(plane, sizeof plane, R"({"type": "plane", "point": [0, 0, 0], "normal": [%.17g, %.17g, 0]})", n.x(), n.y());
+    // The box's top face (local +y, half height 0.5) through the origin, rotated by theta about z.
+    std::snprintf(box, sizeof box, R"({"type": "box", "center": [%.17g, %.17g, 0], "size": [4, 1, 4], "rotate": [0, 0, %.17g]})",
+                  -0.5 * n.x(), -0.5 * n.y(), theta_deg);
+    for (const char* collider : {plane, box}) {
+      const Real tan_theta = std::tan(theta);
+      // Stick: mu just above tan(theta).
+      EXPECT_NEAR(slide_distance(collider, theta, tan_theta * 1.05, 0.5, 4, down), 0, 1e-9) << collider;
+      // Slide: mu below tan(theta).
+      const Real mu = 0.5 * tan_theta, T = 0.5, h = 0.01 / 4;
+      const Real a = g * (std::sin(theta) - mu * std::cos(theta));
+      const Real s = slide_distance(collider, theta, mu, T, 4, down);
+      EXPECT_NEAR(s, a * T * T / 2, a * h * T / 2 * 1.01 + 1e-9) << collider << " theta " << theta_deg;
+      EXPECT_NEAR(s, a * T * T / 2 + a * h * T / 2, 1e-6) << collider;  // the discrete s_n itself
+    }
+  }
+}
+
+// A particle at rest on a floor that starts moving sideways at speed v (a key at t = 0 and one
+// at t = 10 s) is dragged by kinetic friction at a = mu g (the depth per substep is h^2 g, the
+// tangential correction mu h^2 g) until it moves with the floor at t* = v / (mu g), then sticks
+// (mu_s >= mu_k) and is carried: x(T) = v T - v^2 / (2 mu g) for T > t*. Discretisation: the
+// switch to sticking lands within one substep, an error below v h.
+TEST(MovingColliders, AFloorMovingSidewaysCarriesAParticleByFriction) {
+  const Real v = 0.5, mu = 0.4, g = 9.81, T = 1.0, h = 0.01 / 4;
+  const std::string json = R"({"name": "floor", "dt": 0.01, "frames": 100, "gravity": [0, -9.81, 0],
+    "solver": {"name": "xpbd", "iterations": 4, "substeps": 4},
+    "objects": [{"type": "cloth", "size": [0.02, 0.02], "resolution": [2, 2], "center": [0, 0, 0], "normal": [0, 1, 0],
+                 "material": {"density": 0.1, "stretch_compliance": 0}, "bending": "none"}],
+    "colliders": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "friction": 0.4,
+                   "motion": [{"time": 0, "translate": [0, 0, 0]}, {"time": 10, "translate": [5, 0, 0]}]}]})";
+  const SceneDesc scene = test::scene_from_json(json);
+  const State s = test::simulate(scene);
+  const Real expected = v * T - v * v / (2 * mu * g);
+  Vec3 c = Vec3::Zero();
+  for (const Vec3& x : s.position) c += x / Real(s.position.size());
+  EXPECT_NEAR(c.x(), expected, v * h);
+  EXPECT_NEAR(c.y(), 0, 1e-9);
+  // It moves with the floor at the end: velocity v.
+  for (const Vec3& u : s.velocity) EXPECT_NEAR(u.x(), v, 1e-9);
+}
+
+// A sphere on keyframes sweeps through a hanging curtain: the curtain is pushed aside and, at
+// the end of every frame, no particle is inside the sphere (contacts are projected last in
+// each iteration, hard).
+TEST(MovingColliders, AKeyframedSphereSweepsClothAndNoParticleEndsInsideIt) {
+  const std::string json = R"({"name": "sweep", "dt": 0.01, "frames": 100, "gravity": [0, -9.81, 0],
+    "solver": {"name": "xpbd", "iterations": 10, "substeps": 4},
+    "objects": [{"type": "cloth", "size": [1, 1], "resolution": [16, 16], "center": [0, 1, 0], "normal": [0, 0, 1],
+                 "material": {"density": 0.2, "stretch_compliance": 1e-7, "bend_compliance": 1e-2},
+                 "pin": {"box_min": [-1, 1.49, -1], "box_max": [1, 1.51, 1]}}],
+    "colliders": [{"type": "sphere", "center": [0, 0.9, -0.6], "radius": 0.25, "friction": 0.2,
+                   "motion": [{"time": 0}, {"time": 1, "translate": [0, 0, 1.2]}]}]})";
+  const SceneDesc scene = test::scene_from_json(json);
+  Real worst = 0, pushed = 0;
+  test::simulate(scene, [&](const Model& model, const State& state) {
+    Mat3 R;
+    Vec3 T;
+    collision::pose_at(model, model.colliders[0], state.time, R, T);
+    const Vec3 center = model.colliders[0].center + T;
+    for (std::size_t i = 0; i < state.position.size(); ++i) {
+      worst = std::max(worst, 0.25 - (state.position[i] - center).norm());
+      pushed = std::max(pushed, state.position[i].z());
+    }
+  });
+  EXPECT_LE(worst, 1e-9);
+  EXPECT_GT(pushed, 0.3);  // the sphere (ending at z = 0.6) carried the cloth forward
+}
+
+// A cloth falls on the shipped torus as a solid mesh collider: at the end of every frame no
+// particle is inside it, and the torus holds the cloth up (its centre rests on the ring's top).
+TEST(MeshCollider, NoParticleInsideTheTorusAfterACloth) {
+  const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "frames": 80,
+    "solver": {"name": "xpbd", "iterations": 10, "substeps": 4},
+    "objects": [{"type": "cloth", "size": [1, 1], "resolution": [20, 20], "center": [0, 0.4, 0], "normal": [0, 1, 0],
+                 "material": {"density": 0.2, "stretch_compliance": 1e-7, "bend_compliance": 1e-3}}],
+    "colliders": [{"type": "mesh", "file": "torus.obj", "friction": 0.3}]})", "t.json", TAUT_SOURCE_DIR "/scenes");
+  Real worst = 0;
+  std::size_t contacts = 0;
+  const Model model = build_model(scene);
+  auto solver = make_solver(scene.solver, model);
+  State state = initial_state(model);
+  for (int f = 0; f < scene.frames; ++f) {
+    contacts = solver->step(model, state, step_options(scene)).contacts;
+    Vec3 n;
+    for (const Vec3& x : state.position) worst = std::max(worst, -signed_distance(model.colliders[0], x, n));
+  }
+  EXPECT_LE(worst, 1e-9);
+  EXPECT_GT(contacts, 10u);
+  // The particles over the ring's top (x = 0.3, z = 0) rest on it, at y = r = 0.12 (the mesh
+  // within its sagitta bound of 5e-3 m, the particles up to 0.04 m off the top).
+  Real rest = 1e9;
+  for (const Vec3& x : state.position)
+    if (std::hypot(x.x() - 0.3, x.z()) < 0.04) rest = std::min(rest, x.y());
+  EXPECT_NEAR(rest, 0.12, 0.012);
+}
+
+}  // namespace
+}  // namespace taut
