@@ -21,8 +21,9 @@ void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 int main() {
   int failures = 0;
-  // drape: springs, bending, a collider; membrane_cloth: membranes; beam: corotated tetrahedra.
-  for (const char* base : {"drape", "membrane_cloth", "beam"})
+  // drape: springs, bending, a collider; membrane_cloth: membranes; beam: corotated tetrahedra;
+  // sphere_sweep: moving sphere and capsule colliders; torus_drape: a mesh collider.
+  for (const char* base : {"drape", "membrane_cloth", "beam", "sphere_sweep", "torus_drape"})
   for (const char* scheme : {"gauss-seidel", "colored-gauss-seidel", "colored-symmetric-gauss-seidel", "jacobi"})
     for (const char* solver : {"pbd", "xpbd"})
       for (const char* chebyshev : {"false", "0.9"}) {

@@ -116,8 +116,12 @@ TEST(Coloring, NoTwoConstraintsOfAColourShareAParticle) {
 // count -- cannot change the result: frames are bit-identical for 1 and 2 threads, and the
 // coloured sweep equals the serial sweep bit for bit.
 TEST(Schemes, BitIdenticalForAnyThreadCount) {
+  // drape: a static sphere; sphere_sweep: moving sphere and capsule (in contact by frame 30);
+  // torus_drape: a mesh collider (the cloth lands on it by frame 30).
+  for (const auto& [name, frames] : {std::pair{"drape", 5}, std::pair{"sphere_sweep", 30}, std::pair{"torus_drape", 30}}) {
+  SCOPED_TRACE(name);
   // 64 x 64 = 4096 particles: large enough that the solver really uses two threads.
-  const SceneDesc scene = load_scene("drape", {"objects.0.resolution=[64,64]"});
+  const SceneDesc scene = load_scene(name, {"objects.0.resolution=[64,64]"});
   auto run = [&](const std::string& scheme, int threads) {
     SceneDesc s = scene;
     s.solver.scheme = scheme;
@@ -129,7 +133,8 @@ TEST(Schemes, BitIdenticalForAnyThreadCount) {
     options.substeps = s.solver.substeps;
     options.iterations = s.solver.iterations;
     options.threads = threads;
-    for (int f = 0; f < 5; ++f) solver->step(model, state, options);
+    for (int f = 0; f < frames; ++f) solver->step(model, state, options);
+    if (frames > 5) EXPECT_GT(solver->step_data().contacts.size(), 0u);
     return state.position;
   };
   auto same_bits = [](const std::vector<Vec3>& a, const std::vector<Vec3>& b) {
@@ -140,4 +145,5 @@ TEST(Schemes, BitIdenticalForAnyThreadCount) {
   EXPECT_TRUE(same_bits(serial, run("colored-gauss-seidel", 2)));
   EXPECT_TRUE(same_bits(run("colored-symmetric-gauss-seidel", 1), run("colored-symmetric-gauss-seidel", 2)));
   EXPECT_TRUE(same_bits(run("jacobi", 1), run("jacobi", 2)));
+  }
 }
