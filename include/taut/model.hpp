@@ -137,6 +137,10 @@ struct Collider {
   Vec3 half_size = Vec3::Constant(0.5);                // box half edge lengths
   Mat3 rotation = Mat3::Identity();                    // box: body -> world, R = Rz Ry Rx
   std::shared_ptr<const ColliderMesh> mesh;            // mesh: surface in the defined pose
+  // A deforming mesh (scene `sequence`): every animation frame's vertices in the defined pose
+  // (`mesh` holds the first, and the topology), interpolated linearly at `fps`, the last held.
+  std::shared_ptr<const std::vector<std::vector<Vec3>>> mesh_frames;
+  Real fps = 24;
   Real friction = 0.0, static_friction = 0.0, margin = 0.0;
   Index motion = -1;                                   // index into Model::motions, -1: static
   Vec3 reference = Vec3::Zero();  // what the motion rotates about: point, center, a, mesh origin

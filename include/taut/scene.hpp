@@ -89,6 +89,8 @@ struct ColliderDesc {
   Vec3 size = Vec3::Ones();                            // box: edge lengths, m
   Vec3 rotate = Vec3::Zero();                          // box, mesh: degrees about x, then y, then z
   std::string file;                                    // mesh: resolved OBJ path
+  std::vector<std::string> sequence;                   // deforming mesh: one resolved OBJ per animation frame
+  Real fps = 24;                                       // sequence: animation frames per second
   Vec3 scale = Vec3::Ones(), translate = Vec3::Zero(); // mesh: world = translate + R (scale * v)
   Real friction = 0.0;         // kinetic coefficient mu_k
   Real static_friction = 0.0;  // mu_s (defaults to friction)

@@ -60,10 +60,14 @@ struct Contact {
 /// reference point c: world = c + T + R (p - c), p in the collider's defined pose; `start` at the
 /// substep's start, `end` at its end (the collide stage evaluates both). Static colliders keep
 /// `moving` false and are used as defined, without a transform.
+struct DeformedMesh;  // src/collision/mesh_collider.hpp
 struct ColliderPose {
   bool moving = false;
   Mat3 rotation = Mat3::Identity(), start_rotation = Mat3::Identity();
   Vec3 translation = Vec3::Zero(), start_translation = Vec3::Zero();
+  // A deforming mesh collider: its surface at the substep's end, refitted in place each substep
+  // (made at the first step), with the vertices at the substep's start (null otherwise).
+  std::shared_ptr<DeformedMesh> deformed;
 };
 
 /// Per-substep data: written by the pipeline's predict and collide stages, read by solve().

@@ -3,6 +3,8 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <cmath>
+#include <memory>
 
 namespace taut::collision {
 
@@ -17,13 +19,33 @@ void pose_at(const Model& model, const Collider& c, Real t, Mat3& rotation, Vec3
   rotation = Eigen::Quaternion<Real>(q[3], q[0], q[1], q[2]).toRotationMatrix();
 }
 
-ColliderPose substep_pose(const Model& model, const Collider& c, Real t_start, Real t_end) {
-  ColliderPose p;
-  if (c.motion < 0) return p;
-  p.moving = true;
-  pose_at(model, c, t_start, p.start_rotation, p.start_translation);
-  pose_at(model, c, t_end, p.rotation, p.translation);
-  return p;
+void mesh_vertices_at(const Collider& c, Real t, std::vector<Vec3>& vertices) {
+  const auto& frames = *c.mesh_frames;
+  const Real f = std::max(t, Real(0)) * c.fps;
+  const std::size_t k = std::size_t(std::floor(f));
+  if (k + 1 >= frames.size()) {
+    vertices = frames.back();
+    return;
+  }
+  const Real s = f - Real(k);
+  const auto& a = frames[k];
+  const auto& b = frames[k + 1];
+  vertices.resize(a.size());
+  for (std::size_t i = 0; i < a.size(); ++i) vertices[i] = (1 - s) * a[i] + s * b[i];
+}
+
+Vec3 surface_motion(const DeformedMesh& d, const Vec3& x) {
+  const MeshPoint q = nearest_point(d.mesh, x);
+  if (q.triangle < 0) return Vec3::Zero();
+  const auto& t = d.mesh.triangles[std::size_t(q.triangle)];
+  const Vec3 b = barycentric(q.point, d.mesh.vertices[std::size_t(t[0])], d.mesh.vertices[std::size_t(t[1])],
+                             d.mesh.vertices[std::size_t(t[2])]);
+  Vec3 m = Vec3::Zero();
+  for (int k = 0; k < 3; ++k) {
+    const std::size_t v = std::size_t(t[std::size_t(k)]);
+    m += b[k] * (d.mesh.vertices[v] - d.start_vertices[v]);
+  }
+  return m;
 }
 
 void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, Real t_end,
@@ -31,7 +53,25 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
   contacts.clear();
   poses.resize(model.colliders.size());
   if (model.colliders.empty()) return;
-  for (std::size_t c = 0; c < model.colliders.size(); ++c) poses[c] = substep_pose(model, model.colliders[c], t_end - h, t_end);
+  for (std::size_t c = 0; c < model.colliders.size(); ++c) {
+    const Collider& k = model.colliders[c];
+    ColliderPose& p = poses[c];
+    p.moving = k.motion >= 0;
+    if (p.moving) {
+      pose_at(model, k, t_end - h, p.start_rotation, p.start_translation);
+      pose_at(model, k, t_end, p.rotation, p.translation);
+    }
+    if (!k.mesh_frames) {
+      p.deformed.reset();
+      continue;
+    }
+    // Made at the first step (or for another model), refitted in place afterwards.
+    if (!p.deformed || p.deformed->source != k.mesh.get())
+      p.deformed = std::make_shared<DeformedMesh>(DeformedMesh{k.mesh.get(), *k.mesh, {}});
+    mesh_vertices_at(k, t_end - h, p.deformed->start_vertices);
+    mesh_vertices_at(k, t_end, p.deformed->mesh.vertices);
+    refit(p.deformed->mesh);
+  }
   for (std::size_t i = 0; i < predicted.size(); ++i) {
     if (model.inverse_mass[i] == 0) continue;
     const Real reach = (predicted[i] - start[i]).norm() + model.longest_rest_edge;
@@ -40,7 +80,14 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
       const ColliderPose& p = poses[c];
       Vec3 n;
       Real d;
-      if (!p.moving) {
+      if (p.deformed) {
+        // The surface's own motion at the particle, as for a rigid sweep below.
+        const Vec3 y = p.moving ? to_defined_pose(k, p.rotation, p.translation, predicted[i]) : predicted[i];
+        const Vec3 x0 = p.moving ? to_defined_pose(k, p.start_rotation, p.start_translation, start[i]) : start[i];
+        const Real sweep = surface_motion(*p.deformed, y).norm() +
+                           (p.moving ? (y - to_defined_pose(k, p.start_rotation, p.start_translation, predicted[i])).norm() : 0);
+        d = signed_distance(k, y, &x0, k.margin + reach + sweep, n, &p.deformed->mesh) - sweep;
+      } else if (!p.moving) {
         d = signed_distance(k, predicted[i], &start[i], k.margin + reach, n);
       } else {
         const Vec3 y = to_defined_pose(k, p.rotation, p.translation, predicted[i]);
@@ -59,12 +106,19 @@ Real max_penetration(const Model& model, const std::vector<Vec3>& position, Real
     Mat3 R;
     Vec3 T;
     pose_at(model, c, t, R, T);
+    // A deforming mesh at time t (the diagnostics run outside the step: this may allocate).
+    std::unique_ptr<ColliderMesh> surface;
+    if (c.mesh_frames) {
+      surface = std::make_unique<ColliderMesh>(*c.mesh);
+      mesh_vertices_at(c, t, surface->vertices);
+      refit(*surface);
+    }
     for (std::size_t i = 0; i < position.size(); ++i) {
       if (model.inverse_mass[i] == 0) continue;
       Vec3 n;
       // Only penetration matters: a mesh query may stop at the margin.
       const Vec3 x = c.motion < 0 ? position[i] : to_defined_pose(c, R, T, position[i]);
-      worst = std::max(worst, c.margin - signed_distance(c, x, nullptr, c.margin, n));
+      worst = std::max(worst, c.margin - signed_distance(c, x, nullptr, c.margin, n, surface.get()));
     }
   }
   return worst;

@@ -20,7 +20,9 @@ namespace taut::collision {
 /// normal there (inside a solid shape too: the way out through the nearest surface). `side`:
 /// where the particle came from, which decides the outside of an open mesh shell (ignored by
 /// the other shapes). Distances beyond `reach` need not be exact for a mesh (may be infinity).
-inline Real signed_distance(const Collider& c, const Vec3& x, const Vec3* side, Real reach, Vec3& normal) {
+/// `surface`: a deforming mesh's surface at this time (none: the collider's own mesh).
+inline Real signed_distance(const Collider& c, const Vec3& x, const Vec3* side, Real reach, Vec3& normal,
+                            const ColliderMesh* surface = nullptr) {
   switch (c.type) {
     case ColliderType::plane:
       normal = c.normal;
@@ -59,7 +61,7 @@ inline Real signed_distance(const Collider& c, const Vec3& x, const Vec3* side, 
       normal = c.rotation.col(k) * (q[k] >= 0 ? Real(1) : Real(-1));
       return d;
     }
-    case ColliderType::mesh: return mesh_signed_distance(*c.mesh, x, side, reach, normal);
+    case ColliderType::mesh: return mesh_signed_distance(surface ? *surface : *c.mesh, x, side, reach, normal);
   }
   normal = Vec3::UnitY();
   return std::numeric_limits<Real>::infinity();
@@ -73,8 +75,8 @@ inline Real signed_distance(const Collider& c, const Vec3& x, Vec3& normal) {
 /// The collider's pose at time t (its motion's; identity without one).
 void pose_at(const Model& model, const Collider& c, Real t, Mat3& rotation, Vec3& translation);
 
-/// Both poses of a substep [t_start, t_end] (the collide stage's ColliderPose).
-ColliderPose substep_pose(const Model& model, const Collider& c, Real t_start, Real t_end);
+/// A deforming mesh's vertices at time t (linear between animation frames, the last held).
+void mesh_vertices_at(const Collider& c, Real t, std::vector<Vec3>& vertices);
 
 /// World point -> the collider's defined pose, for the pose (R, T) about its reference.
 inline Vec3 to_defined_pose(const Collider& c, const Mat3& R, const Vec3& T, const Vec3& x) {
@@ -84,9 +86,9 @@ inline Vec3 to_defined_pose(const Collider& c, const Mat3& R, const Vec3& T, con
 /// Projects one particle out of one collider in its defined pose and applies friction against
 /// its motion since `anchor`, the particle's start-of-substep position carried along by the
 /// collider (for a static one, x_start). Returns the correction applied (zero if separated).
-inline Vec3 project_defined(const Collider& c, Vec3& x, const Vec3& anchor) {
+inline Vec3 project_defined(const Collider& c, Vec3& x, const Vec3& anchor, const ColliderMesh* surface = nullptr) {
   Vec3 n;
-  const Real depth = c.margin - signed_distance(c, x, &anchor, c.margin, n);  // > 0: penetrating
+  const Real depth = c.margin - signed_distance(c, x, &anchor, c.margin, n, surface);  // > 0: penetrating
   if (depth <= 0) return Vec3::Zero();
   Vec3 dx = depth * n;
   // Tangential motion relative to the surface over the substep, after the normal correction.
@@ -105,13 +107,22 @@ inline Vec3 project_defined(const Collider& c, Vec3& x, const Vec3& anchor) {
 /// solved in its defined pose: x through the end pose, x_start through the start pose, so the
 /// friction acts on the motion relative to the moving surface (a moving floor carries what
 /// sticks to it). Returns the world correction applied (zero if separated).
+/// A deforming mesh: how far the surface point nearest x moved over the substep (its
+/// barycentric combination of the vertices' motion).
+Vec3 surface_motion(const DeformedMesh& d, const Vec3& x);
+
 inline Vec3 project_contact(const Collider& c, const ColliderPose& pose, Vec3& x, const Vec3& x_start) {
-  if (!pose.moving) return project_defined(c, x, x_start);
-  Vec3 q = to_defined_pose(c, pose.rotation, pose.translation, x);
-  const Vec3 anchor = to_defined_pose(c, pose.start_rotation, pose.start_translation, x_start);
-  const Vec3 dq = project_defined(c, q, anchor);
+  if (!pose.moving && !pose.deformed) return project_defined(c, x, x_start);
+  Vec3 q = pose.moving ? to_defined_pose(c, pose.rotation, pose.translation, x) : x;
+  Vec3 anchor = pose.moving ? to_defined_pose(c, pose.start_rotation, pose.start_translation, x_start) : x_start;
+  const ColliderMesh* surface = nullptr;
+  if (pose.deformed) {
+    surface = &pose.deformed->mesh;
+    anchor += surface_motion(*pose.deformed, q);  // carried along by the deforming surface
+  }
+  const Vec3 dq = project_defined(c, q, anchor, surface);
   if (dq == Vec3::Zero()) return dq;
-  const Vec3 dx = pose.rotation * dq;
+  const Vec3 dx = pose.moving ? Vec3(pose.rotation * dq) : dq;
   x += dx;
   return dx;
 }

@@ -164,35 +164,27 @@ ColliderMesh make_collider_mesh(std::vector<Vec3> vertices, std::vector<std::arr
     if (six_volume < 0)
       for (auto& f : m.triangles) std::swap(f[1], f[2]);
   }
-  m.face_normal.resize(nt);
-  m.vertex_normal.assign(m.vertices.size(), Vec3::Zero());
-  m.edge_normal.resize(nt);
-  std::map<std::pair<Index, Index>, Vec3> edge_sum;
-  for (std::size_t t = 0; t < nt; ++t) {
-    const auto& f = m.triangles[t];
-    const Vec3& a = m.vertices[std::size_t(f[0])];
-    const Vec3& b = m.vertices[std::size_t(f[1])];
-    const Vec3& c = m.vertices[std::size_t(f[2])];
-    const Vec3 n = (b - a).cross(c - a).normalized();
-    m.face_normal[t] = n;
-    // Angle-weighted vertex pseudonormal (Baerentzen & Aanaes 2005, eq. 3; Thuermer & Wuethrich 1998).
-    const Vec3 p[3] = {a, b, c};
-    for (int k = 0; k < 3; ++k) {
-      const Vec3 u = (p[(k + 1) % 3] - p[k]).normalized(), v = (p[(k + 2) % 3] - p[k]).normalized();
-      m.vertex_normal[std::size_t(f[std::size_t(k)])] += std::acos(std::clamp(u.dot(v), Real(-1), Real(1))) * n;
-    }
-    for (int e = 0; e < 3; ++e) {
-      const Index i = f[std::size_t(e)], j = f[std::size_t((e + 1) % 3)];
-      edge_sum.try_emplace({std::min(i, j), std::max(i, j)}, Vec3::Zero()).first->second += n;  // Eigen leaves a default Vec3 uninitialised
-    }
-  }
-  for (auto& n : m.vertex_normal)
-    if (n.norm() > 0) n.normalize();
+  // Unique edges and their triangles (any number: an open or non-manifold surface too).
+  std::map<std::pair<Index, Index>, Index> edge_id;
+  m.edge_index.resize(nt);
+  std::vector<Index> count;
   for (std::size_t t = 0; t < nt; ++t)
     for (int e = 0; e < 3; ++e) {
       const Index i = m.triangles[t][std::size_t(e)], j = m.triangles[t][std::size_t((e + 1) % 3)];
-      m.edge_normal[t][std::size_t(e)] = edge_sum[{std::min(i, j), std::max(i, j)}];
+      const auto [it, fresh] = edge_id.try_emplace({std::min(i, j), std::max(i, j)}, Index(count.size()));
+      if (fresh) count.push_back(0);
+      ++count[std::size_t(it->second)];
+      m.edge_index[t][std::size_t(e)] = it->second;
     }
+  m.edge_face_begin.assign(count.size() + 1, 0);
+  for (std::size_t k = 0; k < count.size(); ++k) m.edge_face_begin[k + 1] = m.edge_face_begin[k] + count[k];
+  m.edge_faces.resize(std::size_t(m.edge_face_begin.back()));
+  std::vector<Index> fill(m.edge_face_begin.begin(), m.edge_face_begin.end() - 1);
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int e = 0; e < 3; ++e) m.edge_faces[std::size_t(fill[std::size_t(m.edge_index[t][std::size_t(e)])]++)] = Index(t);
+  m.face_normal.resize(nt);
+  m.vertex_normal.resize(m.vertices.size());
+  m.edge_normal.resize(nt);
   std::vector<Vec3> centroid(nt);
   for (std::size_t t = 0; t < nt; ++t) {
     const auto& f = m.triangles[t];
@@ -202,7 +194,64 @@ ColliderMesh make_collider_mesh(std::vector<Vec3> vertices, std::vector<std::arr
   std::iota(m.order.begin(), m.order.end(), Index(0));
   m.nodes.reserve(2 * nt);
   build_node(m, centroid, 0, Index(nt));
+  refit(m);  // the pseudonormals
   return m;
+}
+
+void refit(ColliderMesh& m) {
+  const std::size_t nt = m.triangles.size();
+  for (auto& n : m.vertex_normal) n.setZero();
+  for (std::size_t t = 0; t < nt; ++t) {
+    const auto& f = m.triangles[t];
+    const Vec3 p[3] = {m.vertices[std::size_t(f[0])], m.vertices[std::size_t(f[1])], m.vertices[std::size_t(f[2])]};
+    const Vec3 c = (p[1] - p[0]).cross(p[2] - p[0]);
+    // A face that collapsed while deforming keeps its last normal.
+    const Real len = c.norm();
+    if (len > 0) m.face_normal[t] = c / len;
+    const Vec3& n = m.face_normal[t];
+    // Angle-weighted vertex pseudonormal (Baerentzen & Aanaes 2005, eq. 3; Thuermer & Wuethrich 1998).
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 u = (p[(k + 1) % 3] - p[k]).normalized(), v = (p[(k + 2) % 3] - p[k]).normalized();
+      m.vertex_normal[std::size_t(f[std::size_t(k)])] += std::acos(std::clamp(u.dot(v), Real(-1), Real(1))) * n;
+    }
+  }
+  for (auto& n : m.vertex_normal)
+    if (n.norm() > 0) n.normalize();
+  // Edge pseudonormal: the sum of the normals of the edge's faces.
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int e = 0; e < 3; ++e) {
+      const Index k = m.edge_index[t][std::size_t(e)];
+      Vec3 sum = Vec3::Zero();
+      for (Index q = m.edge_face_begin[std::size_t(k)]; q < m.edge_face_begin[std::size_t(k) + 1]; ++q)
+        sum += m.face_normal[std::size_t(m.edge_faces[std::size_t(q)])];
+      m.edge_normal[t][std::size_t(e)] = sum;
+    }
+  // Boxes bottom up: children have larger indices than their parent (depth-first order).
+  for (std::size_t i = m.nodes.size(); i-- > 0;) {
+    ColliderMesh::Node& n = m.nodes[i];
+    if (n.count > 0) {
+      n.lo = Vec3::Constant(std::numeric_limits<Real>::infinity());
+      n.hi = -n.lo;
+      for (Index k = n.first; k < n.first + n.count; ++k)
+        for (Index v : m.triangles[std::size_t(m.order[std::size_t(k)])]) {
+          n.lo = n.lo.cwiseMin(m.vertices[std::size_t(v)]);
+          n.hi = n.hi.cwiseMax(m.vertices[std::size_t(v)]);
+        }
+    } else {
+      const ColliderMesh::Node& l = m.nodes[i + 1];
+      const ColliderMesh::Node& r = m.nodes[std::size_t(n.right)];
+      n.lo = l.lo.cwiseMin(r.lo);
+      n.hi = l.hi.cwiseMax(r.hi);
+    }
+  }
+}
+
+Vec3 barycentric(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 v0 = b - a, v1 = c - a, v2 = p - a;
+  const Real d00 = v0.dot(v0), d01 = v0.dot(v1), d11 = v1.dot(v1), d20 = v2.dot(v0), d21 = v2.dot(v1);
+  const Real denom = d00 * d11 - d01 * d01;
+  const Real v = (d11 * d20 - d01 * d21) / denom, w = (d00 * d21 - d01 * d20) / denom;
+  return {1 - v - w, v, w};
 }
 
 Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal) {

@@ -23,6 +23,10 @@ struct ColliderMesh {
   std::vector<Vec3> face_normal;                 // (triangles) unit
   std::vector<Vec3> vertex_normal;               // (vertices) angle-weighted pseudonormal, unit
   std::vector<std::array<Vec3, 3>> edge_normal;  // (triangles) edges 01, 12, 20: sum of the faces' normals
+  // Unique edges: edge_index[t][e] for each triangle's edge, and each edge's triangles
+  // edge_faces[edge_face_begin[k], edge_face_begin[k + 1]) (to recompute the edge pseudonormals).
+  std::vector<std::array<Index, 3>> edge_index;
+  std::vector<Index> edge_face_begin, edge_faces;
   bool closed = false;  // every edge in exactly two triangles, traversed in opposite directions
   // The hierarchy, depth first: an inner node's left child is the next node, its right child
   // `right`; a leaf holds triangles order[first, first + count).
@@ -32,6 +36,14 @@ struct ColliderMesh {
   };
   std::vector<Node> nodes;
   std::vector<Index> order;
+};
+
+/// A deforming mesh collider's surface during one substep (the collide stage's): `mesh` at the
+/// substep's end, refitted in place, and its vertices at the start.
+struct DeformedMesh {
+  const ColliderMesh* source = nullptr;  // the model's mesh this was made from
+  ColliderMesh mesh;
+  std::vector<Vec3> start_vertices;
 };
 
 namespace collision {
@@ -62,6 +74,13 @@ MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x,
 /// naming `where`:line for a zero-area triangle (`triangle_line`, when given, holds the lines).
 ColliderMesh make_collider_mesh(std::vector<Vec3> vertices, std::vector<std::array<Index, 3>> triangles,
                                 const std::string& where, const std::vector<int>& triangle_line = {});
+
+/// After the vertices moved (same topology): recomputes the face, edge and vertex pseudonormals
+/// and refits the hierarchy's boxes bottom up (the tree itself is kept). Allocates nothing.
+void refit(ColliderMesh& mesh);
+
+/// Barycentric coordinates of p (in the plane of triangle a, b, c), Ericson 2005, sec. 3.4.
+Vec3 barycentric(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
 
 /// Distance from x to the mesh, signed for a closed mesh (negative inside, at any depth); for an
 /// open mesh, positive on the side `side` lies on (where the particle came from; none: x's own

@@ -705,8 +705,29 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
         TriangleMesh surface = read_obj(c.file);
         const Mat3 R = rotation_from_degrees(c.rotate).toRotationMatrix();
         for (auto& v : surface.vertices) v = c.translate + R * v.cwiseProduct(c.scale);
-        k.mesh = std::make_shared<const ColliderMesh>(
-            collision::make_collider_mesh(std::move(surface.vertices), std::move(surface.triangles), c.file, surface.triangle_line));
+        const auto first_triangles = surface.triangles;
+        const std::size_t vertex_count = surface.vertices.size();
+        auto mesh = std::make_shared<ColliderMesh>(
+            collision::make_collider_mesh(surface.vertices, std::move(surface.triangles), c.file, surface.triangle_line));
+        if (c.sequence.size() > 1) {
+          // Every animation frame in the defined pose; the topology is the first file's.
+          auto frames = std::make_shared<std::vector<std::vector<Vec3>>>();
+          frames->push_back(std::move(surface.vertices));
+          for (std::size_t f = 1; f < c.sequence.size(); ++f) {
+            TriangleMesh next = read_obj(c.sequence[f]);
+            if (next.vertices.size() != vertex_count || next.triangles != first_triangles)
+              throw InputError(c.sequence[f], "the topology differs from the first frame '" + c.file + "' (" +
+                                                  std::to_string(next.vertices.size()) + " vertices and " +
+                                                  std::to_string(next.triangles.size()) + " triangles, against " +
+                                                  std::to_string(vertex_count) + " and " +
+                                                  std::to_string(first_triangles.size()) + "; or other faces)");
+            for (auto& v : next.vertices) v = c.translate + R * v.cwiseProduct(c.scale);
+            frames->push_back(std::move(next.vertices));
+          }
+          k.mesh_frames = std::move(frames);
+          k.fps = c.fps;
+        }
+        k.mesh = std::move(mesh);
         break;
       }
     }

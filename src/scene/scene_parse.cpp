@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -426,14 +427,44 @@ ColliderDesc parse_collider(const json& j, const std::string& file, const std::s
     c.rotate = r.vec3("rotate", Vec3::Zero());
   } else if (type == "mesh") {
     c.type = ColliderType::mesh;
-    const std::string f = r.string("file", "");
-    if (f.empty()) r.fail("file", "missing (required): path of an OBJ surface");
-    std::filesystem::path p(f);
-    if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
-    c.file = p.lexically_normal().string();
-    if (!std::filesystem::is_regular_file(c.file)) r.fail("file", "no such mesh file '" + c.file + "'");
-    if (std::filesystem::path(c.file).extension() != ".obj")
-      r.fail("file", "a mesh collider is an OBJ surface (.obj), got '" + c.file + "'");
+    auto resolve = [&](const std::string& f) {
+      std::filesystem::path p(f);
+      if (p.is_relative() && !base_dir.empty()) p = std::filesystem::path(base_dir) / p;
+      return p.lexically_normal().string();
+    };
+    if (r.has("sequence")) {
+      // A deforming collider: one OBJ per animation frame, "name_%04d.obj" numbered from
+      // `start` on, as far as the files go.
+      if (r.has("file")) r.fail("sequence", "give either file or sequence, not both");
+      const std::string pattern = r.string("sequence", "");
+      const auto pct = pattern.find('%');
+      std::size_t end = pct == std::string::npos ? pct : pct + 1;
+      while (end != std::string::npos && end < pattern.size() && std::isdigit(static_cast<unsigned char>(pattern[end]))) ++end;
+      if (pct == std::string::npos || end >= pattern.size() || pattern[end] != 'd' ||
+          pattern.find('%', end) != std::string::npos || end - pct > 4)
+        r.fail("sequence", "expected a file pattern with one frame number, like \"anim/body_%04d.obj\"");
+      const int width = end - pct > 1 ? std::stoi(pattern.substr(pct + 1, end - pct - 1)) : 0;
+      const int start = r.integer("start", 0, 0, 100'000'000);
+      c.fps = positive(r, "fps", 24.0);
+      for (int frame = start;; ++frame) {
+        std::string number = std::to_string(frame);
+        if (int(number.size()) < width) number.insert(0, std::size_t(width) - number.size(), '0');
+        const std::string f = resolve(pattern.substr(0, pct) + number + pattern.substr(end + 1));
+        if (!std::filesystem::is_regular_file(f)) {
+          if (c.sequence.empty()) r.fail("sequence", "no such mesh file '" + f + "' (the first frame, start " + std::to_string(start) + ")");
+          break;
+        }
+        c.sequence.push_back(f);
+      }
+      c.file = c.sequence.front();
+    } else {
+      const std::string f = r.string("file", "");
+      if (f.empty()) r.fail("file", "missing (required): path of an OBJ surface (or a sequence of them)");
+      c.file = resolve(f);
+      if (!std::filesystem::is_regular_file(c.file)) r.fail("file", "no such mesh file '" + c.file + "'");
+      if (std::filesystem::path(c.file).extension() != ".obj")
+        r.fail("file", "a mesh collider is an OBJ surface (.obj), got '" + c.file + "'");
+    }
     c.scale = r.scalar_or_vec3("scale", Vec3::Ones());
     require(c.scale.minCoeff() > 0, r, "scale", "must be positive");
     c.translate = r.vec3("translate", Vec3::Zero());

@@ -156,6 +156,18 @@ scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/m.obj"}
 expect_bad "mesh collider zero-area face" m.obj:6 -- run s/scene.json --frames 2
 scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/m.obj", "scale": 0}]')"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n'
 expect_bad "mesh collider scale zero" "colliders[0].scale" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "sequence": "anim/b_%04d.obj", "start": 3}]')"
+expect_bad "mesh sequence without its first file" "colliders[0].sequence" b_0003.obj -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "sequence": "anim/b.obj"}]')"
+expect_bad "mesh sequence without a frame number" "colliders[0].sequence" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "sequence": "anim/b_%d.obj", "fps": 0}]')"
+mkdir -p s/anim; printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n' >s/anim/b_0.obj
+expect_bad "mesh sequence fps zero" "colliders[0].fps" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "sequence": "anim/b_%d.obj"}]')"
+mkdir -p s/anim; printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n' >s/anim/b_0.obj
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n' >s/anim/b_1.obj
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\n' >s/anim/b_2.obj
+expect_bad "mesh sequence with a changed topology" b_2.obj -- run s/scene.json --frames 2
 
 # wrong types
 scene "{\"dt\": \"0.01\", \"objects\": [{$R}]}"

@@ -376,5 +376,66 @@ TEST(MeshCollider, NoParticleInsideTheTorusAfterACloth) {
   EXPECT_NEAR(rest, 0.12, 0.012);
 }
 
+// A deforming mesh collider: a cube (half size 0.5 at frame 0, 0.7 at frame 1, 0.9 at frame 2,
+// 2 frames per second) grows under a small cloth resting on its top. The surface between files
+// is the linear blend of the vertices: at frame 0.5 the top is at 0.6. The cloth is carried up
+// with the top (0.4 m/s, so it leaves the top by only v^2 / 2g = 8 mm when the growth stops at
+// t = 1 s, the last file held), never inside, and rests on the final top.
+void write_cube(const std::string& path, Real h, int faces = 6) {
+  std::ofstream f(path);
+  for (int k = 0; k < 8; ++k) f << "v " << ((k & 1) ? h : -h) << " " << ((k & 2) ? h : -h) << " " << ((k & 4) ? h : -h) << "\n";
+  // Outward quads of the vertex numbering above (x: bit 0, y: bit 1, z: bit 2), 1-based.
+  const char* quads[6] = {"1 3 4 2", "5 6 8 7", "1 2 6 5", "3 7 8 4", "2 4 8 6", "1 5 7 3"};
+  for (int q = 0; q < faces; ++q) f << "f " << quads[q] << "\n";
+}
+
+TEST(DeformingMesh, AGrowingCubeCarriesTheClothOnItsTop) {
+  const std::string dir = ::testing::TempDir() + "/taut_grow";
+  std::filesystem::create_directories(dir + "/anim");
+  for (int k = 0; k < 3; ++k) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/anim/cube_%03d.obj", k + 5);
+    write_cube(dir + name, 0.5 + 0.2 * k);
+  }
+  const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "frames": 150,
+    "solver": {"name": "xpbd", "iterations": 4, "substeps": 4},
+    "objects": [{"type": "cloth", "size": [0.1, 0.1], "resolution": [3, 3], "center": [0, 0.5, 0], "normal": [0, 1, 0],
+                 "material": {"density": 0.1, "stretch_compliance": 0}, "bending": "none"}],
+    "colliders": [{"type": "mesh", "sequence": "anim/cube_%03d.obj", "start": 5, "fps": 2, "friction": 0.5}]})",
+                                      "t.json", dir);
+  ASSERT_EQ(scene.colliders[0].sequence.size(), 3u);
+  const Model model = build_model(scene);
+  const Collider& c = model.colliders[0];
+  ASSERT_TRUE(c.mesh_frames);
+  ColliderMesh at = *c.mesh;
+  collision::mesh_vertices_at(c, 0.25, at.vertices);  // frame 0.5
+  collision::refit(at);
+  Vec3 n;
+  EXPECT_NEAR(collision::mesh_signed_distance(at, Vec3(0.1, 2, -0.2), nullptr, 1e9, n), 2 - 0.6, 1e-12);
+  EXPECT_NEAR(collision::mesh_signed_distance(at, Vec3(0.1, 0.2, -0.2), nullptr, 1e9, n), 0.2 - 0.6, 1e-12);
+  collision::mesh_vertices_at(c, 5.0, at.vertices);  // held after the last
+  collision::refit(at);
+  EXPECT_NEAR(collision::mesh_signed_distance(at, Vec3(0, 0, 0), nullptr, 1e9, n), -0.9, 1e-12);
+  // The run: no particle inside the surface at its pose of the frame's time, on top at the end.
+  Real worst = 0;
+  const State s = test::simulate(scene, [&](const Model& m, const State& state) {
+    ColliderMesh now = *m.colliders[0].mesh;
+    collision::mesh_vertices_at(m.colliders[0], state.time, now.vertices);
+    collision::refit(now);
+    Vec3 nn;
+    for (const Vec3& x : state.position) worst = std::max(worst, -collision::mesh_signed_distance(now, x, nullptr, 1e9, nn));
+  });
+  EXPECT_LE(worst, 1e-9);
+  for (const Vec3& x : s.position) EXPECT_NEAR(x.y(), 0.9, 1e-3);  // resting on the final top (gravity's sag: h^2 g)
+  // A topology change is an error naming the first file that differs.
+  write_cube(dir + "/anim/cube_006.obj", 0.7, 5);
+  try {
+    build_model(scene);
+    ADD_FAILURE() << "no error for a changed topology";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("cube_006.obj"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace taut

@@ -53,6 +53,35 @@ int main() {
           ++failures;
         }
       }
+  // A deforming mesh collider (two cube files): blended and refitted in place every substep.
+  {
+    const std::string dir = "/tmp/taut_no_allocation_anim";
+    std::system(("mkdir -p " + dir).c_str());
+    for (int k = 0; k < 2; ++k) {
+      FILE* f = std::fopen((dir + "/cube_" + std::to_string(k) + ".obj").c_str(), "w");
+      const double h = 0.3 + 0.1 * k;
+      for (int v = 0; v < 8; ++v) std::fprintf(f, "v %g %g %g\n", (v & 1) ? h : -h, (v & 2) ? h : -h, (v & 4) ? h : -h);
+      std::fprintf(f, "f 1 3 4 2\nf 5 6 8 7\nf 1 2 6 5\nf 3 7 8 4\nf 2 4 8 6\nf 1 5 7 3\n");
+      std::fclose(f);
+    }
+    const taut::SceneDesc scene = taut::parse_scene(R"({"name": "d", "dt": 0.01,
+      "objects": [{"type": "cloth", "size": [1, 1], "resolution": [64, 64], "center": [0, 0.35, 0], "normal": [0, 1, 0]}],
+      "colliders": [{"type": "mesh", "sequence": "cube_%d.obj", "fps": 10, "friction": 0.3}]})", "d.json", dir);
+    const taut::Model model = taut::build_model(scene);
+    auto s = taut::make_solver(scene.solver, model);
+    taut::State state = taut::initial_state(model);
+    taut::StepOptions options;
+    options.dt = scene.dt;
+    options.threads = 2;
+    taut::StepReport report = s->step(model, state, options);
+    const long before = allocations.load();
+    for (int k = 0; k < 3; ++k) report = s->step(model, state, options);
+    const long during = allocations.load() - before;
+    if (during != 0 || report.contacts == 0) {
+      std::printf("FAIL: deforming mesh: %ld allocations in 3 steps, %zu contacts\n", during, report.contacts);
+      ++failures;
+    }
+  }
   // vbd: colours on two threads, with and without the line search and Chebyshev.
   for (const char* line_search : {"true", "false"})
     for (const char* chebyshev : {"false", "0.9"}) {

@@ -134,7 +134,9 @@ TEST(Schemes, BitIdenticalForAnyThreadCount) {
     options.iterations = s.solver.iterations;
     options.threads = threads;
     for (int f = 0; f < frames; ++f) solver->step(model, state, options);
-    if (frames > 5) EXPECT_GT(solver->step_data().contacts.size(), 0u);
+    if (frames > 5) {
+      EXPECT_GT(solver->step_data().contacts.size(), 0u);
+    }
     return state.position;
   };
   auto same_bits = [](const std::vector<Vec3>& a, const std::vector<Vec3>& b) {
