@@ -74,7 +74,8 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
   }
   const std::size_t edges = d.size() + 3 * mb.size();
   f.mean_edge_strain = edges ? strain / Real(edges) : 0;
-  f.max_violation = std::max(worst, collision::max_penetration(model, x));
+  f.max_penetration = collision::max_penetration(model, x, state.time);
+  f.max_violation = std::max(worst, f.max_penetration);
   f.residual = report.primal_residual;
   f.constraint_residual = report.constraint_residual;
   return f;
