@@ -19,6 +19,7 @@ add_executable(taut_tests
   solvers/test_pipeline.cpp
   solvers/test_tethers.cpp
   solvers/test_rest.cpp
+  collision/test_colliders.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
   io/test_frame_writers.cpp
@@ -34,6 +35,11 @@ target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_
 # The tests reach the kernels inline (lane math, sweeps): compiled as the library is.
 target_compile_options(taut_tests PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
 target_compile_definitions(taut_tests PRIVATE TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# taut view's Session (no window needed), when the viewer is built.
+if(TARGET taut_viewer)
+  target_sources(taut_tests PRIVATE viewer/test_session.cpp)
+  target_link_libraries(taut_tests PRIVATE taut_viewer)
+endif()
 gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60)
 
 # The command line through the contract of INTERFACE.md (exit codes, messages, files).
@@ -72,8 +78,17 @@ add_test(NAME cli_render
           bash ${PROJECT_SOURCE_DIR}/tests/render/test_render.sh)
 set_tests_properties(cli_render PROPERTIES TIMEOUT 300)
 
+# taut view headless under xvfb-run with Mesa (docs/viewer.md): no display, bad usage, the
+# screenshot against taut render's picture, scripted drags, recording; without the viewer built,
+# its one-line refusal.
+add_test(NAME cli_view
+  COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
+          bash ${PROJECT_SOURCE_DIR}/tests/viewer/test_view.sh)
+set_tests_properties(cli_view PROPERTIES TIMEOUT 300)
+
 # The shell tests run the taut binary many times; `make test-sanitize` leaves them out by label.
 set_tests_properties(cli_contract cli_checkpoint cli_compare io_formats_readers cli_render PROPERTIES LABELS shell)
+set_tests_properties(cli_contract cli_compare io_formats_readers cli_render cli_view PROPERTIES LABELS shell)
 
 # An installed taut consumed as a package: install this build to a prefix, move the prefix (the
 # package must be relocatable), then configure, build and run examples/consumer, which links
@@ -94,8 +109,15 @@ elseif(TAUT_PYTHON_BUILT)
   add_test(NAME python
     COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${PROJECT_BINARY_DIR}/python TAUT=$<TARGET_FILE:taut_cli>
             SRC=${PROJECT_SOURCE_DIR} MPLBACKEND=Agg PYTHONDONTWRITEBYTECODE=1
-            ${TAUT_PYTHON} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python)
+            ${TAUT_PYTHON} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python
+            --ignore=${PROJECT_SOURCE_DIR}/tests/python/test_sweep.py)
   set_tests_properties(python PROPERTIES TIMEOUT 600)
+  # taut sweep / taut.sweep on Dask (python3-distributed): a local cluster of 2 workers on 127.0.0.1.
+  add_test(NAME python_sweep
+    COMMAND ${CMAKE_COMMAND} -E env PYTHONPATH=${PROJECT_BINARY_DIR}/python TAUT=$<TARGET_FILE:taut_cli>
+            SRC=${PROJECT_SOURCE_DIR} PYTHONDONTWRITEBYTECODE=1
+            ${TAUT_PYTHON} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python/test_sweep.py)
+  set_tests_properties(python_sweep PROPERTIES TIMEOUT 300 LABELS shell)
 elseif(TAUT_PYTHON_MISSING STREQUAL " pybind11 (pybind11-dev);")
   add_test(NAME python COMMAND bash -c "echo 'python: skipped: the module was not built, pybind11 (pybind11-dev) is missing'; exit 77")
   set_tests_properties(python PROPERTIES SKIP_RETURN_CODE 77)

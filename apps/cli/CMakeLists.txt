@@ -1,5 +1,5 @@
 find_package(CLI11 REQUIRED)
-add_executable(taut_cli main.cpp)
+add_executable(taut_cli main.cpp sweep_launch.cpp)
 set_target_properties(taut_cli PROPERTIES OUTPUT_NAME taut RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 target_link_libraries(taut_cli PRIVATE taut::taut CLI11::CLI11 taut_warnings)
 # `taut bench --peer bullet` (apps/cli/bullet_peer.cpp): only when Bullet is installed.
@@ -17,5 +17,10 @@ if(TAUT_WITH_BULLET)
   else()
     message(STATUS "taut bench --peer bullet: Bullet not found (install libbullet-dev)")
   endif()
+endif()
+# `taut view` (apps/viewer): linked when it was built; otherwise the subcommand says why.
+if(TARGET taut_viewer)
+  target_link_libraries(taut_cli PRIVATE taut_viewer)
+  target_compile_definitions(taut_cli PRIVATE TAUT_HAS_VIEWER=1)
 endif()
 install(TARGETS taut_cli RUNTIME DESTINATION bin)
