@@ -27,7 +27,7 @@ static_assert(sizeof(Controls) == 3 * 24, "a new Controls field: serialise it in
 static_assert(sizeof(SolverMemory) == 24 + 16, "a new SolverMemory field: serialise it in checkpoint.cpp");
 static_assert(sizeof(State) == 2 * 24 + 8 + 8 + sizeof(Controls) + sizeof(SolverMemory),
               "a new State field: serialise it in checkpoint.cpp");
-static_assert(sizeof(FrameDiagnostics) == 8 + 9 * 8 + 9 * 8, "a new FrameDiagnostics field: serialise it in checkpoint.cpp");
+static_assert(sizeof(FrameDiagnostics) == 8 + 9 * 8 + 9 * 8 + 8 + 8, "a new FrameDiagnostics field: serialise it in checkpoint.cpp");
 #endif
 
 namespace {
@@ -155,6 +155,8 @@ std::string encode_checkpoint(const Checkpoint& c) {
     put_vec3(p, f.center_of_mass);
     put_vec3(p, f.bbox_min);
     put_vec3(p, f.bbox_max);
+    put_le<std::uint64_t>(p, f.contacts);
+    put_le<double>(p, f.max_penetration);
   }
   std::string out(magic, sizeof magic);
   put_le<std::uint32_t>(out, checkpoint_format_version);
@@ -205,7 +207,7 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& where) {
   c.simulate_wall_s = r.get<double>();
   c.total_wall_s = r.get<double>();
   const std::uint64_t m = r.get<std::uint64_t>();
-  constexpr std::size_t frame_bytes = 4 + 9 * 8 + 9 * 8;
+  constexpr std::size_t frame_bytes = 4 + 9 * 8 + 9 * 8 + 8 + 8;
   if (m > r.left() / frame_bytes) r.fail("truncated inside the frame statistics");
   c.frames.resize(m);
   for (FrameDiagnostics& f : c.frames) {
@@ -216,6 +218,8 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& where) {
     f.center_of_mass = r.vec3();
     f.bbox_min = r.vec3();
     f.bbox_max = r.vec3();
+    f.contacts = std::size_t(r.get<std::uint64_t>());
+    f.max_penetration = r.get<double>();
   }
   // The checksum held, so these can only fail for a file written by a broken writer.
   if (r.left() != 0) r.fail("corrupt: " + std::to_string(r.left()) + " bytes after the last field");
