@@ -25,12 +25,14 @@ int main() {
   // sphere_sweep: moving sphere and capsule colliders; torus_drape: a mesh collider.
   for (const char* base : {"drape", "membrane_cloth", "beam", "sphere_sweep", "torus_drape"})
   for (const char* scheme : {"gauss-seidel", "colored-gauss-seidel", "colored-symmetric-gauss-seidel", "jacobi"})
-    for (const char* solver : {"pbd", "xpbd"})
+    for (const char* solver : {"pbd", "xpbd", "xpbd+primal_correction"})
       for (const char* chebyshev : {"false", "0.9"}) {
         const std::string name = base;
+        const bool primal = std::string(solver) == "xpbd+primal_correction";
         std::vector<std::string> set = {std::string("solver.scheme=\"") + scheme + "\"",
-                                        std::string("solver.name=\"") + solver + "\"",
+                                        std::string("solver.name=\"") + (primal ? "xpbd" : solver) + "\"",
                                         std::string("solver.chebyshev=") + chebyshev};
+        if (primal) set.push_back("solver.primal_correction=true");
         if (name != "beam") set.push_back("objects.0.resolution=[64,64]");
         taut::SceneDesc scene = taut::load_scene(name, set);
         const taut::Model model = taut::build_model(scene);

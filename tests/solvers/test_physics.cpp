@@ -3,9 +3,12 @@
 #include "solvers/pbd/position_based_solver.hpp"
 #include "test_util.hpp"
 
+#include <taut/compare.hpp>
+
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 using namespace taut;
@@ -117,6 +120,43 @@ TEST(Xpbd, ConvergesToTheIncrementalPotentialMinimiser) {
       EXPECT_LT(error, 0.05 * (expected - y_free).norm());
       EXPECT_GT(report.primal_residual, 1e-10);
     }
+  }
+}
+
+// Primal correction on hanging_cloth with dihedral bending (issue 12), coarsened to 10 x 10 and
+// E = 1e5 Pa so that Gauss-Seidel converges within 400 iterations, with dt = 0.05 s so that the
+// dropped constraint Hessian overshoots (|eig M^-1 K| ~ h^2 T / (m l) above 1 under the hanging
+// tension). Before the safeguard the whole restore diverged here: frame 2 was 9e16 times its
+// step at 100 iterations and non-finite at 400. With the minimal-residual step length, over 3
+// frames, each started from the reference's state, the error against Newton's step does not
+// grow with the budget and is below 1 % at 400 iterations (measured 5.7e-7, 3.0e-7, 1.5e-7).
+TEST(Xpbd, PrimalCorrectionConvergesOnStiffBendingCloth) {
+  CompareOptions o;
+  o.scene = "hanging_cloth";
+  o.overrides = {"objects.0.resolution=[10,10]", "objects.0.material.young=1e5", "dt=0.05",
+                 "solver.iterations=50", "solver.primal_correction=true"};
+  o.solvers = {"xpbd"};
+  o.iterations = {5, 20, 100, 400};
+  o.frames = 3;
+  o.threads = 1;
+  const CompareResult r = run_compare(o);
+  ASSERT_EQ(r.rows.size(), 12u);
+  for (int f = 1; f <= 3; ++f) {
+    double previous = 1e300;
+    for (const int k : o.iterations) {
+      const auto row = std::find_if(r.rows.begin(), r.rows.end(),
+                                    [&](const CompareRow& c) { return c.iterations == k && c.frame == f; });
+      ASSERT_NE(row, r.rows.end());
+      ASSERT_TRUE(row->rel_error.has_value()) << "non-finite at k = " << k << ", frame " << f;
+      ASSERT_TRUE(std::isfinite(*row->rel_error) && std::isfinite(*row->grad_norm));
+      // Non-increasing, up to the reference's own accuracy: Newton stops at |grad G| <= 1e-9
+      // |grad G(x_n)| (compare's default tolerance), which leaves x* uncertain by ~1e-8 of the
+      // step (XPBD, converged, sits at 5e-9 to 9e-9 on this cloth at E = 1e4): below 1e-7 the
+      // comparison is between round-off and the reference's error.
+      EXPECT_LE(*row->rel_error, previous + 1e-7) << "k = " << k << ", frame " << f;
+      previous = *row->rel_error;
+    }
+    EXPECT_LT(previous, 0.01) << "frame " << f;
   }
 }
 

@@ -55,6 +55,10 @@ void PositionBasedSolver::prepare(const Model& model) {
   const std::size_t n = model.particle_count();
   contact_dx_.resize(n);
   accumulated_dx_.resize(n);
+  if (primal_correction_) {
+    restore_force_.resize(n);
+    restore_start_.resize(n);
+  }
   rows_.resize(row * n);
   accumulated_rows_.assign(row * n, Real(0));
   scales_for_iterations_ = -1;
@@ -288,15 +292,45 @@ Real PositionBasedSolver::constraint_forces(const Model& model, const std::vecto
   return residual2;
 }
 
-// x <- y + M^-1 grad C(x)^T lambda + (contact displacement): removes the primal residual that
-// plain XPBD assumes zero (Macklin et al. 2016, eq. 15 with g kept), so the fixed point is the
-// exact minimiser of G.
+// The primal restore (Macklin et al. 2016, eq. 15 with g kept): the step d = -M^-1 g(x) to
+//   x1 = y + M^-1 grad C(x)^T lambda + (contact displacement),
+// g(x) = M (x - y - contact dx) - grad C(x)^T lambda the primal residual, whose zero with
+// C + alpha~ lambda = 0 is the minimiser of G. Taken whole (x <- x1) it is a fixed-point step
+// with the constraint Hessian K = sum lambda_j d2C_j dropped: the exact step solves
+// (M - K) d = -g. Linearised at the solution, the restore-then-sweep iteration multiplies the
+// error by P M^-1 K (P: the sweep's projection onto the constraints' tangent space), and under
+// tension the eigenvalues of M^-1 K are about -h^2 T / (m l) (transverse waves crossing a cell
+// in less than a step): beyond 1 in size it overshoots and diverges (docs/solvers.md, issue 12).
+// Safeguard: take x <- x + beta d with the beta in [0, 1] that minimises the linear model of the
+// residual |g(x + beta d)|^2_(M^-1) ~ |g0 + beta (g1 - g0)|^2, g1 = g(x1) from one more pass
+// (a minimal-residual step along d). beta = 1 where K is small (the plain restore), damped where
+// it overshoots, 0 (the plain XPBD iterate is kept) where the restore would not lower it.
 void PositionBasedSolver::restore_primal(const Model& model, const StepData& data, std::vector<Vec3>& x) {
   const auto& w = model.inverse_mass;
-  auto& f = accumulated_dx_;  // grad C^T lambda per particle
-  constraint_forces(model, x, data, 1 / (data.h * data.h), f);
+  const auto& m = model.mass;
+  const auto& y = data.inertial_target;
+  const Real inv_h2 = 1 / (data.h * data.h);
+  auto& f0 = accumulated_dx_;  // grad C(x)^T lambda per particle
+  auto& f1 = restore_force_;   // grad C(x1)^T lambda
+  auto& x0 = restore_start_;
+  constraint_forces(model, x, data, inv_h2, f0);
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    x0[i] = x[i];
+    if (w[i] > 0) x[i] = y[i] + w[i] * f0[i] + contact_dx_[i];
+  }
+  constraint_forces(model, x, data, inv_h2, f1);
+  Real slope = 0, curvature = 0;  // <g0, g1 - g0> and |g1 - g0|^2, M^-1-weighted
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (w[i] == 0) continue;
+    const Vec3 g0 = m[i] * (x0[i] - y[i] - contact_dx_[i]) - f0[i];
+    const Vec3 g1 = m[i] * (x[i] - y[i] - contact_dx_[i]) - f1[i];
+    slope += w[i] * g0.dot(g1 - g0);
+    curvature += w[i] * (g1 - g0).squaredNorm();
+  }
+  const Real beta = curvature > 0 ? std::clamp(-slope / curvature, Real(0), Real(1)) : Real(1);
+  if (beta == 1) return;
   for (std::size_t i = 0; i < x.size(); ++i)
-    if (w[i] > 0) x[i] = data.inertial_target[i] + w[i] * f[i] + contact_dx_[i];
+    if (w[i] > 0) x[i] = x0[i] + beta * (x[i] - x0[i]);
 }
 
 void PositionBasedSolver::residuals(const Model& model, const State& state, const StepData& data, StepReport& report) {

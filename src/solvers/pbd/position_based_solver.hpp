@@ -79,6 +79,7 @@ class PositionBasedSolver final : public Solver {
   // Scratch, sized once.
   std::vector<Vec3> contact_dx_;  // displacement of the inequality projections (contacts, tethers)
   std::vector<Vec3> accumulated_dx_;
+  std::vector<Vec3> restore_force_, restore_start_;  // primal restore: grad C(x1)^T lambda, x before it
   std::size_t work_ = 0;  // constraint work per iteration, for the thread count
   std::vector<Real, CacheAligned<Real>> rows_, accumulated_rows_;  // 4 reals per particle
   // Per element type (ElementKind, the order of src/elements/element_types.hpp) and batch: the
