@@ -40,7 +40,12 @@ if(TARGET taut_viewer)
   target_sources(taut_tests PRIVATE viewer/test_session.cpp)
   target_link_libraries(taut_tests PRIVATE taut_viewer)
 endif()
-gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60)
+# OMP_WAIT_POLICY=PASSIVE for every test (below too): an OpenMP thread waiting at a barrier sleeps
+# instead of spinning. On a shared, oversubscribed machine (CI, two cores and several builds) the
+# spinning default made the 2-thread tests crawl: Schemes.BitIdenticalForAnyThreadCount took over
+# 14 min where it takes 2 min passive under the same load (17 December 2026, load 14). The
+# results are the same bits either way; benchmarks keep the default.
+gtest_discover_tests(taut_tests DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT OMP_WAIT_POLICY=PASSIVE)
 
 # The command line through the contract of INTERFACE.md (exit codes, messages, files).
 add_test(NAME cli_contract
@@ -128,3 +133,7 @@ if(TAUT_BUILD_PYTHON)
   # It loads the Release library into /usr/bin/python3: `make test-sanitize` leaves it out by label.
   set_tests_properties(python PROPERTIES LABELS shell)
 endif()
+
+# Every test added above with add_test: OpenMP waits passively (see gtest_discover_tests above).
+get_property(taut_added_tests DIRECTORY PROPERTY TESTS)
+set_property(TEST ${taut_added_tests} APPEND PROPERTY ENVIRONMENT OMP_WAIT_POLICY=PASSIVE)

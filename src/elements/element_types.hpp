@@ -314,7 +314,7 @@ struct SolidElement {
     return r2;
   }
   /// The material's rows (tet_constraints.hpp): StVK Voigt(E) with alpha = (V K)^-1; neo-Hookean
-  /// (|F|, det F - gamma) with (1/(mu V), 1/(lambda V)); corotated (F - R column-major, tr(R^T F) - 3)
+  /// (sqrt(f_s), det F - 1) with (1/(mu V), 1/((lambda - s mu) V)) (NeoHookeanRows); corotated (F - R column-major, tr(R^T F) - 3)
   /// with (1/(2 mu V), 1/(lambda V)), R the rotation of F (held fixed by the projection).
   static void constraint_value(const Batch& t, Index j, const Nodes<4>& x, const ElementContext&, Real* c) {
     const Mat3 F = deformation_gradient(x, t.rest_inverse[j]);
@@ -325,8 +325,8 @@ struct SolidElement {
         return;
       }
       case SolidMaterial::neo_hookean:
-        c[0] = F.norm();
-        c[1] = F.determinant() - NeoHookean::gamma({t.mu[j], t.lambda[j]});
+        c[0] = NeoHookeanRows::deviatoric(F, {t.mu[j], t.lambda[j]}, nullptr);
+        c[1] = NeoHookeanRows::volume_change(F);
         return;
       case SolidMaterial::corotated: {
         const Mat3 R = rotation_of(F);
@@ -346,7 +346,8 @@ struct SolidElement {
         const Eigen::Map<const Vec6> cv(c);
         return Real(0.5) * V * cv.dot(StvkConstraint::inverse_stiffness({mu, lambda}).inverse() * cv);
       }
-      case SolidMaterial::neo_hookean: return Real(0.5) * V * (mu * c[0] * c[0] + lambda * c[1] * c[1]);
+      case SolidMaterial::neo_hookean:
+        return Real(0.5) * V * (mu * c[0] * c[0] + NeoHookeanRows::hydrostatic_modulus({mu, lambda}) * c[1] * c[1]);
       case SolidMaterial::corotated: break;
     }
     const Real dev = Eigen::Map<const Eigen::Matrix<Real, 9, 1>>(c).squaredNorm();

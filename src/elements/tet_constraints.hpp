@@ -3,15 +3,18 @@
 // 1/2 C^T alpha^-1 C = V psi (+ a constant), projected by XPBD (Macklin et al. 2016, eq. 18;
 // a vector constraint solves its small block system):
 //   StVK         C = Voigt(E) = (e00, e11, e22, 2e12, 2e02, 2e01),  alpha = (V K)^-1 (6 x 6)
-//   neo-Hookean  C_H = det F - gamma, alpha_H = 1/(lambda V);  C_D = |F|_F, alpha_D = 1/(mu V)
-//                (Macklin & Mueller 2021), projected one after the other; lambda here is
-//                lambda_Lame + mu >= mu > 0 (build_model.cpp)
+//   neo-Hookean  C_D = sqrt(f_s(F)), alpha_D = 1/(mu V);  C_H = det F - 1, alpha_H = 1/((lambda - s mu) V)
+//                with f_s = |F|^2 - 3 - 2 (J - 1) + s (J - 1)^2 and s = min(1, lambda/mu): both rows
+//                are zero at rest (NeoHookeanRows below), projected one after the other; lambda
+//                here is lambda_Lame + mu (build_model.cpp)
 //   corotated    C_dev = F - R (9 rows, R fixed while projecting), alpha = 1/(2 mu V);
 //                C_vol = tr(R^T F) - 3, alpha = 1/(lambda V)   (dpsi/dF is exact with R fixed;
 //                absent at lambda = 0, nu = 0)
 //   volume       C = det F - 1, alpha = volume_compliance / V
 // Each projection writes dx (unscaled) and adds to the element's multipliers `lambda`.
 #include "elements/tet.hpp"
+
+#include <algorithm>
 
 namespace taut::elements {
 
@@ -92,22 +95,74 @@ inline Real project_scalar(std::array<Vec3, 4>& x, const Real* w, const std::arr
   return dl;
 }
 
+// Stable neo-Hookean (tet.hpp) as two rows that are both zero at rest. Macklin & Mueller 2021
+// project C = |F| and C = det F - gamma: neither is zero at rest, the rest is held only by
+// multipliers whose forces cancel, and XPBD's local step (which drops lambda grad^2 C, here as
+// large as the elastic stiffness) amplifies round-off until the body drifts (issue 12). Here
+//   V psi = 1/2 mu V f_s(F) + 1/2 (lambda - s mu) V (J - 1)^2,
+//   f_s(F) = |F|^2 - 3 - 2 (J - 1) + s (J - 1)^2,  s = min(1, lambda/mu),
+// an identity for psi = mu/2 (|F|^2 - 3) - mu (J - 1) + lambda/2 (J - 1)^2. For s = 1 (nu >= 0),
+// f_1 >= 3 |J|^(2/3) + (J - 2)^2 - 4 >= 0 for every F (|F|^2 >= 3 |J|^(2/3)), zero exactly on
+// rotations (and at F = 0), with Hessian 2|sym H|^2 at rest, H = F - I: C_D = sqrt(f_s) is a
+// convex cone about each rotation, so the linearised projection undershoots and never
+// amplifies. For nu < 0 (s = lambda/mu in (1/3, 1)) f_s is negative only under extreme
+// compression (J below about 0.3 at nu = -0.5, where psi itself is negative); the row carries
+// no force there. f_s and its gradient are evaluated in H so that nothing cancels at rest.
+struct NeoHookeanRows {
+  static Real deviatoric_share(Lame l) { return std::min(Real(1), l.lambda / l.mu); }
+  /// The hydrostatic row's modulus lambda - s mu: lambda_Lame for nu >= 0, 0 (no row) below.
+  static Real hydrostatic_modulus(Lame l) { return std::max(Real(0), l.lambda - deviatoric_share(l) * l.mu); }
+  /// J - 1 = tr H + I2(H) + det H, exact without the cancellation of det F - 1 near rest.
+  static Real volume_change(const Mat3& F) {
+    const Mat3 H = F - Mat3::Identity();
+    const Real tr = H.trace();
+    return tr + Real(0.5) * (tr * tr - (H * H).trace()) + H.determinant();
+  }
+  /// f_s = |H|^2 - 2 I2(H) - 2 det H + s (J - 1)^2, and df_s/dF = 2 (F - cof F) + 2 s (J - 1) cof F
+  /// with F - cof F = H + H^T - tr H I - cof H (cof(I + H) = I + tr H I - H^T + cof H).
+  static Real deviatoric_square(const Mat3& F, Real s, Mat3* gradient) {
+    const Mat3 H = F - Mat3::Identity();
+    const Real tr = H.trace(), i2 = Real(0.5) * (tr * tr - (H * H).trace()), det = H.determinant();
+    const Real j1 = tr + i2 + det;
+    if (gradient) {
+      const Mat3 cof_h = cofactor(H);
+      *gradient = 2 * (H + H.transpose() - tr * Mat3::Identity() - cof_h) + (2 * s * j1) * cofactor(F);
+    }
+    return H.squaredNorm() - 2 * i2 - 2 * det + s * j1 * j1;
+  }
+  /// C_D = sqrt(max(f_s, 0)) and its gradient df_s/dF / (2 C_D) (zero where C_D is).
+  static Real deviatoric(const Mat3& F, Lame l, Mat3* gradient) {
+    Mat3 df;
+    const Real f = deviatoric_square(F, deviatoric_share(l), gradient ? &df : nullptr);
+    if (!(f > 0)) {
+      if (gradient) gradient->setZero();
+      return 0;
+    }
+    const Real c = std::sqrt(f);
+    if (gradient) *gradient = df / (2 * c);
+    return c;
+  }
+};
+
 struct NeoHookeanConstraints {
   static void project(const std::array<Vec3, 4>& x0, const Real* w, const Mat3& B, Real volume, Lame l,
                       Real inv_h2, Real* lambda, Real scale, std::array<Vec3, 4>& dx) {
     const auto b = shape_gradients(B);
     std::array<Vec3, 4> x = x0, g;
-    // Deviatoric C_D = |F|_F, then hydrostatic C_H = det F - gamma (Macklin & Mueller 2021, sec. 4).
-    Mat3 F = deformation_gradient(x, B);
-    const Real norm = F.norm();
-    if (norm > 1e-300) {
-      for (int k = 0; k < 4; ++k) g[k] = F * b[k] / norm;
-      project_scalar(x, w, g, norm, inv_h2 / (l.mu * volume), lambda[0], scale);
+    // Deviatoric row, then hydrostatic (none when its modulus is zero: nu <= 0).
+    Mat3 F = deformation_gradient(x, B), dC;
+    const Real cd = NeoHookeanRows::deviatoric(F, l, &dC);
+    if (cd > 0) {
+      for (int k = 0; k < 4; ++k) g[k] = dC * b[k];
+      project_scalar(x, w, g, cd, inv_h2 / (l.mu * volume), lambda[0], scale);
     }
-    F = deformation_gradient(x, B);
-    const Mat3 C = cofactor(F);
-    for (int k = 0; k < 4; ++k) g[k] = C * b[k];
-    project_scalar(x, w, g, F.determinant() - NeoHookean::gamma(l), inv_h2 / (l.lambda * volume), lambda[1], scale);
+    const Real kappa = NeoHookeanRows::hydrostatic_modulus(l);
+    if (kappa > 0) {
+      F = deformation_gradient(x, B);
+      const Mat3 C = cofactor(F);
+      for (int k = 0; k < 4; ++k) g[k] = C * b[k];
+      project_scalar(x, w, g, NeoHookeanRows::volume_change(F), inv_h2 / (kappa * volume), lambda[1], scale);
+    }
     for (int k = 0; k < 4; ++k) dx[k] = x[k] - x0[k];
   }
 };
@@ -175,12 +230,17 @@ inline void tet_constraint_force(SolidMaterial m, const std::array<Vec3, 4>& x, 
       break;
     }
     case SolidMaterial::neo_hookean: {
-      const Real norm = F.norm();
+      Mat3 dC;
+      const Real cd = NeoHookeanRows::deviatoric(F, l, &dC);
+      const Real kappa = NeoHookeanRows::hydrostatic_modulus(l);
       const Mat3 C = cofactor(F);
-      for (int k = 0; k < 4; ++k) f[k] = lambda[0] * (norm > 0 ? Vec3(F * b[k] / norm) : Vec3::Zero()) + lambda[1] * (C * b[k]);
-      const Real rd = norm + inv_h2 / (l.mu * volume) * lambda[0];
-      const Real rh = F.determinant() - NeoHookean::gamma(l) + inv_h2 / (l.lambda * volume) * lambda[1];
-      residual2 = rd * rd + rh * rh;
+      for (int k = 0; k < 4; ++k) f[k] = lambda[0] * (dC * b[k]) + lambda[1] * (C * b[k]);
+      const Real rd = cd + inv_h2 / (l.mu * volume) * lambda[0];
+      residual2 = rd * rd;
+      if (kappa > 0) {  // nu <= 0: no hydrostatic row (NeoHookeanConstraints)
+        const Real rh = NeoHookeanRows::volume_change(F) + inv_h2 / (kappa * volume) * lambda[1];
+        residual2 += rh * rh;
+      }
       break;
     }
     case SolidMaterial::corotated: {

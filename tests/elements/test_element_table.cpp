@@ -252,7 +252,13 @@ TYPED_TEST(ElementTable, ConstraintForceIsTheJacobianTransposeTimesLambda) {
     std::vector<Real> lambda(rows);
     for (auto& l : lambda) l = u(rng);
     bool rotation_held = false, volume_row_absent = false;
+    int volume_row = 9;
     if constexpr (std::is_same_v<E, SolidElement>) {
+      if (b.material == SolidMaterial::neo_hookean) {
+        // nu = 0: the hydrostatic row's modulus lambda - mu is zero, no row (NeoHookeanRows).
+        volume_row = 1;
+        volume_row_absent = NeoHookeanRows::hydrostatic_modulus({b.mu[0], b.lambda[0]}) == 0;
+      }
       if (b.material == SolidMaterial::corotated) {
         // Corotated's rows C = F - R hold R fixed: grad C^T lambda is exact for the energy's own
         // multipliers lambda = alpha^-1 C (dR is skew against R^T (F - R) symmetric), and then
@@ -289,7 +295,7 @@ TYPED_TEST(ElementTable, ConstraintForceIsTheJacobianTransposeTimesLambda) {
     E::constraint_value(b, 0, x, this->context(), c.data());
     Real c2 = 0;
     for (Real ci : c) c2 += ci * ci;
-    if (volume_row_absent) c2 -= c[9] * c[9];
+    if (volume_row_absent) c2 -= c[std::size_t(volume_row)] * c[std::size_t(volume_row)];
     EXPECT_NEAR(E::constraint_force(b, 0, x, this->context(), 0, lambda.data(), f), c2, 1e-12 * c2);
   } else {
     // Tethers: no multiplier; the residual and the violation are max(0, |x - a| - d).

@@ -151,7 +151,8 @@ TEST(TetConstraints, ForcesAndEnergiesOfTheConstraintForms) {
       const Mat3 F = deformation_gradient(unflatten(y), B);
       switch (m) {
         case SolidMaterial::stvk: return Eigen::Map<const Vec6>(lambda.data()).dot(StvkConstraint::value(F));
-        case SolidMaterial::neo_hookean: return lambda[0] * F.norm() + lambda[1] * (F.determinant() - NeoHookean::gamma(lame));
+        case SolidMaterial::neo_hookean:
+          return lambda[0] * NeoHookeanRows::deviatoric(F, lame, nullptr) + lambda[1] * (F.determinant() - 1);
         case SolidMaterial::corotated: {
           // R held at its value at q: the constraint gradient is taken with R fixed.
           const Mat3 R = rotation_of(deformation_gradient(unflatten(q), B));
@@ -166,15 +167,55 @@ TEST(TetConstraints, ForcesAndEnergiesOfTheConstraintForms) {
     tet_constraint_force(m, unflatten(q), B, V, lame, 0.0, lambda.data(), f, r2);
     test::expect_gradient_matches(lambda_dot_c, flatten(f), q, 1e-6);
   }
-  // Energies: StVK exactly, neo-Hookean up to the constant mu^2/(2 lambda) + 3 mu / 2 per volume.
+  // Energies: 1/2 C^T alpha^-1 C = V psi exactly, for StVK and neo-Hookean (no constant: both
+  // neo-Hookean rows are zero at rest).
   const Mat3 F = deformation_gradient(unflatten(q), B);
   const Vec6 c = StvkConstraint::value(F);
   const Mat6 alpha = StvkConstraint::inverse_stiffness(lame) / V;
   EXPECT_NEAR(0.5 * c.dot(alpha.inverse() * c), V * StVK::psi(F, lame), 1e-9 * V * StVK::psi(F, lame));
-  const Real cd = F.norm(), ch = F.determinant() - NeoHookean::gamma(lame);
-  const Real constraint_energy = 0.5 * cd * cd * lame.mu * V + 0.5 * ch * ch * lame.lambda * V;
-  const Real offset = V * (1.5 * lame.mu + lame.mu * lame.mu / (2 * lame.lambda));
-  EXPECT_NEAR(constraint_energy - offset, V * NeoHookean::psi(F, lame), 1e-9 * constraint_energy);
+  const Real cd = NeoHookeanRows::deviatoric(F, lame, nullptr), ch = F.determinant() - 1;
+  const Real constraint_energy = 0.5 * cd * cd * lame.mu * V + 0.5 * ch * ch * NeoHookeanRows::hydrostatic_modulus(lame) * V;
+  EXPECT_NEAR(constraint_energy, V * NeoHookean::psi(F, lame), 1e-9 * constraint_energy);
+}
+
+// The neo-Hookean rows (NeoHookeanRows): zero with zero gradient on rotations, f_s >= 0 for
+// nu >= 0 on random and strongly compressed or inverted F, the rows' energy equal to psi for
+// every Poisson's ratio (nu < 0 too, where f_s > 0), the cancellation-free J - 1 and f_s equal
+// to their direct forms, and the gradient of C_D against central differences.
+TEST(TetConstraints, NeoHookeanRowsAreZeroAtRestAndSumToPsi) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<Real> u(-1, 1);
+  for (Real nu : {0.0, 0.3, 0.45, 0.499, -0.5}) {
+    Lame l = Lame::from_young_poisson(1e6, nu);
+    l.lambda += l.mu;  // the model's lambda for neo-Hookean (build_model.cpp)
+    const Real s = NeoHookeanRows::deviatoric_share(l), kappa = NeoHookeanRows::hydrostatic_modulus(l);
+    EXPECT_EQ(s, nu >= 0 ? 1.0 : l.lambda / l.mu) << nu;
+    for (int trial = 0; trial < 50; ++trial) {
+      const Mat3 R = Eigen::AngleAxisd(3 * u(rng), Vec3(u(rng), u(rng), u(rng)).normalized()).toRotationMatrix();
+      Mat3 dC;
+      EXPECT_LT(NeoHookeanRows::deviatoric(R, l, &dC), 1e-7) << nu;  // sqrt of round-off
+      EXPECT_LT(std::abs(NeoHookeanRows::volume_change(R)), 1e-14);
+      // Random F (trial < 25), strongly compressed or inverted (trial >= 25).
+      Mat3 F;
+      for (int k = 0; k < 9; ++k) F.data()[k] = u(rng);
+      if (trial < 25) F = R + Real(0.5) * F;
+      else F = Real(0.3) * F;
+      const Real f = NeoHookeanRows::deviatoric_square(F, s, nullptr);
+      const Real j1 = F.determinant() - 1;
+      EXPECT_NEAR(f, F.squaredNorm() - 3 - 2 * j1 + s * j1 * j1, 1e-12 * (1 + F.squaredNorm())) << nu;
+      EXPECT_NEAR(NeoHookeanRows::volume_change(F), j1, 1e-13 * (1 + std::abs(j1)));
+      if (nu >= 0) EXPECT_GE(f, -1e-14) << nu << "\n" << F;
+      if (f <= 0) continue;
+      const Real cd = NeoHookeanRows::deviatoric(F, l, nullptr);
+      const Real energy = 0.5 * l.mu * cd * cd + 0.5 * kappa * j1 * j1;
+      EXPECT_NEAR(energy, NeoHookean::psi(F, l), 1e-10 * (l.mu + l.lambda) * (1 + F.squaredNorm())) << nu;
+      if (f < 1e-3) continue;  // FD across the cone's tip is not meaningful
+      const Eigen::VectorXd f0 = Eigen::Map<const Eigen::VectorXd>(F.data(), 9);
+      auto row = [&](const Eigen::VectorXd& v) { return NeoHookeanRows::deviatoric(Eigen::Map<const Mat3>(v.data()), l, nullptr); };
+      NeoHookeanRows::deviatoric(F, l, &dC);
+      test::expect_gradient_matches(row, Eigen::Map<const Eigen::VectorXd>(dC.data(), 9), f0, 1e-6);
+    }
+  }
 }
 
 // d2(det F)/dx dx (stable-constrained's geometric stiffness of a volume constraint) against

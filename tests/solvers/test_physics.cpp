@@ -160,9 +160,14 @@ TEST(Xpbd, PrimalCorrectionConvergesOnStiffBendingCloth) {
   }
 }
 
-// Small-amplitude pendulum: T = 2 pi sqrt(L / g). dt = 1/60 with 20 substeps (h = 1/1200 s),
-// one hard distance constraint. Position-based integration is implicit-Euler-like and damps the
-// amplitude, but the period error is O(h^2 omega^2) ~ 1e-5, far inside 1 %.
+// Small-amplitude pendulum: T = 2 pi sqrt(L / g) (1 + theta0^2 / 16). dt = 1/60 with 20
+// substeps (h = 1/1200 s), one hard distance constraint, projected exactly. The error budget,
+// relative to T: implicit Euler's phase error per step, atan(w h) against w h, lengthens the
+// period by (w h)^2 / 3 = 2.3e-6 (w = 3.13/s); its damping (zeta ~ w h / 2) by zeta^2 / 2 =
+// 8.5e-7; the amplitude decays by about 4 % over the 10 s, which shortens the finite-amplitude
+// correction theta^2 / 16 = 1.6e-4 by up to 1.2e-5; the crossings, interpolated linearly
+// between frames, err by about (w dt)^2 / 6 dt = 8e-6 s each, 4e-6 of T. Sum 2e-5: tolerance
+// 5e-5.
 TEST(Xpbd, PendulumPeriod) {
   const Real L = 1.0, g = 9.81, theta0 = 0.05;
   for (const std::string solver : {"xpbd", "pbd"}) {
@@ -185,7 +190,8 @@ TEST(Xpbd, PendulumPeriod) {
     ASSERT_GE(crossings.size(), 4u);
     const double period = (crossings.back() - crossings.front()) / double(crossings.size() - 1);
     const double expected = 2 * M_PI * std::sqrt(L / g) * (1 + theta0 * theta0 / 16);
-    EXPECT_NEAR(period, expected, 0.01 * expected) << solver;
+    EXPECT_NEAR(period, expected, 5e-5 * expected) << solver;
+    RecordProperty(solver + "_relative_period_error", std::to_string(period / expected - 1));
   }
 }
 

@@ -97,8 +97,7 @@ std::vector<RestSolver> rest_solvers() {
 // The table of what each solver takes (their constructors' InputError conditions, docs/solvers.md).
 bool accepts(const std::string& solver, const RestScene& s) {
   const bool energy = !s.hard_stretch && !s.hard_bending && !s.hard_volume;
-  if (solver.rfind("pbd", 0) == 0) return s.tets != "neo-hookean";
-  if (solver.rfind("xpbd", 0) == 0 || solver == "newton") return true;
+  if (solver.rfind("pbd", 0) == 0 || solver.rfind("xpbd", 0) == 0 || solver == "newton") return true;
   if (solver == "fast-projection")
     return !s.compliant_stretch && !s.compliant_bending && !s.compliant_volume && !s.compliant_pins && s.tets.empty() &&
            !s.membranes;
@@ -127,9 +126,6 @@ TEST_P(Rest, StaysAtRest) {
     EXPECT_THROW(make_solver(scene.solver, model), InputError);
     return;
   }
-  if (scene_case.tets == "neo-hookean" && solver.label.rfind("xpbd", 0) == 0)
-    GTEST_SKIP() << "open (issue 12, part 3): the Macklin-Mueller pair is not zero at rest and drifts under XPBD "
-                    "(docs/solvers.md, neo-Hookean under XPBD)";
   const State start = initial_state(model);
   double worst = 0;
   int frame = 0;

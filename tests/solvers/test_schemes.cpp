@@ -49,17 +49,59 @@ const char* all_schemes[] = {"gauss-seidel", "colored-gauss-seidel", "symmetric-
 
 }  // namespace
 
-// Every scheme is a convergent fixed-point iteration for the same step: more iterations bring it
-// closer to the converged answer (reference: 4000 Gauss-Seidel iterations).
-TEST(Schemes, EverySchemeConvergesTowardTheConvergedStep) {
-  for (const SceneDesc& scene : {small_cloth(), rope()}) {
-    const auto reference = one_frame(scene, "gauss-seidel", 4000, "false");
+// Newton's step (the implicit-Euler minimiser the schemes approximate), converged to
+// |grad G| <= 1e-13 |grad G(x_n)|.
+std::vector<Vec3> newton_step(SceneDesc scene) {
+  scene.solver.name = "newton";
+  scene.solver.tolerance = 1e-13;
+  scene.solver.iterations = 200;
+  return one_frame(scene, "gauss-seidel", 200, "false");
+}
+
+// Every scheme reaches the implicit-Euler answer, not only gets closer (TEST-AUDIT item 5). With
+// the primal correction XPBD's fixed point is Newton's minimiser (docs/solvers.md), the same
+// for every ordering. Measured: every Gauss-Seidel variant, with and without Chebyshev, is
+// within 5e-14 of the step's motion |x* - x_n| after 4000 iterations (round-off; Newton's own
+// error is below 1e-13): bound 1e-10. Jacobi contracts far more slowly (on the cloth its error
+// falls by about 0.9997 an iteration: 4.4e-4 at 4000, 7.7e-6 at 16000): 32000 iterations, bound
+// 1e-6, the issue's "about 1e-6".
+TEST(Schemes, EverySchemeReachesTheImplicitEulerStep) {
+  for (SceneDesc scene : {small_cloth(), rope()}) {
+    const auto start = initial_state(build_model(scene)).position;
+    const auto newton = newton_step(scene);
+    const double motion = distance(newton, start);
+    ASSERT_GT(motion, 0);
+    scene.solver.primal_correction = true;
     for (const char* scheme : all_schemes)
       for (const char* chebyshev : {"false", "auto"}) {
-        const double e5 = distance(one_frame(scene, scheme, 5, chebyshev), reference);
-        const double e40 = distance(one_frame(scene, scheme, 40, chebyshev), reference);
-        EXPECT_LT(e40, 0.9 * e5) << scene.name << " " << scheme << " chebyshev=" << chebyshev;
+        const bool jacobi = std::strcmp(scheme, "jacobi") == 0;
+        const double e = distance(one_frame(scene, scheme, jacobi ? 32000 : 4000, chebyshev), newton) / motion;
+        EXPECT_LT(e, jacobi ? 1e-6 : 1e-10) << scene.name << " " << scheme << " chebyshev=" << chebyshev;
+        RecordProperty(scene.name + "_" + scheme + "_" + chebyshev, std::to_string(e));
       }
+  }
+}
+
+// Plain XPBD treats the primal residual x - y - M^-1 grad C^T lambda as zero, so its fixed point
+// is not unique: each scheme stops where its path meets C + alpha~ lambda = 0, a distance of the
+// size of that residual from Newton's step. Each Gauss-Seidel variant converges (4000 and 16000
+// iterations agree to 1e-9 of the motion) to a point within 1e-4 of the motion of Newton's
+// answer: a measured regression value (2026-12-17: Gauss-Seidel 3.3e-5 on the cloth and 1.7e-5
+// on the rope; symmetric Gauss-Seidel and Chebyshev stop 2e-6 and 2e-5 from Gauss-Seidel).
+TEST(Schemes, PlainXpbdStopsWithinItsPrimalResidualOfTheStep) {
+  for (const SceneDesc& scene : {small_cloth(), rope()}) {
+    const auto start = initial_state(build_model(scene)).position;
+    const auto newton = newton_step(scene);
+    const double motion = distance(newton, start);
+    for (const char* scheme : all_schemes) {
+      if (std::strcmp(scheme, "jacobi") == 0) continue;
+      for (const char* chebyshev : {"false", "auto"}) {
+        const auto x4000 = one_frame(scene, scheme, 4000, chebyshev);
+        EXPECT_LT(distance(x4000, one_frame(scene, scheme, 16000, chebyshev)), 1e-9 * motion)
+            << scene.name << " " << scheme << " chebyshev=" << chebyshev;
+        EXPECT_LT(distance(x4000, newton), 1e-4 * motion) << scene.name << " " << scheme << " chebyshev=" << chebyshev;
+      }
+    }
   }
 }
 

@@ -103,3 +103,62 @@ TEST(Solids, NeoHookeanRecoversFromInversion) {
       EXPECT_NEAR((state.position[a] - state.position[b]).norm(), rest, 0.02 * rest) << a << "-" << b;
     }
 }
+
+// Neo-Hookean under XPBD (issue 12): the hanging bar of the issue, 0.1 x 1 x 0.1 m, 2 x 20 x 2
+// cells, Y = 1e6 Pa, rho = 1000, 20 substeps x 20 iterations, settled by velocity damping
+// (20/s over 1.5 s: the first axial mode, c / 4L = 7.9 Hz, decays by e^-30). Theory:
+// rho g L^2 / (2 Y) = 4.905 mm. The issue's target is 5 % at nu = 0, 0.3 and 0.45; Newton's
+// static answer on this mesh is itself 1.0 % and 4.3 % short at nu = 0.3 and 0.45 (the clamped
+// face and the linear tets' volumetric stiffening, docs/solvers.md), so XPBD is held to 5 % of
+// theory and, the sharper check, to 2 % of Newton's answer on the same mesh (its
+// non-convergence after 20 iterations per substep, from a state already near equilibrium).
+TEST(Solids, NeoHookeanXpbdHangingBarMatchesTheory) {
+  const double theory = 1000 * 9.81 * 1.0 / (2 * 1e6);
+  for (double nu : {0.0, 0.3, 0.45}) {
+    char json[1024];
+    std::snprintf(json, sizeof json, R"({"dt": 0.016666666666666666, "frames": 90, "damping": 20,
+      "solver": {"name": "xpbd", "iterations": 20, "substeps": 20},
+      "objects": [{"name": "bar", "type": "box", "size": [0.1, 1, 0.1], "cells": [2, 20, 2], "center": [0, -0.5, 0],
+        "material": {"model": "neo-hookean", "young": 1e6, "poisson": %.17g, "density": 1000},
+        "pin": {"box_min": [-1, -0.001, -1], "box_max": [1, 0.001, 1]}}]})",
+                  nu);
+    auto elongation = [](const State& s) {
+      double bottom = 0;
+      for (const Vec3& x : s.position) bottom = std::min(bottom, x[1]);
+      return -bottom - 1.0;
+    };
+    const double xpbd = elongation(test::simulate(test::scene_from_json(json)));
+    const double newton = elongation(test::static_solve(test::scene_from_json(json, {"solver.name=\"newton\"", "dt=1000",
+                                                                                      "frames=1", "damping=0",
+                                                                                      "solver.iterations=60"})));
+    std::printf("nu %.2f: xpbd %.4f mm, newton %.4f mm, theory %.4f mm\n", nu, 1e3 * xpbd, 1e3 * newton, 1e3 * theory);
+    EXPECT_NEAR(xpbd, theory, 0.05 * theory) << "nu " << nu << ": xpbd " << xpbd << " m, newton " << newton << " m";
+    EXPECT_NEAR(xpbd, newton, 0.02 * newton) << "nu " << nu << ": xpbd " << xpbd << " m, newton " << newton << " m";
+  }
+}
+
+// The issue's dropped body: a neo-Hookean cube at nu = 0.45 (the `jelly` scene's, 4^3 cells) at
+// 10 substeps x 5 iterations keeps its volume within 5 % in every frame through the impact and
+// the rebound (the issue measured a 30 % loss with the Macklin-Mueller pair). Y = 1e6 Pa: the
+// impact speed sqrt(2 g 0.4 m) = 2.8 m/s is then 4.5 % of the P-wave speed
+// sqrt((lambda + 2 mu) / rho) = 62 m/s, the strain an elastic impact makes (the jelly's own
+// 2e4 Pa has 32 %: its physical answer loses volume in the impact; docs/solvers.md has both).
+TEST(Solids, NeoHookeanXpbdDroppedCubeKeepsItsVolume) {
+  const SceneDesc scene = load_scene("jelly", {"solver.substeps=10", "solver.iterations=5", "frames=60",
+                                               "objects.0.material.young=1e6", "objects.0.cells=[4,4,4]"});
+  double lo = 1, hi = 1;
+  test::simulate(scene, [&](const Model& model, const State& s) {
+    double volume = 0, rest_volume = 0;
+    for (const auto& batch : model.tets)
+      for (std::size_t j = 0; j < batch.size(); ++j) {
+        const auto& t = batch.particles[j];
+        const auto& x = s.position;
+        volume += (x[t[1]] - x[t[0]]).dot((x[t[2]] - x[t[0]]).cross(x[t[3]] - x[t[0]])) / 6;
+        rest_volume += batch.rest_volume[j];
+      }
+    lo = std::min(lo, volume / rest_volume);
+    hi = std::max(hi, volume / rest_volume);
+  });
+  EXPECT_GT(lo, 0.95);
+  EXPECT_LT(hi, 1.05);
+}

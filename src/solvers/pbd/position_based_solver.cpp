@@ -47,11 +47,6 @@ PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDes
 }
 
 void PositionBasedSolver::prepare(const Model& model) {
-  if (kind_ == PositionBasedKind::pbd)
-    for (const auto& t : model.tets)
-      if (t.material == SolidMaterial::neo_hookean)
-        throw InputError("solver.name", "pbd projects constraints as hard, and neo-Hookean's pair cannot both hold "
-                                        "(|F| = 0 and det F = gamma); use xpbd, or a stvk/corotated material");
   const std::size_t n = model.particle_count();
   contact_dx_.resize(n);
   accumulated_dx_.resize(n);
