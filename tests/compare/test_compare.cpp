@@ -151,6 +151,9 @@ TEST(Compare, HardRopeAgainstSqpNewton) {
     const CompareRow& fp = row_of(r, "fast-projection", 50, f);
     ASSERT_TRUE(fp.rel_error && fp.max_violation);
     EXPECT_LT(*fp.max_violation, 1e-10) << "frame " << f;
+    // Fast projection projects onto C = 0 rather than minimising G on it, so it differs from
+    // the SQP step by a method error, not round-off: 0.05 is a measured regression value
+    // (2026-12-17: 2.0e-4, 3.8e-3, 1.65e-2 on frames 1-3, the error growing with the speed).
     EXPECT_LT(*fp.rel_error, 0.05) << "frame " << f;
     EXPECT_LE(*fp.max_violation, *row_of(r, "fast-projection", 1, f).max_violation) << "frame " << f;
   }

@@ -318,7 +318,9 @@ TEST(FastProjection, AgreesWithTheSqpStepToSecondOrderInH) {
                 h, scale, d / l, fp_error.back(), fp_error.back() / (d / l), o.iterations, pbd_error.back(),
                 pbd_error.back() / (d / l));
   }
-  // c = e / (d / l) measured 2.7-3.2 (fast projection) and 1.2-1.5 (PBD) over an 8-fold range of h.
+  // The claim is the order: e = c d / l with c independent of h (the last check, c at the
+  // smallest and largest h within a factor 1.5). c itself is a measured regression value:
+  // 2.7-3.2 (fast projection) and 1.2-1.5 (PBD) over an 8-fold range of h; [0.5, 5] brackets it.
   for (std::size_t i = 0; i < fp_error.size(); ++i) {
     EXPECT_LT(fp_error[i], 5 * bound[i]) << i;
     EXPECT_LT(pbd_error[i], 5 * bound[i]) << i;

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <map>
 #include <set>
 
 using namespace taut;
@@ -149,9 +150,25 @@ TEST(Coloring, NoTwoConstraintsOfAColourShareAParticle) {
   };
   check(model.distance, "distance");
   check(model.bending, "bending");
-  // A regular grid needs few colours: distance <= 8, bending <= 20 for this checkerboard mesh.
-  EXPECT_LE(model.distance.color_count(), 8u);
-  EXPECT_LE(model.bending.color_count(), 20u);
+  // Greedy colouring (prepare_batches) gives each constraint the first colour none of its
+  // neighbours holds, so it needs at most Delta + 1 colours, Delta the most constraints that
+  // share a particle with one constraint: the bound of the mesh itself, not a measured count.
+  auto max_conflicts = [](const auto& batch) {
+    std::map<Index, std::vector<std::size_t>> at;
+    for (std::size_t j = 0; j < batch.size(); ++j)
+      for (Index i : batch.particles[j]) at[i].push_back(j);
+    std::size_t worst = 0;
+    for (std::size_t j = 0; j < batch.size(); ++j) {
+      std::set<std::size_t> neighbours;
+      for (Index i : batch.particles[j]) neighbours.insert(at[i].begin(), at[i].end());
+      worst = std::max(worst, neighbours.size() - 1);
+    }
+    return worst;
+  };
+  EXPECT_LE(model.distance.color_count(), max_conflicts(model.distance) + 1);
+  EXPECT_LE(model.bending.color_count(), max_conflicts(model.bending) + 1);
+  RecordProperty("distance_colours", int(model.distance.color_count()));
+  RecordProperty("bending_colours", int(model.bending.color_count()));
 }
 
 // Constraints of one colour touch disjoint particles, so their order -- and hence the thread
