@@ -8,6 +8,8 @@
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <algorithm>
 #include <cmath>
 
@@ -114,11 +116,16 @@ TEST(Xpbd, ConvergesToTheIncrementalPotentialMinimiser) {
       EXPECT_LT(error, 1e-8);
       EXPECT_LT(report.primal_residual, 1e-10);
     } else {
-      // Plain XPBD drops the primal residual g = M(x - y) - grad C^T lambda: its fixed point
-      // differs from the minimiser by about |lambda| times the rotation of grad C during the step.
-      // That error is small but not zero, and must show up in the reported primal residual.
-      EXPECT_LT(error, 0.05 * (expected - y_free).norm());
-      EXPECT_GT(report.primal_residual, 1e-10);
+      // Plain XPBD drops the primal residual r = M(x - y) - grad C^T lambda. At its fixed point
+      // lambda = -C / alpha~, so r = grad G(x) for G = 1/2 |x - y|_M^2 + h^2 E, whose Hessian
+      // M + h^2 K is >= M where the springs are stretched (K >= 0): hence
+      // |x - x*| <= |r| / m_min. The error is not zero, and the reported residual bounds it.
+      Real m_min = std::numeric_limits<Real>::infinity();
+      for (Real w : model.inverse_mass)
+        if (w > 0) m_min = std::min(m_min, 1 / w);
+      EXPECT_GT(error, 1e-12);
+      EXPECT_LE(error, report.primal_residual / m_min * (1 + 1e-9)) << "r " << report.primal_residual;
+      EXPECT_LT(error, 0.05 * (expected - y_free).norm());  // and small: a measured regression bound
     }
   }
 }
