@@ -91,6 +91,15 @@ add_test(NAME cli_view
           bash ${PROJECT_SOURCE_DIR}/tests/viewer/test_view.sh)
 set_tests_properties(cli_view PROPERTIES TIMEOUT 300)
 
+# The corners of the robustness map (scripts/robustness.sh, docs/robustness.md): the softest and
+# stiffest material at the longest and shortest frame step, a few solvers, 0.05 s of simulated
+# time (100 frames at 1/2000 s); each run must end
+# finite and bounded, or with exit 1 naming the frame and particle, or be refused (exit 2).
+add_test(NAME robustness_corners
+  COMMAND ${CMAKE_COMMAND} -E env "YOUNG=1e2 1e10" "DTS=24 2000" "SOLVERS=xpbd newton vbd projective" "OBJECTS=rope tets" DURATION=0.05
+          bash ${PROJECT_SOURCE_DIR}/scripts/robustness.sh ${CMAKE_CURRENT_BINARY_DIR}/robustness_corners $<TARGET_FILE:taut_cli>)
+set_tests_properties(robustness_corners PROPERTIES TIMEOUT 600 LABELS shell)
+
 # The shell tests run the taut binary many times; `make test-sanitize` leaves them out by label.
 set_tests_properties(cli_contract cli_checkpoint cli_compare io_formats_readers cli_render PROPERTIES LABELS shell)
 set_tests_properties(cli_contract cli_compare io_formats_readers cli_render cli_view PROPERTIES LABELS shell)
