@@ -1,6 +1,8 @@
 // The incremental potential G of a step and its derivatives (include/taut/potential.hpp).
 #include <taut/potential.hpp>
 
+#include "collision/barrier.hpp"
+#include "collision/contacts.hpp"
 #include "elements/element_types.hpp"
 
 #include <cmath>
@@ -24,6 +26,10 @@ void IncrementalPotential::set_step(const State& start, Real h) {
   for (std::size_t i = 0; i < y_.size(); ++i)
     y_[i] = dof_[i] < 0 ? start.position[i] : predicted_position(*model_, start, i, h, decay);
   pin_target_ = start.controls.pin_target.size() == model_->pins.size() ? start.controls.pin_target : model_->pins.target;
+  if (model_->colliders.empty()) return;
+  // The collide stage's candidates for this step, with the energy-based solvers' reach.
+  collision::collide(*model_, start.position, y_, start.time + h, h, poses_, candidates_, contact_reach(*model_));
+  set_contacts(*model_, start.position, candidates_, poses_);
 }
 
 void IncrementalPotential::set_step(const Model& model, const StepData& data) {
@@ -31,6 +37,122 @@ void IncrementalPotential::set_step(const Model& model, const StepData& data) {
   h_ = data.h;
   std::copy(data.inertial_target.begin(), data.inertial_target.end(), y_.begin());
   std::copy(data.pin_target.begin(), data.pin_target.end(), pin_target_.begin());
+  if (!model.colliders.empty()) set_contacts(model, data.start_position, data.contacts, data.collider_pose);
+}
+
+// The barrier pairs of the step with their lagged friction (IPC sec. 5.1: normal force and
+// tangent basis from x_n), and each particle's zone: a pair the collide stage left out has
+// d(y) > |y - x_n| + longest edge + 2 dhat (contact_reach), and d is 1-Lipschitz, so it stays
+// beyond dhat while |x - y| <= |y - x_n| + longest edge + dhat.
+void IncrementalPotential::set_contacts(const Model& model, const std::vector<Vec3>& start,
+                                        const std::vector<Contact>& candidates, const std::vector<ColliderPose>& poses) {
+  const std::size_t n = model.particle_count();
+  const Real dhat = model.barrier.distance;
+  if (&poses != &poses_) poses_ = poses;
+  start_.resize(n);
+  std::copy(start.begin(), start.end(), start_.begin());
+  pairs_.clear();
+  contact_begin_.assign(n + 1, 0);
+  zone_.resize(n);
+  for (std::size_t i = 0; i < n; ++i)
+    zone_[i] = (y_[i] - start[i]).norm() + model.longest_rest_edge + dhat;
+  for (const Contact& c : candidates) {
+    const Real kappa = model.barrier.stiffness > 0 ? model.barrier.stiffness : model.mass[std::size_t(c.particle)] / (h_ * h_);
+    Real d0;
+    pairs_.push_back(collision::lag_pair(c.particle, c.collider, model.colliders[c.collider], poses_[c.collider], kappa,
+                                         dhat, start[std::size_t(c.particle)], d0));
+    ++contact_begin_[std::size_t(c.particle) + 1];
+  }
+  for (std::size_t i = 0; i < n; ++i) contact_begin_[i + 1] += contact_begin_[i];
+}
+
+Real IncrementalPotential::contact_vertex_terms(Index i, const Vec3& xi, Vec3* grad, Mat3* hess, bool psd) const {
+  Real energy = 0;
+  if (grad) grad->setZero();
+  if (hess) hess->setZero();
+  if (pairs_.empty()) return 0;
+  const Real dhat = model_->barrier.distance, slip = model_->barrier.friction_velocity * h_;
+  for (Index k = contact_begin_[std::size_t(i)]; k < contact_begin_[std::size_t(i) + 1]; ++k) {
+    const BarrierPair& p = pairs_[std::size_t(k)];
+    Vec3 g;
+    Mat3 H;
+    energy += collision::pair_terms(p, model_->colliders[p.collider], poses_[p.collider], dhat, slip, xi, grad ? &g : nullptr,
+                                    hess ? &H : nullptr, psd);
+    if (grad) *grad += g;
+    if (hess) *hess += H;
+  }
+  return energy;
+}
+
+bool IncrementalPotential::vertex_feasible(Index i, const Vec3& xi) const {
+  if (pairs_.empty() && zone_.empty()) return true;
+  if (dof_[std::size_t(i)] >= 0 && !zone_.empty() && (xi - y_[std::size_t(i)]).norm() > zone_[std::size_t(i)]) return false;
+  if (pairs_.empty()) return true;
+  for (Index k = contact_begin_[std::size_t(i)]; k < contact_begin_[std::size_t(i) + 1]; ++k) {
+    const BarrierPair& p = pairs_[std::size_t(k)];
+    Vec3 n;
+    if (!(collision::pair_distance(p, model_->colliders[p.collider], poses_[p.collider], xi, n) > 0)) return false;
+  }
+  return true;
+}
+
+bool IncrementalPotential::feasible(const std::vector<Vec3>& x) const {
+  if (model_->colliders.empty()) return true;
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (dof_[i] >= 0 && !vertex_feasible(Index(i), x[i])) return false;
+  return true;
+}
+
+int IncrementalPotential::make_feasible(std::vector<Vec3>& x) {
+  int moved = 0;
+  const Real dhat = model_->barrier.distance;
+  for (const BarrierPair& p : pairs_) {
+    Vec3& xi = x[std::size_t(p.particle)];
+    Vec3 n;
+    const Real d = collision::pair_distance(p, model_->colliders[p.collider], poses_[p.collider], xi, n);
+    if (d > 0) continue;
+    xi += (dhat / 2 - (std::isfinite(d) ? d : Real(0))) * n;
+    // The zone grows to hold the moved start (the collider, not the solver, carried it there).
+    Real& z = zone_[std::size_t(p.particle)];
+    z = std::max(z, (xi - y_[std::size_t(p.particle)]).norm() + dhat);
+    ++moved;
+  }
+  return moved;
+}
+
+Real IncrementalPotential::max_vertex_step(Index i, const Vec3& xi, const Vec3& dx) const {
+  if (model_->colliders.empty() || dof_[std::size_t(i)] < 0) return 1;
+  const Real dd = dx.squaredNorm();
+  if (dd == 0) return 1;
+  Real t = 1;
+  // The zone: |w + t dx| <= z with w = x - y (|w| <= z): the positive root.
+  {
+    const Vec3 w = xi - y_[std::size_t(i)];
+    const Real z = zone_[std::size_t(i)];
+    const Real b = w.dot(dx), k = w.squaredNorm() - z * z;
+    if ((xi + dx - y_[std::size_t(i)]).norm() > z) t = k >= 0 ? 0 : -k / (b + std::sqrt(b * b - dd * k));
+  }
+  const Real len = std::sqrt(dd);
+  for (Index k = contact_begin_[std::size_t(i)]; k < contact_begin_[std::size_t(i) + 1]; ++k) {
+    const BarrierPair& p = pairs_[std::size_t(k)];
+    const Collider& c = model_->colliders[p.collider];
+    const ColliderPose& pose = poses_[p.collider];
+    Vec3 n;
+    const Real d0 = collision::pair_distance(p, c, pose, xi, n);
+    if (!(d0 > 0) || Real(0.9) * d0 >= t * len) continue;  // cannot come within d0 / 10
+    const Vec3 q = collision::defined_position(c, pose, xi);
+    const Vec3 dq = pose.moving ? Vec3(pose.rotation.transpose() * dx) : dx;
+    t = std::min(t, collision::time_of_impact(c, q, dq, c.margin + Real(0.1) * d0, &p.anchor, collision::pose_surface(pose)));
+  }
+  return t;
+}
+
+Real IncrementalPotential::max_step(const std::vector<Vec3>& x, const Eigen::VectorXd& d) const {
+  if (model_->colliders.empty()) return 1;
+  Real t = 1;
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (dof_[i] >= 0) t = std::min(t, max_vertex_step(Index(i), x[i], d.segment<3>(dof_[i])));
+  return t;
 }
 
 bool IncrementalPotential::is_energy(std::string& reason) const {
@@ -46,10 +168,6 @@ bool IncrementalPotential::is_energy(std::string& reason) const {
       });
     }
   });
-  if (energy && !model_->colliders.empty()) {
-    reason = "colliders (contacts are inequality constraints)";
-    energy = false;
-  }
   return energy;
 }
 
@@ -171,6 +289,19 @@ Real IncrementalPotential::assemble(const std::vector<Vec3>& x, Eigen::VectorXd*
         for (int b = 0; b < n; ++b) add_block(p[a], p[b], He[a * n + b]);
   };
   for_each_element(add);
+  // Contacts: each pair's barrier and lagged friction on its particle's diagonal block (already
+  // in the pattern through the inertia block).
+  if (!pairs_.empty()) {
+    const Real dhat = model.barrier.distance, slip = model.barrier.friction_velocity * h_;
+    for (const BarrierPair& p : pairs_) {
+      Vec3 g;
+      Mat3 H;
+      energy += collision::pair_terms(p, model.colliders[p.collider], poses_[p.collider], dhat, slip, x[std::size_t(p.particle)],
+                                      gp ? &g : nullptr, hessian ? &H : nullptr, true);
+      if (gp) add_grad(p.particle, g);
+      if (hessian) add_block(p.particle, p.particle, H);
+    }
+  }
   return energy;
 }
 

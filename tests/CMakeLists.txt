@@ -14,11 +14,13 @@ add_executable(taut_tests
   solvers/test_membrane_cloth.cpp
   solvers/test_projective.cpp
   solvers/test_constrained.cpp
+  solvers/test_contact.cpp
   solvers/test_vbd.cpp
   solvers/test_stable_constrained.cpp
   solvers/test_pipeline.cpp
   solvers/test_tethers.cpp
   solvers/test_rest.cpp
+  collision/test_barrier.cpp
   collision/test_colliders.cpp
   scene/test_scene.cpp
   io/test_obj.cpp

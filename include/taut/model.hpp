@@ -186,6 +186,13 @@ struct Model {
   /// Longest rest edge of any element (m): the collide stage's search reach beyond a particle's
   /// own predicted motion (src/collision/contacts.hpp).
   Real longest_rest_edge = 0;
+  /// The contact barrier of the energy-based solvers (src/collision/barrier.hpp; scene
+  /// `solver.barrier_distance`, `barrier_stiffness`, `friction_velocity`).
+  struct Barrier {
+    Real distance = 0;             // dhat, m: the barrier acts where 0 < d < dhat
+    Real stiffness = 0;            // kappa, N/m; 0: each particle's m / h^2 (its inertia's stiffness)
+    Real friction_velocity = 1e-3; // eps_v, m/s: slip speed below which friction is static
+  } barrier;
 
   std::size_t particle_count() const { return rest_position.size(); }
   /// Object owning a particle (for error messages).

@@ -3,7 +3,8 @@
 //   y = x_n + h v_n' + h^2 g  (v_n' = exp(-c h) v_n, the damped velocity),
 //   G(x) = 1/(2 h^2) |x - y|_M^2 + E(x)
 // over the free particles, with E the sum of every compliant element's energy (springs,
-// bending, compliant pins, tetrahedra, volume). Hard constraints (compliance 0) are not in E:
+// bending, compliant pins, tetrahedra, volume) and, where the model has colliders, the contact
+// barrier and lagged friction of the step's candidate pairs (IPC, src/collision/barrier.hpp). Hard constraints (compliance 0) are not in E:
 // they are the constraints C(x) = 0 of newton's SQP (src/solvers/hard_constraints.hpp). The Newton solver minimises it; `taut compare`
 // and the tests measure every solver's step against it.
 #include <taut/model.hpp>
@@ -39,12 +40,25 @@ inline Vec3 predicted_position(const Model& model, const State& state, std::size
   return state.position[i] + h * damped + (h * h) * a;
 }
 
+/// One particle-collider pair of the contact barrier in a step (src/collision/barrier.hpp), with
+/// its lagged friction data (taken at x_n and fixed for the step).
+struct BarrierPair {
+  Index particle;
+  std::uint32_t collider;
+  Real kappa;      // barrier stiffness of this pair, N/m
+  Real mu_lambda;  // friction coefficient times the lagged normal force, N
+  Vec3 normal;     // lagged unit normal at x_n, the collider's defined pose
+  Vec3 anchor;     // x_n carried to the substep's end by the surface, defined pose
+};
+
 class IncrementalPotential {
  public:
   explicit IncrementalPotential(const Model& model);
 
   /// Sets x_n, v_n and h of a step taken alone: computes y as the pipeline's predict does
-  /// (external forces and the state's compliant pin targets included; kinematic particles stay).
+  /// (external forces and the state's compliant pin targets included; kinematic particles stay)
+  /// and, with colliders, the contact candidates as the collide stage does (the energy-based
+  /// solvers' reach, contact_reach).
   void set_step(const State& start, Real h);
   /// Sets the substep the pipeline predicted (y, pin targets, h), for `model` (the same
   /// particles and elements as the constructor's; solvers pass the model of the call).
@@ -63,6 +77,31 @@ class IncrementalPotential {
   Real hessian(const std::vector<Vec3>& x, Eigen::VectorXd& g, std::vector<Eigen::Triplet<Real>>& triplets) const;
   /// |grad G(x)|.
   Real gradient_norm(const std::vector<Vec3>& x) const;
+
+  // --- Contacts (IPC barrier and lagged friction; src/collision/barrier.hpp) ---
+  /// The extra search reach the energy-based solvers ask of the collide stage (2 dhat), which
+  /// makes the candidate list complete for every particle within contact_zone of its y.
+  static Real contact_reach(const Model& model) { return model.colliders.empty() ? 0 : 2 * model.barrier.distance; }
+  /// The barrier pairs of the step (sorted by particle).
+  const std::vector<BarrierPair>& contacts() const { return pairs_; }
+  Real barrier_distance() const { return model_->barrier.distance; }
+  /// Largest step t in (0, 1] along the DOF direction d from x that keeps every pair's distance
+  /// above a tenth of its value at x (continuous collision detection against each collider at
+  /// the substep's pose, src/collision/barrier.hpp time_of_impact) and every particle within the
+  /// zone |x_i - y_i| <= contact_zone_i where the candidate list misses no pair. 1 without
+  /// contacts.
+  Real max_step(const std::vector<Vec3>& x, const Eigen::VectorXd& d) const;
+  /// The same bound for one particle moved by dx alone (VBD's vertex step).
+  Real max_vertex_step(Index i, const Vec3& xi, const Vec3& dx) const;
+  /// Whether x (a start or initial guess) is strictly outside every pair and inside the zone.
+  bool feasible(const std::vector<Vec3>& x) const;
+  bool vertex_feasible(Index i, const Vec3& xi) const;
+  /// Moves every particle of x that lies at or inside a pair's surface (d <= 0: a collider
+  /// that moved onto it, or a start inside) out along the normal to d = dhat / 2, so that the
+  /// barrier is finite at the solve's start. Returns the number moved.
+  int make_feasible(std::vector<Vec3>& x);
+  /// The contact terms of particle i at xi: energy, gradient and Hessian block (psd: clamped).
+  Real contact_vertex_terms(Index i, const Vec3& xi, Vec3* grad, Mat3* hess, bool psd = true) const;
 
   /// Every element of E (compliant springs, bending, pins, membranes, tetrahedra, compliant
   /// volume), in assembly order; compliance-0 elements are constraints and are left out.
@@ -84,8 +123,8 @@ class IncrementalPotential {
   Eigen::Index dofs() const { return dofs_; }
   /// First DOF of a particle, -1 if pinned.
   Index dof(Index particle) const { return dof_[particle]; }
-  /// Whether every element is an energy (no hard constraint, no collider): G is then the whole
-  /// problem. Otherwise `reason` says what is not.
+  /// Whether every element is an energy (no hard constraint): G (with the contact barrier) is
+  /// then the whole problem. Otherwise `reason` says what is not.
   bool is_energy(std::string& reason) const;
 
  private:
@@ -98,6 +137,16 @@ class IncrementalPotential {
   Eigen::Index dofs_ = 0;
   std::vector<Vec3> y_, pin_target_;
   Real h_ = 0;
+  // Contacts of the step: the pairs, each particle's run [contact_begin_[i], contact_begin_[i+1]),
+  // its zone radius, the collider poses; and the set_step(State) path's own collide output.
+  void set_contacts(const Model& model, const std::vector<Vec3>& start, const std::vector<Contact>& candidates,
+                    const std::vector<ColliderPose>& poses);
+  std::vector<BarrierPair> pairs_;
+  std::vector<Index> contact_begin_;
+  std::vector<Real> zone_;
+  std::vector<ColliderPose> poses_;
+  std::vector<Contact> candidates_;
+  std::vector<Vec3> start_;
 };
 
 }  // namespace taut

@@ -124,6 +124,11 @@ struct SolverDesc {
   // the two, "adaptive" Chen et al. 2024 sec. 3.7) and whether each vertex step backtracks on G.
   std::string initial_guess = "lower-potential";
   bool line_search = true;
+  // The contact barrier of newton, quasi-newton, vbd and projective (docs/solvers.md#contact):
+  // dhat (0: 1e-3 of the rest bounding box's diagonal), kappa (0: m/h^2 per particle), eps_v.
+  Real barrier_distance = 0;
+  Real barrier_stiffness = 0;
+  Real friction_velocity = 1e-3;
 };
 
 struct SceneDesc {

@@ -100,6 +100,12 @@ class Solver {
   /// Residuals of the last substep at `state` (diagnostics: kept out of the step, so a step's
   /// wall time is the simulation's alone).
   virtual void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) = 0;
+  /// How much farther than its own reach the collide stage must search for this solver (m): the
+  /// energy-based solvers' contact barrier acts before contact (IncrementalPotential::contact_reach).
+  virtual Real contact_reach(const Model& model) const {
+    (void)model;
+    return 0;
+  }
 
   /// One frame through the pipeline (taut::step) with this solver's own StepData.
   StepReport step(const Model& model, State& state, const StepOptions& options);

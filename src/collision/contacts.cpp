@@ -49,7 +49,7 @@ Vec3 surface_motion(const DeformedMesh& d, const Vec3& x) {
 }
 
 void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, Real t_end,
-             Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts) {
+             Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach) {
   contacts.clear();
   poses.resize(model.colliders.size());
   if (model.colliders.empty()) return;
@@ -74,7 +74,7 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
   }
   for (std::size_t i = 0; i < predicted.size(); ++i) {
     if (model.inverse_mass[i] == 0) continue;
-    const Real reach = (predicted[i] - start[i]).norm() + model.longest_rest_edge;
+    const Real reach = (predicted[i] - start[i]).norm() + model.longest_rest_edge + extra_reach;
     for (std::size_t c = 0; c < model.colliders.size(); ++c) {
       const Collider& k = model.colliders[c];
       const ColliderPose& p = poses[c];

@@ -153,8 +153,8 @@ CompareResult run_compare(const CompareOptions& options) {
   } catch (const InputError& e) {
     throw InputError("--reference " + options.reference,
                      "cannot take scene '" + scene.name + "': " + e.message() +
-                         " (the reference must solve the scene exactly: newton takes energies and hard constraints "
-                         "but no colliders; remove them or choose another --reference)");
+                         " (the reference must solve the scene exactly: newton takes energies, hard constraints "
+                         "and colliders, through its contact barrier)");
   }
   // The compared solvers: each must accept the scene ("all": those that do).
   auto accepts = [&](const std::string& name, std::string& why) {

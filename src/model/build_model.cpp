@@ -234,6 +234,17 @@ void prepare_batches(Model& model) {
     edges(model.volume.particles);
     model.longest_rest_edge = longest;
   }
+  {
+    // IPC's default dhat, unless the scene gives one: 1e-3 of the bounding box diagonal (Li et
+    // al. 2020, sec. 8).
+    Vec3 lo = Vec3::Constant(std::numeric_limits<Real>::infinity()), hi = -lo;
+    for (const Vec3& x : model.rest_position) {
+      lo = lo.cwiseMin(x);
+      hi = hi.cwiseMax(x);
+    }
+    const Real diagonal = model.rest_position.empty() ? 0 : (hi - lo).norm();
+    if (!(model.barrier.distance > 0)) model.barrier.distance = diagonal > 0 ? 1e-3 * diagonal : 1e-3;
+  }
   mark_changed(model);
 }
 
@@ -489,6 +500,9 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
   m.scene_name = scene.name;
   m.gravity = scene.gravity;
   m.damping = scene.damping;
+  m.barrier.distance = scene.solver.barrier_distance;  // 0: prepare_batches fills IPC's default
+  m.barrier.stiffness = scene.solver.barrier_stiffness;
+  m.barrier.friction_velocity = scene.solver.friction_velocity;
 
   for (std::size_t oi = 0; oi < scene.objects.size(); ++oi) {
     const ObjectDesc& o = scene.objects[oi];

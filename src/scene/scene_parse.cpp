@@ -545,6 +545,16 @@ SolverDesc parse_solver(const json& j, const std::string& file, const std::strin
     r.fail("initial_guess", "unknown initial guess '" + s.initial_guess +
                                 "' (expected one of: previous, inertia, lower-potential, adaptive)");
   s.line_search = r.boolean("line_search", s.line_search);
+  if (r.has("barrier_distance")) {
+    s.barrier_distance = r.number("barrier_distance", 0.0);
+    require(s.barrier_distance > 0, r, "barrier_distance", "must be > 0 (m: the contact barrier's reach dhat)");
+  }
+  if (r.has("barrier_stiffness")) {
+    s.barrier_stiffness = r.number("barrier_stiffness", 0.0);
+    require(s.barrier_stiffness > 0, r, "barrier_stiffness", "must be > 0 (N/m: the contact barrier's kappa)");
+  }
+  s.friction_velocity = r.number("friction_velocity", s.friction_velocity);
+  require(s.friction_velocity > 0, r, "friction_velocity", "must be > 0 (m/s: the static friction's slip speed eps_v)");
   r.finish("the solver block");
   return s;
 }

@@ -103,7 +103,8 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
   for (int s = 0; s < substeps; ++s) {
     const Real t_end = t0 + (s + 1) * h;  // no accumulated round-off over the substeps
     predict(model, state, kinematic_start, h, Real(s + 1) / substeps, t_end, data);
-    collision::collide(model, data.start_position, data.inertial_target, t_end, h, data.collider_pose, data.contacts);
+    collision::collide(model, data.start_position, data.inertial_target, t_end, h, data.collider_pose, data.contacts,
+                       solver.contact_reach(model));
     solver.solve(model, data, state, report);
     for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - data.start_position[i]) / h;
     state.time = t_end;

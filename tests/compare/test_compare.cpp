@@ -134,10 +134,12 @@ TEST(Compare, Validation) {
   o = small_rope({"xpbd"}, {5});
   o.overrides.push_back("solver.substeps=3");
   expect_input_error(o, "solver.substeps", "substeps 1");
-  // Colliders: contacts are inequalities, Newton cannot be the ground truth; the message says so.
+  // A reference that cannot take the scene (stable-constrained has no contact barrier): the
+  // message says why.
   o = small_rope({"xpbd"}, {5});
+  o.reference = "stable-constrained";
   o.overrides.push_back(R"(colliders=[{"type": "plane", "point": [0, 0, 0]}])");
-  expect_input_error(o, "--reference newton", "collider");
+  expect_input_error(o, "--reference stable-constrained", "collider");
 }
 
 // A hard (inextensible) rope: Newton's SQP step is the reference; it satisfies C to round-off,

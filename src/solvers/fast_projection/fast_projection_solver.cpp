@@ -17,7 +17,8 @@ std::string unsupported(const Model& model) {
   if (model.pins.size() > 0) return "compliant pins";
   if (!model.tets.empty()) return "elastic solids (tetrahedra)";
   if (model.membranes.size() > 0) return "St. Venant-Kirchhoff membranes (an energy)";
-  if (!model.colliders.empty()) return "colliders";
+  if (!model.colliders.empty())
+    return "colliders (its projection has no contact barrier; newton, quasi-newton, vbd and projective take them)";
   if (model.tethers.size() > 0) return "tethers (inequality constraints)";
   return "";
 }

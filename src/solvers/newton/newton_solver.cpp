@@ -17,15 +17,11 @@ void NewtonSolver::prepare(const Model& model) {
   potential_ = IncrementalPotential(model);
   constraints_ = HardConstraints(model, potential_);
   pattern_analyzed_ = false;
-  // Hard constraints are equality constraints of the SQP below; contacts and tethers would be
-  // inequalities.
+  // Hard constraints are equality constraints of the SQP below; contacts are the potential's
+  // barrier (IPC); tethers would be inequalities.
   if (model.tethers.size() > 0)
     throw InputError("solver.name", "newton does not take tethers (long-range attachments are inequality constraints): "
                                     "set \"tethers\": false or use pbd/xpbd");
-  if (!model.colliders.empty())
-    throw InputError("solver.name",
-                     "newton does not take colliders (contacts are inequality constraints; it solves energies and "
-                     "hard equality constraints): remove the colliders or use pbd/xpbd");
   const Eigen::Index n = potential_.dofs(), m = constraints_.size();
   trial_.resize(model.particle_count());
   soc_.resize(model.particle_count());
@@ -67,17 +63,19 @@ int NewtonSolver::minimise(std::vector<Vec3>& x) {
     if (ldlt_.info() != Eigen::Success || !d_.allFinite()) d_ = -g_;  // PSD + M/h^2 makes this rare
     const Real slope = g_.dot(d_);
     bool accepted = false;
+    // The largest step that crosses no contact (CCD, IncrementalPotential::max_step; 1 without).
+    const Real step_bound = potential_.max_step(x, d_);
     if (-slope <= Real(64) * std::numeric_limits<Real>::epsilon() * std::abs(G)) {
       // G's value can no longer resolve the decrease (|g|^2/|H| is below its round-off), though
       // the gradient may still be far from its own. Near the minimiser the full Newton step
       // still shrinks the gradient: take it while it does, so the ground truth converges to the
       // gradient's round-off, not G's.
-      trial_point(x, 1, trial_);
+      trial_point(x, step_bound, trial_);
       potential_.gradient(trial_, g_trial_);
       accepted = g_trial_.norm() < g_.norm();
     } else {
-      // Backtracking line search on G (Armijo, c = 1e-4).
-      Real step = 1;
+      // Backtracking line search on G (Armijo, c = 1e-4), from the contact bound.
+      Real step = step_bound;
       for (int ls = 0; ls < 40 && !accepted; ++ls, step *= Real(0.5)) {
         trial_point(x, step, trial_);
         accepted = potential_.value(trial_) <= G + Real(1e-4) * step * slope;
@@ -157,11 +155,19 @@ int NewtonSolver::minimise_constrained(std::vector<Vec3>& x) {
       constraints_.evaluate(p, c_trial_, false);
       return Gp + mu * c_trial_.lpNorm<1>();
     };
-    Real step = 1, G_new = 0;
+    // The largest step that crosses no contact; a bounded step skips the second-order correction.
+    const Real step_bound = potential_.max_step(x, d_);
+    Real step = step_bound, G_new = 0;
     bool accepted = false;
-    trial_point(x, 1, trial_);
-    if (merit(trial_, G_new) <= phi0 + Real(1e-4) * slope) {
+    trial_point(x, step, trial_);
+    if (merit(trial_, G_new) <= phi0 + Real(1e-4) * step * slope) {
       accepted = true;
+    } else if (step < 1) {
+      for (int ls = 1; ls < 40 && !accepted; ++ls) {
+        step *= Real(0.5);
+        trial_point(x, step, trial_);
+        accepted = merit(trial_, G_new) <= phi0 + Real(1e-4) * step * slope;
+      }
     } else {
       // Second-order correction: the least-H-norm d with J d = -C(x + dx), same factorisation.
       rhs_.head(n).setZero();
@@ -171,7 +177,7 @@ int NewtonSolver::minimise_constrained(std::vector<Vec3>& x) {
         const Index k = potential_.dof(Index(i));
         soc_[i] = k < 0 ? trial_[i] : Vec3(trial_[i] + correction_.segment<3>(k));
       }
-      if (correction_.allFinite() && merit(soc_, G_new) <= phi0 + Real(1e-4) * slope) {
+      if (correction_.allFinite() && potential_.feasible(soc_) && merit(soc_, G_new) <= phi0 + Real(1e-4) * slope) {
         accepted = true;
         trial_.swap(soc_);
       } else {
@@ -199,6 +205,7 @@ void NewtonSolver::solve(const Model& model, const StepData& data, State& state,
   // |grad G(x_n)| (the net force at the start) sets the tolerance's scale.
   potential_.set_step(model, data);
   auto& x = state.position;
+  potential_.make_feasible(x);  // a start on or inside a surface (a moving collider's sweep)
   const int it = constraints_.empty() ? minimise(x) : minimise_constrained(x);
   last_iterations_ = it;
   if (it >= max_iterations_ && last_gradient_ > tolerance_ * start_gradient_) report.warnings |= warning_not_converged;

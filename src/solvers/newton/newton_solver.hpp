@@ -19,7 +19,9 @@
 // fixed point (dl = 0) is C = 0 regardless. Line search on the l1 merit G + mu |C|_1 with a
 // second-order correction against the Maratos effect (N&W sec. 15.4-15.6, 18.3). Stops when
 // |grad_x L| <= tolerance |grad G(x_n)| and max |C_j| / scale_j <= tolerance (scale: rest
-// length for distance rows, 1 otherwise). Colliders are refused.
+// length for distance rows, 1 otherwise). Colliders enter G as the IPC barrier with lagged
+// friction (src/collision/barrier.hpp); every line search starts at the largest step that
+// crosses no contact (IncrementalPotential::max_step), so every iterate keeps d > 0.
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 #include <taut/solver.hpp>
@@ -39,6 +41,7 @@ class NewtonSolver final : public Solver {
   void prepare(const Model& model) override;
   void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
   void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  Real contact_reach(const Model& model) const override { return IncrementalPotential::contact_reach(model); }
   using Solver::residuals;
   int last_newton_iterations() const { return last_iterations_; }
   /// Multipliers of the hard constraints after the last substep (N for distance rows).

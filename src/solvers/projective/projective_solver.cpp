@@ -54,6 +54,8 @@ void ProjectiveSolver::prepare(const Model& model) {
   rhs_.resize(system_->free_count(), 3);
   solution_.resize(system_->free_count(), 3);
   g_.resize(potential_.dofs());
+  d_.resize(potential_.dofs());
+  trial_.resize(model.particle_count());
   prepared(model);
 }
 
@@ -72,8 +74,11 @@ void ProjectiveSolver::solve(const Model& model, const StepData& data, State& st
     if (const Index f = system_->free_index(model.pins.particle[j]); f >= 0)
       rhs0_.row(f) += data.pin_target[j].transpose() / model.pins.compliance[j];
   system_->couple_pinned(model, x, rhs0_);
-  if (guess_ == InitialGuess::inertial_target ||
-      (guess_ == InitialGuess::lower_potential && potential_.gradient(y, g_) < potential_.gradient(x, g_)))
+  const bool contacts = !model.colliders.empty();
+  if (contacts) potential_.make_feasible(x);  // a start on or inside a surface (a moving collider's sweep)
+  if ((guess_ == InitialGuess::inertial_target ||
+       (guess_ == InitialGuess::lower_potential && potential_.gradient(y, g_) < potential_.gradient(x, g_))) &&
+      (!contacts || potential_.feasible(y)))
     x = y;
   if (observer_) observer_(0, x);
   // Solve: local projections and the prefactored global step.
@@ -118,10 +123,47 @@ void ProjectiveSolver::iterate(const Model& model, std::vector<Vec3>& x, int thr
         if (const Index f = system_->free_index(t.particles[j][k]); f >= 0) rhs_.row(f) += (P[j] * b[k]).transpose();
     }
   }
+  // Contacts: the barrier's and friction's forces at x join the right-hand side.
+  if (!model.colliders.empty()) {
+    Index last = -1;  // a particle's pairs are consecutive: its terms are summed once
+    for (const BarrierPair& p : potential_.contacts()) {
+      if (p.particle == last) continue;
+      last = p.particle;
+      if (const Index f = system_->free_index(p.particle); f >= 0) {
+        Vec3 g;
+        potential_.contact_vertex_terms(p.particle, x[std::size_t(p.particle)], &g, nullptr);
+        rhs_.row(f) -= g.transpose();
+      }
+    }
+  }
   // Global step.
   system_->solve(rhs_, solution_);
+  if (!model.colliders.empty()) {
+    contact_step(x);
+    return;
+  }
   for (std::size_t i = 0; i < x.size(); ++i)
     if (const Index f = system_->free_index(Index(i)); f >= 0) x[i] = solution_.row(f).transpose();
+}
+
+void ProjectiveSolver::contact_step(std::vector<Vec3>& x) {
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (const Index f = system_->free_index(Index(i)); f >= 0)
+      d_.segment<3>(potential_.dof(Index(i))) = solution_.row(f).transpose() - x[i];
+  const Real G = potential_.gradient(x, g_);
+  const Real slope = g_.dot(d_);
+  if (!(slope < 0)) return;  // at the minimiser to round-off
+  Real t = potential_.max_step(x, d_);
+  for (int ls = 0; ls < 40; ++ls, t *= Real(0.5)) {
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      const Index k = potential_.dof(Index(i));
+      trial_[i] = k < 0 ? x[i] : Vec3(x[i] + t * d_.segment<3>(k));
+    }
+    if (potential_.value(trial_) <= G + Real(1e-4) * t * slope) {
+      x.swap(trial_);
+      return;
+    }
+  }
 }
 
 void ProjectiveSolver::residuals(const Model& model, const State& state, const StepData& data, StepReport& report) {

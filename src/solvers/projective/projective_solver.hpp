@@ -15,8 +15,15 @@
 //     lambda V/2 tr(R^T F - I)^2, corotated's volume term.
 // Each substep starts from whichever of x_n and y has the lower G (docs/solvers.md, "Start
 // point"). Not of projective form, refused at construction (InputError naming solver.name):
-// dihedral bending, StVK and neo-Hookean tetrahedra, volume constraints, hard constraints,
-// colliders.
+// dihedral bending, StVK and neo-Hookean tetrahedra, volume constraints, hard constraints.
+//
+// Colliders: the IPC barrier and lagged friction (src/collision/barrier.hpp) enter the global
+// step as forces at the current iterate, x_new = S^-1 (rhs(x) - grad B(x)), so that
+// d = x_new - x = -S^-1 grad G(x) with G the whole potential, a descent direction (S is SPD); the
+// step along d starts at the largest that crosses no contact (IncrementalPotential::max_step)
+// and backtracks on G (Armijo). The prefactored S is kept: Bouaziz et al. 2014's collision
+// constraints would change S whenever the active set changes (a refactorisation) and, being
+// projections, would not keep the iterates from crossing between projections.
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 #include <taut/solver.hpp>
@@ -39,6 +46,7 @@ class ProjectiveSolver final : public Solver {
   /// |grad G| at the state (G_PD = G at the projections) and, as constraint residual, relative to
   /// |grad G(x_n)| of the last substep.
   void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  Real contact_reach(const Model& model) const override { return IncrementalPotential::contact_reach(model); }
   using Solver::residuals;
 
   /// Test and measurement hook: called with (iteration, x) after every iteration (0: the start).
@@ -49,6 +57,8 @@ class ProjectiveSolver final : public Solver {
 
  private:
   void iterate(const Model& model, std::vector<Vec3>& x, int threads);
+  // The contact iteration's step from x to the global step's solution, bounded and backtracked.
+  void contact_step(std::vector<Vec3>& x);
 
   IncrementalPotential potential_;
   std::optional<ProjectiveSystem> system_;  // built in prepare
@@ -58,7 +68,8 @@ class ProjectiveSolver final : public Solver {
   std::vector<Vec3> x_start_;
   std::vector<std::vector<Mat3>> tet_projection_;  // per batch, w_dev R + w_vol P per element
   Eigen::MatrixX3d rhs0_, rhs_, solution_;          // (n_free x 3)
-  Eigen::VectorXd g_;
+  Eigen::VectorXd g_, d_;
+  std::vector<Vec3> trial_;
 };
 
 }  // namespace taut

@@ -47,6 +47,7 @@ void QuasiNewtonSolver::solve(const Model& model, const StepData& data, State& s
   auto& x = state.position;
   {
     potential_.set_step(model, data);
+    potential_.make_feasible(x);  // a start on or inside a surface (a moving collider's sweep)
     Real G = potential_.gradient(x, g_);
     int evaluations = 1;
     // The tolerance's scale: the net force at x_n (as Newton), whatever the start.
@@ -54,7 +55,8 @@ void QuasiNewtonSolver::solve(const Model& model, const StepData& data, State& s
     if (guess_ != InitialGuess::previous_position) {
       const Real G_y = potential_.gradient(potential_.inertial_target(), g_trial_);
       ++evaluations;
-      if (guess_ == InitialGuess::inertial_target || G_y < G) {
+      // y may lie inside a collider: the barrier needs a start outside every contact.
+      if ((guess_ == InitialGuess::inertial_target || G_y < G) && potential_.feasible(potential_.inertial_target())) {
         x = potential_.inertial_target();
         G = G_y;
         g_.swap(g_trial_);
@@ -90,7 +92,7 @@ void QuasiNewtonSolver::solve(const Model& model, const StepData& data, State& s
       // constant); there the approximate Wolfe condition of Hager & Zhang 2005 (eq. 23)
       // phi'(t) <= (2 delta - 1) phi'(0), delta = 0.1, with G within 1e-8 |G|, stands in: for a
       // quadratic it implies G(t) <= G + delta t phi'(0).
-      Real t = 1, G_trial = G;
+      Real t = potential_.max_step(x, d_), G_trial = G;  // no step crosses a contact (1 without)
       bool accepted = false;
       const Real slack = 1e-8 * std::abs(G);
       for (int ls = 0; ls < 40 && !accepted; ++ls) {

@@ -34,6 +34,7 @@ class QuasiNewtonSolver final : public Solver {
   void prepare(const Model& model) override;
   void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
   void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  Real contact_reach(const Model& model) const override { return IncrementalPotential::contact_reach(model); }
   using Solver::residuals;
 
   /// Test and measurement hook: called with (iteration, x) after every iteration (0: the start).

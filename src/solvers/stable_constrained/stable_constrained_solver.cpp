@@ -26,7 +26,9 @@ void StableConstrainedSolver::prepare(const Model& model) {
       throw InputError("solver.name",
                        "stable-constrained takes bending as an energy; hard bending constraints (compliance 0) are not supported");
   if (!model.colliders.empty())
-    throw InputError("solver.name", "stable-constrained does not handle colliders (contacts are inequality constraints)");
+    throw InputError("solver.name", "stable-constrained does not handle colliders (contacts are inequality constraints and "
+                                    "its KKT system has no contact barrier): use newton, quasi-newton, vbd, projective or "
+                                    "pbd/xpbd");
   if (model.tethers.size() > 0)
     throw InputError("solver.name", "stable-constrained does not take tethers (long-range attachments are inequality "
                                     "constraints): set \"tethers\": false or use pbd/xpbd");

@@ -37,6 +37,7 @@ void VertexBlockDescentSolver::prepare(const Model& model) {
   potential_ = IncrementalPotential(model);
   std::string reason;
   if (!potential_.is_energy(reason)) throw InputError("solver.name", "vbd needs a scene that is all energy; this one has " + reason);
+  x_feasible_.resize(model.particle_count());
   const std::size_t n = model.particle_count();
   elements_ = potential_.elements();
   // Adjacency (CSR), counted then filled: vertex -> (element, local index).
@@ -94,6 +95,7 @@ Real VertexBlockDescentSolver::local_potential(const Model& model, Index i, cons
   Real G = Real(0.5) * model.mass[i] * inv_h2_ * (x[i] - potential_.inertial_target()[i]).squaredNorm();
   for (Index a = adjacency_begin_[i]; a < adjacency_begin_[i + 1]; ++a)
     G += potential_.element_energy(elements_[adjacency_element_[a]], x);
+  if (has_contacts_) G += potential_.contact_vertex_terms(i, x[i], nullptr, nullptr);
   return G;
 }
 
@@ -110,10 +112,19 @@ void VertexBlockDescentSolver::update_vertex(const Model& model, Index i, std::v
     f -= g;
     H += K;
   }
+  if (has_contacts_) {  // the vertex's barrier and lagged friction terms (PSD block)
+    Vec3 g;
+    Mat3 K;
+    potential_.contact_vertex_terms(i, x[i], &g, &K);
+    f -= g;
+    H += K;
+  }
   // H >= (m/h^2) I by construction; the test guards against non-finite input.
   const Real det = H.determinant();
   if (!(std::abs(det) > Real(1e-300)) || !std::isfinite(det)) return;
-  const Vec3 dx = H.inverse() * f;
+  Vec3 dx = H.inverse() * f;
+  // The vertex's own bound: no step crosses its contacts or leaves its zone (1 without contacts).
+  if (has_contacts_) dx *= potential_.max_vertex_step(i, x[i], dx);
   if (!line_search_) {
     x[i] += dx;
     return;
@@ -164,6 +175,11 @@ void VertexBlockDescentSolver::solve(const Model& model, const StepData& data, S
   auto& x = state.position;
   const auto& v = state.velocity;
   potential_.set_step(model, data);
+  has_contacts_ = !model.colliders.empty();
+  if (has_contacts_) {
+    potential_.make_feasible(x);  // a start on or inside a surface (a moving collider's sweep)
+    x_feasible_ = x;
+  }
   const std::vector<Vec3>& y = potential_.inertial_target();
   switch (start_) {
     case Start::previous: break;
@@ -190,6 +206,10 @@ void VertexBlockDescentSolver::solve(const Model& model, const StepData& data, S
       break;
     }
   }
+  // A start inside a contact (y under a floor): that vertex starts from x_n instead.
+  if (has_contacts_)
+    for (std::size_t i = 0; i < x.size(); ++i)
+      if (model.inverse_mass[i] > 0 && !potential_.vertex_feasible(Index(i), x[i])) x[i] = x_feasible_[i];
   if (observer_) observer_(0, x);
   if (chebyshev_) {
     x_prev_ = x;
@@ -203,8 +223,13 @@ void VertexBlockDescentSolver::solve(const Model& model, const StepData& data, S
       // 2015, eq. 12; VBD sec. 3.8), after `chebyshev_delay` plain sweeps.
       const int j = k + 1;
       omega = j < chebyshev_delay_ ? 1 : j == chebyshev_delay_ ? 2 / (2 - rho_ * rho_) : 4 / (4 - rho_ * rho_ * omega);
-      if (omega != 1)
+      if (omega != 1 && !has_contacts_)
         for (std::size_t i = 0; i < x.size(); ++i) x[i] = omega * (x[i] - x_prev_[i]) + x_prev_[i];
+      if (omega != 1 && has_contacts_)  // an extrapolation into a contact is not taken
+        for (std::size_t i = 0; i < x.size(); ++i) {
+          const Vec3 e = omega * (x[i] - x_prev_[i]) + x_prev_[i];
+          if (model.inverse_mass[i] > 0 && potential_.vertex_feasible(Index(i), e)) x[i] = e;
+        }
       x_prev_.swap(x_cur_);
       x_cur_ = x;
     }

@@ -35,6 +35,7 @@ class VertexBlockDescentSolver final : public Solver {
   void prepare(const Model& model) override;
   void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
   void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
+  Real contact_reach(const Model& model) const override { return IncrementalPotential::contact_reach(model); }
   using Solver::residuals;
 
   /// Test and measurement hook: called with (iteration, x) after every sweep (0: the start).
@@ -53,6 +54,8 @@ class VertexBlockDescentSolver final : public Solver {
   void update_vertex(const Model& model, Index i, std::vector<Vec3>& x) const;
   Real local_potential(const Model& model, Index i, const std::vector<Vec3>& x) const;
 
+  bool has_contacts_ = false;       // the model has colliders: the barrier terms are on
+  std::vector<Vec3> x_feasible_;     // the substep's start made feasible (contacts)
   IncrementalPotential potential_;
   std::vector<ElementRef> elements_;
   // Vertex -> elements adjacency (CSR): entries adjacency_begin_[i] .. adjacency_begin_[i + 1].

@@ -1,0 +1,213 @@
+// The IPC contact barrier and lagged friction (src/collision/barrier.hpp).
+#include "collision/barrier.hpp"
+
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace taut::collision {
+
+namespace {
+
+constexpr Real inf = std::numeric_limits<Real>::infinity();
+
+// (I - n n^T - t t^T) / r: the Hessian of the distance to a line with unit direction t (n ⟂ t);
+// without t, to a point.
+Mat3 curvature(const Vec3& n, Real r, const Vec3* t = nullptr) {
+  Mat3 P = Mat3::Identity() - n * n.transpose();
+  if (t) P -= *t * t->transpose();
+  return P / r;
+}
+
+Mat3 clamp_psd(const Mat3& H) {
+  Eigen::SelfAdjointEigenSolver<Mat3> eig(H);
+  Vec3 l = eig.eigenvalues();
+  if (l.minCoeff() >= 0) return H;
+  l = l.cwiseMax(0);
+  return eig.eigenvectors() * l.asDiagonal() * eig.eigenvectors().transpose();
+}
+
+}  // namespace
+
+Real distance_hessian(const Collider& c, const Vec3& q, const Vec3* side, const ColliderMesh* surface, Vec3& n, Mat3& H) {
+  H.setZero();
+  switch (c.type) {
+    case ColliderType::plane: return signed_distance(c, q, side, inf, n, surface);
+    case ColliderType::sphere: {
+      const Real sd = signed_distance(c, q, side, inf, n, surface);
+      const Real len = sd + c.radius;
+      if (len > 0) H = curvature(n, len);
+      return sd;
+    }
+    case ColliderType::capsule: {
+      const Real sd = signed_distance(c, q, side, inf, n, surface);
+      const Vec3 ab = c.b - c.a;
+      const Real ll = ab.squaredNorm();
+      const Real t = ll > 0 ? (q - c.a).dot(ab) / ll : 0;
+      const Real len = sd + c.radius;
+      if (len <= 0) return sd;
+      if (t > 0 && t < 1) {
+        const Vec3 axis = ab / std::sqrt(ll);
+        H = curvature(n, len, &axis);
+      } else {
+        H = curvature(n, len);
+      }
+      return sd;
+    }
+    case ColliderType::box: {
+      const Real sd = signed_distance(c, q, side, inf, n, surface);
+      if (sd <= 0) return sd;  // inside: the nearest face, flat
+      const Vec3 e = (c.rotation.transpose() * (q - c.center)).cwiseAbs() - c.half_size;
+      int outside = 0, along = 0;
+      for (int k = 0; k < 3; ++k) {
+        if (e[k] > 0) ++outside;
+        else along = k;
+      }
+      if (outside == 2) {
+        const Vec3 axis = c.rotation.col(along);
+        H = curvature(n, sd, &axis);  // about an edge
+      } else if (outside == 3) {
+        H = curvature(n, sd);  // about a corner
+      }
+      return sd;
+    }
+    case ColliderType::mesh: {
+      const ColliderMesh& m = surface ? *surface : *c.mesh;
+      const Real sd = mesh_signed_distance(m, q, side, inf, n);
+      if (!std::isfinite(sd) || sd == 0) return sd;
+      // The closest feature: flat on a face; about an edge's line or a vertex otherwise. The
+      // signed distance's Hessian is sign * (the distance's), i.e. the curvature over sd.
+      const MeshPoint p = nearest_point(m, q, sd * sd * (1 + 1e-12) + 1e-300);
+      if (p.triangle < 0) return sd;
+      const auto& t = m.triangles[std::size_t(p.triangle)];
+      const Vec3 &a = m.vertices[std::size_t(t[0])], &b = m.vertices[std::size_t(t[1])], &v = m.vertices[std::size_t(t[2])];
+      const TriangleFeature f = closest_point_on_triangle(q, a, b, v).feature;
+      switch (f) {
+        case TriangleFeature::face: break;
+        case TriangleFeature::edge01: { const Vec3 axis = (b - a).normalized(); H = curvature(n, sd, &axis); break; }
+        case TriangleFeature::edge12: { const Vec3 axis = (v - b).normalized(); H = curvature(n, sd, &axis); break; }
+        case TriangleFeature::edge20: { const Vec3 axis = (a - v).normalized(); H = curvature(n, sd, &axis); break; }
+        default: H = curvature(n, sd);
+      }
+      return sd;
+    }
+  }
+  return signed_distance(c, q, side, inf, n, surface);
+}
+
+Real time_of_impact(const Collider& c, const Vec3& q, const Vec3& p, Real level, const Vec3* side,
+                    const ColliderMesh* surface) {
+  const Real pp = p.squaredNorm();
+  if (pp == 0) return 1;
+  Vec3 n;
+  switch (c.type) {
+    case ColliderType::plane: {
+      const Real sd = signed_distance(c, q, n);
+      const Real rate = p.dot(c.normal);
+      if (rate >= 0) return 1;
+      return std::clamp((sd - level) / -rate, Real(0), Real(1));
+    }
+    case ColliderType::sphere: {
+      // |q + t p - center| = radius + level: the first root of a t^2 + 2 b t + k = 0.
+      const Vec3 w = q - c.center;
+      const Real R = c.radius + level;
+      const Real b = p.dot(w), k = w.squaredNorm() - R * R;
+      if (k <= 0) return 0;
+      if (b >= 0) return 1;
+      const Real disc = b * b - pp * k;
+      if (disc < 0) return 1;
+      const Real t = k / (-b + std::sqrt(disc));  // = (-b - sqrt(disc)) / a, without cancellation
+      return std::clamp(t, Real(0), Real(1));
+    }
+    default: break;
+  }
+  // Conservative advancement: |grad sd| = 1, so moving by gap / |p| cannot cross the level.
+  const Real speed = std::sqrt(pp);
+  Real t = 0;
+  Real gap0 = -1;
+  for (int k = 0; k < 200; ++k) {
+    const Real gap = signed_distance(c, q + t * p, side, inf, n, surface) - level;
+    if (gap0 < 0) gap0 = gap;
+    if (!(gap > 0)) return t;
+    if (gap <= Real(0.01) * gap0) return t;
+    t += gap / speed;
+    if (t >= 1) return 1;
+  }
+  return t;
+}
+
+Real pair_distance(const BarrierPair& pair, const Collider& c, const ColliderPose& pose, const Vec3& x, Vec3& normal) {
+  const Vec3 q = defined_position(c, pose, x);
+  const Real d = signed_distance(c, q, &pair.anchor, inf, normal, pose_surface(pose)) - c.margin;
+  if (pose.moving) normal = pose.rotation * normal;
+  return d;
+}
+
+BarrierPair lag_pair(Index particle, std::uint32_t collider, const Collider& c, const ColliderPose& pose, Real kappa,
+                     Real dhat, const Vec3& x_start, Real& d0) {
+  BarrierPair pair{particle, collider, kappa, 0, Vec3::UnitY(), Vec3::Zero()};
+  const Vec3 q0 = defined_position(c, pose, x_start);
+  pair.anchor = pose.moving ? to_defined_pose(c, pose.start_rotation, pose.start_translation, x_start) : x_start;
+  if (pose.deformed) pair.anchor += surface_motion(*pose.deformed, q0);
+  d0 = signed_distance(c, q0, &pair.anchor, inf, pair.normal, pose_surface(pose)) - c.margin;
+  // The normal force at x_n (a start inside is moved out to dhat / 2 before the solve).
+  const Real d = d0 > 0 ? d0 : dhat / 2;
+  pair.mu_lambda = c.friction > 0 ? c.friction * -kappa * barrier(d, dhat).db : 0;
+  return pair;
+}
+
+Real pair_terms(const BarrierPair& pair, const Collider& c, const ColliderPose& pose, Real dhat, Real slip,
+                const Vec3& x, Vec3* grad, Mat3* hess, bool psd) {
+  const Vec3 q = defined_position(c, pose, x);
+  const ColliderMesh* surface = pose_surface(pose);
+  Vec3 gq = Vec3::Zero();
+  Mat3 Hq = Mat3::Zero();
+  Real energy = 0;
+  // Barrier: a mesh query may stop beyond the margin + dhat (it is inactive there).
+  Vec3 n;
+  Mat3 Hd;
+  Real sd = signed_distance(c, q, &pair.anchor, c.margin + dhat, n, surface);
+  if (sd - c.margin < dhat) {
+    if (hess) sd = distance_hessian(c, q, &pair.anchor, surface, n, Hd);
+    const BarrierTerms b = barrier(sd - c.margin, dhat);
+    energy += pair.kappa * b.b;
+    if (!std::isfinite(energy)) {  // at or inside the surface: no finite derivatives
+      if (grad) grad->setZero();
+      if (hess) hess->setZero();
+      return energy;
+    }
+    gq += pair.kappa * b.db * n;
+    if (hess) {
+      Mat3 Hb = pair.kappa * (b.d2b * n * n.transpose() + b.db * Hd);
+      Hq += psd ? clamp_psd(Hb) : Hb;
+    }
+  }
+  // Lagged friction on the slip u = P (q - anchor) (PSD as it stands, IPC sec. 5.2).
+  if (pair.mu_lambda > 0) {
+    const Vec3& m = pair.normal;
+    const Vec3 r = q - pair.anchor;
+    const Vec3 u = r - r.dot(m) * m;
+    const Real y = u.norm();
+    energy += pair.mu_lambda * friction_f0(y, slip);
+    const Real phi = friction_f1_over_y(y, slip);
+    gq += pair.mu_lambda * phi * u;
+    if (hess) {
+      const Mat3 P = Mat3::Identity() - m * m.transpose();
+      Mat3 Hu = phi * Mat3::Identity();
+      if (y > 0) Hu -= (y >= slip ? 1 / (y * y * y) : 1 / (slip * slip * y)) * u * u.transpose();
+      Hq += pair.mu_lambda * P * Hu * P;
+    }
+  }
+  if (pose.moving) {
+    if (grad) *grad = pose.rotation * gq;
+    if (hess) *hess = pose.rotation * Hq * pose.rotation.transpose();
+  } else {
+    if (grad) *grad = gq;
+    if (hess) *hess = Hq;
+  }
+  return energy;
+}
+
+}  // namespace taut::collision
