@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -155,6 +156,46 @@ TEST(Compare, HardRopeAgainstSqpNewton) {
     EXPECT_LT(*fp.max_violation, 1e-10) << "frame " << f;
     EXPECT_LT(*fp.rel_error, 0.05) << "frame " << f;
     EXPECT_LE(*fp.max_violation, *row_of(r, "fast-projection", 1, f).max_violation) << "frame " << f;
+  }
+}
+
+}  // namespace
+}  // namespace taut
+
+namespace taut {
+namespace {
+
+// A contact scene (the drape cloth, 11 x 11 with its centre vertex on the sphere, 0.5 mm in
+// the barrier from frame 0): newton is the reference with the barrier, every solver that takes
+// colliders is measured against it, and G is reported (the barrier is part of it). The
+// tolerances are measured regression values (2e-8 and 7e-9 measured at 200 iterations).
+TEST(Compare, ContactSceneAgainstNewtonWithTheBarrier) {
+  CompareOptions o;
+  o.scene = "drape";
+  o.overrides = {"dt=0.01", "objects.0.center=[0,0.9105,0]", "objects.0.resolution=[11,11]",
+                 R"(objects.0.bending="none")"};
+  o.iterations = {200};
+  o.frames = 3;
+  const CompareResult r = run_compare(o);
+  EXPECT_TRUE(r.energy) << r.energy_reason;
+  for (const char* s : {"pbd", "xpbd", "newton", "projective", "quasi-newton", "vbd"})
+    EXPECT_NE(std::find(r.solvers.begin(), r.solvers.end(), s), r.solvers.end()) << s;
+  for (const char* s : {"fast-projection", "stable-constrained"})
+    EXPECT_EQ(std::find(r.solvers.begin(), r.solvers.end(), s), r.solvers.end()) << s;
+  for (const auto& f : r.reference_frames) {
+    EXPECT_GT(f.step_norm, 0) << "frame " << f.frame;  // the contact moved the step off y
+    ASSERT_TRUE(f.relative_gradient);
+    EXPECT_LE(*f.relative_gradient, 1e-9) << "frame " << f.frame;
+  }
+  for (int f = 1; f <= 3; ++f) {
+    ASSERT_TRUE(row_of(r, "newton", 200, f).rel_error);
+    EXPECT_EQ(*row_of(r, "newton", 200, f).rel_error, 0) << f;
+    for (const char* s : {"quasi-newton", "vbd"}) {
+      const CompareRow& row = row_of(r, s, 200, f);
+      ASSERT_TRUE(row.rel_error) << s;
+      EXPECT_LT(*row.rel_error, 1e-6) << s << " frame " << f;
+      EXPECT_EQ(row.max_violation, 0.0) << s;
+    }
   }
 }
 
