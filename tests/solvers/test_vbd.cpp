@@ -163,12 +163,11 @@ TEST(Vbd, InitialGuessesReachTheSameStep) {
   }
 }
 
-TEST(Vbd, RefusesHardConstraintsAndColliders) {
-  for (const char* json : {R"({"solver": {"name": "vbd"}, "objects": [{"type": "rope", "pin": {"indices": [0]}}]})",
-                           R"({"solver": {"name": "vbd"}, "colliders": [{"type": "plane"}],
-                               "objects": [{"type": "rope", "material": {"stretch_compliance": 1e-6}}]})"}) {
-    const SceneDesc scene = scene_from_json(json);
-    const Model model = build_model(scene);
-    EXPECT_THROW(make_solver(scene.solver, model), InputError);
-  }
+// Hard constraints are refused; colliders are taken (the contact barrier: tests/solvers/test_contact.cpp).
+TEST(Vbd, RefusesHardConstraintsTakesColliders) {
+  const SceneDesc hard = scene_from_json(R"({"solver": {"name": "vbd"}, "objects": [{"type": "rope", "pin": {"indices": [0]}}]})");
+  EXPECT_THROW(make_solver(hard.solver, build_model(hard)), InputError);
+  const SceneDesc contact = scene_from_json(R"({"solver": {"name": "vbd"}, "colliders": [{"type": "plane"}],
+                               "objects": [{"type": "rope", "material": {"stretch_compliance": 1e-6}}]})");
+  EXPECT_NO_THROW(make_solver(contact.solver, build_model(contact)));
 }
