@@ -36,6 +36,27 @@ TEST(Scene, OverridesAreValidatedLikeTheFile) {
   EXPECT_EQ(where_of(json, {"objects.3.segments=2"}), "--set objects.3.segments");
 }
 
+// Found by fuzz_scene (docs/reliability.md): a --set value or path that is not UTF-8 became a
+// JSON string that nlohmann's dump() refused with type_error 316, which `taut run` reported as
+// exit 1 with nlohmann's text. It is bad input: InputError naming the override.
+TEST(Scene, OverrideThatIsNotUtf8IsRefused) {
+  const std::string json = std::string(R"({"objects": [)") + rope + "]}";
+  EXPECT_EQ(where_of(json, {"description=caf\xff"}), "--set description");
+  EXPECT_EQ(where_of(json, {"name=a\xc3"}), "--set name");          // truncated 2-byte sequence
+  EXPECT_EQ(where_of(json, {"name=\xed\xa0\x80"}), "--set name");  // a surrogate, U+D800
+  EXPECT_EQ(where_of(json, {"name=\xc0\xaf"}), "--set name");       // overlong '/'
+  EXPECT_EQ(where_of(json, {"x\xfe=1"}), "--set");                   // the path itself
+  try {
+    test::scene_from_json(json, {"description=caf\xff"});
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.message(), "not valid UTF-8 (byte 0xFF at offset 15); scene text is UTF-8");
+  }
+  // Well-formed multi-byte text still passes: 2, 3 and 4 bytes.
+  const SceneDesc s = test::scene_from_json(json, {"description=caf\xc3\xa9 \xe2\x82\xac \xf0\x9f\x99\x82"});
+  EXPECT_EQ(s.objects.size(), 1u);
+}
+
 // The two halves of load_scene the Python module uses: the source text, and overrides applied
 // to text. Validating the overridden text gives what load_scene with the overrides gives.
 TEST(Scene, SourceAndOverriddenTextAreLoadScenesOwn) {
