@@ -113,14 +113,15 @@ TEST(Coloring, NoTwoConstraintsOfAColourShareAParticle) {
 }
 
 // Constraints of one colour touch disjoint particles, so their order -- and hence the thread
-// count -- cannot change the result: frames are bit-identical for 1 and 2 threads, and the
-// coloured sweep equals the serial sweep bit for bit.
+// count -- cannot change the result: frames are bit-identical for 1, 2 and 4 threads (issue 14
+// item 8: what a CI machine's core count might be), and the coloured sweep equals the serial
+// sweep bit for bit. Four threads on a two-core machine still split every colour four ways.
 TEST(Schemes, BitIdenticalForAnyThreadCount) {
   // drape: a static sphere; sphere_sweep: moving sphere and capsule (in contact by frame 30);
   // torus_drape: a mesh collider (the cloth lands on it by frame 30).
   for (const auto& [name, frames] : {std::pair{"drape", 5}, std::pair{"sphere_sweep", 30}, std::pair{"torus_drape", 30}}) {
   SCOPED_TRACE(name);
-  // 64 x 64 = 4096 particles: large enough that the solver really uses two threads.
+  // 64 x 64 = 4096 particles: large enough that the solver really uses every thread.
   const SceneDesc scene = load_scene(name, {"objects.0.resolution=[64,64]"});
   auto run = [&](const std::string& scheme, int threads) {
     SceneDesc s = scene;
@@ -144,8 +145,15 @@ TEST(Schemes, BitIdenticalForAnyThreadCount) {
   };
   const auto serial = run("gauss-seidel", 1);
   EXPECT_TRUE(same_bits(serial, run("colored-gauss-seidel", 1)));
-  EXPECT_TRUE(same_bits(serial, run("colored-gauss-seidel", 2)));
-  EXPECT_TRUE(same_bits(run("colored-symmetric-gauss-seidel", 1), run("colored-symmetric-gauss-seidel", 2)));
-  EXPECT_TRUE(same_bits(run("jacobi", 1), run("jacobi", 2)));
+  for (int threads : {2, 4}) {
+    SCOPED_TRACE(threads);
+    EXPECT_TRUE(same_bits(serial, run("colored-gauss-seidel", threads)));
+  }
+  for (const char* scheme : {"colored-symmetric-gauss-seidel", "jacobi"}) {
+    SCOPED_TRACE(scheme);
+    const auto one = run(scheme, 1);
+    EXPECT_TRUE(same_bits(one, run(scheme, 2)));
+    EXPECT_TRUE(same_bits(one, run(scheme, 4)));
+  }
   }
 }

@@ -122,17 +122,18 @@ TEST(Vbd, ColouringSeparatesEveryElement) {
         }
 }
 
-// Two threads split each colour; the result must equal one thread's bit for bit (a cloth
-// large enough, 1600 vertices, that the solver does use two threads).
+// Two and four threads split each colour; the result must equal one thread's bit for bit (a
+// cloth large enough, 48 x 48 = 2304 vertices, that the solver does use four threads: it takes
+// at most one thread per 512 vertices).
 TEST(Vbd, BitIdenticalAcrossThreadCounts) {
   const SceneDesc scene = scene_from_json(R"({"dt": 0.016666666666666666, "frames": 3,
     "solver": {"name": "vbd", "iterations": 5},
-    "objects": [{"type": "cloth", "size": 1, "resolution": 40,
+    "objects": [{"type": "cloth", "size": 1, "resolution": 48,
       "material": {"young": 1e5, "thickness": 1e-3, "density": 0.2},
-      "pin": {"indices": [1560, 1599]}}]})");
+      "pin": {"indices": [2256, 2303]}}]})");
   const Model model = build_model(scene);
   std::vector<State> out;
-  for (int threads : {1, 2}) {
+  for (int threads : {1, 2, 4}) {
     VertexBlockDescentSolver vbd(scene.solver, model);
     State s = initial_state(model);
     StepOptions options = step_options(scene);
@@ -143,7 +144,8 @@ TEST(Vbd, BitIdenticalAcrossThreadCounts) {
   }
   bool moved = false;
   for (std::size_t i = 0; i < model.particle_count(); ++i) {
-    for (int k = 0; k < 3; ++k) ASSERT_EQ(out[0].position[i][k], out[1].position[i][k]) << "particle " << i;
+    for (std::size_t t = 1; t < out.size(); ++t)
+      for (int k = 0; k < 3; ++k) ASSERT_EQ(out[0].position[i][k], out[t].position[i][k]) << "particle " << i << ", run " << t;
     moved = moved || (out[0].position[i] - model.rest_position[i]).norm() > 1e-3;
   }
   EXPECT_TRUE(moved);
