@@ -30,6 +30,13 @@ if(TAUT_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# libFuzzer harnesses of the readers (fuzz/, `make test-fuzz`, docs/reliability.md): clang only.
+# fuzz/CMakeLists.txt instruments the reader sources and links the harnesses.
+option(TAUT_FUZZ "build the libFuzzer harnesses in fuzz/ (needs clang)" OFF)
+if(TAUT_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "TAUT_FUZZ=ON needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++-14")
+endif()
+
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
@@ -81,6 +88,10 @@ configure_file(${PROJECT_SOURCE_DIR}/src/scene/builtin_scenes.cpp.in
 set(TAUT_SCENE_DIR "${PROJECT_SOURCE_DIR}/scenes" CACHE PATH "mesh files of the built-in scenes")
 
 add_subdirectory(src)
+if(TAUT_FUZZ)
+  enable_testing()
+  add_subdirectory(fuzz)
+endif()
 
 if(TAUT_BUILD_APPS)
   add_subdirectory(apps/viewer)

@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS  ?= $(shell nproc 2>/dev/null || echo 2)
 SCENE ?= hanging_cloth
 
-.PHONY: deps test-deps configure build run test test-sanitize bench install clean
+.PHONY: deps test-deps configure build run test test-sanitize test-fuzz bench install clean
 
 deps:
 	@./scripts/install-deps.sh
@@ -42,6 +42,21 @@ test-sanitize: test-deps
 	  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --output-on-failure -j $(JOBS) --label-exclude shell
+
+# libFuzzer harnesses of the readers (fuzz/, docs/reliability.md): built with clang in their own
+# directory, the readers with ASan + UBSan and coverage instrumentation (the rest of the library
+# they link, uninstrumented at -O0: fuzz/CMakeLists.txt), then every input kept in
+# fuzz/corpus/<harness>/ replayed once (-runs=0): a crash, leak or UB report fails the test.
+# Fuzz for new inputs with fuzz/run.sh HARNESS SECONDS.
+FUZZ_BUILD ?= build-fuzz
+FUZZ_CXX   ?= clang++-14
+test-fuzz: test-deps
+	@if [ ! -f $(FUZZ_BUILD)/build.ninja ]; then \
+	  cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=$(FUZZ_CXX) -DCMAKE_BUILD_TYPE=Debug \
+	    -DCMAKE_CXX_FLAGS_DEBUG="-O0" -DTAUT_FUZZ=ON -DTAUT_BUILD_TESTS=OFF -DTAUT_BUILD_APPS=OFF \
+	    -DTAUT_BUILD_BENCH=OFF -DTAUT_BUILD_PYTHON=OFF; fi
+	@cmake --build $(FUZZ_BUILD) -j $(JOBS) --target taut_fuzzers
+	@cd $(FUZZ_BUILD) && ctest --output-on-failure -j $(JOBS) -L fuzz
 
 bench: build
 	@./$(BUILD)/bench/taut_bench_solvers

@@ -35,6 +35,9 @@ if [ "${1:-}" = "--test" ]; then
     python3-matplotlib   # examples/python/energies.py plots with it (Agg, headless) in those tests
     xvfb xauth           # taut view's headless test runs it under xvfb-run (tests/viewer)
     libgl1-mesa-dri      # Mesa's llvmpipe: OpenGL 3.3 in software under Xvfb, no GPU needed
+    clang-14             # make test-fuzz: the libFuzzer harnesses of fuzz/ build with clang++-14 only
+    libclang-rt-14-dev   # ... libFuzzer, ASan and UBSan runtimes (libclang_rt.fuzzer/asan/ubsan)
+    libomp-14-dev        # ... clang's OpenMP runtime, which taut::core links
   )
 fi
 missing=()
