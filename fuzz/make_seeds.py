@@ -21,14 +21,16 @@ def put(harness, name, text):
     (d / name).write_text(text)
 
 
-# scene: every scene file, and a few with overrides of each kind (number, array element, string,
-# object, a new key, a bad path).
+# scene: every scene file (none has a camera, so one more that has), and a few with overrides of
+# each kind (number, array element, string, object, a new key, a bad path).
 for f in sorted((src / "scenes").glob("*.json")):
     put("fuzz_scene", f.stem, f.read_text())
 cloth = (src / "scenes" / "hanging_cloth.json").read_text()
 put("fuzz_scene", "cloth_set", cloth + "%%set\nsolver.name=vbd\nobjects.0.resolution=[4,4]\nframes=3\n")
 put("fuzz_scene", "cloth_set_scheme", cloth + "%%set\nsolver.scheme=jacobi\nsolver.iterations=2\ndt=0.01\n")
 put("fuzz_scene", "cloth_set_bad", cloth + "%%set\nobjects.9.name=x\nname.x=1\n=3\ngravity.1=-1\n")
+put("fuzz_scene", "rope_camera", '{"objects": [{"type": "rope"}], "camera": {"position": [0, 1.5, 3], '
+    '"target": [0, 0.5, 0], "fov": 40}}\n%%set\ncamera.fov=170\n')
 jelly = (src / "scenes" / "jelly.json").read_text()
 put("fuzz_scene", "jelly_set", jelly + "%%set\nobjects.0.material.model=neo-hookean\nsolver.name=newton\n")
 
