@@ -10,7 +10,8 @@
 # copy the input into fuzz/regressions/HARNESS/ under a name that says what it was (the corpus
 # is renamed by hash at every merge; regressions are replayed as they are, and seed the run).
 # FUZZ_JOBS>1 runs that many fuzzing processes (libFuzzer -fork); FUZZ_MAX_LEN is the longest
-# input tried (default 8192 bytes).
+# input tried (default 8192 bytes); FUZZ_ARGS more libFuzzer flags (e.g. -len_control=0: long
+# inputs from the start, not only after the short ones stop adding coverage).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 h=${1:?usage: fuzz/run.sh HARNESS [SECONDS] [BUILD]}
@@ -30,7 +31,7 @@ fork=()
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 rc=0
 "$bin" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
-  -max_len="${FUZZ_MAX_LEN:-8192}" -dict="$dict" -artifact_prefix="fuzz/findings/$h/" "${fork[@]}" "$scratch" "$corpus" $regressions || rc=$?
+  -max_len="${FUZZ_MAX_LEN:-8192}" -dict="$dict" -artifact_prefix="fuzz/findings/$h/" "${fork[@]}" ${FUZZ_ARGS:-} "$scratch" "$corpus" $regressions || rc=$?
 mkdir "$scratch.min"
 "$bin" -merge=1 -timeout=10 "$scratch.min" "$corpus" "$scratch" >/dev/null 2>&1
 rm -f "$corpus"/*
