@@ -3,8 +3,9 @@
 //   rope stretch   k = Y pi r^2 / l0                 alpha = 1/k        (exact for a 1-D bar)
 //   cloth stretch  k = Y t A_e / l0^2                alpha = 1/k        (A_e: a third of the
 //                  incident triangles' area; a spring network, so Poisson's ratio is not modelled)
-//   bending        E = D/2 (3 |e|^2 / A) (theta - theta0)^2  (Grinspun et al. 2003, discrete
-//                  shells), D = Y t^3 / (12 (1 - nu^2))      alpha = A / (3 D |e|^2)
+//   bending        E = D/2 (beta |e|^2 / A) (theta - theta0)^2  (Grinspun et al. 2003, discrete
+//                  shells), D = Y t^3 / (12 (1 - nu^2))      alpha = A / (beta D |e|^2),
+//                  beta = kHingeWeight = 6/5 (derived below; Grinspun's 3 is 5/2 too stiff here)
 #include <taut/error.hpp>
 #include <taut/io.hpp>
 #include <taut/model.hpp>
@@ -29,6 +30,20 @@
 namespace taut {
 
 namespace {
+
+// The hinge weight beta in E_e = D/2 beta |e|^2/A (theta - theta0)^2, A the rest area of the
+// hinge's two triangles. Grinspun et al. 2003 (the flexural energy sum (theta - theta0)^2 |e|/h_e,
+// h_e a third of the mean height of the two triangles) and Tamstorf & Grinspun 2013 (the
+// integrated mean curvature theta |e|/2 spread over A/3) give beta = 3, which assumes the
+// curvature is shared by all three edges of a triangle. On taut's cloth grid (square cells,
+// checkerboard diagonals) a cylindrical bend along a grid axis puts all of it on the edges
+// across the bend, one edge in three, so beta = 3 costs 3 D before relaxation; the grid's zig-zag
+// mode (free heights of the 2 x 2-cell pattern) relaxes that to exactly (5/2) D: the linearised
+// periodic cell problem, minimised over the pattern's four heights (docs/scene-format.md,
+// "Bending"). beta = 3 (2/5) = 6/5 makes the homogenised stiffness D along either grid axis,
+// Kirchhoff's plate (tests/solvers/test_bending_plate.cpp). The grid is not isotropic: a bend along
+// a diagonal then costs 1.6 D, a twist 2.4 D; irregular meshes get the same beta, not derived.
+constexpr Real kHingeWeight = Real(6) / 5;
 
 // Degrees about x, then y, then z: R = Rz Ry Rx (pin motions, collider rotations and motions).
 Eigen::Quaternion<Real> rotation_from_degrees(const Vec3& degrees) {
@@ -602,7 +617,7 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
           const Real e2 = (m.rest_position[p[1]] - m.rest_position[p[0]]).squaredNorm();
           Real alpha = 0;
           if (mat.bend_compliance) alpha = *mat.bend_compliance;
-          else if (rigidity && *rigidity > 0) alpha = topo.hinge_area[h] / (3 * *rigidity * e2);
+          else if (rigidity && *rigidity > 0) alpha = topo.hinge_area[h] / (kHingeWeight * *rigidity * e2);
           else if (rigidity) continue;  // zero rigidity: no bending resistance at all
           m.bending.particles.push_back(p);
           m.bending.rest_angle.push_back(rest);
