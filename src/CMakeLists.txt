@@ -33,6 +33,7 @@ target_sources(taut_core PRIVATE
   ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp
   model/build_model.cpp
   model/mesh_topology.cpp
+  collision/body_contact.cpp
   collision/contacts.cpp
   collision/mesh_collider.cpp
   solvers/registry.cpp

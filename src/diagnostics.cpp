@@ -29,6 +29,9 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
   f.frame = state.frame;
   f.time = state.time;
   f.contacts = report.contacts;
+  f.vertex_triangle_contacts = report.vertex_triangle_contacts;
+  f.edge_edge_contacts = report.edge_edge_contacts;
+  f.collide_ms = report.collide_ms;
   const auto& x = state.position;
   const auto& v = state.velocity;
   Real mass = 0, ke = 0, pe = 0;

@@ -1,4 +1,5 @@
 // The run loop: scene -> model -> state -> (step, diagnostics, write) per frame.
+#include "collision/body_contact.hpp"
 #include "io/frame_writer.hpp"
 
 #include <taut/checkpoint.hpp>
@@ -175,6 +176,7 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
     info.frames = std::move(c.frames);
     checkpoint_frame = state.frame;
   };
+  collision::BodyContactScratch intersection_scratch;  // --check-intersections
   auto stop_requested = [&] { return options.stop != nullptr && *options.stop != 0; };
 
   if (options.on_start) options.on_start(model);
@@ -207,6 +209,8 @@ void run_simulation(const SceneDesc& scene, const RunOptions& options, RunInfo& 
     }
     FrameDiagnostics d = compute_diagnostics(model, state, report);
     d.wall_ms = wall_ms;
+    if (options.check_intersections)
+      d.crossing_triangles = std::int64_t(collision::count_crossing_triangles(model, state.position, intersection_scratch));
     info.frames.push_back(d);
     write_frame(state);
     if (options.on_frame) options.on_frame(state, d);

@@ -19,6 +19,7 @@ add_executable(taut_tests
   solvers/test_pipeline.cpp
   solvers/test_tethers.cpp
   solvers/test_rest.cpp
+  collision/test_body_contact.cpp
   collision/test_colliders.cpp
   scene/test_scene.cpp
   io/test_obj.cpp

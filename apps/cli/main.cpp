@@ -52,6 +52,7 @@ struct RunArgs {
   std::string format = "obj";
   std::vector<std::string> sets;
   bool quiet = false;
+  bool check_intersections = false;
   bool render = false;  // --render and its picture options (as taut render)
   int width = 640, height = 480;
   std::string video = "none";
@@ -172,6 +173,7 @@ int cmd_run(const RunArgs& a) {
   }
   taut::SceneDesc scene = taut::load_scene(a.scene, run_overrides(a));
   taut::RunOptions options;
+  options.check_intersections = a.check_intersections;
   options.out_dir = a.resume ? *a.resume : a.out ? *a.out : "out/" + scene.name;
   options.checkpoint_every = a.checkpoint_every.value_or(0);
   options.resume = a.resume.has_value();
@@ -582,6 +584,9 @@ int main(int argc, char** argv) {
                       "(only --frames may differ)")
       ->check(CLI::ExistingDirectory);
   run_cmd->add_flag("--quiet", run.quiet, "no progress output");
+  run_cmd->add_flag("--check-intersections", run.check_intersections,
+                    "count each frame's crossing pairs of surface triangles (an exact-sign segment-triangle test) "
+                    "into the stats' crossing_triangles");
   const std::string video_help = "also encode DIR/<scene>.mp4 (H.264) and/or .gif with ffmpeg: mp4, gif, both or none (default)";
   CLI::Option* render_flag = run_cmd->add_flag("--render", run.render,
                                                "also render every frame to DIR/render/frame_NNNN.png, as taut render DIR does");

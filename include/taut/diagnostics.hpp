@@ -3,6 +3,8 @@
 #include <taut/solver.hpp>
 #include <taut/types.hpp>
 
+#include <cstdint>
+
 namespace taut {
 
 struct Model;
@@ -23,6 +25,10 @@ struct FrameDiagnostics {
   Real mean_edge_strain = 0.0;  // mean |l/l0 - 1| over distance constraints and membrane edges
   std::size_t contacts = 0;     // particle-collider contact candidates of the last substep
   Real max_penetration = 0.0;   // largest margin - signed distance over particles and colliders, m
+  // Contact between bodies (scene `contact`): candidate pairs of the last substep by kind.
+  std::size_t vertex_triangle_contacts = 0, edge_edge_contacts = 0;
+  double collide_ms = 0.0;      // wall time of the collide stage over the frame's substeps
+  std::int64_t crossing_triangles = -1;  // run --check-intersections: crossing triangle pairs; -1: not checked
 };
 
 FrameDiagnostics compute_diagnostics(const Model& model, const State& state,

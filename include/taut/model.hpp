@@ -144,6 +144,25 @@ struct Collider {
   Vec3 reference = Vec3::Zero();  // what the motion rotates about: point, center, a, mesh origin
 };
 
+/// Contact between simulated bodies (scene `contact`; src/collision/body_contact.hpp): every
+/// object's surface primitives in global particle indices, each with its object (index into
+/// Model::objects) and radius (a rope's cross-section; 0 for surfaces). Triangles: cloth, mesh
+/// shells, solids' boundary faces; edges: the triangles' unique edges and rope segments;
+/// vertices: the particles of those. Empty unless the scene has a `contact` block.
+struct ContactSurface {
+  bool self = false, objects = false;
+  Real thickness = 0, friction = 0;
+  std::vector<std::array<Index, 3>> triangles;
+  std::vector<Index> triangle_object;
+  std::vector<std::array<Index, 2>> edges;
+  std::vector<Index> edge_object;
+  std::vector<Real> edge_radius;
+  std::vector<Index> vertices;
+  std::vector<Index> vertex_object;
+  std::vector<Real> vertex_radius;
+  bool enabled() const { return self || objects; }
+};
+
 /// One scene object's slice of the particle arrays and its surface for output.
 struct ObjectRange {
   std::string name;
@@ -176,6 +195,7 @@ struct Model {
   TetherBatch tethers;
   std::vector<Collider> colliders;
   std::vector<ObjectRange> objects;
+  ContactSurface contact;  // contact between the simulated bodies (off unless the scene asks)
   // World.
   Vec3 gravity = Vec3(0, -9.81, 0);
   Real damping = 0.0;

@@ -98,6 +98,17 @@ struct ColliderDesc {
   std::vector<PinKey> motion;  // rigid path about the reference point; empty: static
 };
 
+/// Contact between simulated bodies (scene key `contact`; docs/scene-format.md): vertex-triangle
+/// and edge-edge proximity of the bodies' surfaces (cloth and shell triangles, solid boundary
+/// triangles, rope segments with their radius) kept `thickness` apart. Absent: none, as before.
+struct ContactDesc {
+  bool self = true;        // each object against itself
+  bool objects = true;     // every object against every other
+  Real thickness = 0.004;  // m, the distance kept between surfaces (plus rope radii)
+  Real friction = 0.0;     // Coulomb coefficient of the relative tangential motion
+  bool any() const { return self || objects; }
+};
+
 /// A fixed view for `taut render` (docs/rendering.md): pinhole camera at `position` looking at
 /// `target`, vertical field of view `fov` in degrees; "up" is against gravity.
 struct CameraDesc {
@@ -136,6 +147,7 @@ struct SceneDesc {
   std::vector<ObjectDesc> objects;
   std::vector<ColliderDesc> colliders;
   std::optional<CameraDesc> camera;  // none: taut render fits one to the frames
+  std::optional<ContactDesc> contact;  // none: no contact between simulated bodies
   std::string source;  // file it came from, or "builtin:<name>"
   // The scene JSON after the overrides, as one canonical text (keys sorted, numbers in
   // nlohmann's round-trip form): what the checkpoint's scene hash is taken over.

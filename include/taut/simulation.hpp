@@ -51,6 +51,9 @@ struct RunOptions {
   /// progress: that frame is written, a checkpoint too with checkpoint_every, the writers are
   /// finished, and run_simulation returns with RunInfo::stopped.
   const volatile std::sig_atomic_t* stop = nullptr;
+  /// Counts each frame's crossing pairs of surface triangles (FrameDiagnostics::
+  /// crossing_triangles; src/collision/body_contact.hpp), outside the timed step.
+  bool check_intersections = false;
 };
 
 /// A scene's step options: dt, substeps and iterations from its solver block; `threads` as given

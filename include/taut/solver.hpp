@@ -12,6 +12,7 @@
 #include <taut/scene.hpp>
 #include <taut/types.hpp>
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -47,7 +48,10 @@ struct StepReport {
   StepStatus status = StepStatus::ok;
   Index bad_particle = -1;         // status non_finite: the first particle that is not finite
   std::uint32_t warnings = 0;      // StepWarning bits, over every substep of the step
-  std::size_t contacts = 0;        // contact candidates of the last substep
+  std::size_t contacts = 0;        // particle-collider contact candidates of the last substep
+  // Contact between bodies (scene `contact`): candidate pairs of the last substep by kind.
+  std::size_t vertex_triangle_contacts = 0, edge_edge_contacts = 0;
+  double collide_ms = 0;           // wall time of the collide stage, summed over the substeps
 };
 
 /// One particle-collider contact candidate of a substep (collide stage).
@@ -56,11 +60,24 @@ struct Contact {
   std::uint32_t collider;  // index into Model::colliders
 };
 
+/// One candidate pair of contact between simulated bodies (collide stage, scene `contact`):
+/// vertex-triangle (particles p; a, b, c) or edge-edge (p0, p1; q0, q1), to be kept `distance`
+/// apart (the thickness plus the primitives' radii; src/collision/body_contact.hpp).
+enum class SurfaceContactKind : std::uint8_t { vertex_triangle, edge_edge };
+struct SurfaceContact {
+  std::array<Index, 4> particles;
+  Real distance;
+  SurfaceContactKind kind;
+};
+
 /// Where a collider with a scene motion is during one substep, as two rigid poses about its
 /// reference point c: world = c + T + R (p - c), p in the collider's defined pose; `start` at the
 /// substep's start, `end` at its end (the collide stage evaluates both). Static colliders keep
 /// `moving` false and are used as defined, without a transform.
 struct DeformedMesh;  // src/collision/mesh_collider.hpp
+namespace collision {
+struct BodyContactScratch;  // src/collision/body_contact.hpp
+}
 struct ColliderPose {
   bool moving = false;
   Mat3 rotation = Mat3::Identity(), start_rotation = Mat3::Identity();
@@ -81,6 +98,10 @@ struct StepData {
   std::vector<Contact> contacts;      // sorted by particle, then collider
   std::vector<ColliderPose> collider_pose;  // (colliders) this substep's poses
   std::vector<Vec3> kinematic_start;  // (kinematic) positions at the start of the step
+  std::vector<SurfaceContact> surface_contacts;  // contact between bodies: in the broad phase's order
+  // The broad phase's boxes and grid, grown to the largest detection and reused (made at the
+  // first step of a model with contact between bodies).
+  std::shared_ptr<collision::BodyContactScratch> body_contact;
   std::uint32_t warnings = 0;         // StepWarning bits the step's solves raised (its report's)
 };
 
@@ -100,6 +121,10 @@ class Solver {
   /// Residuals of the last substep at `state` (diagnostics: kept out of the step, so a step's
   /// wall time is the simulation's alone).
   virtual void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) = 0;
+
+  /// Whether solve() projects StepData::surface_contacts (contact between bodies, scene
+  /// `contact`); the pipeline refuses a model with it for a solver that does not.
+  virtual bool takes_body_contact() const { return false; }
 
   /// One frame through the pipeline (taut::step) with this solver's own StepData.
   StepReport step(const Model& model, State& state, const StepOptions& options);

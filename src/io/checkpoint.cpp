@@ -27,7 +27,7 @@ static_assert(sizeof(Controls) == 3 * 24, "a new Controls field: serialise it in
 static_assert(sizeof(SolverMemory) == 24 + 16, "a new SolverMemory field: serialise it in checkpoint.cpp");
 static_assert(sizeof(State) == 2 * 24 + 8 + 8 + sizeof(Controls) + sizeof(SolverMemory),
               "a new State field: serialise it in checkpoint.cpp");
-static_assert(sizeof(FrameDiagnostics) == 8 + 9 * 8 + 9 * 8 + 8 + 8, "a new FrameDiagnostics field: serialise it in checkpoint.cpp");
+static_assert(sizeof(FrameDiagnostics) == 8 + 9 * 8 + 9 * 8 + 8 + 8 + 4 * 8, "a new FrameDiagnostics field: serialise it in checkpoint.cpp");
 #endif
 
 namespace {
@@ -157,6 +157,10 @@ std::string encode_checkpoint(const Checkpoint& c) {
     put_vec3(p, f.bbox_max);
     put_le<std::uint64_t>(p, f.contacts);
     put_le<double>(p, f.max_penetration);
+    put_le<std::uint64_t>(p, f.vertex_triangle_contacts);
+    put_le<std::uint64_t>(p, f.edge_edge_contacts);
+    put_le<double>(p, f.collide_ms);
+    put_le<std::int64_t>(p, f.crossing_triangles);
   }
   std::string out(magic, sizeof magic);
   put_le<std::uint32_t>(out, checkpoint_format_version);
@@ -207,7 +211,7 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& where) {
   c.simulate_wall_s = r.get<double>();
   c.total_wall_s = r.get<double>();
   const std::uint64_t m = r.get<std::uint64_t>();
-  constexpr std::size_t frame_bytes = 4 + 9 * 8 + 9 * 8 + 8 + 8;
+  constexpr std::size_t frame_bytes = 4 + 9 * 8 + 9 * 8 + 8 + 8 + 4 * 8;
   if (m > r.left() / frame_bytes) r.fail("truncated inside the frame statistics");
   c.frames.resize(m);
   for (FrameDiagnostics& f : c.frames) {
@@ -220,6 +224,10 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& where) {
     f.bbox_max = r.vec3();
     f.contacts = std::size_t(r.get<std::uint64_t>());
     f.max_penetration = r.get<double>();
+    f.vertex_triangle_contacts = std::size_t(r.get<std::uint64_t>());
+    f.edge_edge_contacts = std::size_t(r.get<std::uint64_t>());
+    f.collide_ms = r.get<double>();
+    f.crossing_triangles = r.get<std::int64_t>();
   }
   // The checksum held, so these can only fail for a file written by a broken writer.
   if (r.left() != 0) r.fail("corrupt: " + std::to_string(r.left()) + " bytes after the last field");

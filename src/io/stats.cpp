@@ -40,7 +40,7 @@ std::string stats_json(const RunInfo& run) {
                  {"colors", colors}};
   json frames = json::array();
   for (const auto& f : run.frames) {
-    frames.push_back({{"frame", f.frame},
+    json frame = {{"frame", f.frame},
                       {"time", f.time},
                       {"wall_ms", f.wall_ms},
                       {"kinetic_energy", f.kinetic_energy},
@@ -54,7 +54,13 @@ std::string stats_json(const RunInfo& run) {
                       {"max_penetration", f.max_penetration},
                       {"center_of_mass", vec(f.center_of_mass)},
                       {"bbox_min", vec(f.bbox_min)},
-                      {"bbox_max", vec(f.bbox_max)}});
+                      {"bbox_max", vec(f.bbox_max)},
+                      {"contacts_by_kind", {{"collider", f.contacts},
+                                            {"vertex_triangle", f.vertex_triangle_contacts},
+                                            {"edge_edge", f.edge_edge_contacts}}},
+                      {"collide_ms", f.collide_ms}};
+    if (f.crossing_triangles >= 0) frame["crossing_triangles"] = f.crossing_triangles;
+    frames.push_back(std::move(frame));
   }
   j["frames"] = std::move(frames);
   j["total_wall_s"] = run.total_wall_s;

@@ -10,6 +10,7 @@
 #include <taut/model.hpp>
 #include <taut/state.hpp>
 
+#include "collision/body_contact.hpp"
 #include "collision/mesh_collider.hpp"
 #include "elements/element_types.hpp"
 #include "model/coloring.hpp"
@@ -688,6 +689,7 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
     }
     m.colliders.push_back(std::move(k));
   }
+  collision::build_contact_surface(m, scene);
   return m;
 }
 

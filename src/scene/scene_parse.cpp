@@ -499,6 +499,18 @@ CameraDesc parse_camera(const json& j, const std::string& file, const std::strin
   return c;
 }
 
+ContactDesc parse_contact(const json& j, const std::string& file, const std::string& path) {
+  ObjectReader r(j, file, path);
+  ContactDesc c;
+  c.self = r.boolean("self", c.self);
+  c.objects = r.boolean("objects", c.objects);
+  c.thickness = positive(r, "thickness", c.thickness);
+  c.friction = r.number("friction", c.friction);
+  require(c.friction >= 0, r, "friction", "must be >= 0");
+  r.finish("the contact block (self, objects, thickness, friction)");
+  return c;
+}
+
 SolverDesc parse_solver(const json& j, const std::string& file, const std::string& path) {
   ObjectReader r(j, file, path);
   SolverDesc s;
@@ -619,6 +631,7 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
       s.colliders.push_back(parse_collider(colliders[i], where, "colliders[" + std::to_string(i) + "]", base_dir));
   }
   if (r.has("camera")) s.camera = parse_camera(r.at("camera"), where, "camera");
+  if (r.has("contact")) s.contact = parse_contact(r.at("contact"), where, "contact");
   r.finish("the scene");
   return s;
 }

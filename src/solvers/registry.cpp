@@ -29,7 +29,8 @@ std::vector<std::string> scheme_list() {
   return {"gauss-seidel", "colored-gauss-seidel", "symmetric-gauss-seidel", "colored-symmetric-gauss-seidel", "jacobi"};
 }
 
-std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model) {
+namespace {
+std::unique_ptr<Solver> make_any_solver(const SolverDesc& desc, const Model& model) {
   if (desc.name == "pbd") return std::make_unique<PositionBasedSolver>(PositionBasedKind::pbd, desc, model);
   if (desc.name == "xpbd") return std::make_unique<PositionBasedSolver>(PositionBasedKind::xpbd, desc, model);
   if (desc.name == "newton") return std::make_unique<NewtonSolver>(desc, model);
@@ -39,6 +40,16 @@ std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model) 
   if (desc.name == "vbd") return std::make_unique<VertexBlockDescentSolver>(desc, model);
   if (desc.name == "stable-constrained") return std::make_unique<StableConstrainedSolver>(desc, model);
   throw InputError("solver.name", "unknown solver '" + desc.name + "'");
+}
+}  // namespace
+
+std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model) {
+  // Refused before the solver is built (and before a run writes anything); the pipeline checks
+  // the same when a solver is handed another model.
+  if (model.contact.enabled() && desc.name != "pbd" && desc.name != "xpbd")
+    throw InputError("solver.name", desc.name + " does not take contact between bodies yet (the scene's `contact` "
+                                    "block); use pbd or xpbd, or remove `contact`");
+  return make_any_solver(desc, model);
 }
 
 }  // namespace taut

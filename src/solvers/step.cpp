@@ -7,11 +7,13 @@
 #include <taut/solver.hpp>
 #include <taut/state.hpp>
 
+#include "collision/body_contact.hpp"
 #include "collision/contacts.hpp"
 
 #include <omp.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <string>
 
@@ -41,6 +43,11 @@ void size_step_data(const Model& model, StepData& data) {
   data.pin_target.resize(model.pins.size());
   data.contacts.reserve(n * model.colliders.size());
   data.collider_pose.resize(model.colliders.size());
+  if (model.contact.enabled() && !data.body_contact) {
+    data.body_contact = std::make_shared<collision::BodyContactScratch>();
+    // A start for the candidate list, which grows (once) past it where a body folds more.
+    data.surface_contacts.reserve(2 * (model.contact.vertices.size() + model.contact.edges.size()));
+  }
 }
 
 // x_n, y and this substep's targets. `fraction` of the step is done at the substep's end;
@@ -84,7 +91,12 @@ StepReport Solver::step(const Model& model, State& state, const StepOptions& opt
 
 StepReport step(Solver& solver, const Model& model, State& state, const StepOptions& options, StepData& data) {
   check_sizes(model, state);
-  if (!solver.is_prepared_for(model)) solver.prepare(model);
+  if (!solver.is_prepared_for(model)) {
+    if (model.contact.enabled() && !solver.takes_body_contact())
+      throw InputError("solver.name", solver.name() + " does not take contact between bodies yet (the scene's "
+                                      "`contact` block); use pbd or xpbd, or remove `contact`");
+    solver.prepare(model);
+  }
   size_step_data(model, data);
   const int substeps = std::max(1, options.substeps);
   const Real h = options.dt / substeps;
@@ -103,7 +115,14 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
   for (int s = 0; s < substeps; ++s) {
     const Real t_end = t0 + (s + 1) * h;  // no accumulated round-off over the substeps
     predict(model, state, kinematic_start, h, Real(s + 1) / substeps, t_end, data);
+    const auto collide_start = std::chrono::steady_clock::now();
     collision::collide(model, data.start_position, data.inertial_target, t_end, h, data.collider_pose, data.contacts);
+    if (data.body_contact)
+      collision::collide_bodies(model, data.start_position, data.inertial_target, *data.body_contact,
+                                data.surface_contacts);
+    else
+      data.surface_contacts.clear();
+    report.collide_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - collide_start).count();
     solver.solve(model, data, state, report);
     for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - data.start_position[i]) / h;
     state.time = t_end;
@@ -115,6 +134,8 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
     if (model.pins.motion[j] >= 0) state.controls.pin_target[j] = data.pin_target[j];
   data.warnings = report.warnings;
   report.contacts = data.contacts.size();
+  for (const SurfaceContact& c : data.surface_contacts)
+    ++(c.kind == SurfaceContactKind::vertex_triangle ? report.vertex_triangle_contacts : report.edge_edge_contacts);
   for (std::size_t i = 0; i < x.size(); ++i)
     if (!x[i].allFinite() || !state.velocity[i].allFinite()) {
       report.status = StepStatus::non_finite;

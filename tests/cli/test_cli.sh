@@ -146,6 +146,23 @@ scene "$(ok_scene "$R" ', "colliders": [{"type": "sphere", "motion": [{"time": 1
 expect_bad "collider motion times not increasing" scene.json "colliders[0].motion[1].time" -- run s/scene.json --frames 2
 scene "$(ok_scene "$R" ', "colliders": [{"type": "plane", "motion": [{"time": 0, "spin": 1}]}]')"
 expect_bad "unknown key in a collider motion key" scene.json "colliders[0].motion[0].spin" -- run s/scene.json --frames 2
+# contact between bodies (docs/scene-format.md#contact): its keys, and solvers that do not take it
+scene "$(ok_scene "$C" ', "contact": {"thickness": 0}')"
+expect_bad "contact thickness zero" scene.json "contact.thickness" "must be positive" -- run s/scene.json --frames 2
+scene "$(ok_scene "$C" ', "contact": {"thickness": -0.01}')"
+expect_bad "contact thickness negative" scene.json "contact.thickness" -- run s/scene.json --frames 2
+scene "$(ok_scene "$C" ', "contact": {"self": "yes"}')"
+expect_bad "contact self not a bool" scene.json "contact.self" -- run s/scene.json --frames 2
+scene "$(ok_scene "$C" ', "contact": {"objects": 1}')"
+expect_bad "contact objects not a bool" scene.json "contact.objects" -- run s/scene.json --frames 2
+scene "$(ok_scene "$C" ', "contact": {"friction": "high"}')"
+expect_bad "contact friction not a number" scene.json "contact.friction" -- run s/scene.json --frames 2
+scene "$(ok_scene "$C" ', "contact": [true]')"
+expect_bad "contact not an object" scene.json "contact" -- run s/scene.json --frames 2
+scene "$(ok_scene "$C" ', "contact": {"self": true}')"
+for solver in newton vbd quasi-newton projective fast-projection stable-constrained; do
+  expect_bad "contact with $solver" scene.json "solver.name" "contact between bodies" -- run s/scene.json --frames 2 --solver $solver
+done
 scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/nope.obj"}]')"
 expect_bad "missing mesh collider file" "colliders[0].file" nope.obj -- run s/scene.json --frames 2
 scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh"}]')"
@@ -431,6 +448,25 @@ for f in "$SRC"/scenes/*.json; do
 done
 [ "$nscenes" -ge 4 ] || fail "[scene files] found $nscenes scene files under SRC=$SRC/scenes, expected >= 4"
 
+# --check-intersections: crossing triangle pairs per frame in the stats; the fold scene with its
+# contact keeps them at 0, and with the contact switched off the same cloth crosses itself by
+# frame 60
+new_case
+if expect_ok "run cloth_fold --check-intersections" -- run cloth_fold --frames 60 --out F --stats F.json --quiet --check-intersections \
+  && expect_ok "run cloth_fold without contact" -- run cloth_fold --frames 60 --out G --stats G.json --quiet --check-intersections \
+       --set 'contact.self=false' --set 'contact.objects=false'; then
+  python3 - F.json G.json <<'EOF' && pass || FAILS=$((FAILS + 1))
+import json, sys
+f, g = (json.load(open(p))["frames"] for p in sys.argv[1:3])
+errors = []
+if [x.get("crossing_triangles") for x in f] != [0] * 60: errors.append("with contact: %r" % [x.get("crossing_triangles") for x in f])
+if max(x["contacts_by_kind"]["vertex_triangle"] for x in f) == 0: errors.append("no vertex-triangle pairs with contact")
+if g[-1].get("crossing_triangles", 0) <= 0: errors.append("without contact: %r crossings at frame 60" % g[-1].get("crossing_triangles"))
+for e in errors: print("FAIL: [check-intersections] " + e, file=sys.stderr)
+sys.exit(1 if errors else 0)
+EOF
+fi
+
 # hanging_cloth: frames, stats schema, frame contents
 new_case
 if expect_ok "run hanging_cloth" -- run hanging_cloth --frames 3 --out D --stats S.json --quiet; then
@@ -475,6 +511,12 @@ for f in fr:
         if not vec(f.get(k)): errors.append("frame %s: %s is %r" % (n, k, f.get(k)))
     if not isinstance(f.get("contacts"), int) or isinstance(f.get("contacts"), bool) or f["contacts"] < 0:
         errors.append("frame %s: contacts is %r" % (n, f.get("contacts")))
+    ck = f.get("contacts_by_kind")
+    if not isinstance(ck, dict) or sorted(ck) != ["collider", "edge_edge", "vertex_triangle"] or \
+            ck["collider"] != f.get("contacts") or ck["vertex_triangle"] != 0 or ck["edge_edge"] != 0:
+        errors.append("frame %s: contacts_by_kind is %r (no contact block: 0 pairs)" % (n, ck))
+    if not num(f.get("collide_ms")) or f["collide_ms"] < 0: errors.append("frame %s: collide_ms is %r" % (n, f.get("collide_ms")))
+    if "crossing_triangles" in f: errors.append("frame %s: crossing_triangles without --check-intersections" % n)
     if errors: continue
     if abs(f["time"] - n * dt) > 1e-9: errors.append("frame %s: time %r != frame*dt" % (n, f["time"]))
     if f["wall_ms"] < 0 or f["kinetic_energy"] < 0 or f["max_violation"] < 0:

@@ -22,8 +22,10 @@ void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 int main() {
   int failures = 0;
   // drape: springs, bending, a collider; membrane_cloth: membranes; beam: corotated tetrahedra;
-  // sphere_sweep: moving sphere and capsule colliders; torus_drape: a mesh collider.
-  for (const char* base : {"drape", "membrane_cloth", "beam", "sphere_sweep", "torus_drape"})
+  // sphere_sweep: moving sphere and capsule colliders; torus_drape: a mesh collider; cloth_fold:
+  // self-contact (its broad phase and candidate list); trampoline: contact between a cloth and
+  // a solid.
+  for (const char* base : {"drape", "membrane_cloth", "beam", "sphere_sweep", "torus_drape", "cloth_fold", "trampoline"})
   for (const char* scheme : {"gauss-seidel", "colored-gauss-seidel", "colored-symmetric-gauss-seidel", "jacobi"})
     for (const char* solver : {"pbd", "xpbd", "xpbd+primal_correction"})
       for (const char* chebyshev : {"false", "0.9"}) {
@@ -34,6 +36,12 @@ int main() {
                                         std::string("solver.chebyshev=") + chebyshev};
         if (primal) set.push_back("solver.primal_correction=true");
         if (name != "beam") set.push_back("objects.0.resolution=[64,64]");
+        // The cube starts on the cloth: contact pairs from the first (warm-up) step on.
+        // (corotated: pbd refuses neo-Hookean.)
+        if (name == "trampoline") {
+          set.push_back("objects.1.center=[0,0.655,0]");
+          set.push_back("objects.1.material.model=\"corotated\"");
+        }
         taut::SceneDesc scene = taut::load_scene(name, set);
         const taut::Model model = taut::build_model(scene);
         auto s = taut::make_solver(scene.solver, model);

@@ -12,6 +12,7 @@
 
 #include <taut/error.hpp>
 
+#include "collision/body_contact.hpp"
 #include "collision/contacts.hpp"
 #include "elements/element_types.hpp"
 
@@ -162,15 +163,34 @@ void PositionBasedSolver::iterate_rows(const Model& model, const StepData& data,
   const bool symmetric = scheme_ == IterationScheme::symmetric_gauss_seidel ||
                          scheme_ == IterationScheme::colored_symmetric_gauss_seidel;
   if (serial) threads = 1;
+  // Contact between bodies after each sweep (after its collider contacts): pairs share
+  // particles, so one thread projects them all, in the broad phase's order (Gauss-Seidel; the
+  // same bits on any thread count). Kept out of sweep(): its code, and so the bits of scenes
+  // without contact, stay as they were (the compiler's inlining and FMA contraction there).
+  const bool pairs = !data.surface_contacts.empty();
   if (threads > 1) {
 #pragma omp parallel num_threads(threads)
     {
       sweep<true>(model, data, false);
-      if (symmetric) sweep<true>(model, data, true);
+      if (pairs) {
+#pragma omp single
+        project_surface_contacts(model, data);
+      }
+      if (symmetric) {
+        sweep<true>(model, data, true);
+        if (pairs) {
+#pragma omp single
+          project_surface_contacts(model, data);
+        }
+      }
     }
   } else {
     sweep<false>(model, data, false);
-    if (symmetric) sweep<false>(model, data, true);
+    if (pairs) project_surface_contacts(model, data);
+    if (symmetric) {
+      sweep<false>(model, data, true);
+      if (pairs) project_surface_contacts(model, data);
+    }
   }
 }
 
@@ -214,6 +234,27 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
                                                                   data.start_position[std::size_t(i)]);
       at(x, i) = p;
     });
+}
+
+[[gnu::noinline]] void PositionBasedSolver::project_surface_contacts(const Model& model, const StepData& data) {
+  Real* x = rows_.data();
+  const Real mu = model.contact.friction;
+  std::array<Vec3, 4> p, p0, dx;
+  std::array<Real, 4> w;
+  for (const SurfaceContact& c : data.surface_contacts) {
+    for (std::size_t k = 0; k < 4; ++k) {
+      const Index i = c.particles[k];
+      p[k] = at(x, i);
+      p0[k] = data.start_position[std::size_t(i)];
+      w[k] = x[row * std::size_t(i) + 3];
+    }
+    if (!collision::project_surface_contact(c.kind, c.distance, mu, p, p0, w, dx)) continue;
+    for (std::size_t k = 0; k < 4; ++k) {
+      const Index i = c.particles[k];
+      at(x, i) = p[k];
+      contact_dx_[std::size_t(i)] += dx[k];
+    }
+  }
 }
 
 // Chebyshev semi-iterative acceleration (Wang 2015, eq. 11-12) after iteration k produced q^:

@@ -44,6 +44,7 @@ class PositionBasedSolver final : public Solver {
   void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
   void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
   using Solver::residuals;
+  bool takes_body_contact() const override { return true; }
 
   /// One iteration of the configured scheme over every constraint of the substep `data` (after
   /// a step set it up: benchmarks time iterations alone).
@@ -63,6 +64,7 @@ class PositionBasedSolver final : public Solver {
   void start(const Model& model, const StepData& data, std::vector<Vec3>& x);
   template <bool Parallel>
   void sweep(const Model& model, const StepData& data, bool backward);
+  void project_surface_contacts(const Model& model, const StepData& data);
   void chebyshev(const Model& model, std::vector<Vec3>& x, int k);
   void estimate_spectral_radius(const Model& model, const StepData& data, std::vector<Vec3>& x, int threads);
   void restore_primal(const Model& model, const StepData& data, std::vector<Vec3>& x);

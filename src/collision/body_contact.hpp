@@ -1,0 +1,144 @@
+#pragma once
+// Contact between simulated bodies (scene `contact`): self-contact of each cloth, shell, rope and
+// solid surface, and contact between objects.
+//
+// Detection (collide stage, once per substep): every surface primitive (vertex, edge, triangle;
+// a rope's vertices and segments carry its radius) gets the box of its particles at x_n and at
+// the prediction y, grown by its radius plus the thickness. The sorted grid (sorted_grid.hpp)
+// pairs overlapping vertex-triangle and edge-edge boxes; a pair is a candidate unless it shares
+// a particle, lies in the rest neighbourhood (same object and rest distance within the search
+// distance D + thickness, D = thickness + radii: such pairs touch at rest and are the
+// elements' business), involves no free particle, or is ruled out by the motion bound
+//   d(y) - (s_A + s_B) > D + thickness,   s = the largest |y - x_n| of a primitive's particles,
+// (along the straight path from x_n to y each closest point moves at most its primitive's s, so
+// such a pair cannot come within D + thickness during the substep). The search distance exceeds
+// D by one thickness: the slack for the solve's own corrections (Offset Geometric Contact, Chen
+// et al. 2025, bounds the motion likewise; Macklin et al. 2014 fix a step's contact set from the
+// prediction too).
+//
+// Response (every PBD/XPBD iteration, src/solvers/pbd/): each candidate is an inequality
+//   C(x) = n . r(x) - D >= 0,   r = sum_k c_k x_k the closest-point difference,
+// grad_k C = c_k n (n and the closest-point coefficients held over one projection), projected
+// hard while violated, dlambda = -C / sum_k w_k c_k^2 (Macklin et al. 2016 eq. 18 with alpha = 0;
+// Macklin et al. 2019 use the same for contacts), then position-level Coulomb friction on the
+// relative tangential motion over the substep (Macklin et al. 2014, eq. 24). n is the unit
+// closest direction, or, where the pair crossed since x_n (a vertex over the face's interior on
+// the other side of it; an edge pair with its closest difference reversed), the start's
+// direction, so a crossing pushes back the way it came.
+#include <taut/model.hpp>
+#include <taut/scene.hpp>
+#include <taut/solver.hpp>
+
+#include "collision/distance_kernels.hpp"
+#include "collision/sorted_grid.hpp"
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace taut::collision {
+
+/// The broad phase's reusable buffers (StepData::body_contact).
+struct BodyContactScratch {
+  std::vector<Box> boxes;   // vertices, then edges, then triangles
+  std::vector<Real> sweep;  // (particles) |y - x_n|
+  SortedGrid grid;
+};
+
+/// Fills model.contact from the scene's `contact` block and the objects' surfaces
+/// (ObjectRange::triangles / polyline; the rope radius of its material, 0 when not given).
+void build_contact_surface(Model& model, const SceneDesc& scene);
+
+/// The collide stage's contact between bodies: every candidate pair of the substep
+/// x_n = start -> y = predicted (the rules above), in the grid's deterministic order.
+void collide_bodies(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
+                    BodyContactScratch& scratch, std::vector<SurfaceContact>& contacts);
+
+/// Whether the candidate pair (two primitives' particles) is excluded before any distance:
+/// shares a particle, or belongs to an object pairing the settings leave out.
+bool excluded_pair(const Model& model, SurfaceContactKind kind, const std::array<Index, 4>& p, Index object_a,
+                   Index object_b);
+
+/// Distance between the pair's primitives at positions x (vertex-triangle or segment-segment).
+inline Real pair_distance(SurfaceContactKind kind, const Vec3& x0, const Vec3& x1, const Vec3& x2, const Vec3& x3) {
+  return std::sqrt(kind == SurfaceContactKind::vertex_triangle ? point_triangle_distance2(x0, x1, x2, x3)
+                                                               : segment_segment_distance2(x0, x1, x2, x3));
+}
+
+/// Projects one candidate (its four particles' positions x, start positions x0 and inverse
+/// masses w) as described above, with friction coefficient mu. Writes the corrections into dx
+/// and adds them to x; returns false (dx zero) when the pair is separated.
+inline bool project_surface_contact(SurfaceContactKind kind, Real distance, Real mu, std::array<Vec3, 4>& x,
+                                    const std::array<Vec3, 4>& x0, const std::array<Real, 4>& w,
+                                    std::array<Vec3, 4>& dx) {
+  std::array<Real, 4> c;
+  bool interior;
+  if (kind == SurfaceContactKind::vertex_triangle) {
+    const Vec3 b = closest_point_triangle_weights(x[0], x[1], x[2], x[3]);
+    c = vertex_triangle_coefficients(b);
+    interior = b[0] > 0 && b[1] > 0 && b[2] > 0;
+  } else {
+    const auto [s, t] = closest_segment_parameters(x[0], x[1], x[2], x[3]);
+    c = edge_edge_coefficients(s, t);
+    interior = s > 0 && s < 1 && t > 0 && t < 1;
+  }
+  Vec3 r = Vec3::Zero(), r0 = Vec3::Zero();
+  for (int k = 0; k < 4; ++k) {
+    r += c[std::size_t(k)] * x[std::size_t(k)];
+    r0 += c[std::size_t(k)] * x0[std::size_t(k)];
+  }
+  // The side the pair started on: for a vertex over a face, the face normal oriented towards
+  // the vertex at x_n; for an edge pair, the start's closest difference.
+  Vec3 side = r0;
+  if (kind == SurfaceContactKind::vertex_triangle) {
+    const Vec3 n0 = (x0[2] - x0[1]).cross(x0[3] - x0[1]);
+    const Vec3 nt = (x[2] - x[1]).cross(x[3] - x[1]);
+    side = nt.dot(n0) >= 0 ? nt : Vec3(-nt);  // the current face normal, the start's way up
+    if (n0.dot(r0) < 0) side = -side;
+  }
+  const Real d = r.norm();
+  Vec3 n;
+  Real gap;
+  if (interior && side.squaredNorm() > 0 && r.dot(side) <= 0) {
+    n = side.normalized();  // crossed since x_n (or touching): back the way it came
+    gap = r.dot(n);
+  } else if (d > 0) {
+    n = r / d;
+    gap = d;
+  } else {
+    dx = {Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
+    return false;
+  }
+  const Real C = gap - distance;
+  Real W = 0;
+  for (int k = 0; k < 4; ++k) W += w[std::size_t(k)] * c[std::size_t(k)] * c[std::size_t(k)];
+  if (C >= 0 || W <= 0) {
+    dx = {Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
+    return false;
+  }
+  const Real dlambda = -C / W;
+  for (int k = 0; k < 4; ++k) dx[std::size_t(k)] = (w[std::size_t(k)] * c[std::size_t(k)] * dlambda) * n;
+  // Friction: the relative motion of the two closest points over the substep, after the normal
+  // correction; its tangential part is removed up to mu times the penetration (Macklin et al.
+  // 2014, eq. 24, static and kinetic alike), spread with the same weights w_k c_k / W.
+  if (mu > 0) {
+    Vec3 u = Vec3::Zero();
+    for (int k = 0; k < 4; ++k)
+      u += c[std::size_t(k)] * (x[std::size_t(k)] + dx[std::size_t(k)] - x0[std::size_t(k)]);
+    const Vec3 t = u - u.dot(n) * n;
+    const Real tl = t.norm();
+    if (tl > 0) {
+      const Vec3 f = t * std::min(mu * -C / tl, Real(1));
+      for (int k = 0; k < 4; ++k) dx[std::size_t(k)] -= (w[std::size_t(k)] * c[std::size_t(k)] / W) * f;
+    }
+  }
+  for (int k = 0; k < 4; ++k) x[std::size_t(k)] += dx[std::size_t(k)];
+  return true;
+}
+
+/// Pairs of the simulated bodies' surface triangles (every object's ObjectRange::triangles,
+/// each object against itself and the others) that share no particle and cross (an edge of one
+/// strictly through the other, distance_kernels.hpp); `taut run --check-intersections`.
+std::size_t count_crossing_triangles(const Model& model, const std::vector<Vec3>& x, BodyContactScratch& scratch);
+
+}  // namespace taut::collision

@@ -1,0 +1,171 @@
+#pragma once
+// Broad phase: a sorted uniform grid over axis-aligned boxes, in double precision.
+//
+// Why a sorted grid and not a BVH with refit: the boxes are the bodies' own primitives swept over
+// a substep, rebuilt from scratch at every detection. Cloth folds and tangles, so a refitted
+// hierarchy's boxes degrade (a refit keeps the rest topology of the tree while neighbours drift
+// apart), while a grid's cost stays linear in the primitives. Sorting the (cell, primitive)
+// entries by an exact cell key (no hash: no bucket collisions to filter) with an LSD radix sort
+// is O(n), stable, and independent of the thread count, so the pairs come out in one
+// deterministic order. Each pair of overlapping boxes is reported once: only in the cell that
+// holds the lowest corner of the boxes' intersection (both boxes cover that cell). Buffers grow
+// to the largest detection and are reused: no allocation once warmed up.
+#include <taut/types.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+namespace taut::collision {
+
+struct Box {
+  Vec3 lo, hi;
+  bool overlaps(const Box& o) const {
+    return lo[0] <= o.hi[0] && o.lo[0] <= hi[0] && lo[1] <= o.hi[1] && o.lo[1] <= hi[1] && lo[2] <= o.hi[2] &&
+           o.lo[2] <= hi[2];
+  }
+};
+
+class SortedGrid {
+ public:
+  /// Bins `boxes` into cells of edge `cell` (> 0; the caller's choice, see body_contact.cpp).
+  void build(const std::vector<Box>& boxes, Real cell) {
+    boxes_ = &boxes;
+    entries_.clear();
+    if (boxes.empty()) return;
+    origin_ = boxes[0].lo;
+    Vec3 top = boxes[0].hi;
+    for (const Box& b : boxes) {
+      origin_ = origin_.cwiseMin(b.lo);
+      top = top.cwiseMax(b.hi);
+    }
+    // Coarsen the cell until every axis fits 21 bits (a 63-bit key): only for scenes spanning
+    // two million cells, where more pairs per cell beats a wrong key.
+    inv_cell_ = 1 / cell;
+    while (((top - origin_) * inv_cell_).maxCoeff() >= Real((1 << 21) - 2)) inv_cell_ *= Real(0.5);
+    std::array<int, 3> extent{};
+    for (int k = 0; k < 3; ++k) extent[std::size_t(k)] = cell_index(top[k], k) + 1;
+    for (int k = 0; k < 3; ++k) {
+      bits_[std::size_t(k)] = 1;
+      while ((1 << bits_[std::size_t(k)]) < extent[std::size_t(k)]) ++bits_[std::size_t(k)];
+    }
+    key_bits_ = bits_[0] + bits_[1] + bits_[2];
+    for (std::uint32_t i = 0; i < boxes.size(); ++i) {
+      const Box& b = boxes[i];
+      int lo[3], hi[3];
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = cell_index(b.lo[k], k);
+        hi[k] = cell_index(b.hi[k], k);
+      }
+      for (int z = lo[2]; z <= hi[2]; ++z)
+        for (int y = lo[1]; y <= hi[1]; ++y)
+          for (int x = lo[0]; x <= hi[0]; ++x) entries_.push_back({key(x, y, z), i});
+    }
+    // A quarter of headroom, so that the next detections, a little larger, allocate nothing.
+    if (entries_.capacity() < entries_.size() + entries_.size() / 4) entries_.reserve(entries_.size() * 3 / 2);
+    if (scratch_.capacity() < entries_.capacity()) scratch_.reserve(entries_.capacity());
+    radix_sort();
+  }
+
+  /// Calls f(i, j) (i < j) once for every pair of overlapping boxes with accept(i, j) true
+  /// (accept sees each candidate once per shared cell: keep it cheap), in the grid's order.
+  template <class Accept, class F>
+  void for_each_pair(const Accept& accept, const F& f) const {
+    const std::vector<Box>& boxes = *boxes_;
+    const std::size_t n = entries_.size();
+    for (std::size_t begin = 0; begin < n;) {
+      std::size_t end = begin + 1;
+      while (end < n && entries_[end].key == entries_[begin].key) ++end;
+      const std::uint64_t cell = entries_[begin].key;
+      for (std::size_t a = begin; a < end; ++a)
+        for (std::size_t b = a + 1; b < end; ++b) {
+          std::uint32_t i = entries_[a].box, j = entries_[b].box;
+          if (i > j) std::swap(i, j);
+          if (!accept(i, j) || !boxes[i].overlaps(boxes[j])) continue;
+          const Vec3 corner = boxes[i].lo.cwiseMax(boxes[j].lo);
+          if (key(cell_index(corner[0], 0), cell_index(corner[1], 1), cell_index(corner[2], 2)) != cell) continue;
+          f(i, j);
+        }
+      begin = end;
+    }
+  }
+
+  /// The same for the pairs with one box in [a_lo, a_hi) and the other in [b_lo, b_hi) (the same
+  /// range: the pairs within it). A cell's entries are in box order, so each range is one
+  /// stretch of the cell's run and no other pair is looked at.
+  template <class F>
+  void for_each_pair_between(std::uint32_t a_lo, std::uint32_t a_hi, std::uint32_t b_lo, std::uint32_t b_hi,
+                             const F& f) const {
+    const std::vector<Box>& boxes = *boxes_;
+    const std::size_t n = entries_.size();
+    const bool same = a_lo == b_lo && a_hi == b_hi;
+    for (std::size_t begin = 0; begin < n;) {
+      std::size_t end = begin + 1;
+      while (end < n && entries_[end].key == entries_[begin].key) ++end;
+      const std::uint64_t cell = entries_[begin].key;
+      auto stretch = [&](std::uint32_t lo, std::uint32_t hi, std::size_t& first, std::size_t& last) {
+        first = begin;
+        while (first < end && entries_[first].box < lo) ++first;
+        last = first;
+        while (last < end && entries_[last].box < hi) ++last;
+      };
+      std::size_t a0, a1, b0, b1;
+      stretch(a_lo, a_hi, a0, a1);
+      stretch(b_lo, b_hi, b0, b1);
+      for (std::size_t a = a0; a < a1; ++a)
+        for (std::size_t b = same ? a + 1 : b0; b < b1; ++b) {
+          const std::uint32_t i = entries_[a].box, j = entries_[b].box;
+          if (!boxes[i].overlaps(boxes[j])) continue;
+          const Vec3 corner = boxes[i].lo.cwiseMax(boxes[j].lo);
+          if (key(cell_index(corner[0], 0), cell_index(corner[1], 1), cell_index(corner[2], 2)) != cell) continue;
+          f(i, j);
+        }
+      begin = end;
+    }
+  }
+
+  std::size_t entry_count() const { return entries_.size(); }
+
+ private:
+  struct Entry {
+    std::uint64_t key;
+    std::uint32_t box;
+  };
+  int cell_index(Real v, int axis) const {
+    const Real c = std::floor((v - origin_[axis]) * inv_cell_);
+    return int(std::clamp(c, Real(0), Real((1 << 21) - 1)));
+  }
+  std::uint64_t key(int x, int y, int z) const {
+    return std::uint64_t(x) | (std::uint64_t(y) << bits_[0]) | (std::uint64_t(z) << (bits_[0] + bits_[1]));
+  }
+  // Stable LSD radix sort of the entries by key, 11 bits a pass over the key's used bits.
+  void radix_sort() {
+    constexpr int digit = 11;
+    scratch_.resize(entries_.size());
+    for (int shift = 0; shift < key_bits_; shift += digit) {
+      std::fill(std::begin(count_), std::end(count_), 0u);
+      for (const Entry& e : entries_) ++count_[(e.key >> shift) & ((1u << digit) - 1)];
+      std::uint32_t sum = 0;
+      for (auto& c : count_) {
+        const std::uint32_t k = c;
+        c = sum;
+        sum += k;
+      }
+      for (const Entry& e : entries_) scratch_[count_[(e.key >> shift) & ((1u << digit) - 1)]++] = e;
+      entries_.swap(scratch_);
+    }
+  }
+
+  const std::vector<Box>* boxes_ = nullptr;
+  Vec3 origin_ = Vec3::Zero();
+  Real inv_cell_ = 1;
+  std::array<int, 3> bits_{};
+  int key_bits_ = 0;
+  std::vector<Entry> entries_, scratch_;
+  std::uint32_t count_[1u << 11] = {};
+};
+
+}  // namespace taut::collision

@@ -1,0 +1,481 @@
+// Contact between simulated bodies: the distance kernels against brute force and finite
+// differences, the sorted grid and the collide stage against brute force, the projection's
+// closed forms (distance restored, momentum kept, friction), the scene key, and whole scenes
+// (no crossing triangles after folding, a cube held by a trampoline, 1 and 2 threads alike).
+#include <gtest/gtest.h>
+
+#include <taut/taut.hpp>
+
+#include "collision/body_contact.hpp"
+#include "collision/distance_kernels.hpp"
+#include "collision/sorted_grid.hpp"
+#include "fd_check.hpp"
+#include "test_util.hpp"
+
+#include <algorithm>
+#include <functional>
+#include <cmath>
+#include <random>
+#include <set>
+#include <tuple>
+
+namespace taut {
+namespace {
+
+using namespace collision;
+
+Vec3 random_vec(std::mt19937_64& rng, Real lo, Real hi) {
+  std::uniform_real_distribution<Real> u(lo, hi);
+  return {u(rng), u(rng), u(rng)};
+}
+
+// Brute force: the closest of (N+1)(N+2)/2 barycentric samples. A sample grid of step 1/N puts
+// every point of the triangle within diam / N of a sample, and the distance is 1-Lipschitz in
+// that point, so the true minimum lies in [brute - diam/N, brute].
+TEST(DistanceKernels, PointTriangleAgainstBruteForce) {
+  std::mt19937_64 rng(7);
+  const int N = 300;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Vec3 a = random_vec(rng, -1, 1), b = random_vec(rng, -1, 1), c = random_vec(rng, -1, 1);
+    const Vec3 p = random_vec(rng, -1.5, 1.5);
+    const Real d = std::sqrt(point_triangle_distance2(p, a, b, c));
+    Real brute = std::numeric_limits<Real>::infinity();
+    for (int i = 0; i <= N; ++i)
+      for (int j = 0; i + j <= N; ++j) {
+        const Real u = Real(i) / N, v = Real(j) / N;
+        brute = std::min(brute, (p - ((1 - u - v) * a + u * b + v * c)).norm());
+      }
+    const Real diam = std::max({(a - b).norm(), (b - c).norm(), (c - a).norm()});
+    EXPECT_LE(d, brute + 1e-12) << "trial " << trial;
+    EXPECT_GE(d, brute - diam / N) << "trial " << trial;
+    // The weights are a convex combination and give that distance.
+    const Vec3 w = closest_point_triangle_weights(p, a, b, c);
+    EXPECT_NEAR(w.sum(), 1, 1e-12);
+    EXPECT_GE(w.minCoeff(), -1e-12);
+  }
+}
+
+TEST(DistanceKernels, SegmentSegmentAgainstBruteForce) {
+  std::mt19937_64 rng(11);
+  const int N = 600;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Vec3 p0 = random_vec(rng, -1, 1), p1 = random_vec(rng, -1, 1);
+    Vec3 q0 = random_vec(rng, -1, 1), q1 = random_vec(rng, -1, 1);
+    if (trial % 10 == 0) q1 = q0 + 0.7 * (p1 - p0);  // parallel
+    if (trial % 10 == 1) q1 = q0;                    // a point
+    const Real d = std::sqrt(segment_segment_distance2(p0, p1, q0, q1));
+    Real brute = std::numeric_limits<Real>::infinity();
+    for (int i = 0; i <= N; ++i) {
+      const Vec3 P = p0 + (Real(i) / N) * (p1 - p0);
+      // The closest point of q to P exactly (a clamped projection): N samples on p alone.
+      const Vec3 e = q1 - q0;
+      const Real t = e.squaredNorm() > 0 ? std::clamp((P - q0).dot(e) / e.squaredNorm(), Real(0), Real(1)) : Real(0);
+      brute = std::min(brute, (P - (q0 + t * e)).norm());
+    }
+    EXPECT_LE(d, brute + 1e-12) << "trial " << trial;
+    EXPECT_GE(d, brute - (p1 - p0).norm() / N) << "trial " << trial;
+  }
+}
+
+// Danskin's gradient against central differences, at random configurations (distance > 0 and a
+// unique closest pair with probability 1; the FD step 1e-6 stays in one Voronoi region).
+TEST(DistanceKernels, GradientsMatchFiniteDifferences) {
+  std::mt19937_64 rng(3);
+  auto unpack = [](const Eigen::VectorXd& v, int k) { return Vec3(v.segment<3>(3 * k)); };
+  for (int trial = 0; trial < 40; ++trial) {
+    Eigen::VectorXd x0(12);
+    for (int k = 0; k < 12; ++k) x0[k] = std::uniform_real_distribution<Real>(-1, 1)(rng);
+    for (int kind = 0; kind < 2; ++kind) {
+      auto f = [&](const Eigen::VectorXd& v) {
+        return std::sqrt(kind == 0 ? point_triangle_distance2(unpack(v, 0), unpack(v, 1), unpack(v, 2), unpack(v, 3))
+                                   : segment_segment_distance2(unpack(v, 0), unpack(v, 1), unpack(v, 2), unpack(v, 3)));
+      };
+      std::array<Vec3, 4> g;
+      const Real d = kind == 0 ? point_triangle_distance_gradient(unpack(x0, 0), unpack(x0, 1), unpack(x0, 2), unpack(x0, 3), g)
+                               : segment_segment_distance_gradient(unpack(x0, 0), unpack(x0, 1), unpack(x0, 2), unpack(x0, 3), g);
+      EXPECT_NEAR(d, f(x0), 1e-14);
+      Eigen::VectorXd analytic(12);
+      for (int k = 0; k < 4; ++k) analytic.segment<3>(3 * k) = g[std::size_t(k)];
+      // The gradient's translation invariance: the coefficients sum to zero.
+      EXPECT_LT((g[0] + g[1] + g[2] + g[3]).norm(), 1e-14);
+      test::expect_gradient_matches(f, analytic, x0, 1e-6);
+    }
+  }
+}
+
+// The crossing test against its closed form: the segment's intersection with the triangle's
+// plane, s = o0 / (o0 - o1), inside the triangle by barycentric coordinates, away from the
+// degenerate cases (margins 1e-6).
+TEST(DistanceKernels, SegmentTriangleCrossingAgainstPlaneIntersection) {
+  std::mt19937_64 rng(5);
+  int crossings = 0, checked = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    const Vec3 a = random_vec(rng, -1, 1), b = random_vec(rng, -1, 1), c = random_vec(rng, -1, 1);
+    const Vec3 s0 = random_vec(rng, -1, 1), s1 = random_vec(rng, -1, 1);
+    const Vec3 n = (b - a).cross(c - a);
+    const Real o0 = (s0 - a).dot(n), o1 = (s1 - a).dot(n);
+    if (std::abs(o0) < 1e-6 || std::abs(o1) < 1e-6) continue;
+    bool expected = false;
+    if ((o0 > 0) != (o1 > 0)) {
+      const Vec3 q = s0 + (o0 / (o0 - o1)) * (s1 - s0);
+      // Barycentric coordinates of q by areas.
+      const Real A = n.squaredNorm();
+      const Real u = (c - b).cross(q - b).dot(n) / A, v = (a - c).cross(q - c).dot(n) / A, w = 1 - u - v;
+      if (std::min({u, v, w}) > -1e-6 && std::min({u, v, w}) < 1e-6) continue;
+      expected = u > 0 && v > 0 && w > 0;
+    }
+    ++checked;
+    crossings += expected;
+    EXPECT_EQ(segment_crosses_triangle(s0, s1, a, b, c), expected) << "trial " << trial;
+  }
+  EXPECT_GT(crossings, 100);
+  EXPECT_GT(checked, 19000);
+  // Two triangles through each other, and apart.
+  const std::array<Vec3, 3> t{Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 1, 0)};
+  EXPECT_TRUE(triangles_cross(t, {Vec3(0.2, 0.2, -0.5), Vec3(0.2, 0.2, 0.5), Vec3(2, 2, 0.1)}));
+  EXPECT_FALSE(triangles_cross(t, {Vec3(0.2, 0.2, 0.1), Vec3(0.6, 0.2, 0.5), Vec3(0.2, 0.6, 0.1)}));
+}
+
+// Every overlapping pair once, and nothing else.
+TEST(SortedGrid, PairsMatchBruteForce) {
+  std::mt19937_64 rng(13);
+  std::size_t total = 0;
+  for (int trial = 0; trial < 6; ++trial) {
+    std::vector<Box> boxes;
+    const int n = 400 + 200 * trial;
+    for (int i = 0; i < n; ++i) {
+      const Vec3 lo = random_vec(rng, -1, 1);
+      const Vec3 size = random_vec(rng, 0, trial % 2 ? 0.3 : 0.1);
+      boxes.push_back({lo, lo + size});
+    }
+    std::set<std::pair<std::uint32_t, std::uint32_t>> brute, found;
+    for (std::uint32_t i = 0; i < boxes.size(); ++i)
+      for (std::uint32_t j = i + 1; j < boxes.size(); ++j)
+        if (boxes[i].overlaps(boxes[j])) brute.insert({i, j});
+    SortedGrid grid;
+    grid.build(boxes, 0.02 + 0.05 * trial);
+    std::size_t reported = 0;
+    grid.for_each_pair([](std::uint32_t, std::uint32_t) { return true; },
+                       [&](std::uint32_t i, std::uint32_t j) {
+                         EXPECT_LT(i, j);
+                         found.insert({i, j});
+                         ++reported;
+                       });
+    EXPECT_EQ(reported, found.size()) << "a pair reported twice";
+    EXPECT_EQ(found, brute) << "trial " << trial;
+    total += brute.size();
+  }
+  EXPECT_GT(total, 1000u);
+}
+
+// A crumpled cloth: 12 x 12 cells, rest grid, positions thrown about at random (start and
+// prediction), so that the surface meets itself everywhere.
+struct Crumpled {
+  Model model;
+  std::vector<Vec3> start, predicted;
+};
+
+Crumpled crumpled_cloth(unsigned seed, bool with_rope = false) {
+  std::string objects = R"([{"name": "c", "type": "cloth", "size": [1, 1], "resolution": [12, 12], "normal": [0, 1, 0]})";
+  if (with_rope)
+    objects += R"(, {"name": "r", "type": "rope", "start": [-0.5, 0.1, 0], "end": [0.5, 0.1, 0], "segments": 20,
+                     "material": {"radius": 0.01}})";
+  objects += "]";
+  const SceneDesc scene = parse_scene(R"({"name": "k", "objects": )" + objects +
+                                          R"(, "contact": {"thickness": 0.02, "friction": 0.2}})",
+                                      "k.json", ".");
+  Crumpled c{build_model(scene), {}, {}};
+  std::mt19937_64 rng(seed);
+  for (const Vec3& x : c.model.rest_position) {
+    const Vec3 s = 0.3 * x + random_vec(rng, -0.15, 0.15);
+    c.start.push_back(s);
+    c.predicted.push_back(s + random_vec(rng, -0.03, 0.03));
+  }
+  return c;
+}
+
+using PairKey = std::tuple<int, Index, Index, Index, Index>;
+
+PairKey key_of(const SurfaceContact& c) {
+  return {int(c.kind), c.particles[0], c.particles[1], c.particles[2], c.particles[3]};
+}
+
+// The collide stage against a brute force over every vertex-triangle and edge-edge pair with the
+// rules of body_contact.hpp written out again (boxes over x_n and y grown by radius + thickness,
+// the exclusions, the rest neighbourhood, the motion bound); and it is complete: every pair
+// within the search distance at x_n or at y is listed.
+TEST(BodyContact, CollideMatchesBruteForce) {
+  for (bool rope : {false, true}) {
+    const Crumpled k = crumpled_cloth(rope ? 2 : 1, rope);
+    const Model& m = k.model;
+    const ContactSurface& s = m.contact;
+    ASSERT_TRUE(s.enabled());
+    ASSERT_EQ(s.triangles.size(), 2u * 11 * 11);  // 12 x 12 particles
+    BodyContactScratch scratch;
+    std::vector<SurfaceContact> contacts;
+    collide_bodies(m, k.start, k.predicted, scratch, contacts);
+    std::multiset<PairKey> found;
+    for (const auto& c : contacts) found.insert(key_of(c));
+    EXPECT_EQ(std::set<PairKey>(found.begin(), found.end()).size(), found.size()) << "a pair listed twice";
+
+    const Real th = s.thickness;
+    auto box = [&](std::initializer_list<Index> p, Real grow) {
+      Box b{Vec3::Constant(1e300), Vec3::Constant(-1e300)};
+      for (Index i : p) {
+        b.lo = b.lo.cwiseMin(k.start[i]).cwiseMin(k.predicted[i]);
+        b.hi = b.hi.cwiseMax(k.start[i]).cwiseMax(k.predicted[i]);
+      }
+      b.lo.array() -= grow;
+      b.hi.array() += grow;
+      return b;
+    };
+    auto sweep = [&](std::initializer_list<Index> p) {
+      Real r = 0;
+      for (Index i : p) r = std::max(r, (k.predicted[i] - k.start[i]).norm());
+      return r;
+    };
+    std::set<PairKey> brute;
+    std::size_t near_pairs = 0;
+    auto consider = [&](SurfaceContact c, Index oa, Index ob, Real ra, Real rb, const Box& A, const Box& B, Real sa, Real sb) {
+      if (excluded_pair(m, c.kind, c.particles, oa, ob)) return;
+      const auto& p = c.particles;
+      const Real search = th + ra + rb + th;
+      auto dist = [&](const std::vector<Vec3>& x) { return pair_distance(c.kind, x[p[0]], x[p[1]], x[p[2]], x[p[3]]); };
+      if (oa == ob && dist(m.rest_position) <= search) return;
+      if (dist(k.predicted) <= search || dist(k.start) <= search) {
+        ++near_pairs;
+        EXPECT_TRUE(found.count(key_of(c))) << "a pair within the search distance is missing";
+      }
+      if (!A.overlaps(B) || dist(k.predicted) - (sa + sb) > search) return;
+      brute.insert(key_of(c));
+    };
+    for (std::size_t v = 0; v < s.vertices.size(); ++v)
+      for (std::size_t t = 0; t < s.triangles.size(); ++t) {
+        const Index i = s.vertices[v];
+        const auto& tri = s.triangles[t];
+        consider({{i, tri[0], tri[1], tri[2]}, 0, SurfaceContactKind::vertex_triangle}, s.vertex_object[v],
+                 s.triangle_object[t], s.vertex_radius[v], 0, box({i}, s.vertex_radius[v] + th),
+                 box({tri[0], tri[1], tri[2]}, th), sweep({i}), sweep({tri[0], tri[1], tri[2]}));
+      }
+    for (std::size_t e = 0; e < s.edges.size(); ++e)
+      for (std::size_t f = e + 1; f < s.edges.size(); ++f) {
+        const auto &a = s.edges[e], &b = s.edges[f];
+        consider({{a[0], a[1], b[0], b[1]}, 0, SurfaceContactKind::edge_edge}, s.edge_object[e], s.edge_object[f],
+                 s.edge_radius[e], s.edge_radius[f], box({a[0], a[1]}, s.edge_radius[e] + th),
+                 box({b[0], b[1]}, s.edge_radius[f] + th), sweep({a[0], a[1]}), sweep({b[0], b[1]}));
+      }
+    EXPECT_EQ(std::set<PairKey>(found.begin(), found.end()), brute);
+    EXPECT_GT(near_pairs, 100u);
+    if (rope) {
+      // The rope takes part: some pair has a particle of it (its radius in the distance).
+      const Index first_rope = m.objects[1].first_particle;
+      EXPECT_TRUE(std::any_of(contacts.begin(), contacts.end(), [&](const SurfaceContact& c) {
+        return c.particles[0] >= first_rope && c.distance > th;
+      }));
+    }
+  }
+}
+
+// One vertex-triangle contact in the face region: the projection restores the gap D exactly
+// (every particle moves along the fixed normal and the closest point's weights b are held, so
+// the gap (p - sum b_k x_k) . n is linear in dlambda; the corners move by different amounts, so
+// the triangle tilts and its true distance differs at second order), keeps
+// linear momentum (sum_k m_k dx_k = n dlambda sum_k c_k = 0), and a vertex that crossed the face
+// since x_n goes back to the side it came from.
+TEST(BodyContact, ProjectionRestoresDistanceAndMomentum) {
+  const std::array<Real, 4> w{1 / 0.5, 1 / 3.0, 1 / 3.0, 1 / 3.0};
+  const Real D = 0.01;
+  for (bool crossed : {false, true}) {
+    std::array<Vec3, 4> x0{Vec3(0.2, 0.1, 0.3), Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 0, 1)};
+    std::array<Vec3, 4> x = x0;
+    x[0].y() = crossed ? -0.004 : 0.004;  // 0.004 from the face: inside D, above or below
+    std::array<Vec3, 4> dx;
+    const Vec3 b = closest_point_triangle_weights(x[0], x[1], x[2], x[3]);
+    ASSERT_GT(b.minCoeff(), 0);  // the face region
+    ASSERT_TRUE(project_surface_contact(SurfaceContactKind::vertex_triangle, D, 0, x, x0, w, dx));
+    EXPECT_NEAR(x[0].y() - (b[0] * x[1] + b[1] * x[2] + b[2] * x[3]).y(), D, 1e-15) << "crossed " << crossed;
+    EXPECT_GT(x[0].y(), 0) << "back on the side it came from";
+    Vec3 momentum = Vec3::Zero();
+    for (int k = 0; k < 4; ++k) momentum += dx[std::size_t(k)] / w[std::size_t(k)];
+    EXPECT_LT(momentum.norm(), 1e-16);
+  }
+  // Apart by more than D: nothing moves.
+  {
+    const std::array<Vec3, 4> x0{Vec3(0.2, 0.1, 0.3), Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 0, 1)};
+    std::array<Vec3, 4> x = x0, dx;
+    EXPECT_FALSE(project_surface_contact(SurfaceContactKind::vertex_triangle, D, 0, x, x0, w, dx));
+    EXPECT_EQ(x, x0);
+  }
+  // Two edges crossed since x_n: pushed back to the start's side, D apart.
+  std::array<Vec3, 4> e0{Vec3(-1, 0.05, 0), Vec3(1, 0.05, 0), Vec3(0, 0, -1), Vec3(0, 0, 1)};
+  std::array<Vec3, 4> e = e0;
+  e[0].y() = e[1].y() = -0.002;
+  std::array<Vec3, 4> dx;
+  ASSERT_TRUE(project_surface_contact(SurfaceContactKind::edge_edge, D, 0, e, e0, {1, 1, 1, 1}, dx));
+  EXPECT_NEAR(e[0].y() - e[2].y(), D, 1e-15);
+  EXPECT_NEAR(e[1].y() - e[3].y(), D, 1e-15);
+}
+
+// Friction (Macklin et al. 2014 eq. 24): a relative tangential slip below mu times the
+// penetration is removed whole (sticks); above, by mu times the penetration (slides).
+TEST(BodyContact, FrictionSticksBelowAndSlidesAboveTheCone) {
+  const Real D = 0.01, mu = 0.5;
+  const std::array<Real, 4> w{1, 0, 0, 0};  // a vertex on a fixed triangle: the slip is the vertex's
+  for (Real slip : {0.001, 0.02}) {
+    const std::array<Vec3, 4> x0{Vec3(0.2, 0.02, 0.3), Vec3(0, 0, 0), Vec3(1, 0, 0), Vec3(0, 0, 1)};
+    std::array<Vec3, 4> x = x0;
+    x[0] += Vec3(slip, -0.018, 0);  // 0.002 above the face: penetration 0.008
+    std::array<Vec3, 4> dx;
+    ASSERT_TRUE(project_surface_contact(SurfaceContactKind::vertex_triangle, D, mu, x, x0, w, dx));
+    const Real depth = D - 0.002;
+    const Real expected = slip < mu * depth ? 0 : slip - mu * depth;
+    EXPECT_NEAR(x[0].x() - x0[0].x(), expected, 1e-15) << "slip " << slip;
+    EXPECT_NEAR(x[0].y(), D, 1e-15);
+  }
+}
+
+TEST(BodyContact, SceneKeyDefaultsAndValidation) {
+  const std::string cloth = R"("objects": [{"type": "cloth"}])";
+  const SceneDesc none = parse_scene("{" + cloth + "}", "s.json", ".");
+  EXPECT_FALSE(none.contact.has_value());
+  EXPECT_FALSE(build_model(none).contact.enabled());
+  const SceneDesc d = parse_scene("{" + cloth + R"(, "contact": {}})", "s.json", ".");
+  ASSERT_TRUE(d.contact.has_value());
+  EXPECT_TRUE(d.contact->self);
+  EXPECT_TRUE(d.contact->objects);
+  EXPECT_EQ(d.contact->thickness, 0.004);
+  EXPECT_EQ(d.contact->friction, 0.0);
+  const SceneDesc off = parse_scene("{" + cloth + R"(, "contact": {"self": false, "objects": false}})", "s.json", ".");
+  EXPECT_FALSE(build_model(off).contact.enabled());
+  for (const auto& [block, path] : std::vector<std::pair<std::string, std::string>>{
+           {R"({"thickness": 0})", "s.json:contact.thickness"},
+           {R"({"thickness": -0.01})", "s.json:contact.thickness"},
+           {R"({"thickness": "thin"})", "s.json:contact.thickness"},
+           {R"({"self": 1})", "s.json:contact.self"},
+           {R"({"objects": "yes"})", "s.json:contact.objects"},
+           {R"({"friction": -1})", "s.json:contact.friction"},
+           {R"({"frction": 0.3})", "s.json:contact.frction"},
+           {R"(true)", "s.json:contact"}}) {
+    try {
+      parse_scene("{" + cloth + R"(, "contact": )" + block + "}", "s.json", ".");
+      ADD_FAILURE() << block << " was accepted";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.where(), path) << block << ": " << e.what();
+    }
+  }
+}
+
+TEST(BodyContact, SolversWithoutItRefuse) {
+  const SceneDesc scene = parse_scene(R"({"objects": [{"type": "cloth"}], "contact": {}})", "s.json", ".");
+  const Model model = build_model(scene);
+  for (const char* name : {"newton", "vbd", "quasi-newton", "projective", "fast-projection", "stable-constrained"}) {
+    SolverDesc d = scene.solver;
+    d.name = name;
+    try {
+      make_solver(d, model);
+      ADD_FAILURE() << name << " took contact between bodies";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.where(), "solver.name");
+      EXPECT_NE(std::string(e.what()).find("contact"), std::string::npos) << e.what();
+    }
+  }
+  for (const char* name : {"pbd", "xpbd"}) {
+    SolverDesc d = scene.solver;
+    d.name = name;
+    EXPECT_NO_THROW(make_solver(d, model));
+  }
+}
+
+}  // namespace
+}  // namespace taut
+
+namespace taut {
+namespace {
+
+struct SceneRun {
+  std::vector<std::size_t> crossing;  // per checked frame
+  std::size_t most_contacts = 0;      // vertex-triangle + edge-edge, largest over the frames
+  State state;
+};
+
+// Runs a scene (its own step loop is the run loop's step_frame), counting crossing triangle pairs
+// every `check_every` frames and at the end.
+SceneRun run_scene(const SceneDesc& scene, int frames, int check_every, int threads = 1,
+                   const std::function<void(const State&)>& on_frame = nullptr) {
+  const Model model = build_model(scene);
+  auto solver = make_solver(scene.solver, model);
+  SceneRun r{{}, 0, initial_state(model)};
+  const StepOptions options = step_options(scene, threads);
+  collision::BodyContactScratch scratch;
+  for (int f = 1; f <= frames; ++f) {
+    const StepReport report = step_frame(*solver, model, r.state, options);
+    EXPECT_EQ(report.status, StepStatus::ok) << "frame " << f;
+    r.most_contacts = std::max(r.most_contacts, report.vertex_triangle_contacts + report.edge_edge_contacts);
+    if (on_frame) on_frame(r.state);
+    if (f % check_every == 0 || f == frames)
+      r.crossing.push_back(collision::count_crossing_triangles(model, r.state.position, scratch));
+  }
+  return r;
+}
+
+// The fold scene: the cloth lands edge first and falls into folds on itself. With contact no
+// two of its triangles cross at any checked frame (the exact-sign test); the same cloth without
+// the `contact` block passes through itself (so the check can fail).
+TEST(BodyContactScenes, FoldedClothHasNoCrossingTriangles) {
+  SceneDesc scene = load_scene("cloth_fold");
+  const SceneRun with = run_scene(scene, scene.frames, 10);
+  for (std::size_t k = 0; k < with.crossing.size(); ++k) EXPECT_EQ(with.crossing[k], 0u) << "check " << k;
+  EXPECT_GT(with.most_contacts, 500u) << "the cloth never folded onto itself";
+  // Folded: the cloth's height is a fraction of its 1 m size.
+  Real top = -1e9;
+  for (const Vec3& x : with.state.position) top = std::max(top, x.y());
+  EXPECT_LT(top, 0.3);
+  scene.contact.reset();
+  const SceneRun without = run_scene(scene, scene.frames, scene.frames);
+  EXPECT_GT(without.crossing.back(), 0u) << "without contact the fold should cross itself";
+}
+
+// The trampoline: the soft cube lands on the cloth held at its border, bounces on it and stays
+// above it: no triangle pair crosses at any checked frame, and at every frame the cube's lowest
+// particle is above the cloth's lowest, while the cloth gives under it; without contact the cube
+// falls through.
+TEST(BodyContactScenes, CubeDoesNotPassThroughTrampoline) {
+  SceneDesc scene = load_scene("trampoline");
+  auto lowest = [](const State& s, const ObjectRange& o) {
+    Real y = 1e9;
+    for (Index i = o.first_particle; i < o.first_particle + o.particle_count; ++i) y = std::min(y, s.position[i].y());
+    return y;
+  };
+  const Model model = build_model(scene);
+  Real deepest = 1e9;
+  int through = 0;
+  const SceneRun with = run_scene(scene, scene.frames, 10, 1, [&](const State& s) {
+    const Real cloth_low = lowest(s, model.objects[0]);
+    deepest = std::min(deepest, cloth_low);
+    through += lowest(s, model.objects[1]) <= cloth_low;
+  });
+  for (std::size_t k = 0; k < with.crossing.size(); ++k) EXPECT_EQ(with.crossing[k], 0u) << "check " << k;
+  EXPECT_GT(with.most_contacts, 100u);
+  EXPECT_EQ(through, 0) << "frames with the cube's lowest particle below the cloth";
+  EXPECT_LT(deepest, 0.45) << "the trampoline did not give under the cube";
+  scene.contact.reset();
+  const SceneRun without = run_scene(scene, 60, 60);
+  EXPECT_LT(lowest(without.state, model.objects[1]), lowest(without.state, model.objects[0]));
+}
+
+// The same bits on 1 and 2 threads with contacts (the pairs are projected on one thread in the
+// broad phase's order; the constraint colours are thread-count independent already).
+TEST(BodyContactScenes, BitwiseIdenticalOnOneAndTwoThreads) {
+  const SceneDesc scene = load_scene("cloth_fold", {"objects.0.resolution=[40,40]", "frames=22"});
+  const SceneRun one = run_scene(scene, scene.frames, scene.frames, 1);
+  const SceneRun two = run_scene(scene, scene.frames, scene.frames, 2);
+  EXPECT_GT(one.most_contacts, 100u);
+  ASSERT_EQ(one.state.position.size(), two.state.position.size());
+  for (std::size_t i = 0; i < one.state.position.size(); ++i) {
+    ASSERT_EQ(one.state.position[i], two.state.position[i]) << "particle " << i;
+    ASSERT_EQ(one.state.velocity[i], two.state.velocity[i]) << "particle " << i;
+  }
+}
+
+}  // namespace
+}  // namespace taut
