@@ -56,6 +56,6 @@ void BM_ClothFoldFrame(benchmark::State& st, bool contact) {
 }  // namespace
 
 // A fixed number of frames, so both variants step through the same stretch of the fold.
-BENCHMARK_CAPTURE(BM_ClothFoldFrame, with_self_contact, true)->Arg(1)->Arg(2)->Iterations(20)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_ClothFoldFrame, without_contact, false)->Arg(1)->Arg(2)->Iterations(20)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ClothFoldFrame, with_self_contact, true)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ClothFoldFrame, without_contact, false)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

@@ -155,8 +155,6 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   // Vertex-triangle pairs first, then edge-edge pairs, each in the grid's order.
   scratch.grid.for_each_pair_between(0, std::uint32_t(e0), std::uint32_t(t0), std::uint32_t(t0 + nt), consider);
   scratch.grid.for_each_pair_between(std::uint32_t(e0), std::uint32_t(t0), std::uint32_t(e0), std::uint32_t(t0), consider);
-  // The list keeps a quarter of headroom too (it grew past its start where a body folds more).
-  if (contacts.capacity() < contacts.size() + contacts.size() / 4) contacts.reserve(contacts.size() * 3 / 2);
 }
 
 std::size_t count_crossing_triangles(const Model& model, const std::vector<Vec3>& x, BodyContactScratch& scratch) {

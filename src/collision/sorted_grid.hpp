@@ -53,6 +53,16 @@ class SortedGrid {
       while ((1 << bits_[std::size_t(k)]) < extent[std::size_t(k)]) ++bits_[std::size_t(k)];
     }
     key_bits_ = bits_[0] + bits_[1] + bits_[2];
+    // Grown only when this detection needs more than the buffers hold, then with half again as
+    // much headroom, so that the next detections, a little larger, allocate nothing.
+    std::size_t needed = 0;
+    for (const Box& b : boxes) {
+      std::size_t cells = 1;
+      for (int k = 0; k < 3; ++k) cells *= std::size_t(cell_index(b.hi[k], k) - cell_index(b.lo[k], k) + 1);
+      needed += cells;
+    }
+    if (needed > entries_.capacity()) entries_.reserve(needed + needed / 2);
+    if (scratch_.capacity() < entries_.capacity()) scratch_.reserve(entries_.capacity());
     for (std::uint32_t i = 0; i < boxes.size(); ++i) {
       const Box& b = boxes[i];
       int lo[3], hi[3];
@@ -64,9 +74,6 @@ class SortedGrid {
         for (int y = lo[1]; y <= hi[1]; ++y)
           for (int x = lo[0]; x <= hi[0]; ++x) entries_.push_back({key(x, y, z), i});
     }
-    // A quarter of headroom, so that the next detections, a little larger, allocate nothing.
-    if (entries_.capacity() < entries_.size() + entries_.size() / 4) entries_.reserve(entries_.size() * 3 / 2);
-    if (scratch_.capacity() < entries_.capacity()) scratch_.reserve(entries_.capacity());
     radix_sort();
   }
 

@@ -53,6 +53,7 @@ import json, sys
 j = json.load(open(sys.argv[1]))
 for f in j.get("frames", []):
     f.pop("wall_ms", None)
+    f.pop("collide_ms", None)  # a timing too
 j.pop("total_wall_s", None)
 j.pop("simulate_wall_s", None)
 print(json.dumps(j, sort_keys=True))

@@ -282,7 +282,7 @@ TEST(Checkpoint, RunResumesToTheBitsOfAnUninterruptedRun) {
   }
   ASSERT_EQ(resumed.frames.size(), straight.frames.size());
   auto without_wall = [](RunInfo r) {
-    for (auto& f : r.frames) f.wall_ms = 0;
+    for (auto& f : r.frames) f.wall_ms = f.collide_ms = 0;  // timings
     r.total_wall_s = r.simulate_wall_s = 0;
     return stats_json(r);
   };

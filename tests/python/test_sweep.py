@@ -86,8 +86,8 @@ def test_a_2x2_sweep_equals_serial_taut_run(cluster, tmp_path):
         with open(out / "runs" / r["id"] / "stats.json") as f:
             mine = json.load(f)
         _, serial = serial_stats(str(tmp_path), "rope", 20, ["%s=%s" % (p, r[p]) for p in PATHS])
-        strip = [{k: v for k, v in fr.items() if k != "wall_ms"} for fr in mine["frames"]]
-        assert strip == [{k: v for k, v in fr.items() if k != "wall_ms"} for fr in serial["frames"]]
+        strip = [{k: v for k, v in fr.items() if k not in ("wall_ms", "collide_ms")} for fr in mine["frames"]]
+        assert strip == [{k: v for k, v in fr.items() if k not in ("wall_ms", "collide_ms")} for fr in serial["frames"]]
     # the ids depend on the values alone
     again = taut.sweep("rope", {"solver.substeps": [2], "solver.iterations": [20]}, tmp_path / "other", frames=20,
                        scheduler=client)
