@@ -22,6 +22,7 @@ add_executable(taut_tests
   solvers/test_rest.cpp
   collision/test_barrier.cpp
   solvers/test_bending_plate.cpp
+  collision/test_body_contact.cpp
   collision/test_colliders.cpp
   scene/test_scene.cpp
   io/test_obj.cpp
