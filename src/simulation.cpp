@@ -21,6 +21,7 @@ std::map<std::string, std::size_t> constraint_counts(const Model& model) {
   c["distance"] = model.distance.size();
   c["bending"] = model.bending.size();
   c["pin"] = model.pins.size();
+  if (model.isometric_bending.size()) c["bending_isometric"] = model.isometric_bending.size();
   if (model.membranes.size()) c["membrane_stvk"] = model.membranes.size();
   for (const auto& t : model.tets) c[t.material == SolidMaterial::stvk ? "tet_stvk"
                                      : t.material == SolidMaterial::neo_hookean ? "tet_neo_hookean"
@@ -34,6 +35,7 @@ std::map<std::string, std::size_t> color_counts(const Model& model) {
   std::map<std::string, std::size_t> c;
   c["distance"] = model.distance.color_count();
   c["bending"] = model.bending.color_count();
+  if (model.isometric_bending.size()) c["bending_isometric"] = model.isometric_bending.color_count();
   if (model.membranes.size()) c["membrane_stvk"] = model.membranes.color_count();
   for (const auto& t : model.tets) c[t.material == SolidMaterial::stvk ? "tet_stvk"
                                      : t.material == SolidMaterial::neo_hookean ? "tet_neo_hookean"

@@ -20,6 +20,8 @@ Session::Session(taut::SceneDesc scene, int threads) : scene_(std::move(scene)) 
   distance_k_ = model_.distance.pbd_stiffness;
   bending_compliance_ = model_.bending.compliance;
   bending_k_ = model_.bending.pbd_stiffness;
+  isometric_compliance_ = model_.isometric_bending.compliance;
+  isometric_k_ = model_.isometric_bending.pbd_stiffness;
   volume_compliance_ = model_.volume.compliance;
   membrane_mu_ = model_.membranes.mu;
   membrane_lambda_ = model_.membranes.lambda;
@@ -93,6 +95,10 @@ void Session::apply_stiffness() {
   for (std::size_t i = 0; i < bending_compliance_.size(); ++i) {
     model_.bending.compliance[i] = bending_compliance_[i] / b;
     model_.bending.pbd_stiffness[i] = pbd_k(bending_k_[i], b);
+  }
+  for (std::size_t i = 0; i < isometric_compliance_.size(); ++i) {
+    model_.isometric_bending.compliance[i] = isometric_compliance_[i] / b;
+    model_.isometric_bending.pbd_stiffness[i] = pbd_k(isometric_k_[i], b);
   }
   for (std::size_t i = 0; i < volume_compliance_.size(); ++i) model_.volume.compliance[i] = volume_compliance_[i] / s;
   for (std::size_t i = 0; i < membrane_mu_.size(); ++i) {

@@ -81,6 +81,7 @@ class Session {
   std::deque<float> residual_history_;
   // The built model's stiffness, for scaling without drift.
   std::vector<taut::Real> distance_compliance_, distance_k_, bending_compliance_, bending_k_, volume_compliance_;
+  std::vector<taut::Real> isometric_compliance_, isometric_k_;
   std::vector<taut::Real> membrane_mu_, membrane_lambda_, membrane_k_;
   std::vector<std::vector<taut::Real>> tet_mu_, tet_lambda_;
   double stretch_scale_ = 1, bending_scale_ = 1;

@@ -38,6 +38,20 @@ struct BendingBatch {
   std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
 };
 
+/// Isometric bending (Bergou et al. 2006; src/elements/isometric_bending.hpp): per interior edge
+/// the dihedral hinge's stencil (a, b, c, d), its rest cotangent weights K (dimensionless) and
+/// C = sum_i K_i x_i (3 rows, metres), E = 1/2 |C|^2 / compliance. Flat rest shapes only.
+struct IsometricBendingBatch {
+  std::vector<std::array<Index, 4>> particles;  // (n x 4)
+  std::vector<std::array<Real, 4>> weight;      // (n x 4) K
+  std::vector<Real> compliance;                 // (n) m/N, > 0
+  std::vector<Real> pbd_stiffness;              // (n)
+  std::vector<Index> color_begin;               // (colours + 1)
+  bool has_overflow = false;
+  std::size_t size() const { return particles.size(); }
+  std::size_t color_count() const { return color_begin.empty() ? 0 : color_begin.size() - 1; }
+};
+
 /// Compliant attachment of a particle to a world point, C = x - target (3 rows, metres).
 struct PinBatch {
   std::vector<Index> particle;  // (n)
@@ -169,6 +183,7 @@ struct Model {
   // Constraint batches.
   DistanceBatch distance;
   BendingBatch bending;
+  IsometricBendingBatch isometric_bending;
   PinBatch pins;
   MembraneBatch membranes;
   std::vector<TetBatch> tets;  // one batch per solid material in use

@@ -22,8 +22,8 @@ namespace taut {
 /// tetrahedra, 0 for the others) and its entry. Every
 /// solver that works element by element (Newton's assembly, VBD's vertex blocks,
 /// stable-constrained's KKT system) reads the elements' pieces through IncrementalPotential.
-enum class ElementKind : std::uint8_t { spring, membrane, bending, tet, volume, pin, tether };
-inline constexpr std::size_t element_kind_count = 7;
+enum class ElementKind : std::uint8_t { spring, membrane, bending, isometric_bending, tet, volume, pin, tether };
+inline constexpr std::size_t element_kind_count = 8;
 struct ElementRef {
   ElementKind kind;
   std::uint32_t batch;

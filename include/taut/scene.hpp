@@ -47,7 +47,7 @@ struct PinDesc {
 };
 
 enum class ObjectType { rope, cloth, mesh, box };
-enum class BendingModel { none, dihedral };
+enum class BendingModel { none, dihedral, isometric };
 
 struct ObjectDesc {
   std::string name;

@@ -64,7 +64,8 @@ BenchResult run_bench_case(const BenchCase& bench, int threads) {
   BenchResult r;
   r.bench = bench;
   r.particles = model.particle_count();
-  r.constraints = model.distance.size() + model.bending.size() + model.pins.size() + model.volume.size();
+  r.constraints = model.distance.size() + model.bending.size() + model.isometric_bending.size() + model.pins.size() +
+                  model.volume.size();
   for (const auto& t : model.tets) r.constraints += t.size();
   r.iterations = options.iterations;
   r.substeps = options.substeps;

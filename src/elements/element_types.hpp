@@ -28,6 +28,7 @@
 
 #include "elements/bending.hpp"
 #include "elements/distance.hpp"
+#include "elements/isometric_bending.hpp"
 #include "elements/membrane.hpp"
 #include "elements/pin.hpp"
 #include "elements/tet.hpp"
@@ -254,6 +255,66 @@ struct BendingElement {
   static void permute(Batch& b, const std::vector<Index>& order) {
     taut::permute(b.particles, order);
     taut::permute(b.rest_angle, order);
+    taut::permute(b.compliance, order);
+    taut::permute(b.pbd_stiffness, order);
+  }
+};
+
+/// Isometric bending (isometric_bending.hpp, Bergou et al. 2006): C = sum_i K_i x_i (3 rows),
+/// E = 1/2 |C|^2 / alpha, quadratic with the constant Hessian (1/alpha) K_i K_j I. Always an
+/// energy (build_model gives it no hard form).
+struct IsometricBendingElement {
+  using Batch = IsometricBendingBatch;
+  static constexpr ElementKind kind = ElementKind::isometric_bending;
+  static constexpr int arity = 4;
+  static constexpr int projection_cost = 1;  // relative to one distance projection
+  static constexpr bool has_energy = true;
+  static constexpr const char* constraint_reason = nullptr;
+  static std::span<const Batch> batches(const Model& m) { return {&m.isometric_bending, 1}; }
+  static std::span<Batch> batches(Model& m) { return {&m.isometric_bending, 1}; }
+  static std::array<Index, 4> particles(const Batch& b, Index j) { return b.particles[j]; }
+  static std::array<Index, 4> moved(const Batch& b, Index j) { return b.particles[j]; }
+  static bool in_energy(const Batch&, Index) { return true; }
+  static Real pbd_stiffness(const Batch& b, Index j) { return b.pbd_stiffness[j]; }
+  static int multipliers(const Batch&) { return 3; }
+  static Real energy_terms(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&, Vec3* grad, Mat3* hess,
+                           bool) {
+    const auto& K = b.weight[j];
+    const Real k = 1 / b.compliance[j];
+    const Vec3 c = IsometricBending::value(x, K);
+    for (int a = 0; a < 4; ++a) {
+      if (grad) grad[a] = (k * K[a]) * c;
+      if (hess)
+        for (int d = 0; d < 4; ++d) hess[4 * a + d] = (k * K[a] * K[d]) * Mat3::Identity();
+    }
+    return Real(0.5) * k * c.squaredNorm();
+  }
+  /// The exact vertex block: dE/dx_a = k K_a C, d2E/dx_a2 = k K_a^2 I.
+  static void vertex_terms(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&, int local, Vec3& grad,
+                           Mat3& hess) {
+    const auto& K = b.weight[j];
+    const Real k = 1 / b.compliance[j];
+    grad = (k * K[local]) * IsometricBending::value(x, K);
+    hess = (k * K[local] * K[local]) * Mat3::Identity();
+  }
+  static Real constraint_force(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&, Real inv_h2,
+                               const Real* lambda, Vec3* f) {
+    const Eigen::Map<const Vec3> lam(lambda);
+    const auto& K = b.weight[j];
+    for (int a = 0; a < 4; ++a) f[a] = K[a] * lam;
+    return (IsometricBending::value(x, K) + Vec3(b.compliance[j] * inv_h2 * lam)).squaredNorm();
+  }
+  static void constraint_value(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&, Real* c) {
+    Eigen::Map<Vec3> rows(c);
+    rows = IsometricBending::value(x, b.weight[j]);
+  }
+  static Real constraint_energy(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&) {
+    return IsometricBending::value(x, b.weight[j]).squaredNorm() / (2 * b.compliance[j]);
+  }
+  static Real violation(const Batch&, Index, const Nodes<4>&, const ElementContext&) { return 0; }
+  static void permute(Batch& b, const std::vector<Index>& order) {
+    taut::permute(b.particles, order);
+    taut::permute(b.weight, order);
     taut::permute(b.compliance, order);
     taut::permute(b.pbd_stiffness, order);
   }
@@ -516,7 +577,8 @@ struct TypeList {
 
 /// Every element type, in the order solvers sweep them (and the potential assembles them).
 using ElementTypes =
-    TypeList<SpringElement, MembraneElement, BendingElement, SolidElement, VolumeElement, PinElement, TetherElement>;
+    TypeList<SpringElement, MembraneElement, BendingElement, IsometricBendingElement, SolidElement, VolumeElement,
+             PinElement, TetherElement>;
 inline constexpr std::size_t element_type_count = ElementTypes::size;
 
 namespace detail {

@@ -6,6 +6,8 @@
 //   bending        E = D/2 (beta |e|^2 / A) (theta - theta0)^2  (Grinspun et al. 2003, discrete
 //                  shells), D = Y t^3 / (12 (1 - nu^2))      alpha = A / (beta D |e|^2),
 //                  beta = kHingeWeight = 6/5 (derived below; Grinspun's 3 is 5/2 too stiff here)
+//   isometric      E = k/2 |sum K_i x_i|^2, k = beta D / A    (Bergou et al. 2006; the same beta:
+//                  it linearises to the dihedral energy)      alpha = A / (beta D)
 #include <taut/error.hpp>
 #include <taut/io.hpp>
 #include <taut/model.hpp>
@@ -606,8 +608,36 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
       }
       // Bending exists when the material asks for it: a rigidity, a compliance, or a PBD factor
       // alone (then hard for XPBD).
-      const bool has_bending = o.bending == BendingModel::dihedral &&
-                               (rigidity || mat.bend_compliance || mat.pbd_bend_stiffness);
+      const bool asks_bending = rigidity || mat.bend_compliance || mat.pbd_bend_stiffness;
+      if (o.bending == BendingModel::isometric && asks_bending) {
+        // Bergou et al. 2006 (elements/isometric_bending.hpp): k = beta D / (A1 + A2), or from
+        // bend_compliance (the angle's, 1/(N m)) through |C| = |e| theta: alpha = bend_compliance |e|^2.
+        if (!(rigidity && *rigidity > 0) && !(mat.bend_compliance && *mat.bend_compliance > 0) &&
+            !(rigidity && *rigidity == 0))
+          throw InputError(where + ".bending", "isometric bending is an energy: it needs young and thickness, "
+                                               "bending_stiffness or bend_compliance > 0 (no hard form)");
+        for (std::size_t h = 0; h < topo.hinges.size() && !(rigidity && *rigidity == 0); ++h) {
+          std::array<Index, 4> p = topo.hinges[h];
+          for (auto& i : p) i += base;
+          const Vec3 &xa = m.rest_position[p[0]], &xb = m.rest_position[p[1]], &xc = m.rest_position[p[2]],
+                     &xd = m.rest_position[p[3]];
+          const Real rest = elements::Bending::angle(xa, xb, xc, xd);
+          // Flat rest only: a bent stencil has C = K x != 0 at rest (a force that moves it).
+          if (std::abs(rest) > 1e-6)
+            throw InputError(where + ".bending",
+                             "isometric bending needs a flat rest shape (Bergou et al. 2006); the hinge on edge (" +
+                                 std::to_string(p[0] - base) + ", " + std::to_string(p[1] - base) + ") is bent by " +
+                                 std::to_string(rest) + " rad: use \"dihedral\"");
+          const Real e2 = (xb - xa).squaredNorm();
+          m.isometric_bending.particles.push_back(p);
+          m.isometric_bending.weight.push_back(elements::IsometricBending::weights(xa, xb, xc, xd));
+          m.isometric_bending.compliance.push_back(
+              mat.bend_compliance ? *mat.bend_compliance * e2
+                                  : topo.hinge_area[h] / (kHingeWeight * *rigidity));
+          m.isometric_bending.pbd_stiffness.push_back(mat.pbd_bend_stiffness.value_or(1.0));
+        }
+      }
+      const bool has_bending = o.bending == BendingModel::dihedral && asks_bending;
       if (has_bending) {
         for (std::size_t h = 0; h < topo.hinges.size(); ++h) {
           std::array<Index, 4> p = topo.hinges[h];

@@ -370,8 +370,9 @@ ObjectDesc parse_object(const json& j, const std::string& file, const std::strin
   if (o.type != ObjectType::rope && !solid) {
     const std::string b = r.string("bending", "dihedral");
     if (b == "dihedral") o.bending = BendingModel::dihedral;
+    else if (b == "isometric") o.bending = BendingModel::isometric;
     else if (b == "none") o.bending = BendingModel::none;
-    else r.fail("bending", "unknown bending model '" + b + "' (expected dihedral or none)");
+    else r.fail("bending", "unknown bending model '" + b + "' (expected dihedral, isometric or none)");
   }
   if (r.has("tethers")) {
     if (solid) r.fail("tethers", "long-range attachments are for cloth, mesh shells and ropes, not solids");

@@ -533,6 +533,21 @@ if expect_ok "--iterations/--solver/--scheme" -- run rope --frames 1 --iteration
     fail "[--iterations 4 --solver pbd --scheme jacobi] not reflected in the stats solver block"
   fi
 fi
+# Isometric bending (docs/scene-format.md, "Bending"): hanging_cloth under projective dynamics,
+# which takes the quadratic energy exactly, with the counts in the stats; dihedral is refused there.
+if expect_ok "hanging_cloth projective isometric" -- run hanging_cloth --frames 3 --solver projective \
+     --set objects.0.bending=isometric --out o4 --stats S4.json --quiet; then
+  if python3 -c 'import json,sys; c=json.load(open("S4.json"))["counts"]["constraints"]; sys.exit(0 if c.get("bending_isometric",0)>0 and c["bending"]==0 else 1)' &&
+     [ -f o4/frame_0003.obj ]; then
+    pass
+  else
+    fail "[hanging_cloth projective isometric] no bending_isometric count or no frame 3"
+  fi
+fi
+new_case
+expect_bad "unknown bending model" "objects[0].bending" "isometric" -- run hanging_cloth --frames 1 \
+  --set objects.0.bending=quadratic
+expect_bad "projective refuses dihedral bending" "solver.name" "isometric" -- run hanging_cloth --frames 1 --solver projective
 if expect_ok "--frames 0" -- run rope --frames 0 --out o3 --stats S3.json --quiet; then
   if [ -f o3/frame_0000.obj ] && [ ! -e o3/frame_0001.obj ] &&
      python3 -c 'import json,sys; sys.exit(0 if json.load(open("S3.json"))["frames"]==[] else 1)'; then

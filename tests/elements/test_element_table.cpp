@@ -77,6 +77,22 @@ struct BendingCase {
     m.bending.pbd_stiffness.push_back(1);
   }
 };
+struct IsometricBendingCase {
+  using E = IsometricBendingElement;
+  static constexpr bool exact_hessian = true;  // quadratic: the constant Hessian k K_i K_j I
+  static void fill(Model& m) {
+    // Bergou's model is for a flat rest: the hinge (edge 0-1, wings 2 and 3 on either side) in a
+    // tilted plane, so no coordinate of it is trivially zero.
+    const Vec3 n = Vec3(0.2, 0.3, 1).normalized(), u = n.unitOrthogonal(), v = n.cross(u);
+    const Real uv[4][2] = {{0, 0}, {0.1, 0.01}, {0.02, 0.12}, {0.06, -0.07}};
+    for (int k = 0; k < 4; ++k) m.rest_position[std::size_t(k)] = Vec3(0.01, -0.02, 0.03) + uv[k][0] * u + uv[k][1] * v;
+    const auto& x = m.rest_position;
+    m.isometric_bending.particles.push_back({0, 1, 2, 3});
+    m.isometric_bending.weight.push_back(IsometricBending::weights(x[0], x[1], x[2], x[3]));
+    m.isometric_bending.compliance.push_back(1e-2);
+    m.isometric_bending.pbd_stiffness.push_back(1);
+  }
+};
 template <SolidMaterial M, int PoissonPercent>
 struct SolidCase {
   using E = SolidElement;
@@ -175,7 +191,7 @@ class ElementTable : public ::testing::Test {
   std::vector<Vec3> pin_target, deformed;
 };
 
-using Cases = ::testing::Types<SpringCase, MembraneCase, BendingCase, SolidCase<SolidMaterial::stvk, 30>,
+using Cases = ::testing::Types<SpringCase, MembraneCase, BendingCase, IsometricBendingCase, SolidCase<SolidMaterial::stvk, 30>,
                                SolidCase<SolidMaterial::neo_hookean, 30>, SolidCase<SolidMaterial::corotated, 30>,
                                SolidCase<SolidMaterial::corotated, 0>, SolidCase<SolidMaterial::neo_hookean, 0>,
                                VolumeCase, PinCase, TetherCase>;

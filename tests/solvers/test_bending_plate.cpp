@@ -1,5 +1,6 @@
 // Bending in physical units (issue 12): a cantilever strip against Kirchhoff plate theory, for
-// the dihedral hinge, along x and along z.
+// the dihedral hinge and isometric bending, along x and along z; the hinge weight's derivation;
+// and the isometric model's flat-rest properties.
 //
 // The strip: 0.1 x 0.04 m, E = 1e7 Pa, t = 2 mm, nu = 0 (D = E t^3 / 12), 0.2 kg/m^2 under
 // gravity, clamped by its first two particle columns; static (one Newton step of dt = 1000 s:
@@ -16,6 +17,7 @@
 //   (1 + 1/N)^2 <= w_h / w <= (1 + 1/N)^2 / (1 - 0.2^2),
 // and the fine mesh (N = 79) lies within 5 %: (80/79)^2 / 0.96 = 1.068 bounds it, measured 1.036.
 #include "elements/bending.hpp"
+#include "elements/element_types.hpp"
 #include "test_util.hpp"
 
 #include <Eigen/Dense>
@@ -85,7 +87,7 @@ TEST_P(Cantilever, MatchesKirchhoffPlateAndConverges) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Models, Cantilever,
-                         ::testing::Combine(::testing::Values("dihedral"), ::testing::Bool()),
+                         ::testing::Combine(::testing::Values("dihedral", "isometric"), ::testing::Bool()),
                          [](const ::testing::TestParamInfo<Cantilever::ParamType>& p) {
                            return std::get<0>(p.param) + (std::get<1>(p.param) ? "_along_z" : "_along_x");
                          });
@@ -150,6 +152,71 @@ TEST(HingeWeight, PeriodicCellProblemGivesThePlateStiffness) {
   EXPECT_NEAR(ratio(0.5, 0.5, 0.5), 1.6, 1e-9) << "bend along a diagonal";
   EXPECT_NEAR(ratio(0, 1, 0), 2.4, 1e-9) << "twist";
   EXPECT_NEAR(ratio(1, 0, 1), 0.8, 1e-9) << "spherical bend";
+}
+
+// Isometric bending is zero, with zero force, at its flat rest and under any rigid motion of it
+// (K annihilates affine maps of the flat stencil, and K R x = R K x); a bent rest is refused.
+TEST(IsometricBending, FlatRestAndRigidMotionsAreForceFree) {
+  const SceneDesc scene = test::scene_from_json(R"({"objects": [{"type": "cloth", "size": [0.3, 0.2],
+    "resolution": [7, 5], "normal": [0.3, 1, 0.2], "center": [0.1, 0.5, -0.2], "bending": "isometric",
+    "material": {"young": 1e6, "thickness": 0.001}}]})");
+  const Model model = build_model(scene);
+  ASSERT_EQ(model.bending.size(), 0u);
+  ASSERT_GT(model.isometric_bending.size(), 0u);
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Vec3(1, 2, -1).normalized()).toRotationMatrix();
+  std::vector<Vec3> moved = model.rest_position;
+  for (auto& x : moved) x = R * x + Vec3(0.3, -1, 2);
+  using E = elements::IsometricBendingElement;
+  for (const auto* x : {&model.rest_position, &moved}) {
+    Real energy = 0, force = 0, scale = 0;
+    elements::for_each_element_of<E>(model, [&](const auto& b, std::size_t, Index j) {
+      Vec3 g[4];
+      Mat3 h[16];
+      energy += E::energy_terms(b, j, elements::gather(*x, E::particles(b, j)), {}, g, h, false);
+      for (int a = 0; a < 4; ++a) force = std::max(force, g[a].norm());
+      scale = std::max(scale, h[0].norm());  // k K_0^2: the force of a 1 m displacement
+    });
+    // Round-off: |C| ~ 1e-16 |x| with |x| ~ 2 m, so |f| ~ k K 1e-16 |x| and E ~ k (1e-16 |x|)^2.
+    EXPECT_LE(force, 1e-14 * scale);
+    EXPECT_LE(energy, 1e-26 * scale * model.isometric_bending.size());
+  }
+}
+
+TEST(IsometricBending, RefusesABentRestAndAHardForm) {
+  // The torus mesh shell is curved: C != 0 at rest, so isometric bending is refused there.
+  const std::string torus = std::string(R"({"objects": [{"type": "mesh", "file": ")") + TAUT_SOURCE_DIR +
+                            R"(/scenes/torus.obj", "bending": "isometric", "material": {"young": 1e6, "thickness": 0.001}}]})";
+  try {
+    build_model(test::scene_from_json(torus));
+    ADD_FAILURE() << "a bent rest was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("objects[0].bending"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("flat rest"), std::string::npos) << e.what();
+  }
+  const std::string hard = R"({"objects": [{"type": "cloth", "resolution": 4, "bending": "isometric",
+    "material": {"bend_compliance": 0}}]})";
+  EXPECT_THROW(build_model(test::scene_from_json(hard)), InputError);
+  EXPECT_THROW(test::scene_from_json(R"({"objects": [{"type": "cloth", "bending": "quadratic"}]})"), InputError);
+}
+
+// Projective dynamics and quasi-Newton take isometric bending exactly: on a quadratic energy the
+// projective global matrix S = M/h^2 + sum w A^T A is G's Hessian (springs aside), so with
+// bending alone (and soft pins) one projective iteration is Newton's step.
+TEST(IsometricBending, ProjectiveStepIsExactOnTheQuadraticEnergy) {
+  const std::string json = R"({"dt": 0.01, "frames": 1, "gravity": [0, -9.81, 0],
+    "solver": {"name": "projective", "iterations": 1},
+    "objects": [{"type": "cloth", "size": [0.3, 0.3], "resolution": [6, 6], "normal": [0, 1, 0], "bending": "isometric",
+      "material": {"bending_stiffness": 6.7e-3, "stretch_compliance": 1e300},
+      "pin": {"indices": [0, 5], "compliance": 1e-6}}]})";
+  const State pd = test::simulate(test::scene_from_json(json));
+  const State newton = test::simulate(test::scene_from_json(json, {"solver.name=\"newton\"", "solver.iterations=20"}));
+  Real worst = 0, motion = 0;
+  for (std::size_t i = 0; i < pd.position.size(); ++i) {
+    worst = std::max(worst, (pd.position[i] - newton.position[i]).norm());
+    motion = std::max(motion, newton.velocity[i].norm() * 0.01);
+  }
+  ASSERT_GT(motion, 1e-6);
+  EXPECT_LT(worst, 1e-9 * motion);
 }
 
 }  // namespace

@@ -85,6 +85,8 @@ INSTANTIATE_TEST_SUITE_P(
         RestartCase{"vbd_adaptive", cloth(R"({"name": "vbd", "iterations": 10, "initial_guess": "adaptive"})")},
         RestartCase{"projective", solid(R"({"name": "projective", "iterations": 10})", "corotated")},
         RestartCase{"quasi_newton", solid(R"({"name": "quasi-newton", "iterations": 10})", "corotated")},
+        RestartCase{"xpbd_isometric", cloth(R"({"name": "xpbd", "iterations": 8})", "", "isometric")},
+        RestartCase{"projective_isometric", cloth(R"({"name": "projective", "iterations": 10})", "", "isometric")},
         RestartCase{"stable_constrained", cloth(R"({"name": "stable-constrained", "iterations": 20})")},
         RestartCase{"fast_projection", R"({"name": "r", "dt": 0.02, "frames": 6,
           "solver": {"name": "fast-projection", "iterations": 20},

@@ -21,6 +21,7 @@ struct RestScene {
   std::string name, objects;
   bool hard_stretch = false, compliant_stretch = false;
   bool hard_bending = false, compliant_bending = false;
+  bool isometric_bending = false;  // always an energy, quadratic (projective takes it)
   bool compliant_pins = false, membranes = false;
   bool hard_volume = false, compliant_volume = false;
   std::string tets;  // material, or empty
@@ -53,6 +54,10 @@ std::vector<RestScene> rest_scenes() {
   s.push_back(r);
   r = {"cloth_springs_dihedral", cloth + R"( "material": {"density": 0.2, "young": 1e6, "thickness": 0.001}, )" + corner + "}"};
   r.compliant_stretch = r.compliant_bending = true;
+  s.push_back(r);
+  r = {"cloth_springs_isometric", cloth + R"( "bending": "isometric",
+       "material": {"density": 0.2, "young": 1e6, "thickness": 0.001}, )" + corner + "}"};
+  r.compliant_stretch = r.isometric_bending = true;
   s.push_back(r);
   r = {"cloth_inextensible_hard_bending", cloth + R"( "material": {"density": 0.2, "bend_compliance": 0}})"};
   r.hard_stretch = r.hard_bending = true;
@@ -100,8 +105,8 @@ bool accepts(const std::string& solver, const RestScene& s) {
   if (solver.rfind("pbd", 0) == 0) return s.tets != "neo-hookean";
   if (solver.rfind("xpbd", 0) == 0 || solver == "newton") return true;
   if (solver == "fast-projection")
-    return !s.compliant_stretch && !s.compliant_bending && !s.compliant_volume && !s.compliant_pins && s.tets.empty() &&
-           !s.membranes;
+    return !s.compliant_stretch && !s.compliant_bending && !s.isometric_bending && !s.compliant_volume &&
+           !s.compliant_pins && s.tets.empty() && !s.membranes;
   if (solver == "stable-constrained") return !s.hard_bending;
   if (solver == "projective")
     return energy && !s.compliant_bending && !s.membranes && !s.compliant_volume && (s.tets.empty() || s.tets == "corotated");

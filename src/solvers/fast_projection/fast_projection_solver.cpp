@@ -13,6 +13,7 @@ std::string unsupported(const Model& model) {
   auto positive = [](const std::vector<Real>& a) { return std::any_of(a.begin(), a.end(), [](Real v) { return v > 0; }); };
   if (positive(model.distance.compliance)) return "compliant stretch (stretch_compliance > 0 or young)";
   if (positive(model.bending.compliance)) return "compliant bending";
+  if (model.isometric_bending.size() > 0) return "isometric bending (an energy)";
   if (positive(model.volume.compliance)) return "compliant volume constraints";
   if (model.pins.size() > 0) return "compliant pins";
   if (!model.tets.empty()) return "elastic solids (tetrahedra)";

@@ -82,6 +82,24 @@ inline void pin_block(const PinBatch& pins, Index begin, Index end, const Real* 
   }
 }
 
+// Isometric bending hinges [begin, end) of one colour, one at a time: C is linear, so each
+// projection solves its three rows exactly (isometric_bending.hpp).
+inline void isometric_bending_block(const IsometricBendingBatch& b, Index begin, Index end, const Real* scale,
+                                    Real* lambdas, const Sweep& s) {
+  for (Index j = begin; j < end; ++j) {
+    const auto& p = b.particles[j];
+    const std::array<Vec3, 4> x{at(s.x, p[0]), at(s.x, p[1]), at(s.x, p[2]), at(s.x, p[3])};
+    const Real w[4] = {s.w[p[0]], s.w[p[1]], s.w[p[2]], s.w[p[3]]};
+    Eigen::Map<Vec3> lambda(lambdas + 3 * std::size_t(j));
+    std::array<Vec3, 4> dx;
+    // PBD: inv_h2 = 0, the hinge projected as hard (alpha~ = 0) with its stiffness factor.
+    const Vec3 dl = elements::IsometricBending::project(x, w, b.weight[j], b.compliance[j] * s.inv_h2,
+                                                        s.xpbd ? Vec3(lambda) : Vec3::Zero(), scale[j], dx);
+    if (s.xpbd) lambda += dl;
+    for (int k = 0; k < 4; ++k) at(s.out, p[k]) += dx[k];
+  }
+}
+
 // Tethers [begin, end) of one colour: hard and unilateral (no multiplier); the displacement is
 // kept with the contacts' (`inequality_dx`) for the primal residual and correction.
 inline void tether_block(const TetherBatch& t, Index begin, Index end, const Real* scale, const Sweep& s) {
@@ -146,6 +164,11 @@ void sweep_batch(const BendingBatch& bb, Real* lambda, const Real* scale, const 
   for_each_color<Parallel>(
       bb, backward, [&](Index b, Index e) { bending_block<RealLanes>(bb, b, e, scale, lambda, s); },
       [&](Index b, Index e) { bending_block<Real>(bb, b, e, scale, lambda, s); });
+}
+template <bool Parallel>
+void sweep_batch(const IsometricBendingBatch& ib, Real* lambda, const Real* scale, const Sweep& s, bool backward) {
+  auto block = [&](Index b, Index e) { isometric_bending_block(ib, b, e, scale, lambda, s); };
+  for_each_color<Parallel>(ib, backward, block, block);
 }
 template <bool Parallel>
 void sweep_batch(const PinBatch& pins, Real* lambda, const Real* scale, const Sweep& s, bool backward) {

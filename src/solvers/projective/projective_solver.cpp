@@ -33,7 +33,8 @@ void ProjectiveSolver::prepare(const Model& model) {
   if (!potential_.is_energy(reason)) throw InputError("solver.name", "projective needs a scene that is all energy; this one has " + reason);
   if (model.bending.size() > 0)
     throw InputError("solver.name", "projective: dihedral bending is not of projective form and is not supported; "
-                                    "give the cloth \"bending\": \"none\", or use quasi-newton or newton");
+                                    "give the cloth \"bending\": \"isometric\" (quadratic: exact in projective "
+                                    "dynamics) or \"none\", or use quasi-newton or newton");
   if (model.membranes.size() > 0)
     throw InputError("solver.name", "projective: St. Venant-Kirchhoff membranes are not of projective form; give the "
                                     "cloth stretch springs, or use quasi-newton or newton");

@@ -27,6 +27,15 @@ void for_each_entry(const Model& model, const ProjectiveWeights& weights, F&& f)
     const Index i = model.pins.particle[j];
     f(i, i, 1 / model.pins.compliance[j]);
   }
+  // Isometric bending (Bergou et al. 2006): E = k/2 |K x|^2 is of projective form with A x = K x
+  // and the constant projection p = 0, so it lies in S exactly and needs no local step.
+  const auto& ib = model.isometric_bending;
+  for (std::size_t j = 0; j < ib.size(); ++j) {
+    const Real k = 1 / ib.compliance[j];
+    const auto& K = ib.weight[j];
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 4; ++c) f(ib.particles[j][a], ib.particles[j][c], k * K[a] * K[c]);
+  }
   auto tet = [&](const std::array<Index, 4>& p, const Mat3& rest_inverse, Real w) {
     const auto b = elements::shape_gradients(rest_inverse);
     for (int k = 0; k < 4; ++k)

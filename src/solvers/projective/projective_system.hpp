@@ -6,6 +6,7 @@
 // right-hand side, see couple_pinned()). Element terms (A_i the element's linear operator):
 //   spring (a, b), k = 1/alpha:   A x = x_a - x_b           -> k [[1, -1], [-1, 1]]
 //   compliant pin, k = 1/alpha:   A x = x_i                 -> k
+//   isometric bending, 1/alpha:   A x = sum_i K_i x_i, p = 0 -> k (K_i K_j)_(i,j)  (exact: quadratic)
 //   tetrahedron, weight w:        A x = F = sum_k x_k b_k^T -> w (b_k . b_l)_(k,l)
 //   volume constraint, 1/alpha:   as a tetrahedron (only as a preconditioner, `volume`)
 // Projective dynamics uses it as its global step, quasi-Newton as its initial Hessian.

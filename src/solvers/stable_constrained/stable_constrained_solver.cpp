@@ -31,7 +31,9 @@ void StableConstrainedSolver::prepare(const Model& model) {
     throw InputError("solver.name", "stable-constrained does not take tethers (long-range attachments are inequality "
                                     "constraints): set \"tethers\": false or use pbd/xpbd");
   for (const ElementRef& e : potential_.elements())
-    if (e.kind == ElementKind::tet || e.kind == ElementKind::bending || e.kind == ElementKind::membrane) energies_.push_back(e);
+    if (e.kind == ElementKind::tet || e.kind == ElementKind::bending || e.kind == ElementKind::isometric_bending ||
+        e.kind == ElementKind::membrane)
+      energies_.push_back(e);
   volume_row_ = Eigen::Index(model.distance.size());
   pin_row_ = volume_row_ + Eigen::Index(model.volume.size());
   rows_ = pin_row_ + 3 * Eigen::Index(model.pins.size());
