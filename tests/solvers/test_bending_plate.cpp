@@ -167,7 +167,8 @@ TEST(IsometricBending, FlatRestAndRigidMotionsAreForceFree) {
   std::vector<Vec3> moved = model.rest_position;
   for (auto& x : moved) x = R * x + Vec3(0.3, -1, 2);
   using E = elements::IsometricBendingElement;
-  for (const auto* x : {&model.rest_position, &moved}) {
+  const std::vector<Vec3>* shapes[] = {&model.rest_position, &moved};
+  for (const std::vector<Vec3>* x : shapes) {
     Real energy = 0, force = 0, scale = 0;
     elements::for_each_element_of<E>(model, [&](const auto& b, std::size_t, Index j) {
       Vec3 g[4];
