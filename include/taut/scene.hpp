@@ -125,6 +125,7 @@ struct SolverDesc {
   Real relaxation = 1.0;         // factor omega on every correction (Jacobi: over valence)
   Real tolerance = 1e-9;         // newton: stop at |grad G| <= tolerance |grad G(x_n)|
   bool primal_correction = false;  // XPBD: restore x = y + M^-1 grad C^T lambda each iteration
+  int anderson = 5;  // XPBD with primal_correction: Anderson history m (0: off), solvers.md
   // Chebyshev semi-iterative acceleration (Wang 2015): off, a given spectral radius rho in
   // (0, 1), or estimated (chebyshev_auto) from the decay of the first iterations' updates.
   bool chebyshev = false;

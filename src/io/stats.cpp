@@ -23,6 +23,7 @@ std::string stats_json(const RunInfo& run) {
                  {"dt", run.options.dt},
                  {"relaxation", run.solver.relaxation},
                  {"primal_correction", run.solver.primal_correction},
+                 {"anderson", run.solver.anderson},
                  {"threads", run.options.threads},
                  {"chebyshev", run.solver.chebyshev ? (run.solver.chebyshev_auto ? json("auto") : json(run.solver.chebyshev_rho)) : json(false)},
                  {"chebyshev_delay", run.solver.chebyshev_delay},

@@ -534,6 +534,7 @@ SolverDesc parse_solver(const json& j, const std::string& file, const std::strin
   s.relaxation = r.number("relaxation", s.relaxation);
   require(s.relaxation > 0 && s.relaxation <= 2, r, "relaxation", "must be in (0, 2]");
   s.primal_correction = r.boolean("primal_correction", s.primal_correction);
+  s.anderson = r.integer("anderson", s.anderson, 0, 16);
   s.tolerance = r.number("tolerance", s.tolerance);
   require(s.tolerance > 0 && s.tolerance < 1, r, "tolerance", "must be in (0, 1) (relative |grad G|)");
   if (r.has("chebyshev")) {

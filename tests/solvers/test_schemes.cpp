@@ -106,6 +106,52 @@ TEST(Schemes, PlainXpbdStopsWithinItsPrimalResidualOfTheStep) {
   }
 }
 
+// The issue-12 target for the primal correction: on hanging_cloth (40 x 40, bending on, one step
+// of h = 1/60 s per frame, as `taut compare` runs it) XPBD reaches 1 % of Newton's step,
+// rel_error = |x - x*| / |x* - y|, within 400 iterations on each of the first three frames,
+// every frame started from Newton's state as compare does. The plain restore contracts at the
+// Gauss-Seidel rate of the stiff cloth (measured 2026-12-17: 0.067, 0.147, 0.201 at 400
+// iterations); Anderson acceleration of the restore-and-sweep map (anderson.hpp, history 5)
+// gives 5e-6. The bound is the issue's; the comparison with `anderson: 0` checks that the key
+// reaches the solver and that the acceleration is what meets it.
+TEST(Schemes, PrimalCorrectionReachesOnePercentOfTheStepWithin400Iterations) {
+  SceneDesc scene = load_scene("hanging_cloth", {"solver.substeps=1", "solver.primal_correction=true"});
+  const Model model = build_model(scene);
+  SolverDesc reference = scene.solver;
+  reference.name = "newton";
+  reference.tolerance = 1e-11;
+  reference.iterations = 100;
+  SolverDesc plain = scene.solver;
+  plain.anderson = 0;
+  auto newton = make_solver(reference, model);
+  auto xpbd = make_solver(scene.solver, model);
+  auto xpbd_plain = make_solver(plain, model);
+  StepOptions options;
+  options.dt = scene.dt;
+  options.substeps = 1;
+  options.threads = 1;
+  State state = initial_state(model);
+  for (int frame = 1; frame <= 3; ++frame) {
+    std::vector<Vec3> y(state.position.size());
+    for (std::size_t i = 0; i < y.size(); ++i)
+      y[i] = model.inverse_mass[i] > 0 ? predicted_position(model, state, i, scene.dt, 1) : state.position[i];
+    State exact = state, accelerated = state, restored = state;
+    options.iterations = 100;
+    newton->step(model, exact, options);
+    options.iterations = 400;
+    xpbd->step(model, accelerated, options);
+    xpbd_plain->step(model, restored, options);
+    const double step = distance(exact.position, y);
+    ASSERT_GT(step, 0);
+    const double e = distance(accelerated.position, exact.position) / step;
+    const double e_plain = distance(restored.position, exact.position) / step;
+    EXPECT_LT(e, 0.01) << "frame " << frame;
+    EXPECT_LT(e, e_plain) << "frame " << frame;
+    RecordProperty("frame" + std::to_string(frame), std::to_string(e) + " plain " + std::to_string(e_plain));
+    state = exact;
+  }
+}
+
 // Chebyshev acceleration (Wang 2015) reaches plain Gauss-Seidel's / Jacobi's 20-iteration error
 // in fewer iterations (counted iterations, same scheme underneath).
 TEST(Schemes, ChebyshevNeedsFewerIterations) {

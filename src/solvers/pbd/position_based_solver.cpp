@@ -17,6 +17,7 @@
 #include "elements/element_types.hpp"
 
 #include "solvers/pbd/projection_blocks.hpp"
+#include "solvers/schedule/anderson.hpp"
 #include "solvers/schedule/colors.hpp"
 #include "solvers/schedule/rows.hpp"
 
@@ -81,6 +82,7 @@ void PositionBasedSolver::prepare(const Model& model) {
     }
     cheb_rho_ = desc_.chebyshev_auto ? 0 : desc_.chebyshev_rho;
   }
+  if (primal_correction_) prepare_anderson(model);
   prepared(model);
 }
 
@@ -119,6 +121,52 @@ void PositionBasedSolver::update_scales(const Model& model, int iterations) {
       scale_[std::size_t(E::kind)][b][std::size_t(j)] = k;
     });
   });
+}
+
+// The iterate of the primal-corrected iteration as one flat vector: x, y, z of every particle,
+// then every multiplier in element-type and batch order. Weights for Anderson's norm: the
+// mass on positions and 1/m (m the mean free mass) on multipliers, so that both parts measure
+// M-weighted displacement (dx = w grad C dlambda).
+void PositionBasedSolver::prepare_anderson(const Model& model) {
+  const std::size_t n = model.particle_count();
+  std::size_t dim = 3 * n;
+  for (const auto& per_batch : lambda_)
+    for (const auto& l : per_batch) dim += l.size();
+  Real mass_sum = 0;
+  std::size_t free = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (model.inverse_mass[i] > 0) {
+      mass_sum += model.mass[i];
+      ++free;
+    }
+  const Real mean_mass = free ? mass_sum / Real(free) : Real(1);
+  std::vector<Real> weight(dim, 1 / mean_mass);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t d = 0; d < 3; ++d) weight[3 * i + d] = model.inverse_mass[i] > 0 ? model.mass[i] : Real(0);
+  anderson_.prepare(desc_.anderson, weight);
+  anderson_z_.assign(dim, 0);
+  anderson_image_.assign(dim, 0);
+}
+
+void PositionBasedSolver::gather_iterate(std::vector<Real>& z) const {
+  std::size_t k = 0;
+  const std::size_t n = rows_.size() / row;
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t d = 0; d < 3; ++d) z[k++] = rows_[row * i + d];
+  for (const auto& per_batch : lambda_)
+    for (const auto& l : per_batch)
+      for (Real v : l) z[k++] = v;
+}
+
+void PositionBasedSolver::scatter_iterate(const std::vector<Real>& z) {
+  std::size_t k = 0;
+  const std::size_t n = rows_.size() / row;
+  for (std::size_t i = 0; i < n; ++i, k += 3)
+    if (rows_[row * i + 3] > 0)
+      for (std::size_t d = 0; d < 3; ++d) rows_[row * i + d] = z[k + d];
+  for (auto& per_batch : lambda_)
+    for (auto& l : per_batch)
+      for (Real& v : l) v = z[k++];
 }
 
 void PositionBasedSolver::zero_multipliers() {
@@ -411,13 +459,24 @@ void PositionBasedSolver::solve(const Model& model, const StepData& data, State&
   // The iterations run on rows_; the steps between them that work on x (primal correction,
   // Chebyshev extrapolation) see it written back first.
   load_rows(model, x);
+  // Not with Chebyshev: its weights change every iteration, so the map would not be fixed.
+  const bool anderson = primal_correction_ && !desc_.chebyshev && anderson_.enabled();
+  if (anderson) anderson_.restart();
   for (int k = 0; k < iterations; ++k) {
+    // Anderson on the map z -> sweep(restore(z)) of iterations 1.., z = (x, lambda); the last
+    // iterate is a sweep's own, so hard and inequality constraints hold as in plain XPBD.
+    const bool accelerate = anderson && k > 0 && k + 1 < iterations;
+    if (accelerate) gather_iterate(anderson_z_);
     if (primal_correction_ && k > 0) {
       store_rows(x);
       restore_primal(model, data, x);
       load_rows(model, x);
     }
     iterate_rows(model, data, threads);
+    if (accelerate) {
+      gather_iterate(anderson_image_);
+      if (anderson_.mix(anderson_z_, anderson_image_)) scatter_iterate(anderson_image_);
+    }
     if (desc_.chebyshev) {
       store_rows(x);
       chebyshev(model, x, k + 1);

@@ -7,6 +7,8 @@
 #include <taut/potential.hpp>
 #include <taut/state.hpp>
 
+#include "solvers/schedule/anderson.hpp"
+
 #include <array>
 
 #include <new>
@@ -68,6 +70,9 @@ class PositionBasedSolver final : public Solver {
   void chebyshev(const Model& model, std::vector<Vec3>& x, int k);
   void estimate_spectral_radius(const Model& model, const StepData& data, std::vector<Vec3>& x, int threads);
   void restore_primal(const Model& model, const StepData& data, std::vector<Vec3>& x);
+  void prepare_anderson(const Model& model);
+  void gather_iterate(std::vector<Real>& z) const;
+  void scatter_iterate(const std::vector<Real>& z);
   Real constraint_forces(const Model& model, const std::vector<Vec3>& x, const StepData& data, Real inv_h2,
                          std::vector<Vec3>& f) const;
   void zero_multipliers();
@@ -82,6 +87,10 @@ class PositionBasedSolver final : public Solver {
   std::vector<Vec3> contact_dx_;  // displacement of the inequality projections (contacts, tethers)
   std::vector<Vec3> accumulated_dx_;
   std::vector<Vec3> restore_force_, restore_start_;  // primal restore: grad C(x1)^T lambda, x before it
+  // Primal correction's Anderson acceleration (anderson.hpp): history, and the iterate before
+  // and after one restore-and-sweep, flat (gather_iterate).
+  AndersonAcceleration anderson_;
+  std::vector<Real> anderson_z_, anderson_image_;
   std::size_t work_ = 0;  // constraint work per iteration, for the thread count
   std::vector<Real, CacheAligned<Real>> rows_, accumulated_rows_;  // 4 reals per particle
   // Per element type (ElementKind, the order of src/elements/element_types.hpp) and batch: the
