@@ -17,14 +17,27 @@ IncrementalPotential::IncrementalPotential(const Model& model) : model_(&model) 
       dofs_ += 3;
     }
   y_.resize(model.particle_count());
+  momentum_target_.resize(model.particle_count());
+  acceleration_.assign(model.particle_count(), Vec3::Zero());
+  start_.resize(model.particle_count());
   pin_target_ = model.pins.target;
 }
 
 void IncrementalPotential::set_step(const State& start, Real h) {
   h_ = h;
   const Real decay = std::exp(-model_->damping * h);
-  for (std::size_t i = 0; i < y_.size(); ++i)
-    y_[i] = dof_[i] < 0 ? start.position[i] : predicted_position(*model_, start, i, h, decay);
+  for (std::size_t i = 0; i < y_.size(); ++i) {
+    start_[i] = start.position[i];
+    if (dof_[i] < 0) {
+      y_[i] = momentum_target_[i] = start.position[i];
+      acceleration_[i].setZero();
+      continue;
+    }
+    y_[i] = predicted_position(*model_, start, i, h, decay);
+    acceleration_[i] = model_->gravity;
+    if (!start.controls.external_force.empty()) acceleration_[i] += model_->inverse_mass[i] * start.controls.external_force[i];
+    momentum_target_[i] = start.position[i] + h * decay * start.velocity[i];
+  }
   pin_target_ = start.controls.pin_target.size() == model_->pins.size() ? start.controls.pin_target : model_->pins.target;
   if (model_->colliders.empty()) return;
   // The collide stage's candidates for this step, with the energy-based solvers' reach.
@@ -37,6 +50,13 @@ void IncrementalPotential::set_step(const Model& model, const StepData& data) {
   h_ = data.h;
   std::copy(data.inertial_target.begin(), data.inertial_target.end(), y_.begin());
   std::copy(data.pin_target.begin(), data.pin_target.end(), pin_target_.begin());
+  std::copy(data.start_position.begin(), data.start_position.end(), start_.begin());
+  // x^ = y - h^2 a: its round-off (eps |y|) is one fixed shift of the step's potential, a force
+  // error of eps m |y| / h^2 <= eps m (|x_n| / h^2 + |v| / h + |a|), far below the load m |a|.
+  for (std::size_t i = 0; i < y_.size(); ++i) {
+    acceleration_[i] = dof_[i] < 0 ? Vec3::Zero() : data.acceleration[i];
+    momentum_target_[i] = y_[i] - (h_ * h_) * acceleration_[i];
+  }
   if (!model.colliders.empty()) set_contacts(model, data.start_position, data.contacts, data.collider_pose);
 }
 
@@ -49,8 +69,7 @@ void IncrementalPotential::set_contacts(const Model& model, const std::vector<Ve
   const std::size_t n = model.particle_count();
   const Real dhat = model.barrier.distance;
   if (&poses != &poses_) poses_ = poses;
-  start_.resize(n);
-  std::copy(start.begin(), start.end(), start_.begin());
+  if (&start != &start_) std::copy(start.begin(), start.end(), start_.begin());
   pairs_.clear();
   contact_begin_.assign(n + 1, 0);
   zone_.resize(n);
@@ -171,6 +190,13 @@ bool IncrementalPotential::is_energy(std::string& reason) const {
   return energy;
 }
 
+Real IncrementalPotential::load_norm() const {
+  Real s = 0;
+  for (std::size_t i = 0; i < acceleration_.size(); ++i)
+    if (dof_[i] >= 0) s += (model_->mass[i] * acceleration_[i]).squaredNorm();
+  return std::sqrt(s);
+}
+
 Real IncrementalPotential::value(const std::vector<Vec3>& x) const { return assemble(x, nullptr, nullptr); }
 Real IncrementalPotential::gradient(const std::vector<Vec3>& x, Eigen::VectorXd& g) const { return assemble(x, &g, nullptr); }
 Real IncrementalPotential::hessian(const std::vector<Vec3>& x, Eigen::VectorXd& g,
@@ -267,12 +293,24 @@ Real IncrementalPotential::assemble(const std::vector<Vec3>& x, Eigen::VectorXd*
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) triplets->emplace_back(dof_[a] + r, dof_[b] + c, K(r, c));
   };
-  // Inertia.
+  // Inertia, without the constant h^2 |a|_M^2 / 2 (the header): 1/(2 h^2) |u|_M^2 - (M a).u,
+  // u = x - x^. Static: the load's potential -(M a - b).(x - x_n) alone; the zero block keeps
+  // the sparsity pattern (and the contact blocks' place in it).
   for (std::size_t i = 0; i < x.size(); ++i) {
-    if (dof_[i] < 0) continue;
+    const Index k = dof_[i];
+    if (k < 0) continue;
     const Real m = model.mass[i];
-    energy += Real(0.5) * m * inv_h2 * (x[i] - y_[i]).squaredNorm();
-    add_grad(Index(i), m * inv_h2 * (x[i] - y_[i]));
+    if (static_) {
+      Vec3 f = m * acceleration_[i];
+      if (load_offset_) f -= load_offset_->segment<3>(k);
+      energy -= f.dot(x[i] - start_[i]);
+      add_grad(Index(i), -f);
+      if (hessian) add_block(Index(i), Index(i), Mat3::Zero());
+      continue;
+    }
+    const Vec3 u = x[i] - momentum_target_[i], f = m * acceleration_[i];
+    energy += Real(0.5) * m * inv_h2 * u.squaredNorm() - f.dot(u);
+    add_grad(Index(i), m * inv_h2 * u - f);
     if (hessian) add_block(Index(i), Index(i), m * inv_h2 * Mat3::Identity());
   }
   // Every element through its pieces (element_terms).

@@ -22,6 +22,7 @@ add_executable(taut_tests
   solvers/test_rest.cpp
   collision/test_barrier.cpp
   solvers/test_bending_plate.cpp
+  solvers/test_static.cpp
   collision/test_body_contact.cpp
   collision/test_colliders.cpp
   scene/test_scene.cpp
@@ -62,6 +63,11 @@ add_test(NAME cli_checkpoint
   COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli> SRC=${PROJECT_SOURCE_DIR}
           bash ${PROJECT_SOURCE_DIR}/tests/cli/test_checkpoint.sh)
 set_tests_properties(cli_checkpoint PROPERTIES TIMEOUT 300)
+
+# newton's static solve from the command line (--set solver.static=true), its stats, its refusals.
+add_test(NAME cli_static
+  COMMAND ${CMAKE_COMMAND} -E env TAUT=$<TARGET_FILE:taut_cli>
+          bash ${PROJECT_SOURCE_DIR}/tests/cli/test_static.sh)
 
 # taut compare: files, plots, agreement with separate `taut run` calls, bad options.
 add_test(NAME cli_compare

@@ -29,6 +29,10 @@ struct FrameDiagnostics {
   std::size_t vertex_triangle_contacts = 0, edge_edge_contacts = 0;
   double collide_ms = 0.0;      // wall time of the collide stage over the frame's substeps
   std::int64_t crossing_triangles = -1;  // run --check-intersections: crossing triangle pairs; -1: not checked
+  // Static solves (solver.static; StepReport): load increments solved and halvings over the
+  // frame, the fraction of the last substep's load reached. load_steps -1: not a static solve.
+  std::int32_t load_steps = -1, load_halvings = 0;
+  double load_fraction = 1.0;
 };
 
 FrameDiagnostics compute_diagnostics(const Model& model, const State& state,

@@ -1,7 +1,13 @@
 #pragma once
 // The implicit-Euler incremental potential of one step (METHODS.md section 1):
-//   y = x_n + h v_n' + h^2 g  (v_n' = exp(-c h) v_n, the damped velocity),
+//   y = x_n + h v_n' + h^2 a  (v_n' = exp(-c h) v_n, the damped velocity; a = g + f/m),
 //   G(x) = 1/(2 h^2) |x - y|_M^2 + E(x)
+// evaluated as 1/(2 h^2) |x - x^|_M^2 - (M a).(x - x^) + E(x), x^ = x_n + h v_n', which differs
+// from it by the constant h^2 |a|_M^2 / 2: at large h that constant dwarfs every change of G
+// (h = 100 s: 5e5 J per kg), and G's round-off would swamp a line search's decrease (issue 12).
+// Static (set_static): the equilibrium's potential, no inertia,
+//   Pi(x) = E(x) - (M a - b).(x - x_n),
+// b an optional load offset per DOF (newton's load stepping, set_load_offset).
 // over the free particles, with E the sum of every compliant element's energy (springs,
 // bending, compliant pins, tetrahedra, volume) and, where the model has colliders, the contact
 // barrier and lagged friction of the step's candidate pairs (IPC, src/collision/barrier.hpp). Hard constraints (compliance 0) are not in E:
@@ -65,6 +71,15 @@ class IncrementalPotential {
   void set_step(const Model& model, const StepData& data);
   const std::vector<Vec3>& inertial_target() const { return y_; }
   Real step_size() const { return h_; }
+  /// Static: G becomes Pi (no inertia term: the Hessian has no M/h^2, the gradient is the net
+  /// force). Kept across set_step.
+  void set_static(bool on) { static_ = on; }
+  bool is_static() const { return static_; }
+  /// Static: Pi's load is M a - b (b per free DOF, dofs() entries); nullptr: b = 0. The vector
+  /// must outlive the evaluations.
+  void set_load_offset(const Eigen::VectorXd* b) { load_offset_ = b; }
+  /// |M a| over the free DOFs: the external load of the step, N.
+  Real load_norm() const;
   /// Compliant pin targets of the step.
   const std::vector<Vec3>& pin_target() const { return pin_target_; }
 
@@ -136,7 +151,10 @@ class IncrementalPotential {
   std::vector<Index> dof_;
   Eigen::Index dofs_ = 0;
   std::vector<Vec3> y_, pin_target_;
+  std::vector<Vec3> momentum_target_, acceleration_;  // x^ = x_n + h v_n' and a, free particles
   Real h_ = 0;
+  bool static_ = false;
+  const Eigen::VectorXd* load_offset_ = nullptr;
   // Contacts of the step: the pairs, each particle's run [contact_begin_[i], contact_begin_[i+1]),
   // its zone radius, the collider poses; and the set_step(State) path's own collide output.
   void set_contacts(const Model& model, const std::vector<Vec3>& start, const std::vector<Contact>& candidates,

@@ -124,6 +124,9 @@ struct SolverDesc {
   int substeps = 1;
   Real relaxation = 1.0;         // factor omega on every correction (Jacobi: over valence)
   Real tolerance = 1e-9;         // newton: stop at |grad G| <= tolerance |grad G(x_n)|
+  // newton: each substep is the static equilibrium of its loads (no inertia term), with load
+  // stepping (docs/solvers.md#static-equilibrium); velocities are zero after it.
+  bool static_solve = false;
   bool primal_correction = false;  // XPBD: restore x = y + M^-1 grad C^T lambda each iteration
   // Chebyshev semi-iterative acceleration (Wang 2015): off, a given spectral radius rho in
   // (0, 1), or estimated (chebyshev_auto) from the decay of the first iterations' updates.

@@ -6,7 +6,8 @@
 // predict writes the substep's inertial target y = x_n + h v_n' + h^2 (g + f/m) into StepData
 // and moves kinematic particles (and compliant pin targets) along their controls or motion;
 // collide writes the substep's particle-collider contacts into StepData; a solver's solve()
-// turns (x_n, y, contacts) into x_(n+1) and nothing else (METHODS.md section 1). A solver keeps
+// turns (x_n, y, contacts) into x_(n+1) and nothing else (METHODS.md section 1). A static
+// solver (solves_statics) starts each substep at rest and ends it at rest (v = 0). A solver keeps
 // no Model: prepare(model) sizes its scratch and caches, and the pipeline re-runs it when it is
 // handed another model or a model with another revision.
 #include <taut/scene.hpp>
@@ -45,6 +46,12 @@ struct StepReport {
   Real primal_residual = 0.0;      // ||M (x - y) - grad C^T lambda||, kg m
   Real constraint_residual = 0.0;  // ||C + alpha~ lambda|| (XPBD) or ||C|| (PBD)
   int iterations = 0;              // iterations done in the last substep
+  // Static solves (newton "static"): load increments solved over the step (1 when the full
+  // load converged at once, 0 when there was no load), halvings of an increment that did not
+  // converge, and the fraction of the last substep's load reached (1 unless the halvings ran out).
+  bool static_solve = false;
+  int load_steps = 0, load_halvings = 0;
+  Real load_fraction = 1.0;
   StepStatus status = StepStatus::ok;
   Index bad_particle = -1;         // status non_finite: the first particle that is not finite
   std::uint32_t warnings = 0;      // StepWarning bits, over every substep of the step
@@ -94,6 +101,7 @@ struct StepData {
   int iterations = 10, threads = 1;   // of this step
   std::vector<Vec3> start_position;   // (n) x_n, kinematic particles included
   std::vector<Vec3> inertial_target;  // (n) y; kinematic particles: their substep target
+  std::vector<Vec3> acceleration;     // (n) g + f/m of the free particles: y = x_n + h v_n' + h^2 a
   std::vector<Vec3> pin_target;       // (pins) compliant pin targets of this substep
   std::vector<Contact> contacts;      // sorted by particle, then collider
   std::vector<ColliderPose> collider_pose;  // (colliders) this substep's poses
@@ -131,6 +139,9 @@ class Solver {
   /// Whether solve() projects StepData::surface_contacts (contact between bodies, scene
   /// `contact`); the pipeline refuses a model with it for a solver that does not.
   virtual bool takes_body_contact() const { return false; }
+  /// Whether solve() finds the static equilibrium of the substep's loads (newton "static"): the
+  /// pipeline then starts every substep at rest and leaves the velocities zero.
+  virtual bool solves_statics() const { return false; }
 
   /// One frame through the pipeline (taut::step) with this solver's own StepData.
   StepReport step(const Model& model, State& state, const StepOptions& options);

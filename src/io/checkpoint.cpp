@@ -27,7 +27,7 @@ static_assert(sizeof(Controls) == 3 * 24, "a new Controls field: serialise it in
 static_assert(sizeof(SolverMemory) == 24 + 16, "a new SolverMemory field: serialise it in checkpoint.cpp");
 static_assert(sizeof(State) == 2 * 24 + 8 + 8 + sizeof(Controls) + sizeof(SolverMemory),
               "a new State field: serialise it in checkpoint.cpp");
-static_assert(sizeof(FrameDiagnostics) == 8 + 9 * 8 + 9 * 8 + 8 + 8 + 4 * 8, "a new FrameDiagnostics field: serialise it in checkpoint.cpp");
+static_assert(sizeof(FrameDiagnostics) == 8 + 9 * 8 + 9 * 8 + 8 + 8 + 4 * 8 + 4 + 4 + 8, "a new FrameDiagnostics field: serialise it in checkpoint.cpp");
 #endif
 
 namespace {
@@ -161,6 +161,9 @@ std::string encode_checkpoint(const Checkpoint& c) {
     put_le<std::uint64_t>(p, f.edge_edge_contacts);
     put_le<double>(p, f.collide_ms);
     put_le<std::int64_t>(p, f.crossing_triangles);
+    put_le<std::int32_t>(p, f.load_steps);
+    put_le<std::int32_t>(p, f.load_halvings);
+    put_le<double>(p, f.load_fraction);
   }
   std::string out(magic, sizeof magic);
   put_le<std::uint32_t>(out, checkpoint_format_version);
@@ -211,7 +214,7 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& where) {
   c.simulate_wall_s = r.get<double>();
   c.total_wall_s = r.get<double>();
   const std::uint64_t m = r.get<std::uint64_t>();
-  constexpr std::size_t frame_bytes = 4 + 9 * 8 + 9 * 8 + 8 + 8 + 4 * 8;
+  constexpr std::size_t frame_bytes = 4 + 9 * 8 + 9 * 8 + 8 + 8 + 4 * 8 + 4 + 4 + 8;
   if (m > r.left() / frame_bytes) r.fail("truncated inside the frame statistics");
   c.frames.resize(m);
   for (FrameDiagnostics& f : c.frames) {
@@ -228,6 +231,9 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& where) {
     f.edge_edge_contacts = std::size_t(r.get<std::uint64_t>());
     f.collide_ms = r.get<double>();
     f.crossing_triangles = r.get<std::int64_t>();
+    f.load_steps = r.get<std::int32_t>();
+    f.load_halvings = r.get<std::int32_t>();
+    f.load_fraction = r.get<double>();
   }
   // The checksum held, so these can only fail for a file written by a broken writer.
   if (r.left() != 0) r.fail("corrupt: " + std::to_string(r.left()) + " bytes after the last field");

@@ -28,6 +28,7 @@ std::string stats_json(const RunInfo& run) {
                  {"chebyshev_delay", run.solver.chebyshev_delay},
                  {"initial_guess", run.solver.initial_guess},
                  {"line_search", run.solver.line_search},
+                 {"static", run.solver.static_solve},
                  {"residual", run.residual_name}};
   json constraints = json::object();
   for (const auto& [k, v] : run.constraint_counts) constraints[k] = v;
@@ -60,6 +61,8 @@ std::string stats_json(const RunInfo& run) {
                                             {"edge_edge", f.edge_edge_contacts}}},
                       {"collide_ms", f.collide_ms}};
     if (f.crossing_triangles >= 0) frame["crossing_triangles"] = f.crossing_triangles;
+    if (f.load_steps >= 0)
+      frame["load_stepping"] = {{"steps", f.load_steps}, {"halvings", f.load_halvings}, {"fraction", f.load_fraction}};
     frames.push_back(std::move(frame));
   }
   j["frames"] = std::move(frames);

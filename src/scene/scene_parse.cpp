@@ -567,6 +567,10 @@ SolverDesc parse_solver(const json& j, const std::string& file, const std::strin
   }
   s.friction_velocity = r.number("friction_velocity", s.friction_velocity);
   require(s.friction_velocity > 0, r, "friction_velocity", "must be > 0 (m/s: the static friction's slip speed eps_v)");
+  s.static_solve = r.boolean("static", s.static_solve);
+  if (s.static_solve && s.name != "newton")
+    r.fail("static", "a static solve (no inertia: the equilibrium of the loads) is newton's; '" + s.name +
+                         "' integrates in time (set solver.name to \"newton\" or remove \"static\")");
   r.finish("the solver block");
   return s;
 }

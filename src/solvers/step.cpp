@@ -40,6 +40,7 @@ void size_step_data(const Model& model, StepData& data) {
   const std::size_t n = model.particle_count();
   data.start_position.resize(n);
   data.inertial_target.resize(n);
+  data.acceleration.resize(n);
   data.pin_target.resize(model.pins.size());
   data.contacts.reserve(n * model.colliders.size());
   data.collider_pose.resize(model.colliders.size());
@@ -58,7 +59,13 @@ void predict(const Model& model, State& state, const std::vector<Vec3>& kinemati
   const Real decay = std::exp(-model.damping * h);
   for (std::size_t i = 0; i < x.size(); ++i) {
     data.start_position[i] = x[i];
-    if (model.inverse_mass[i] != 0) data.inertial_target[i] = predicted_position(model, state, i, h, decay);
+    if (model.inverse_mass[i] != 0) {
+      data.inertial_target[i] = predicted_position(model, state, i, h, decay);
+      data.acceleration[i] = model.gravity;
+      if (!state.controls.external_force.empty()) data.acceleration[i] += model.inverse_mass[i] * state.controls.external_force[i];
+    } else {
+      data.acceleration[i].setZero();
+    }
   }
   for (std::size_t k = 0; k < model.kinematic.size(); ++k) {
     const std::size_t i = std::size_t(model.kinematic[k]);
@@ -112,8 +119,12 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
   StepReport report;
   auto& x = state.position;
   const double t0 = state.time;
+  const bool statics = solver.solves_statics();
+  report.static_solve = statics;
   for (int s = 0; s < substeps; ++s) {
     const Real t_end = t0 + (s + 1) * h;  // no accumulated round-off over the substeps
+    // A static substep starts at rest (y = x_n + h^2 a, what the collide stage searches around).
+    if (statics) std::fill(state.velocity.begin(), state.velocity.end(), Vec3::Zero());
     predict(model, state, kinematic_start, h, Real(s + 1) / substeps, t_end, data);
     const auto collide_start = std::chrono::steady_clock::now();
     collision::collide(model, data.start_position, data.inertial_target, t_end, h, data.collider_pose, data.contacts,
@@ -125,7 +136,10 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
       data.surface_contacts.clear();
     report.collide_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - collide_start).count();
     solver.solve(model, data, state, report);
-    for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - data.start_position[i]) / h;
+    if (statics)
+      std::fill(state.velocity.begin(), state.velocity.end(), Vec3::Zero());  // equilibrium: at rest
+    else
+      for (std::size_t i = 0; i < x.size(); ++i) state.velocity[i] = (x[i] - data.start_position[i]) / h;
     state.time = t_end;
   }
   // Targets reached: the next step starts from them, and a moving compliant pin's target is

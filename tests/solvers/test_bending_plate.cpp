@@ -2,8 +2,8 @@
 // the dihedral hinge, along x and along z.
 //
 // The strip: 0.1 x 0.04 m, E = 1e7 Pa, t = 2 mm, nu = 0 (D = E t^3 / 12), 0.2 kg/m^2 under
-// gravity, clamped by its first two particle columns; static (one Newton step of dt = 1000 s:
-// M/h^2 is 1e-13 of the bending stiffness). Closed form: w = q L^4 / (8 D), L from the clamp.
+// gravity, clamped by its first two particle columns; static (one frame of newton's static
+// solve, solver.static: the equilibrium, no inertia term). Closed form: w = q L^4 / (8 D), L from the clamp.
 //
 // The tolerance, derived. The hinges form a discrete beam: N = nx - 2 hinge columns from the
 // clamp, the lumped load gives the moment q b dx^2 m^2 / 2 at the hinge m cells from the tip, so
@@ -45,13 +45,13 @@ Deflection cantilever(const std::string& bending, bool along_z, int nx) {
   char json[1500];
   const Real clamp = -kLength / 2 + 1.1 * dx;  // the first two columns
   if (!along_z)
-    std::snprintf(json, sizeof json, R"({"dt": 1000, "gravity": [0, -9.81, 0], "solver": {"name": "newton", "iterations": 50},
+    std::snprintf(json, sizeof json, R"({"gravity": [0, -9.81, 0], "solver": {"name": "newton", "static": true, "iterations": 50},
       "objects": [{"type": "cloth", "size": [%.17g, %.17g], "resolution": [%d, %d], "normal": [0, 1, 0], "bending": "%s",
         "material": {"density": %.17g, "young": %.17g, "poisson": 0, "thickness": %.17g},
         "pin": {"box_min": [-1, -1, -1], "box_max": [%.17g, 1, 1]}}]})",
                   kLength, kWidth, nx, nw, bending.c_str(), kDensity, kYoung, kThickness, clamp);
   else
-    std::snprintf(json, sizeof json, R"({"dt": 1000, "gravity": [0, -9.81, 0], "solver": {"name": "newton", "iterations": 50},
+    std::snprintf(json, sizeof json, R"({"gravity": [0, -9.81, 0], "solver": {"name": "newton", "static": true, "iterations": 50},
       "objects": [{"type": "cloth", "size": [%.17g, %.17g], "resolution": [%d, %d], "normal": [0, 1, 0], "bending": "%s",
         "material": {"density": %.17g, "young": %.17g, "poisson": 0, "thickness": %.17g},
         "pin": {"box_min": [-1, -1, -1], "box_max": [1, 1, %.17g]}}]})",

@@ -9,12 +9,17 @@
 namespace taut {
 
 NewtonSolver::NewtonSolver(const SolverDesc& desc, const Model& model)
-    : tolerance_(desc.tolerance), max_iterations_(desc.iterations), potential_(model), constraints_(model, potential_) {
+    : tolerance_(desc.tolerance),
+      max_iterations_(desc.iterations),
+      static_(desc.static_solve),
+      potential_(model),
+      constraints_(model, potential_) {
   prepare(model);
 }
 
 void NewtonSolver::prepare(const Model& model) {
   potential_ = IncrementalPotential(model);
+  potential_.set_static(static_);
   constraints_ = HardConstraints(model, potential_);
   pattern_analyzed_ = false;
   // Hard constraints are equality constraints of the SQP below; contacts are the potential's
@@ -22,8 +27,30 @@ void NewtonSolver::prepare(const Model& model) {
   if (model.tethers.size() > 0)
     throw InputError("solver.name", "newton does not take tethers (long-range attachments are inequality constraints): "
                                     "set \"tethers\": false or use pbd/xpbd");
+  if (static_) {
+    if (!constraints_.empty())
+      throw InputError("solver.static", "a static solve takes elastic energies only; this model has hard constraints "
+                                        "(compliance 0): give them a compliance, or solve in time");
+    // Without a pin or a collider a body's rigid motions cost no energy: the static problem is
+    // singular (and a free body under gravity has no equilibrium at all).
+    if (model.colliders.empty())
+      for (const ObjectRange& o : model.objects) {
+        bool held = false;
+        for (Index i = o.first_particle; i < o.first_particle + o.particle_count && !held; ++i)
+          held = model.inverse_mass[std::size_t(i)] == 0;
+        for (std::size_t j = 0; j < model.pins.size() && !held; ++j)
+          held = model.pins.particle[j] >= o.first_particle && model.pins.particle[j] < o.first_particle + o.particle_count;
+        if (!held)
+          throw InputError("solver.static", "object '" + o.name + "' has no pin and the scene no collider: its static "
+                                            "equilibrium is singular (rigid motions cost no energy); pin it, or solve in time");
+      }
+  }
   const Eigen::Index n = potential_.dofs(), m = constraints_.size();
   trial_.resize(model.particle_count());
+  converged_.resize(model.particle_count());
+  kinematic_end_.resize(model.kinematic.size());
+  r0_.resize(n);
+  offset_.resize(n);
   soc_.resize(model.particle_count());
   g_.resize(n);
   d_.resize(n);
@@ -47,20 +74,43 @@ void NewtonSolver::trial_point(const std::vector<Vec3>& x, Real step, std::vecto
   }
 }
 
-int NewtonSolver::minimise(std::vector<Vec3>& x) {
+NewtonSolver::Outcome NewtonSolver::minimise(std::vector<Vec3>& x, Real scale, int max_iterations) {
   Real G = potential_.hessian(x, g_, triplets_);
-  const Real g0 = std::max(g_.norm(), Real(1e-300));
+  const Real g0 = std::max(scale < 0 ? g_.norm() : scale, Real(1e-300));
   start_gradient_ = g0;
-  int it = 0;
-  for (; it < max_iterations_ && g_.norm() > tolerance_ * g0; ++it) {
+  Outcome out;
+  int& it = out.iterations;
+  for (;; ++it) {
+    if (g_.norm() <= tolerance_ * g0) {
+      out.stop = Stop::converged;
+      break;
+    }
+    if (it >= max_iterations) {
+      out.stop = Stop::iterations;
+      break;
+    }
     H_.setFromTriplets(triplets_.begin(), triplets_.end());
     if (!pattern_analyzed_) {
       ldlt_.analyzePattern(H_);
       pattern_analyzed_ = true;
     }
     ldlt_.factorize(H_);
-    if (ldlt_.info() == Eigen::Success) d_ = ldlt_.solve(-g_);
-    if (ldlt_.info() != Eigen::Success || !d_.allFinite()) d_ = -g_;  // PSD + M/h^2 makes this rare
+    bool newton_step = ldlt_.info() == Eigen::Success;
+    if (newton_step) d_ = ldlt_.solve(-g_);
+    if (!newton_step || !d_.allFinite()) {
+      d_ = -g_;  // PSD + M/h^2 makes this rare; static: a mechanism the pins leave free
+      newton_step = false;
+    }
+    if (potential_.is_static() && newton_step) {
+      // The Newton step no longer changes x in floating point: the gradient is at its round-off
+      // (the static gradient has no M/h^2 |dx| term to keep resolving it).
+      Real extent = 0;
+      for (const Vec3& p : x) extent = std::max(extent, p.cwiseAbs().maxCoeff());
+      if (d_.lpNorm<Eigen::Infinity>() <= 16 * std::numeric_limits<Real>::epsilon() * extent) {
+        out.stop = Stop::floor;
+        break;
+      }
+    }
     const Real slope = g_.dot(d_);
     bool accepted = false;
     // The largest step that crosses no contact (CCD, IncrementalPotential::max_step; 1 without).
@@ -73,13 +123,17 @@ int NewtonSolver::minimise(std::vector<Vec3>& x) {
       trial_point(x, step_bound, trial_);
       potential_.gradient(trial_, g_trial_);
       accepted = g_trial_.norm() < g_.norm();
+      if (!accepted) out.stop = Stop::floor;
     } else {
-      // Backtracking line search on G (Armijo, c = 1e-4), from the contact bound.
+      // Backtracking line search on G (Armijo, c = 1e-4), from the contact bound. G is evaluated
+      // without its large constant (IncrementalPotential), so its round-off is that of E and the
+      // work of the loads, not of h^2 |a|_M^2 / 2.
       Real step = step_bound;
       for (int ls = 0; ls < 40 && !accepted; ++ls, step *= Real(0.5)) {
         trial_point(x, step, trial_);
         accepted = potential_.value(trial_) <= G + Real(1e-4) * step * slope;
       }
+      if (!accepted) out.stop = Stop::stalled;
     }
     // No decrease even at tiny steps, or a full step that no longer shrinks the gradient: the
     // round-off floor; further iterations would only repeat the factorisation.
@@ -89,7 +143,67 @@ int NewtonSolver::minimise(std::vector<Vec3>& x) {
   }
   last_gradient_ = g_.norm();
   last_violation_ = 0;
-  return it;
+  return out;
+}
+
+// The static equilibrium of the substep's loads, by load stepping on the homotopy of the header.
+void NewtonSolver::solve_static(const Model& model, const StepData& data, std::vector<Vec3>& x, StepReport& report) {
+  const std::size_t kinematic = model.kinematic.size();
+  for (std::size_t k = 0; k < kinematic; ++k) kinematic_end_[k] = x[std::size_t(model.kinematic[k])];
+  auto place_pins = [&](std::vector<Vec3>& p, Real lambda) {
+    for (std::size_t k = 0; k < kinematic; ++k) {
+      const std::size_t i = std::size_t(model.kinematic[k]);
+      p[i] = lambda == 1 ? kinematic_end_[k] : Vec3(data.start_position[i] + lambda * (kinematic_end_[k] - data.start_position[i]));
+    }
+  };
+  // The load's scale: the external force, the unbalanced force at x_n with the pins moved, and
+  // r0, the one with the pins where they were.
+  potential_.set_load_offset(nullptr);
+  potential_.gradient(x, g_);
+  const Real pinned_force = g_.norm();
+  place_pins(x, 0);
+  potential_.gradient(x, r0_);
+  const Real scale = std::max({potential_.load_norm(), r0_.norm(), pinned_force});
+  std::copy(x.begin(), x.end(), converged_.begin());
+  Real reached = 0, increment = 1;
+  int halvings = 0, steps = 0, iterations = 0;
+  while (reached < 1 && scale > 0 && std::isfinite(scale)) {
+    const Real lambda = std::min(Real(1), reached + increment);
+    offset_ = (1 - lambda) * r0_;
+    potential_.set_load_offset(&offset_);
+    std::copy(converged_.begin(), converged_.end(), x.begin());
+    place_pins(x, lambda);
+    const Outcome out = minimise(x, scale, max_iterations_);
+    iterations += out.iterations;
+    if (out.stop == Stop::converged || out.stop == Stop::floor) {
+      std::swap(converged_, x);
+      reached = lambda;
+      ++steps;
+      increment = std::min(2 * increment, Real(1));  // a converged increment: try a longer one
+    } else {
+      if (halvings == max_load_halvings) break;
+      increment *= Real(0.5);
+      ++halvings;
+    }
+  }
+  std::copy(converged_.begin(), converged_.end(), x.begin());
+  place_pins(x, 1);  // solvers keep the pipeline's targets, even where the load was not all reached
+  potential_.set_load_offset(nullptr);
+  if (reached < 1 && scale > 0) {
+    potential_.gradient(x, g_);  // the substep's own problem (l = 1) at the state reached
+    last_gradient_ = g_.norm();
+    report.warnings |= warning_not_converged;
+  } else if (scale == 0) {
+    last_gradient_ = 0;
+    reached = 1;
+  }
+  start_gradient_ = std::max(scale, Real(1e-300));
+  last_violation_ = 0;
+  last_iterations_ = iterations;
+  report.iterations = iterations;
+  report.load_steps += steps;
+  report.load_halvings += halvings;
+  report.load_fraction = reached;
 }
 
 // K sol = rhs with K the regularised (quasi-definite) KKT matrix in H_, then two steps of
@@ -206,7 +320,13 @@ void NewtonSolver::solve(const Model& model, const StepData& data, State& state,
   potential_.set_step(model, data);
   auto& x = state.position;
   potential_.make_feasible(x);  // a start on or inside a surface (a moving collider's sweep)
-  const int it = constraints_.empty() ? minimise(x) : minimise_constrained(x);
+  if (static_) {
+    solve_static(model, data, x, report);
+    report.primal_residual = last_gradient_;
+    report.constraint_residual = last_gradient_ / start_gradient_;  // relative to the load
+    return;
+  }
+  const int it = constraints_.empty() ? minimise(x, -1, max_iterations_).iterations : minimise_constrained(x);
   last_iterations_ = it;
   if (it >= max_iterations_ && last_gradient_ > tolerance_ * start_gradient_) report.warnings |= warning_not_converged;
   report.iterations = it;

@@ -22,6 +22,15 @@
 // length for distance rows, 1 otherwise). Colliders enter G as the IPC barrier with lagged
 // friction (src/collision/barrier.hpp); every line search starts at the largest step that
 // crosses no contact (IncrementalPotential::max_step), so every iterate keeps d > 0.
+//
+// Static (solver.static): each substep minimises Pi(x) = E(x) - f.(x - x_n), f = M a (no inertia
+// term, IncrementalPotential::set_static), to |grad Pi| <= tolerance * |load|, |load| the
+// largest of |f|, the unbalanced force at x_n and the one the pins' move makes. Load stepping:
+// the homotopy Pi_l(x) = E(x; pins at x_kin(l)) - (f - (1 - l) r0).(x - x_n), r0 = grad Pi(x_n)
+// with the pins where they were, which x_n solves at l = 0 and is the substep's problem at
+// l = 1 (for an x_n in equilibrium it is the linear interpolation of the loads and the pins'
+// positions); an increment of l that does not converge within `iterations` (or whose line
+// search stalls) is halved, from the last converged state, at most max_load_halvings times.
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 #include <taut/solver.hpp>
@@ -36,7 +45,10 @@ namespace taut {
 class NewtonSolver final : public Solver {
  public:
   NewtonSolver(const SolverDesc& desc, const Model& model);
+  /// Halvings of a static load increment before a step gives up (the smallest increment 1/4096).
+  static constexpr int max_load_halvings = 12;
   std::string name() const override { return "newton"; }
+  bool solves_statics() const override { return static_; }
   std::string residual_name() const override { return constraints_.empty() ? "grad_G" : "grad_L"; }
   void prepare(const Model& model) override;
   void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
@@ -49,13 +61,24 @@ class NewtonSolver final : public Solver {
   const HardConstraints& constraints() const { return constraints_; }
 
  private:
-  int minimise(std::vector<Vec3>& x);             // unconstrained Newton; returns iterations
+  // How a Newton solve ended: |grad| at the target, at its round-off floor (the Newton step no
+  // longer changes x, or G no longer resolves the decrease and the full step does not shrink the
+  // gradient), a line search that found no decrease, or the iteration limit.
+  enum class Stop { converged, floor, stalled, iterations };
+  struct Outcome {
+    int iterations = 0;
+    Stop stop = Stop::iterations;
+  };
+  // Unconstrained Newton to |grad| <= tolerance * scale (scale < 0: |grad| at the start).
+  Outcome minimise(std::vector<Vec3>& x, Real scale, int max_iterations);
+  void solve_static(const Model& model, const StepData& data, std::vector<Vec3>& x, StepReport& report);
   int minimise_constrained(std::vector<Vec3>& x);  // SQP
   void solve_kkt(const Eigen::VectorXd& rhs, Eigen::VectorXd& sol);
   void trial_point(const std::vector<Vec3>& x, Real step, std::vector<Vec3>& out) const;
 
   Real tolerance_;
   int max_iterations_;
+  bool static_;
   IncrementalPotential potential_;
   HardConstraints constraints_;
   std::vector<Vec3> trial_, soc_;
@@ -64,6 +87,10 @@ class NewtonSolver final : public Solver {
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<Real>> ldlt_;
   bool pattern_analyzed_ = false;
   Eigen::VectorXd g_, d_, g_trial_;
+  // Static: the unbalanced force at x_n (pins at the start), the load offset (1 - l) r0, the last
+  // converged state and the kinematic particles' end targets.
+  Eigen::VectorXd r0_, offset_;
+  std::vector<Vec3> converged_, kinematic_end_;
   // SQP scratch: n DOFs + m constraint rows.
   Eigen::VectorXd lambda_, c_, c_trial_, grad_l_, rhs_, sol_, residual_, correction_, regularisation_;
   int last_iterations_ = 0;
