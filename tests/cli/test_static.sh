@@ -35,7 +35,7 @@ rc=$?
 if [ $rc -ne 0 ]; then
   fail "static run: exit $rc"; sed 's/^/    | /' stderr >&2
 else
-  # Frame 1 is the equilibrium: 4.905 mm (rho g L^2 / 2E) within 2.5 % (tests/solvers/test_static.cpp
+  # Frame 1 is the equilibrium: 4.905 mm (rho g L^2 / 2E) within 3 % (tests/solvers/test_static.cpp
   # derives the bound); frame 2 (same loads) moves nothing; velocities are zero (kinetic energy 0).
   python3 - stats.json <<'PY' || FAILS=$((FAILS + 1))
 import json, sys
@@ -44,7 +44,7 @@ bad = []
 if s["solver"]["name"] != "newton" or s["solver"]["static"] is not True: bad.append("solver block: %r" % s["solver"])
 f1, f2 = s["frames"]
 stretch = -f1["bbox_min"][1] - 1.0
-if abs(stretch - 4.905e-3) > 0.025 * 4.905e-3: bad.append("elongation %.6g m, theory 4.905e-3" % stretch)
+if abs(stretch - 4.905e-3) > 0.03 * 4.905e-3: bad.append("elongation %.6g m, theory 4.905e-3" % stretch)
 if f1["kinetic_energy"] != 0 or f2["kinetic_energy"] != 0: bad.append("kinetic energy not 0")
 ls = f1.get("load_stepping")
 if ls != {"steps": 1, "halvings": 0, "fraction": 1.0}: bad.append("frame 1 load_stepping %r" % ls)

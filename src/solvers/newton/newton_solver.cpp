@@ -169,7 +169,7 @@ void NewtonSolver::solve_static(const Model& model, const StepData& data, std::v
   int halvings = 0, steps = 0, iterations = 0;
   while (reached < 1 && scale > 0 && std::isfinite(scale)) {
     const Real lambda = std::min(Real(1), reached + increment);
-    offset_ = (1 - lambda) * r0_;
+    offset_ = -(1 - lambda) * r0_;  // the load f - b = f + (1 - l) r0
     potential_.set_load_offset(&offset_);
     std::copy(converged_.begin(), converged_.end(), x.begin());
     place_pins(x, lambda);
@@ -179,9 +179,11 @@ void NewtonSolver::solve_static(const Model& model, const StepData& data, std::v
       std::swap(converged_, x);
       reached = lambda;
       ++steps;
-      increment = std::min(2 * increment, Real(1));  // a converged increment: try a longer one
+      // An increment that converged in half the iterations or less: try a longer one.
+      if (2 * out.iterations <= max_iterations_) increment = std::min(2 * increment, Real(1));
     } else {
-      if (halvings == max_load_halvings) break;
+      // The smallest increment is 2^-max_load_halvings of the load.
+      if (increment <= std::ldexp(Real(1), -max_load_halvings)) break;
       increment *= Real(0.5);
       ++halvings;
     }

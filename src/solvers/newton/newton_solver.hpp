@@ -26,11 +26,12 @@
 // Static (solver.static): each substep minimises Pi(x) = E(x) - f.(x - x_n), f = M a (no inertia
 // term, IncrementalPotential::set_static), to |grad Pi| <= tolerance * |load|, |load| the
 // largest of |f|, the unbalanced force at x_n and the one the pins' move makes. Load stepping:
-// the homotopy Pi_l(x) = E(x; pins at x_kin(l)) - (f - (1 - l) r0).(x - x_n), r0 = grad Pi(x_n)
+// the homotopy Pi_l(x) = E(x; pins at x_kin(l)) - (f + (1 - l) r0).(x - x_n), r0 = grad Pi(x_n)
 // with the pins where they were, which x_n solves at l = 0 and is the substep's problem at
 // l = 1 (for an x_n in equilibrium it is the linear interpolation of the loads and the pins'
 // positions); an increment of l that does not converge within `iterations` (or whose line
-// search stalls) is halved, from the last converged state, at most max_load_halvings times.
+// search stalls) is halved, from the last converged state, down to 2^-max_load_halvings of the
+// load; one that converged in half the iterations or less is followed by one twice as long.
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 #include <taut/solver.hpp>
@@ -45,7 +46,7 @@ namespace taut {
 class NewtonSolver final : public Solver {
  public:
   NewtonSolver(const SolverDesc& desc, const Model& model);
-  /// Halvings of a static load increment before a step gives up (the smallest increment 1/4096).
+  /// Halvings of a static load increment before a step gives up: the smallest increment is 1/4096.
   static constexpr int max_load_halvings = 12;
   std::string name() const override { return "newton"; }
   bool solves_statics() const override { return static_; }
@@ -87,7 +88,7 @@ class NewtonSolver final : public Solver {
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<Real>> ldlt_;
   bool pattern_analyzed_ = false;
   Eigen::VectorXd g_, d_, g_trial_;
-  // Static: the unbalanced force at x_n (pins at the start), the load offset (1 - l) r0, the last
+  // Static: the unbalanced force at x_n (pins at the start), the load offset b = -(1 - l) r0, the last
   // converged state and the kinematic particles' end targets.
   Eigen::VectorXd r0_, offset_;
   std::vector<Vec3> converged_, kinematic_end_;
