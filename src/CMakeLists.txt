@@ -33,6 +33,7 @@ target_sources(taut_core PRIVATE
   ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp
   model/build_model.cpp
   model/mesh_topology.cpp
+  elements/tet.cpp
   collision/barrier.cpp
   collision/body_contact.cpp
   collision/contacts.cpp

@@ -55,27 +55,10 @@ inline Mat3 cofactor(const Mat3& F) {
 
 /// Polar decomposition F = R S with R a rotation (det +1), also for inverted F (SVD with the
 /// smallest singular value's sign flipped: Irving et al. 2004).
-inline Mat3 rotation_of(const Mat3& F) {
-  // Fast path: F^T F = V diag(s^2) V^T in closed form (Eigen's computeDirect), U = F V / s.
-  // Falls back to the Jacobi SVD when singular values are close to zero or to each other.
-  Eigen::SelfAdjointEigenSolver<Mat3> eig;
-  eig.computeDirect(F.transpose() * F);
-  const Vec3 s2 = eig.eigenvalues();  // ascending
-  const Real scale = std::max(s2[2], Real(1e-300));
-  if (s2[0] > 1e-8 * scale && s2[1] - s2[0] > 1e-8 * scale && s2[2] - s2[1] > 1e-8 * scale) {
-    const Mat3 V = eig.eigenvectors();
-    Vec3 sigma = s2.cwiseSqrt();
-    if (F.determinant() < 0) sigma[0] = -sigma[0];  // inverted: flip the smallest (Irving et al.)
-    Mat3 U;
-    for (int i = 0; i < 3; ++i) U.col(i) = F * V.col(i) / sigma[i];
-    Mat3 R = U * V.transpose();
-    if (std::abs(R.determinant() - 1) < 1e-6 && (R.transpose() * R - Mat3::Identity()).norm() < 1e-6) return R;
-  }
-  Eigen::JacobiSVD<Mat3> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Mat3 U = svd.matrixU(), V = svd.matrixV();
-  if ((U * V.transpose()).determinant() < 0) U.col(2) = -U.col(2);
-  return U * V.transpose();
-}
+/// Compiled once, in tet.cpp (with project_psd's 9 x 9 and 12 x 12): inlined, its eigensolver and
+/// SVD were expanded at every call, 12 times in each corotated Hessian, in every file that uses
+/// a tet, and made those files the slowest of the build (docs/reliability.md, "Time").
+Mat3 rotation_of(const Mat3& F);
 
 // Energy densities psi(F), first Piola-Kirchhoff stress P = dpsi/dF and the directional
 // derivative dP[dF], for each material.
@@ -211,12 +194,17 @@ inline Mat3 det_hessian_block(const Mat3& F, const Vec3& ba, const Vec3& bc) {
 }
 
 /// The nearest positive semi-definite matrix: negative eigenvalues clamped to zero (Teran et al.
-/// 2005 do it per element; Newton then has a descent direction).
+/// 2005 do it per element; Newton then has a descent direction). The 3 x 3 is inline (VBD's
+/// per-vertex block, in its inner loop); the 9 x 9 (membrane) and 12 x 12 (tet) are compiled once
+/// in tet.cpp, like rotation_of.
 template <int N>
-inline Eigen::Matrix<Real, N, N> project_psd(const Eigen::Matrix<Real, N, N>& H) {
+inline Eigen::Matrix<Real, N, N> project_psd_eigen(const Eigen::Matrix<Real, N, N>& H) {
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix<Real, N, N>> eig(H);
   const Eigen::Matrix<Real, N, 1> d = eig.eigenvalues().cwiseMax(Real(0));
   return eig.eigenvectors() * d.asDiagonal() * eig.eigenvectors().transpose();
 }
+inline Mat3 project_psd(const Mat3& H) { return project_psd_eigen<3>(H); }
+Mat9 project_psd(const Mat9& H);
+Mat12 project_psd(const Mat12& H);
 
 }  // namespace taut::elements
