@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS  ?= $(shell nproc 2>/dev/null || echo 2)
 SCENE ?= hanging_cloth
 
-.PHONY: deps test-deps configure build run test test-sanitize test-fuzz bench install clean
+.PHONY: deps test-deps configure build run test test-sanitize test-sanitize-ci test-fuzz bench install clean
 
 deps:
 	@./scripts/install-deps.sh
@@ -29,19 +29,35 @@ run: build
 test: test-deps build
 	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
-# ASan + UBSan (docs/reliability.md): the GoogleTest suite (floating-point traps on) and the
-# no-allocation check, in their own build directory at -O1. The shell tests of the command line,
-# rendering and formats stay in `make test`: they run the Release binary.
-SANITIZE_BUILD ?= build-sanitize
+# ASan + UBSan (docs/reliability.md, "Sanitizers"): clang 14 (its ASan + UBSan build of the
+# tree takes a fraction of GCC's CPU time), -O1 with line tables, every finding fatal, in its own
+# build directory. Runs the GoogleTest suite and the no-allocation check; the shell tests of the
+# command line, rendering, formats and Python stay in `make test` (label shell: they run the
+# Release binary hundreds of times). SANITIZE_SOURCES: build taut_tests from these test sources
+# only (CMake TAUT_TEST_SOURCES; default all); SANITIZE_TESTS: a ctest regex (default all).
+SANITIZE_BUILD   ?= build-sanitize
+SANITIZE_CXX     ?= clang++-14
+SANITIZE_SOURCES ?=
+SANITIZE_TESTS   ?= .
 test-sanitize: test-deps
 	@if [ ! -f $(SANITIZE_BUILD)/build.ninja ]; then \
-	  cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-	    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DTAUT_SANITIZE=ON -DTAUT_BUILD_BENCH=OFF; fi
+	  cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=$(SANITIZE_CXX) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" -DTAUT_SANITIZE=ON \
+	    -DTAUT_BUILD_BENCH=OFF -DTAUT_BUILD_PYTHON=OFF "-DTAUT_TEST_SOURCES=$(SANITIZE_SOURCES)"; fi
 	@cmake --build $(SANITIZE_BUILD) -j $(JOBS) --target taut_tests taut_no_allocation_test
 	@cd $(SANITIZE_BUILD) && \
 	  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	  ctest --output-on-failure -j $(JOBS) --label-exclude shell
+	  ctest --output-on-failure -j $(JOBS) --label-exclude shell -R '$(SANITIZE_TESTS)'
+
+# CI's sanitizer tier (.ci/run), within its time budget (docs/reliability.md, "Time"): the whole
+# library instrumented, and of the GoogleTest sources those of the kernels and every element's
+# finite-difference checks, the readers (OBJ, Gmsh, TetGen), scene parsing and model building,
+# checkpoints, and every solver stepped and restarted on a small scene (test_pipeline), plus the
+# no-allocation check, which steps every solver. `make test-sanitize` runs the whole suite.
+SANITIZE_CI_SOURCES = elements/test_element_table.cpp;elements/test_tet.cpp;elements/test_lanes.cpp;io/test_obj.cpp;io/test_tet_mesh.cpp;scene/test_scene.cpp;io/test_checkpoint.cpp;solvers/test_pipeline.cpp
+test-sanitize-ci:
+	@$(MAKE) --no-print-directory test-sanitize SANITIZE_BUILD=build-sanitize-ci 'SANITIZE_SOURCES=$(SANITIZE_CI_SOURCES)'
 
 # libFuzzer harnesses of the readers (fuzz/, docs/reliability.md): built with clang in their own
 # directory, the readers with ASan + UBSan and coverage instrumentation (the rest of the library

@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-add_executable(taut_tests
+set(taut_test_sources
   elements/test_element_table.cpp
   elements/test_gradients.cpp
   elements/test_lanes.cpp
@@ -31,6 +31,19 @@ add_executable(taut_tests
   io/test_checkpoint.cpp
   compare/test_compare.cpp
   render/test_render.cpp
+)
+# TAUT_TEST_SOURCES builds taut_tests from some of these only (a ;-list, paths as above; empty:
+# all): CI's sanitizer tier (`make test-sanitize-ci`, docs/reliability.md) fits its time budget so.
+set(TAUT_TEST_SOURCES "" CACHE STRING "build taut_tests from these test sources only (;-list relative to tests/; empty: all)")
+if(TAUT_TEST_SOURCES)
+  foreach(f IN LISTS TAUT_TEST_SOURCES)
+    if(NOT f IN_LIST taut_test_sources)
+      message(FATAL_ERROR "TAUT_TEST_SOURCES: ${f} is not a source of taut_tests (tests/CMakeLists.txt)")
+    endif()
+  endforeach()
+  set(taut_test_sources ${TAUT_TEST_SOURCES})
+endif()
+add_executable(taut_tests ${taut_test_sources}
   test_main.cpp  # floating-point traps on (fp_traps.hpp)
 )
 # Tests reach internals (kernels, solver classes) through src/, on purpose and only here.
@@ -40,7 +53,7 @@ target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_
 target_compile_options(taut_tests PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
 target_compile_definitions(taut_tests PRIVATE TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # taut view's Session (no window needed), when the viewer is built.
-if(TARGET taut_viewer)
+if(TARGET taut_viewer AND NOT TAUT_TEST_SOURCES)
   target_sources(taut_tests PRIVATE viewer/test_session.cpp)
   target_link_libraries(taut_tests PRIVATE taut_viewer)
 endif()
