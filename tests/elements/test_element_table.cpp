@@ -116,7 +116,7 @@ struct PinCase {
 };
 struct TetherCase {
   using E = TetherElement;
-  static constexpr bool exact_hessian = false;
+  [[maybe_unused]] static constexpr bool exact_hessian = false;  // tethers have no energy: unread
   static void fill(Model& m) {
     m.inverse_mass[1] = 0;  // the anchor is kinematic
     m.tethers.particles.push_back({0, 1});
