@@ -2,19 +2,38 @@
 // Contact between simulated bodies (scene `contact`): self-contact of each cloth, shell, rope and
 // solid surface, and contact between objects.
 //
-// Detection (collide stage, once per substep): every surface primitive (vertex, edge, triangle;
-// a rope's vertices and segments carry its radius) gets the box of its particles at x_n and at
-// the prediction y, grown by its radius plus the thickness. The sorted grid (sorted_grid.hpp)
-// pairs overlapping vertex-triangle and edge-edge boxes; a pair is a candidate unless it shares
-// a particle, lies in the rest neighbourhood (same object and rest distance within the search
-// distance D + thickness, D = thickness + radii: such pairs touch at rest and are the
-// elements' business), involves no free particle, or is ruled out by the motion bound
+// Detection (collide stage): every surface primitive (vertex, edge, triangle; a rope's vertices
+// and segments carry its radius) gets the box of its particles at x_n and at the prediction y,
+// grown by its radius and half the search distance D + thickness (D = thickness + radii: the
+// contact distance; the extra thickness is the slack for the solve's own corrections). A pair
+// whose boxes overlap is a candidate of the substep unless it shares a particle, lies in the
+// rest neighbourhood (same object and rest distance within the search distance: such pairs
+// touch at rest and are the elements' business; listed once per model, before any distance
+// test: BodyContactScratch::rest_neighbour),
+// involves no free particle, or is ruled out by the motion bound
 //   d(y) - (s_A + s_B) > D + thickness,   s = the largest |y - x_n| of a primitive's particles,
 // (along the straight path from x_n to y each closest point moves at most its primitive's s, so
-// such a pair cannot come within D + thickness during the substep). The search distance exceeds
-// D by one thickness: the slack for the solve's own corrections (Offset Geometric Contact, Chen
-// et al. 2025, bounds the motion likewise; Macklin et al. 2014 fix a step's contact set from the
-// prediction too).
+// such a pair cannot come within D + thickness during the substep).
+//
+// The sorted grid (sorted_grid.hpp) does not run every substep. A detection at positions P (the
+// x_n of the substep it runs in) gives each surface particle a bound b_i on how far it may move
+// before the next one, pairs the primitives' boxes at P grown by their radius, half the search
+// distance and the largest b of their particles, and keeps the pairs the exclusions above leave
+// and that are within reach, d(P) - (B_A + B_B) <= D + thickness (B: the largest b of a
+// primitive's particles), as the list `candidates`. Every substep then checks |x_n - P| <= b
+// and |y - P| <= b for every surface particle (so, by convexity, the whole path x_n -> y is
+// within b of P); where that holds, a pair missing from the list stays farther than
+// D + thickness along the whole path (d >= d(P) - (B_A + B_B)) and, its boxes inside the
+// grown ones, every pair whose substep boxes overlap and that can come that close is in the
+// list: the substep's candidates are the list filtered by the box overlap and the motion bound.
+// Where it fails, the substep detects anew from its x_n. Detection also runs at every step's
+// first substep, so a step depends on its start state alone (checkpoints resume bit for bit).
+// The bound covers the rest of the step at the substep's own pace plus gravity's reach,
+//   b_i = thickness / 2 + 5/4 (k |y_i - x_n,i| + |g| (k h)^2 / 2),   k = substeps left in the step,
+// with half the thickness as room for the solve's corrections (the same "search farther than
+// the contact distance, bound the motion, re-detect when the bound is spent" as Offset
+// Geometric Contact, Chen et al. 2025; Macklin et al. 2014 fix a step's contact set from the
+// prediction too). cloth_fold: about 1.6 detections per frame of 10 substeps.
 //
 // Response (every PBD/XPBD iteration, src/solvers/pbd/): each candidate is an inequality
 //   C(x) = n . r(x) - D >= 0,   r = sum_k c_k x_k the closest-point difference,
@@ -38,21 +57,50 @@
 
 namespace taut::collision {
 
-/// The broad phase's reusable buffers (StepData::body_contact).
+/// The broad phase's reusable buffers and the last detection (StepData::body_contact). Every
+/// buffer grows to the largest detection and is reused: no allocation once warmed up.
 struct BodyContactScratch {
   std::vector<Box> boxes;   // vertices, then edges, then triangles
   std::vector<Real> sweep;  // (particles) |y - x_n|
   SortedGrid grid;
+  std::vector<Vec3> anchor;  // (particles) P: the positions at the last detection
+  std::vector<Real> bound;   // (particles) b: how far each may move from P before a new detection
+  std::vector<std::array<std::uint32_t, 2>> candidates;  // box pairs of the last detection, grid order
+  // (the substep's contacts) each pair's gap at y (surface_contact_gap with x0 = x_n): the
+  // projection skips a pair while gap(y) - (m_A + m_B) > D, m = the largest |x - y| of a
+  // primitive's particles (the gap moves at most that far from its value at y).
+  std::vector<Real> gap_at_prediction;
+  bool detected = false;     // candidates hold a detection for this model's particles
+  std::size_t detections = 0;  // detections run so far (diagnostics, tests)
+  // The rest neighbourhood, in the broad phase's primitive numbering (vertices, then edges, then
+  // triangles): for primitive k < vertices + edges, the triangles (of a vertex) or the later
+  // edges (of an edge) of its own object that share no particle with it but lie within the
+  // pair's search distance at rest, ascending, in rest_neighbour[rest_neighbour_first[k] ..
+  // rest_neighbour_first[k + 1]). Built for Model::revision `rest_revision` (once per model).
+  std::vector<std::uint32_t> rest_neighbour_first, rest_neighbour;
+  std::uint64_t rest_revision = 0;
+  bool rest_built = false;
 };
+
+/// Lists the rest neighbourhood of model's contact surface into scratch (collide_bodies does it
+/// at its first call for a model).
+void build_rest_neighbourhood(const Model& model, BodyContactScratch& scratch);
+
+/// Whether box pair (i, j), i < j in the broad phase's numbering, is in the rest neighbourhood.
+bool rest_neighbours(const BodyContactScratch& scratch, std::uint32_t i, std::uint32_t j);
 
 /// Fills model.contact from the scene's `contact` block and the objects' surfaces
 /// (ObjectRange::triangles / polyline; the rope radius of its material, 0 when not given).
 void build_contact_surface(Model& model, const SceneDesc& scene);
 
 /// The collide stage's contact between bodies: every candidate pair of the substep
-/// x_n = start -> y = predicted (the rules above), in the grid's deterministic order.
+/// x_n = start -> y = predicted (the rules above), in the last detection's deterministic order.
+/// `substeps_left` (this one included) and the substep h size the detection's motion bound;
+/// `detect` forces a detection (the step's first substep), otherwise one runs only where the
+/// last detection's bound is exceeded.
 void collide_bodies(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
-                    BodyContactScratch& scratch, std::vector<SurfaceContact>& contacts);
+                    BodyContactScratch& scratch, std::vector<SurfaceContact>& contacts, int substeps_left = 1,
+                    Real h = 0, bool detect = true);
 
 /// Whether the candidate pair (two primitives' particles) is excluded before any distance:
 /// shares a particle, or belongs to an object pairing the settings leave out.
@@ -65,13 +113,12 @@ inline Real pair_distance(SurfaceContactKind kind, const Vec3& x0, const Vec3& x
                                                                : segment_segment_distance2(x0, x1, x2, x3));
 }
 
-/// Projects one candidate (its four particles' positions x, start positions x0 and inverse
-/// masses w) as described above, with friction coefficient mu. Writes the corrections into dx
-/// and adds them to x; returns false (dx zero) when the pair is separated.
-inline bool project_surface_contact(SurfaceContactKind kind, Real distance, Real mu, std::array<Vec3, 4>& x,
-                                    const std::array<Vec3, 4>& x0, const std::array<Real, 4>& w,
-                                    std::array<Vec3, 4>& dx) {
-  std::array<Real, 4> c;
+/// The closest-point coefficients c of a candidate at positions x (start positions x0), its
+/// push direction n and its gap along n as the projection below defines them (the distance, or,
+/// where the pair crossed since x_n, the negative depth back the way it came). False where
+/// there is no direction (the primitives touch, not crossed).
+inline bool surface_contact_gap(SurfaceContactKind kind, const std::array<Vec3, 4>& x, const std::array<Vec3, 4>& x0,
+                                std::array<Real, 4>& c, Vec3& n, Real& gap) {
   bool interior;
   if (kind == SurfaceContactKind::vertex_triangle) {
     const Vec3 b = closest_point_triangle_weights(x[0], x[1], x[2], x[3]);
@@ -97,8 +144,6 @@ inline bool project_surface_contact(SurfaceContactKind kind, Real distance, Real
     if (n0.dot(r0) < 0) side = -side;
   }
   const Real d = r.norm();
-  Vec3 n;
-  Real gap;
   if (interior && side.squaredNorm() > 0 && r.dot(side) <= 0) {
     n = side.normalized();  // crossed since x_n (or touching): back the way it came
     gap = r.dot(n);
@@ -106,6 +151,21 @@ inline bool project_surface_contact(SurfaceContactKind kind, Real distance, Real
     n = r / d;
     gap = d;
   } else {
+    return false;
+  }
+  return true;
+}
+
+/// Projects one candidate (its four particles' positions x, start positions x0 and inverse
+/// masses w) as described above, with friction coefficient mu. Writes the corrections into dx
+/// and adds them to x; returns false (dx zero) when the pair is separated.
+inline bool project_surface_contact(SurfaceContactKind kind, Real distance, Real mu, std::array<Vec3, 4>& x,
+                                    const std::array<Vec3, 4>& x0, const std::array<Real, 4>& w,
+                                    std::array<Vec3, 4>& dx) {
+  std::array<Real, 4> c;
+  Vec3 n;
+  Real gap;
+  if (!surface_contact_gap(kind, x, x0, c, n, gap)) {
     dx = {Vec3::Zero(), Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
     return false;
   }

@@ -120,7 +120,7 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
                        solver.contact_reach(model));
     if (data.body_contact)
       collision::collide_bodies(model, data.start_position, data.inertial_target, *data.body_contact,
-                                data.surface_contacts);
+                                data.surface_contacts, substeps - s, h, s == 0);
     else
       data.surface_contacts.clear();
     report.collide_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - collide_start).count();

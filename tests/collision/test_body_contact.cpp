@@ -175,14 +175,15 @@ struct Crumpled {
   std::vector<Vec3> start, predicted;
 };
 
-Crumpled crumpled_cloth(unsigned seed, bool with_rope = false) {
+Crumpled crumpled_cloth(unsigned seed, bool with_rope = false, Real thickness = 0.02) {
   std::string objects = R"([{"name": "c", "type": "cloth", "size": [1, 1], "resolution": [12, 12], "normal": [0, 1, 0]})";
   if (with_rope)
     objects += R"(, {"name": "r", "type": "rope", "start": [-0.5, 0.1, 0], "end": [0.5, 0.1, 0], "segments": 20,
                      "material": {"radius": 0.01}})";
   objects += "]";
   const SceneDesc scene = parse_scene(R"({"name": "k", "objects": )" + objects +
-                                          R"(, "contact": {"thickness": 0.02, "friction": 0.2}})",
+                                          R"(, "contact": {"thickness": )" + std::to_string(thickness) +
+                                          R"(, "friction": 0.2}})",
                                       "k.json", ".");
   Crumpled c{build_model(scene), {}, {}};
   std::mt19937_64 rng(seed);
@@ -202,11 +203,13 @@ PairKey key_of(const SurfaceContact& c) {
 
 // The collide stage against a brute force over every vertex-triangle and edge-edge pair with the
 // rules of body_contact.hpp written out again (boxes over x_n and y grown by radius + thickness,
-// the exclusions, the rest neighbourhood, the motion bound); and it is complete: every pair
-// within the search distance at x_n or at y is listed.
+// the exclusions, the rest neighbourhood, the motion bound): it lists no other pair, and it is
+// complete: every pair within the search distance somewhere on the path x_n -> y is listed.
 TEST(BodyContact, CollideMatchesBruteForce) {
-  for (bool rope : {false, true}) {
-    const Crumpled k = crumpled_cloth(rope ? 2 : 1, rope);
+  // thickness 0.05: the search distance 0.1 exceeds the 1/11 grid spacing, so the rest
+  // neighbourhood holds pairs beyond the shared-particle ones and the precomputed list is used.
+  for (const auto& [rope, thickness] : {std::pair{false, 0.02}, std::pair{true, 0.02}, std::pair{false, 0.05}}) {
+    const Crumpled k = crumpled_cloth(rope ? 2 : 1, rope, thickness);
     const Model& m = k.model;
     const ContactSurface& s = m.contact;
     ASSERT_TRUE(s.enabled());
@@ -242,7 +245,12 @@ TEST(BodyContact, CollideMatchesBruteForce) {
       const Real search = th + ra + rb + th;
       auto dist = [&](const std::vector<Vec3>& x) { return pair_distance(c.kind, x[p[0]], x[p[1]], x[p[2]], x[p[3]]); };
       if (oa == ob && dist(m.rest_position) <= search) return;
-      if (dist(k.predicted) <= search || dist(k.start) <= search) {
+      Real nearest = 1e300;  // on the path x_n -> y, 21 samples
+      for (int q = 0; q <= 20; ++q) {
+        auto at = [&](Index i) { return Vec3(k.start[i] + (q / Real(20)) * (k.predicted[i] - k.start[i])); };
+        nearest = std::min(nearest, pair_distance(c.kind, at(p[0]), at(p[1]), at(p[2]), at(p[3])));
+      }
+      if (nearest <= search) {
         ++near_pairs;
         EXPECT_TRUE(found.count(key_of(c))) << "a pair within the search distance is missing";
       }
@@ -264,7 +272,11 @@ TEST(BodyContact, CollideMatchesBruteForce) {
                  s.edge_radius[e], s.edge_radius[f], box({a[0], a[1]}, s.edge_radius[e] + th),
                  box({b[0], b[1]}, s.edge_radius[f] + th), sweep({a[0], a[1]}), sweep({b[0], b[1]}));
       }
-    EXPECT_EQ(std::set<PairKey>(found.begin(), found.end()), brute);
+    // Nothing beyond the rules, and (above) every pair that comes within reach on the path; the
+    // detection's own reach filter may leave out pairs the motion bound keeps that stay apart.
+    const std::set<PairKey> listed(found.begin(), found.end());
+    EXPECT_TRUE(std::includes(brute.begin(), brute.end(), listed.begin(), listed.end()));
+    EXPECT_GT(listed.size(), near_pairs / 2);
     EXPECT_GT(near_pairs, 100u);
     if (rope) {
       // The rope takes part: some pair has a particle of it (its radius in the distance).
@@ -274,6 +286,140 @@ TEST(BodyContact, CollideMatchesBruteForce) {
       }));
     }
   }
+}
+
+// The precomputed rest neighbourhood (BodyContactScratch::rest_neighbour) against brute force over
+// every vertex-triangle and edge-edge pair of one object that shares no particle: listed exactly
+// when the rest distance is within the pair's search distance D + thickness. At thickness 0.05
+// the search distance 0.1 is beyond the 1/11 spacing of the 12 x 12 cloth, so the list is long.
+TEST(BodyContact, RestNeighbourhoodMatchesBruteForce) {
+  for (const auto& [rope, thickness] : {std::pair{false, 0.05}, std::pair{true, 0.05}, std::pair{false, 0.02}}) {
+    const Crumpled k = crumpled_cloth(3, rope, thickness);
+    const ContactSurface& s = k.model.contact;
+    const auto& rest = k.model.rest_position;
+    BodyContactScratch scratch;
+    build_rest_neighbourhood(k.model, scratch);
+    const auto nv = std::uint32_t(s.vertices.size()), ne = std::uint32_t(s.edges.size());
+    std::set<std::pair<std::uint32_t, std::uint32_t>> brute, listed;
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> examined;
+    auto test = [&](std::uint32_t i, std::uint32_t j, SurfaceContactKind kind, std::array<Index, 4> p, Index oa, Index ob,
+                    Real radii) {
+      examined.push_back({i, j});
+      if (oa != ob) return;
+      const bool shares = kind == SurfaceContactKind::vertex_triangle
+                              ? (p[0] == p[1] || p[0] == p[2] || p[0] == p[3])
+                              : (p[0] == p[2] || p[0] == p[3] || p[1] == p[2] || p[1] == p[3]);
+      if (!shares && pair_distance(kind, rest[p[0]], rest[p[1]], rest[p[2]], rest[p[3]]) <= 2 * s.thickness + radii)
+        brute.insert({i, j});
+    };
+    for (std::uint32_t v = 0; v < nv; ++v)
+      for (std::uint32_t t = 0; t < s.triangles.size(); ++t) {
+        const auto& tri = s.triangles[t];
+        test(v, nv + ne + t, SurfaceContactKind::vertex_triangle, {s.vertices[v], tri[0], tri[1], tri[2]},
+             s.vertex_object[v], s.triangle_object[t], s.vertex_radius[v]);
+      }
+    for (std::uint32_t e = 0; e < ne; ++e)
+      for (std::uint32_t f = e + 1; f < ne; ++f)
+        test(nv + e, nv + f, SurfaceContactKind::edge_edge, {s.edges[e][0], s.edges[e][1], s.edges[f][0], s.edges[f][1]},
+             s.edge_object[e], s.edge_object[f], s.edge_radius[e] + s.edge_radius[f]);
+    ASSERT_EQ(scratch.rest_neighbour_first.size(), std::size_t(nv + ne + 1));
+    for (std::uint32_t i = 0; i < nv + ne; ++i) {
+      EXPECT_TRUE(std::is_sorted(scratch.rest_neighbour.begin() + scratch.rest_neighbour_first[i],
+                                 scratch.rest_neighbour.begin() + scratch.rest_neighbour_first[i + 1]));
+      for (std::uint32_t q = scratch.rest_neighbour_first[i]; q < scratch.rest_neighbour_first[i + 1]; ++q)
+        listed.insert({i, scratch.rest_neighbour[q]});
+    }
+    EXPECT_EQ(listed, brute) << "thickness " << thickness << " rope " << rope;
+    if (thickness > 0.04) EXPECT_GT(brute.size(), 500u);  // the list is exercised
+    for (const auto& [i, j] : examined) ASSERT_EQ(rest_neighbours(scratch, i, j), brute.count({i, j}) > 0) << i << " " << j;
+  }
+}
+
+// Lazy detection: over steps of substeps with motions from tiny to a jump far past the bound,
+// collide_bodies reusing its last detection (detect only at a step's first substep and where the
+// bound is exceeded) lists, at every substep, no pair a fresh detection of that substep would
+// not (CollideMatchesBruteForce checks the fresh one against brute force), and every pair of
+// those that comes within the search distance along the substep's path (sampled). Some substeps reuse the detection (it is lazy) and some re-detect mid-step
+// (the bound is checked); one of those is a vertex thrown onto a far triangle within one
+// substep, whose pair the previous detection's list did not hold: a detection reused without the
+// bound check would have missed it.
+TEST(BodyContact, LazyDetectionMatchesFreshDetection) {
+  Crumpled k = crumpled_cloth(4);
+  const Model& m = k.model;
+  const ContactSurface& s = m.contact;
+  std::mt19937_64 rng(9);
+  BodyContactScratch lazy;
+  std::vector<SurfaceContact> contacts, fresh_contacts;
+  const int steps = 4, substeps = 5;
+  const Real h = 0.002;
+  std::vector<Vec3> x = k.start, y(x.size());
+  std::size_t reused = 0, thrown_caught = 0, checked_close = 0;
+  for (int step = 0; step < steps; ++step)
+    for (int sub = 0; sub < substeps; ++sub) {
+      // Mostly slow (within thickness 0.02 of the anchor over a step), one substep fast.
+      const bool fast = (step * substeps + sub) % 7 == 3;
+      for (std::size_t i = 0; i < x.size(); ++i) y[i] = x[i] + random_vec(rng, -0.001, 0.001);
+      bool thrown_new = false;
+      std::array<std::uint32_t, 2> thrown_pair{};
+      if (fast) {
+        // Vertex 0 onto the centroid of the triangle farthest from it, 0.005 above it.
+        const Vec3 p = x[std::size_t(s.vertices[0])];
+        std::size_t far = 0;
+        Real farthest = -1;
+        for (std::size_t t = 0; t < s.triangles.size(); ++t) {
+          const Real d = pair_distance(SurfaceContactKind::vertex_triangle, p, x[s.triangles[t][0]], x[s.triangles[t][1]],
+                                       x[s.triangles[t][2]]);
+          if (d > farthest) farthest = d, far = t;
+        }
+        const auto& tri = s.triangles[far];
+        const Vec3 n = (y[tri[1]] - y[tri[0]]).cross(y[tri[2]] - y[tri[0]]).normalized();
+        y[std::size_t(s.vertices[0])] = (y[tri[0]] + y[tri[1]] + y[tri[2]]) / 3 + 0.005 * n;
+        thrown_pair = {0, std::uint32_t(s.vertices.size() + s.edges.size() + far)};
+        thrown_new = lazy.detected && std::find(lazy.candidates.begin(), lazy.candidates.end(), thrown_pair) ==
+                                          lazy.candidates.end();
+      }
+      const std::size_t before = lazy.detections;
+      collide_bodies(m, x, y, lazy, contacts, substeps - sub, h, sub == 0);
+      if (sub > 0 && lazy.detections == before) ++reused;
+      BodyContactScratch fresh;
+      collide_bodies(m, x, y, fresh, fresh_contacts, substeps - sub, h, true);
+      std::set<PairKey> a, b;
+      for (const auto& c : contacts) a.insert(key_of(c));
+      for (const auto& c : fresh_contacts) b.insert(key_of(c));
+      EXPECT_EQ(a.size(), contacts.size()) << "a pair listed twice";
+      // Nothing a fresh detection would not list, and every pair that comes within the search
+      // distance D + thickness somewhere on the path x_n -> y (21 samples).
+      EXPECT_TRUE(std::includes(b.begin(), b.end(), a.begin(), a.end())) << "step " << step << " substep " << sub;
+      std::size_t close = 0;
+      for (const auto& c : fresh_contacts) {
+        const auto& p = c.particles;
+        Real nearest = 1e300;
+        for (int q = 0; q <= 20; ++q) {
+          auto at = [&](Index i) { return Vec3(x[i] + (q / Real(20)) * (y[i] - x[i])); };
+          nearest = std::min(nearest, pair_distance(c.kind, at(p[0]), at(p[1]), at(p[2]), at(p[3])));
+        }
+        if (nearest > c.distance + s.thickness) continue;
+        ++close;
+        EXPECT_TRUE(a.count(key_of(c))) << "step " << step << " substep " << sub << ": a pair within reach is missing";
+      }
+      checked_close += close;
+      if (fast) {
+        EXPECT_GT(lazy.detections, before) << "a vertex far past its bound must trigger a detection";
+        const std::array<Index, 4> want{s.vertices[0], s.triangles[thrown_pair[1] - s.vertices.size() - s.edges.size()][0],
+                                        s.triangles[thrown_pair[1] - s.vertices.size() - s.edges.size()][1],
+                                        s.triangles[thrown_pair[1] - s.vertices.size() - s.edges.size()][2]};
+        const bool listed = std::any_of(contacts.begin(), contacts.end(), [&](const SurfaceContact& c) {
+          return c.kind == SurfaceContactKind::vertex_triangle && c.particles == want;
+        });
+        EXPECT_TRUE(listed) << "the thrown vertex's pair";
+        thrown_caught += listed && thrown_new;
+      }
+      x = y;
+    }
+  EXPECT_GT(reused, std::size_t(steps * (substeps - 1) / 2)) << "detection should mostly be reused";
+  EXPECT_LT(lazy.detections, std::size_t(steps * substeps));
+  EXPECT_GT(thrown_caught, 0u) << "no thrown vertex met a pair missing from the reused list";
+  EXPECT_GT(checked_close, 1000u);
 }
 
 // One vertex-triangle contact in the face region: the projection restores the gap D exactly
@@ -461,6 +607,38 @@ TEST(BodyContactScenes, CubeDoesNotPassThroughTrampoline) {
   scene.contact.reset();
   const SceneRun without = run_scene(scene, 60, 60);
   EXPECT_LT(lowest(without.state, model.objects[1]), lowest(without.state, model.objects[0]));
+}
+
+// A cloth thrown fast (2.5 m/s: 42 mm a frame, 4.2 mm a substep, inside the 6 mm thickness)
+// onto a cloth held at two sides: it moves more than the search distance within every frame, so a detection reused over the frame without its motion bound
+// would miss the pairs it meets; with the bound no two triangles cross at any frame and the
+// sheet stays above the net, and without contact it falls through (so the check can fail).
+TEST(BodyContactScenes, FastClothOntoClothDoesNotCross) {
+  SceneDesc scene = parse_scene(R"({"name": "throw", "dt": 0.016666666666666666, "frames": 24, "gravity": [0, -9.81, 0],
+    "solver": {"name": "xpbd", "scheme": "gauss-seidel", "iterations": 5, "substeps": 10},
+    "objects": [
+      {"name": "net", "type": "cloth", "size": [0.6, 0.6], "resolution": [20, 20], "center": [0, 0.3, 0], "normal": [0, 1, 0],
+       "material": {"density": 0.2, "young": 1e6, "poisson": 0.3, "thickness": 0.001},
+       "pin": [{"box_min": [-0.31, 0.29, -0.31], "box_max": [-0.29, 0.31, 0.31]},
+               {"box_min": [0.29, 0.29, -0.31], "box_max": [0.31, 0.31, 0.31]}]},
+      {"name": "sheet", "type": "cloth", "size": [0.4, 0.4], "resolution": [14, 14], "center": [0.02, 0.4, 0.01],
+       "normal": [0, 1, 0], "velocity": [0, -2.5, 0],
+       "material": {"density": 0.2, "young": 1e6, "poisson": 0.3, "thickness": 0.001}}],
+    "contact": {"self": true, "objects": true, "thickness": 0.006, "friction": 0.2}})", "throw.json", ".");
+  const Model model = build_model(scene);
+  auto mean_y = [&](const State& st, const ObjectRange& o) {
+    Real y = 0;
+    for (Index i = o.first_particle; i < o.first_particle + o.particle_count; ++i) y += st.position[i].y();
+    return y / Real(o.particle_count);
+  };
+  const SceneRun with = run_scene(scene, scene.frames, 1);
+  for (std::size_t k = 0; k < with.crossing.size(); ++k) EXPECT_EQ(with.crossing[k], 0u) << "frame " << k + 1;
+  EXPECT_GT(with.most_contacts, 100u) << "the sheet never reached the net";
+  EXPECT_GT(mean_y(with.state, model.objects[1]), mean_y(with.state, model.objects[0])) << "the sheet went through";
+  scene.contact.reset();
+  const SceneRun without = run_scene(scene, scene.frames, scene.frames);
+  EXPECT_LT(mean_y(without.state, model.objects[1]), mean_y(without.state, model.objects[0]))
+      << "without contact the sheet should pass through the net";
 }
 
 // The same bits on 1 and 2 threads with contacts (the pairs are projected on one thread in the

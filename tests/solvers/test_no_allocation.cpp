@@ -2,6 +2,7 @@
 // replaces the global operator new with a counting one.
 #include <taut/taut.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -22,9 +23,9 @@ void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 int main() {
   int failures = 0;
   // drape: springs, bending, a collider; membrane_cloth: membranes; beam: corotated tetrahedra;
-  // sphere_sweep: moving sphere and capsule colliders; torus_drape: a mesh collider. (Contact
-  // between bodies, cloth_fold and trampoline, is not here yet: at 64 x 64 its candidate list
-  // still grows after the first step, by doubling, beyond its start of 2 x (vertices + edges).)
+  // sphere_sweep: moving sphere and capsule colliders; torus_drape: a mesh collider. Contact
+  // between bodies (cloth_fold, trampoline) below: its lists grow with the contact, so it is
+  // checked once the contact is established.
   for (const char* base : {"drape", "membrane_cloth", "beam", "sphere_sweep", "torus_drape"})
   for (const char* scheme : {"gauss-seidel", "colored-gauss-seidel", "colored-symmetric-gauss-seidel", "jacobi"})
     for (const char* solver : {"pbd", "xpbd", "xpbd+primal_correction"})
@@ -60,6 +61,39 @@ int main() {
         const long during = allocations.load() - before;
         if (during != 0) {
           std::printf("FAIL: %s %s %s chebyshev=%s: %ld allocations in 3 steps\n", base, solver, scheme, chebyshev, during);
+          ++failures;
+        }
+      }
+  // Contact between bodies (src/collision/body_contact.cpp): the candidate and contact lists,
+  // the grid and the detection's bound are reused; a steady contact allocates nothing. The fold
+  // is checked after it has landed and folded (frame 60 of 120), on the serial and a coloured
+  // scheme. (trampoline is not: its cube still bounces off the cloth around frame 40.)
+  for (const char* base : {"cloth_fold"})
+    for (const char* scheme : {"gauss-seidel", "colored-gauss-seidel"})
+      for (const char* solver : {"xpbd"}) {
+        const std::string name = base;
+        std::vector<std::string> set = {std::string("solver.scheme=\"") + scheme + "\"",
+                                        std::string("solver.name=\"") + solver + "\""};
+        const taut::SceneDesc scene = taut::load_scene(name, set);
+        const taut::Model model = taut::build_model(scene);
+        auto s = taut::make_solver(scene.solver, model);
+        taut::State state = taut::initial_state(model);
+        const taut::StepOptions options = taut::step_options(scene, 2);
+        const int warm = 60;
+        taut::StepReport report;
+        for (int k = 0; k < warm; ++k) report = taut::step_frame(*s, model, state, options);
+        s->residuals(model, state, report);
+        const long before = allocations.load();
+        std::size_t pairs = ~std::size_t(0);  // the fewest contact pairs of the 3 steps
+        for (int k = 0; k < 3; ++k) {
+          report = taut::step_frame(*s, model, state, options);
+          s->residuals(model, state, report);
+          pairs = std::min(pairs, report.vertex_triangle_contacts + report.edge_edge_contacts);
+        }
+        const long during = allocations.load() - before;
+        if (during != 0 || pairs == 0) {
+          std::printf("FAIL: %s %s %s: %ld allocations in 3 steps, %zu contact pairs\n", base, solver, scheme, during,
+                      pairs);
           ++failures;
         }
       }

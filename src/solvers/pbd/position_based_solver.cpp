@@ -236,7 +236,29 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
   const Real mu = model.contact.friction;
   std::array<Vec3, 4> p, p0, dx;
   std::array<Real, 4> w;
-  for (const SurfaceContact& c : data.surface_contacts) {
+  const auto& contacts = data.surface_contacts;
+  const auto& y = data.inertial_target;
+  // Each pair's gap at y from the collide stage (collision::BodyContactScratch): a pair whose
+  // gap there exceeds its distance by more than its two primitives have moved since (the
+  // largest |x - y| of each) is apart now, so its projection (which would do nothing) is
+  // skipped; most candidates are apart in most iterations.
+  const Real* gap_y = data.body_contact && data.body_contact->gap_at_prediction.size() == contacts.size()
+                          ? data.body_contact->gap_at_prediction.data() : nullptr;
+  for (std::size_t q = 0; q < contacts.size(); ++q) {
+    const SurfaceContact& c = contacts[q];
+    if (gap_y) {
+      const Real room = gap_y[q] - c.distance;
+      if (room > 0) {
+        const std::size_t first_b = c.kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
+        Real ma = 0, mb = 0;
+        for (std::size_t k = 0; k < 4; ++k) {
+          const Index i = c.particles[k];
+          const Real m2 = (at(x, i) - y[std::size_t(i)]).squaredNorm();
+          (k < first_b ? ma : mb) = std::max(k < first_b ? ma : mb, m2);
+        }
+        if (std::sqrt(ma) + std::sqrt(mb) < room) continue;
+      }
+    }
     for (std::size_t k = 0; k < 4; ++k) {
       const Index i = c.particles[k];
       p[k] = at(x, i);
