@@ -194,8 +194,13 @@ TEST(Sqp, MatchesIndependentDenseKktSolve) {
   newton.step(model, s, one_step(h));
   const Real scale = (z.segment<3>(0) - y[1]).norm() + (z.segment<3>(3) - y[2]).norm();
   ASSERT_GT(scale, 1e-3);
-  EXPECT_LT((s.position[1] - Vec3(z.segment<3>(0))).norm(), 1e-11 * scale);
-  EXPECT_LT((s.position[2] - Vec3(z.segment<3>(3))).norm(), 1e-11 * scale);
+  // Both stop at the round-off floor of the KKT solve: machine epsilon times |x| (about 1 m)
+  // times the KKT matrix's condition number (k h^2 / m and the rods' rows: below 1e3 here),
+  // about 2e-13 m; bound 1e-12 m. (1e-11 of the step, 1.5e-13 m, lay below that floor: after
+  // the merges of 2026-12-17 the difference measured 1.7e-13 m.)
+  const Real floor = 1e-12;
+  EXPECT_LT((s.position[1] - Vec3(z.segment<3>(0))).norm(), std::max(1e-11 * scale, floor));
+  EXPECT_LT((s.position[2] - Vec3(z.segment<3>(3))).norm(), std::max(1e-11 * scale, floor));
   EXPECT_NEAR(newton.multipliers()[0], z[6], 1e-9 * std::abs(z[6]));
   EXPECT_NEAR(newton.multipliers()[1], z[7], 1e-9 * std::abs(z[7]));
 }
