@@ -124,8 +124,8 @@ add_test(NAME robustness_corners
 set_tests_properties(robustness_corners PROPERTIES TIMEOUT 600 LABELS shell)
 
 # The shell tests run the taut binary many times; `make test-sanitize` leaves them out by label.
-set_tests_properties(cli_contract cli_checkpoint cli_compare io_formats_readers cli_render PROPERTIES LABELS shell)
-set_tests_properties(cli_contract cli_compare io_formats_readers cli_render cli_view PROPERTIES LABELS shell)
+set_tests_properties(cli_contract cli_checkpoint cli_static cli_compare io_formats_readers cli_render cli_view
+                     PROPERTIES LABELS shell)
 
 # An installed taut consumed as a package: install this build to a prefix, move the prefix (the
 # package must be relocatable), then configure, build and run examples/consumer, which links
