@@ -51,7 +51,8 @@ test-sanitize: test-deps
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --output-on-failure -j $(JOBS) --label-exclude shell -R '$(SANITIZE_TESTS)' $(if $(SANITIZE_EXCLUDE),-E '$(SANITIZE_EXCLUDE)')
 
-# CI's sanitizer tier (.ci/run), sized for its time budget (docs/reliability.md, "Time"): the
+# The sanitizer tier sized for CI (docs/reliability.md, "Time"; 549 s on a fresh clone, too long
+# beside `make test` and `make test-fuzz`, so it runs by hand, not in .ci/run): the
 # whole library instrumented, and of the GoogleTest sources those of the kernels and every
 # element type's finite-difference checks (test_tet.cpp, 105 s of CPU, is left out), the
 # readers (OBJ, Gmsh, TetGen), scene parsing and model building, checkpoints, and every solver
