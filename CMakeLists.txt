@@ -87,6 +87,27 @@ configure_file(${PROJECT_SOURCE_DIR}/src/scene/builtin_scenes.cpp.in
 # build reads them from share/taut/scenes.
 set(TAUT_SCENE_DIR "${PROJECT_SOURCE_DIR}/scenes" CACHE PATH "mesh files of the built-in scenes")
 
+# Hidden visibility for everything built here (taut's libraries are static). A symbol that an
+# executable defines and a shared library it links also uses is exported and interposes on the
+# library's own copy: Eigen's template instantiations in taut (built for 64-byte alignment and
+# this -march) replaced libgmsh's inside gmsh's own JacobiSVD, a misaligned AVX load that ASan
+# caught (docs/reliability.md, "Findings"). Hidden, each keeps its own; tests/install checks that
+# no Eigen symbol is exported. (A shared build would need export macros: not offered.)
+set(CMAKE_CXX_VISIBILITY_PRESET hidden)
+set(CMAKE_VISIBILITY_INLINES_HIDDEN ON)
+
+# Precompiled headers (TAUT_PCH): the standard library and Eigen parsed once per target instead
+# of once per source (about 5 s of CPU a source with GCC 12, a third of a clean build). The
+# headers are external only, so editing taut's own never rebuilds them.
+option(TAUT_PCH "precompile the standard library and Eigen headers per target" ON)
+set(TAUT_PCH_HEADERS <algorithm> <array> <cmath> <cstdint> <functional> <limits> <memory> <optional>
+  <string> <string_view> <vector> <Eigen/Dense> <Eigen/Sparse>)
+function(taut_precompile target)
+  if(TAUT_PCH)
+    target_precompile_headers(${target} PRIVATE ${TAUT_PCH_HEADERS} ${ARGN})
+  endif()
+endfunction()
+
 add_subdirectory(src)
 if(TAUT_FUZZ)
   enable_testing()

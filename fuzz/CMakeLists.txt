@@ -9,7 +9,9 @@
 set(TAUT_FUZZ_FLAGS -O1 -g -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
 set(TAUT_FUZZ_READERS scene/scene_parse.cpp scene/json_override.cpp io/obj.cpp io/tet_mesh.cpp io/file_util.cpp)
 list(TRANSFORM TAUT_FUZZ_READERS PREPEND ${PROJECT_SOURCE_DIR}/src/)
-set_source_files_properties(${TAUT_FUZZ_READERS} TARGET_DIRECTORY taut_core PROPERTIES COMPILE_OPTIONS "${TAUT_FUZZ_FLAGS}")
+# (Their flags differ from the target's, so they cannot use its precompiled header.)
+set_source_files_properties(${TAUT_FUZZ_READERS} TARGET_DIRECTORY taut_core PROPERTIES COMPILE_OPTIONS "${TAUT_FUZZ_FLAGS}"
+  SKIP_PRECOMPILE_HEADERS ON)
 
 set(TAUT_FUZZ_HARNESSES fuzz_scene fuzz_obj fuzz_gmsh fuzz_tetgen)
 foreach(h IN LISTS TAUT_FUZZ_HARNESSES)

@@ -22,6 +22,7 @@ function(taut_library target)
   # with SSE4.1 or newer and without errno-setting sqrt.
   target_compile_options(${target} PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
   set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  taut_precompile(${target})
 endfunction()
 
 taut_library(taut_core)

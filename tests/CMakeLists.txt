@@ -53,6 +53,7 @@ target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_
 # The tests reach the kernels inline (lane math, sweeps): compiled as the library is.
 target_compile_options(taut_tests PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
 target_compile_definitions(taut_tests PRIVATE TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+taut_precompile(taut_tests <gtest/gtest.h>)
 # taut view's Session (no window needed), when the viewer is built.
 if(TARGET taut_viewer AND NOT TAUT_TEST_SOURCES)
   target_sources(taut_tests PRIVATE viewer/test_session.cpp)
@@ -135,6 +136,12 @@ add_test(NAME install_consumer
           CXX=${CMAKE_CXX_COMPILER} "PYTHON_SITE=$<$<BOOL:${TAUT_PYTHON_BUILT}>:${TAUT_PYTHON_INSTALL_DIR}>"
           PYTHON=${TAUT_PYTHON} bash ${PROJECT_SOURCE_DIR}/tests/install/test_install.sh)
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600 LABELS shell)
+
+# Hidden visibility holds: no Eigen symbol exported from the executables and the Python module.
+add_test(NAME exported_symbols
+  COMMAND bash ${PROJECT_SOURCE_DIR}/tests/install/test_exports.sh $<TARGET_FILE:taut_tests> $<TARGET_FILE:taut_cli>
+          $<$<BOOL:${TAUT_PYTHON_BUILT}>:$<TARGET_FILE:taut_python>>)
+set_tests_properties(exported_symbols PROPERTIES LABELS shell)
 
 # The Python module (docs/python.md) with pytest against build/python: the same bits as the
 # taut executable, numpy views, pin controls, errors, no leak, the example headless. Skipped

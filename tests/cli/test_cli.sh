@@ -450,10 +450,12 @@ done
 
 # --check-intersections: crossing triangle pairs per frame in the stats; the fold scene with its
 # contact keeps them at 0, and with the contact switched off the same cloth crosses itself by
-# frame 60
+# frame 60. These two runs simulate 60 frames of a self-contact scene, not a small check, so
+# their hang limit is 120 s, not LIMIT's 20: at load 7 on the 2-core machine the first took
+# longer than 20 s (17 December 2026).
 new_case
-if expect_ok "run cloth_fold --check-intersections" -- run cloth_fold --frames 60 --out F --stats F.json --quiet --check-intersections \
-  && expect_ok "run cloth_fold without contact" -- run cloth_fold --frames 60 --out G --stats G.json --quiet --check-intersections \
+if LIMIT=120 expect_ok "run cloth_fold --check-intersections" -- run cloth_fold --frames 60 --out F --stats F.json --quiet --check-intersections \
+  && LIMIT=120 expect_ok "run cloth_fold without contact" -- run cloth_fold --frames 60 --out G --stats G.json --quiet --check-intersections \
        --set 'contact.self=false' --set 'contact.objects=false'; then
   python3 - F.json G.json <<'EOF' && pass || FAILS=$((FAILS + 1))
 import json, sys
