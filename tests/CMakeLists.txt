@@ -23,6 +23,7 @@ set(taut_test_sources
   collision/test_barrier.cpp
   solvers/test_bending_plate.cpp
   solvers/test_static.cpp
+  solvers/test_refusals.cpp
   collision/test_body_contact.cpp
   collision/test_colliders.cpp
   scene/test_scene.cpp

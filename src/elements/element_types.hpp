@@ -19,6 +19,13 @@
 //   violation(...)           |C| of a hard element (0 for compliant ones)
 //   constraint_scale/_curvature  a hard equality row of newton's SQP: C's unit, lambda d2C (PSD)
 //   pbd_stiffness(b, j)      PBD's per-iteration stiffness k (1: none)
+//   label                    what the type is as an energy, in a solver's refusal
+//   hard_form                what a hard element of the type is: an equality (a row of newton's
+//                            SQP and of fast projection), an inequality (pbd/xpbd only), or none
+//   projective_refusal(b)    why projective dynamics cannot take the batch (nullptr: it can; its
+//                            energy is of projective form, Bouaziz et al. 2014 eq. 5)
+//   kkt_row                  stable-constrained keeps the type as a compliant row of its KKT
+//                            system (Tournier et al. 2015: the stiff constraints), not an energy
 //   permute(b, order)        reorders every per-element array (colouring)
 //   projection_cost          work of one projection relative to a distance's (thread counts)
 // The XPBD projection kernels stay with each element's mathematics (distance.hpp, bending.hpp,
@@ -50,6 +57,13 @@ struct ElementContext {
 template <std::size_t N>
 using Nodes = std::array<Vec3, N>;
 
+/// What a hard (compliance 0) element of a type is to the solvers.
+enum class HardForm : std::uint8_t {
+  none,        // the type is never hard (or, pins, hard means kinematic)
+  equality,    // C(x) = 0: newton's SQP rows, fast projection, stable-constrained's hard rows
+  inequality,  // C(x) <= 0: projected by pbd/xpbd only
+};
+
 template <std::size_t N>
 Nodes<N> gather(const std::vector<Vec3>& x, const std::array<Index, N>& p) {
   Nodes<N> xe;
@@ -77,6 +91,10 @@ struct SpringElement {
   static constexpr bool has_energy = true;
   static constexpr const char* constraint_reason =
       "inextensible (hard) stretch constraints: give stretch_compliance > 0 or young";
+  static constexpr const char* label = "compliant stretch (stretch_compliance > 0 or young)";
+  static constexpr HardForm hard_form = HardForm::equality;
+  static constexpr bool kkt_row = true;
+  static const char* projective_refusal(const Batch&) { return nullptr; }  // A x = x_a - x_b
   static std::span<const Batch> batches(const Model& m) { return {&m.distance, 1}; }
   static std::span<Batch> batches(Model& m) { return {&m.distance, 1}; }
   static std::array<Index, 2> particles(const Batch& b, Index j) { return b.particles[j]; }
@@ -146,6 +164,13 @@ struct MembraneElement {
   static constexpr int projection_cost = 4;  // relative to one distance projection
   static constexpr bool has_energy = true;
   static constexpr const char* constraint_reason = nullptr;
+  static constexpr const char* label = "St. Venant-Kirchhoff membranes (an energy)";
+  static constexpr HardForm hard_form = HardForm::none;
+  static constexpr bool kkt_row = false;
+  static const char* projective_refusal(const Batch&) {
+    return "St. Venant-Kirchhoff membranes are not of projective form; give the cloth stretch springs, or use "
+           "quasi-newton or newton";
+  }
   static std::span<const Batch> batches(const Model& m) { return {&m.membranes, 1}; }
   static std::span<Batch> batches(Model& m) { return {&m.membranes, 1}; }
   static std::array<Index, 3> particles(const Batch& b, Index j) { return b.particles[j]; }
@@ -207,6 +232,13 @@ struct BendingElement {
   static constexpr int projection_cost = 1;  // relative to one distance projection
   static constexpr bool has_energy = true;
   static constexpr const char* constraint_reason = "hard bending constraints";
+  static constexpr const char* label = "compliant bending";
+  static constexpr HardForm hard_form = HardForm::equality;
+  static constexpr bool kkt_row = false;
+  static const char* projective_refusal(const Batch&) {
+    return "dihedral bending is not of projective form and is not supported; give the cloth \"bending\": "
+           "\"isometric\" (quadratic: exact in projective dynamics) or \"none\", or use quasi-newton or newton";
+  }
   static std::span<const Batch> batches(const Model& m) { return {&m.bending, 1}; }
   static std::span<Batch> batches(Model& m) { return {&m.bending, 1}; }
   static std::array<Index, 4> particles(const Batch& b, Index j) { return b.particles[j]; }
@@ -270,6 +302,10 @@ struct IsometricBendingElement {
   static constexpr int projection_cost = 1;  // relative to one distance projection
   static constexpr bool has_energy = true;
   static constexpr const char* constraint_reason = nullptr;
+  static constexpr const char* label = "isometric bending (an energy)";
+  static constexpr HardForm hard_form = HardForm::none;
+  static constexpr bool kkt_row = false;
+  static const char* projective_refusal(const Batch&) { return nullptr; }  // A x = K x, p = 0
   static std::span<const Batch> batches(const Model& m) { return {&m.isometric_bending, 1}; }
   static std::span<Batch> batches(Model& m) { return {&m.isometric_bending, 1}; }
   static std::array<Index, 4> particles(const Batch& b, Index j) { return b.particles[j]; }
@@ -329,6 +365,21 @@ struct SolidElement {
   static constexpr int projection_cost = 8;  // relative to one distance projection
   static constexpr bool has_energy = true;
   static constexpr const char* constraint_reason = nullptr;
+  static constexpr const char* label = "elastic solids (tetrahedra)";
+  static constexpr HardForm hard_form = HardForm::none;
+  static constexpr bool kkt_row = false;
+  /// Corotated only: its energy is mu |F - R|^2 + ..., a distance to the rotations (ARAP).
+  static const char* projective_refusal(const Batch& b) {
+    switch (b.material) {
+      case SolidMaterial::corotated: return nullptr;
+      case SolidMaterial::stvk:
+        return "stvk tetrahedra are not of projective form (projective dynamics takes the corotated material "
+               "only); use quasi-newton or newton";
+      case SolidMaterial::neo_hookean: break;
+    }
+    return "neo-hookean tetrahedra are not of projective form (projective dynamics takes the corotated material "
+           "only); use quasi-newton or newton";
+  }
   static std::span<const Batch> batches(const Model& m) { return {m.tets.data(), m.tets.size()}; }
   static std::span<Batch> batches(Model& m) { return {m.tets.data(), m.tets.size()}; }
   static std::array<Index, 4> particles(const Batch& b, Index j) { return b.particles[j]; }
@@ -433,6 +484,12 @@ struct VolumeElement {
   static constexpr int projection_cost = 8;  // relative to one distance projection
   static constexpr bool has_energy = true;
   static constexpr const char* constraint_reason = "hard volume constraints (volume_compliance 0)";
+  static constexpr const char* label = "compliant volume constraints";
+  static constexpr HardForm hard_form = HardForm::equality;
+  static constexpr bool kkt_row = true;
+  static const char* projective_refusal(const Batch&) {
+    return "volume constraints (volume_compliance) are not supported; use quasi-newton or newton";
+  }
   static std::span<const Batch> batches(const Model& m) { return {&m.volume, 1}; }
   static std::span<Batch> batches(Model& m) { return {&m.volume, 1}; }
   static std::array<Index, 4> particles(const Batch& b, Index j) { return b.particles[j]; }
@@ -500,7 +557,11 @@ struct PinElement {
   static constexpr int arity = 1;
   static constexpr int projection_cost = 1;  // relative to one distance projection
   static constexpr bool has_energy = true;
-  static constexpr const char* constraint_reason = nullptr;  // hard pins are kinematic particles
+  static constexpr const char* constraint_reason = nullptr;
+  static constexpr const char* label = "compliant pins";
+  static constexpr HardForm hard_form = HardForm::none;
+  static constexpr bool kkt_row = true;
+  static const char* projective_refusal(const Batch&) { return nullptr; }  // A x = x, p = target  // hard pins are kinematic particles
   static std::span<const Batch> batches(const Model& m) { return {&m.pins, 1}; }
   static std::span<Batch> batches(Model& m) { return {&m.pins, 1}; }
   static std::array<Index, 1> particles(const Batch& b, Index j) { return {b.particle[j]}; }
@@ -548,6 +609,10 @@ struct TetherElement {
   static constexpr int projection_cost = 1;  // relative to one distance projection
   static constexpr bool has_energy = false;
   static constexpr const char* constraint_reason = "tethers (long-range attachments are inequality constraints)";
+  static constexpr const char* label = "tethers (inequality constraints)";
+  static constexpr HardForm hard_form = HardForm::inequality;
+  static constexpr bool kkt_row = false;
+  static const char* projective_refusal(const Batch&) { return constraint_reason; }
   static std::span<const Batch> batches(const Model& m) { return {&m.tethers, 1}; }
   static std::span<Batch> batches(Model& m) { return {&m.tethers, 1}; }
   static std::array<Index, 2> particles(const Batch& b, Index j) { return b.particles[j]; }
@@ -614,6 +679,21 @@ void with_element_type(ElementKind k, F&& f) {
   for_each_element_type([&]<class E>() {
     if (E::kind == k) f.template operator()<E>();
   });
+}
+
+/// The first element type (list order) of which the model has an element that `refuses`,
+/// called as refuses.template operator()<E>(batch, element_index), says something about (a
+/// non-null const char*); nullptr when none does.
+template <class F>
+const char* first_refusal(const Model& model, F&& refuses) {
+  const char* reason = nullptr;
+  for_each_element_type([&]<class E>() {
+    const auto batches = E::batches(model);
+    for (std::size_t b = 0; b < batches.size() && !reason; ++b)
+      for (std::size_t j = 0; j < batches[b].size() && !reason; ++j)
+        reason = refuses.template operator()<E>(batches[b], Index(j));
+  });
+  return reason;
 }
 
 /// f(batch, batch_index, element_index) for every element of type E.

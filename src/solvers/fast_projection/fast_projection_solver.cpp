@@ -2,25 +2,24 @@
 
 #include <taut/error.hpp>
 
+#include "elements/element_types.hpp"
+
 #include <algorithm>
 #include <cmath>
 
 namespace taut {
 
 namespace {
-// What fast projection cannot take: it projects onto C = 0 and knows no energies or contacts.
+// What fast projection cannot take: it projects onto C = 0 and knows no energies, inequalities
+// or contacts (the element table says which element is which: element_types.hpp).
 std::string unsupported(const Model& model) {
-  auto positive = [](const std::vector<Real>& a) { return std::any_of(a.begin(), a.end(), [](Real v) { return v > 0; }); };
-  if (positive(model.distance.compliance)) return "compliant stretch (stretch_compliance > 0 or young)";
-  if (positive(model.bending.compliance)) return "compliant bending";
-  if (model.isometric_bending.size() > 0) return "isometric bending (an energy)";
-  if (positive(model.volume.compliance)) return "compliant volume constraints";
-  if (model.pins.size() > 0) return "compliant pins";
-  if (!model.tets.empty()) return "elastic solids (tetrahedra)";
-  if (model.membranes.size() > 0) return "St. Venant-Kirchhoff membranes (an energy)";
+  const char* what = elements::first_refusal(model, []<class E>(const typename E::Batch& b, Index j) -> const char* {
+    if constexpr (E::hard_form == elements::HardForm::inequality) return E::label;
+    return E::in_energy(b, j) ? E::label : nullptr;
+  });
+  if (what) return what;
   if (!model.colliders.empty())
     return "colliders (its projection has no contact barrier; newton, quasi-newton, vbd and projective take them)";
-  if (model.tethers.size() > 0) return "tethers (inequality constraints)";
   return "";
 }
 }  // namespace

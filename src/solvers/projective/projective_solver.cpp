@@ -2,6 +2,7 @@
 
 #include <taut/error.hpp>
 
+#include "elements/element_types.hpp"
 #include "elements/tet.hpp"
 
 #include <omp.h>
@@ -31,22 +32,10 @@ void ProjectiveSolver::prepare(const Model& model) {
   potential_ = IncrementalPotential(model);
   std::string reason;
   if (!potential_.is_energy(reason)) throw InputError("solver.name", "projective needs a scene that is all energy; this one has " + reason);
-  if (model.bending.size() > 0)
-    throw InputError("solver.name", "projective: dihedral bending is not of projective form and is not supported; "
-                                    "give the cloth \"bending\": \"isometric\" (quadratic: exact in projective "
-                                    "dynamics) or \"none\", or use quasi-newton or newton");
-  if (model.membranes.size() > 0)
-    throw InputError("solver.name", "projective: St. Venant-Kirchhoff membranes are not of projective form; give the "
-                                    "cloth stretch springs, or use quasi-newton or newton");
-  if (model.volume.size() > 0)
-    throw InputError("solver.name", "projective: volume constraints (volume_compliance) are not supported; "
-                                    "use quasi-newton or newton");
-  for (const auto& t : model.tets)
-    if (t.material != SolidMaterial::corotated)
-      throw InputError("solver.name", std::string("projective: ") +
-                                          (t.material == SolidMaterial::stvk ? "stvk" : "neo-hookean") +
-                                          " tetrahedra are not of projective form (projective dynamics takes the "
-                                          "corotated material only); use quasi-newton or newton");
+  // Energies not of projective form (Bouaziz et al. 2014, eq. 5): each element type says which.
+  if (const char* why = elements::first_refusal(
+          model, []<class E>(const typename E::Batch& b, Index) -> const char* { return E::projective_refusal(b); }))
+    throw InputError("solver.name", std::string("projective: ") + why);
   system_.emplace(model, ProjectiveWeights{});
   x_start_.resize(model.particle_count());
   tet_projection_.resize(model.tets.size());

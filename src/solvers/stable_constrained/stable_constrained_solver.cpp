@@ -3,8 +3,10 @@
 #include <taut/error.hpp>
 
 #include "elements/distance.hpp"
+#include "elements/element_types.hpp"
 #include "elements/tet.hpp"
 
+#include <array>
 #include <cmath>
 
 namespace taut {
@@ -21,21 +23,26 @@ void StableConstrainedSolver::prepare(const Model& model) {
   potential_ = IncrementalPotential(model);
   energies_.clear();
   pattern_analyzed_ = false;
-  for (Real a : model.bending.compliance)
-    if (a == 0)
-      throw InputError("solver.name",
-                       "stable-constrained takes bending as an energy; hard bending constraints (compliance 0) are not supported");
+  // Its KKT system keeps the stiff constraints (springs, volume, pins: kkt_row in the element
+  // table) as compliant rows and every other type as an energy of the Hessian, so a hard
+  // element of another type, or an inequality, has no place in it.
+  if (const char* why = elements::first_refusal(model, []<class E>(const typename E::Batch& b, Index j) -> const char* {
+        if constexpr (E::hard_form == elements::HardForm::inequality) return E::constraint_reason;
+        if constexpr (!E::kkt_row && E::constraint_reason != nullptr)
+          if (!E::in_energy(b, j)) return E::constraint_reason;
+        return nullptr;
+      }))
+    throw InputError("solver.name", std::string("stable-constrained takes rows of springs, volume and pins and every other "
+                                                "element as an energy; this scene has ") +
+                                        why + " (pbd and xpbd take it)");
   if (!model.colliders.empty())
     throw InputError("solver.name", "stable-constrained does not handle colliders (contacts are inequality constraints and "
                                     "its KKT system has no contact barrier): use newton, quasi-newton, vbd, projective or "
                                     "pbd/xpbd");
-  if (model.tethers.size() > 0)
-    throw InputError("solver.name", "stable-constrained does not take tethers (long-range attachments are inequality "
-                                    "constraints): set \"tethers\": false or use pbd/xpbd");
+  std::array<bool, elements::element_type_count> row_kind{};
+  elements::for_each_element_type([&]<class E>() { row_kind[std::size_t(E::kind)] = E::kkt_row; });
   for (const ElementRef& e : potential_.elements())
-    if (e.kind == ElementKind::tet || e.kind == ElementKind::bending || e.kind == ElementKind::isometric_bending ||
-        e.kind == ElementKind::membrane)
-      energies_.push_back(e);
+    if (!row_kind[std::size_t(e.kind)]) energies_.push_back(e);
   volume_row_ = Eigen::Index(model.distance.size());
   pin_row_ = volume_row_ + Eigen::Index(model.volume.size());
   rows_ = pin_row_ + 3 * Eigen::Index(model.pins.size());
