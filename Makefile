@@ -34,36 +34,38 @@ test: test-deps build
 # build directory. Runs the GoogleTest suite and the no-allocation check; the shell tests of the
 # command line, rendering, formats and Python stay in `make test` (label shell: they run the
 # Release binary hundreds of times). SANITIZE_SOURCES: build taut_tests from these test sources
-# only (CMake TAUT_TEST_SOURCES; default all); SANITIZE_TESTS: a ctest regex (default all).
+# only (CMake TAUT_TEST_SOURCES; default all); SANITIZE_TESTS: a ctest regex (default all);
+# SANITIZE_FUZZ=ON: the libFuzzer harnesses too, over the same instrumented library, and their
+# corpora replayed (as `make test-fuzz` does in its own build).
 SANITIZE_BUILD   ?= build-sanitize
 SANITIZE_CXX     ?= clang++-14
 SANITIZE_SOURCES ?=
 SANITIZE_TESTS   ?= .
 SANITIZE_EXCLUDE ?=
+SANITIZE_FUZZ    ?= OFF
+SANITIZE_TARGETS ?= taut_tests taut_no_allocation_test
 test-sanitize: test-deps
 	@if [ ! -f $(SANITIZE_BUILD)/build.ninja ]; then \
 	  cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=$(SANITIZE_CXX) -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-	    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" -DTAUT_SANITIZE=ON \
+	    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -gline-tables-only" -DTAUT_SANITIZE=ON -DTAUT_FUZZ=$(SANITIZE_FUZZ) \
 	    -DTAUT_BUILD_BENCH=OFF -DTAUT_BUILD_PYTHON=OFF "-DTAUT_TEST_SOURCES=$(SANITIZE_SOURCES)"; fi
-	@cmake --build $(SANITIZE_BUILD) -j $(JOBS) --target taut_tests taut_no_allocation_test
+	@cmake --build $(SANITIZE_BUILD) -j $(JOBS) --target $(SANITIZE_TARGETS) $(if $(filter ON,$(SANITIZE_FUZZ)),taut_fuzzers)
 	@cd $(SANITIZE_BUILD) && \
 	  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --output-on-failure -j $(JOBS) --label-exclude shell -R '$(SANITIZE_TESTS)' $(if $(SANITIZE_EXCLUDE),-E '$(SANITIZE_EXCLUDE)')
 
-# The sanitizer tier sized for CI (docs/reliability.md, "Time"; 549 s on a fresh clone, too long
-# beside `make test` and `make test-fuzz`, so it runs by hand, not in .ci/run): the
-# whole library instrumented, and of the GoogleTest sources those of the kernels and every
-# element type's finite-difference checks (test_tet.cpp, 105 s of CPU, is left out), the
-# readers (OBJ, Gmsh, TetGen), scene parsing and model building, checkpoints, and every solver
-# stepped and restarted on a small scene (test_pipeline). Left out: no_allocation_in_step (267 s
-# of CPU under ASan, every solver x scheme; in `make test-sanitize`) and Tetrahedralize.* (an
-# open finding: gmsh's own Eigen calls bind to taut's AVX instantiations, docs/reliability.md
-# "Findings").
+# The sanitizer tier sized for CI (.ci/run; docs/reliability.md, "Time"): the whole library
+# instrumented; of the GoogleTest sources those of the kernels and every element type's
+# finite-difference checks (test_tet.cpp, 105 s of CPU, is left out), the readers (OBJ, Gmsh,
+# TetGen, and Gmsh's tetrahedralisation), scene parsing and model building, checkpoints, and
+# every solver stepped and restarted on a small scene (test_pipeline); and the fuzz harnesses'
+# corpora replayed over the same build. Left out: no_allocation_in_step (267 s of CPU under
+# ASan, every solver x scheme; in `make test-sanitize`).
 SANITIZE_CI_SOURCES = elements/test_element_table.cpp;elements/test_lanes.cpp;io/test_obj.cpp;io/test_tet_mesh.cpp;scene/test_scene.cpp;io/test_checkpoint.cpp;solvers/test_pipeline.cpp
 test-sanitize-ci:
 	@$(MAKE) --no-print-directory test-sanitize SANITIZE_BUILD=build-sanitize-ci 'SANITIZE_SOURCES=$(SANITIZE_CI_SOURCES)' \
-	  'SANITIZE_EXCLUDE=^Tetrahedralize\.|^no_allocation_in_step$$'
+	  SANITIZE_FUZZ=ON SANITIZE_TARGETS=taut_tests 'SANITIZE_EXCLUDE=^no_allocation_in_step$$$$'
 
 # libFuzzer harnesses of the readers (fuzz/, docs/reliability.md): built with clang in their own
 # directory, the readers with ASan + UBSan and coverage instrumentation (the rest of the library
