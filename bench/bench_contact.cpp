@@ -1,14 +1,20 @@
 // Google Benchmark: contact between bodies on a 100 x 100 cloth (scene cloth_fold at resolution
 // [100, 100]: a cloth dropped edge first onto the ground, folding onto itself). One frame (10
 // substeps x 5 XPBD iterations) with self-contact against the same cloth without the `contact`
-// block, both timed from the same folded state (40 frames with contact first), in one run; the
-// counters give the collide stage's share (broad phase and candidate filter), the rest of the
-// step is the solve (constraints, collider contacts and the pair projections).
+// block, both timed from the same folded state (40 frames with contact first), in one run; and
+// four 100 x 100 cloths (40 000 particles) dropped flat onto each other and the ground, with self-
+// and object contact (timed from frame 12, when all four lie in a stack). The counters split the
+// step into its stages, per frame: broad_ms (the detections and repairs of the pair list),
+// narrow_ms (the rest of the collide stage: the list's filter by the substep's motion, and the
+// collider contacts), solve_ms (the rest of the step), of which projection_ms projects the pairs;
+// detections and repairs per frame; pairs (the last substep's).
 #include <taut/taut.hpp>
 
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <memory>
+#include <string>
 
 namespace {
 
@@ -32,25 +38,84 @@ const taut::State& folded_state() {
   return state;
 }
 
-void BM_ClothFoldFrame(benchmark::State& st, bool contact) {
-  taut::SceneDesc scene = fold_scene();
-  if (!contact) scene.contact.reset();
-  const taut::Model model = taut::build_model(scene);
+void count(benchmark::State& st, const taut::Model& model, double frames, double collide_ms, double broad_ms,
+           double projection_ms, double detections, double repairs, double pairs, double colliders) {
+  const double n = frames;
+  st.counters["collide_ms"] = collide_ms / n;
+  st.counters["broad_ms"] = broad_ms / n;
+  st.counters["narrow_ms"] = (collide_ms - broad_ms) / n;
+  st.counters["projection_ms"] = projection_ms / n;
+  st.counters["detections"] = detections / n;
+  st.counters["repairs"] = repairs / n;
+  st.counters["pairs"] = pairs / n;
+  st.counters["collider_contacts"] = colliders / n;
+  st.counters["particles"] = double(model.particle_count());
+}
+
+// Steps frames of scene from state, timing each; the counters as above (solve_ms from the
+// frame's own wall time less its collide stage).
+void run_frames(benchmark::State& st, const taut::SceneDesc& scene, const taut::Model& model, taut::State state) {
   auto solver = taut::make_solver(scene.solver, model);
-  taut::State state = folded_state();
   const taut::StepOptions options = taut::step_options(scene, int(st.range(0)));
-  double collide_ms = 0, pairs = 0, colliders = 0;
+  double collide_ms = 0, broad_ms = 0, projection_ms = 0, detections = 0, repairs = 0, pairs = 0, colliders = 0,
+         step_ms = 0;
   for (auto _ : st) {
+    const auto t0 = std::chrono::steady_clock::now();
     const taut::StepReport r = taut::step_frame(*solver, model, state, options);
+    step_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     collide_ms += r.collide_ms;
+    broad_ms += r.broad_phase_ms;
+    projection_ms += r.pair_projection_ms;
+    detections += double(r.body_detections);
+    repairs += double(r.body_repairs);
     pairs += double(r.vertex_triangle_contacts + r.edge_edge_contacts);
     colliders += double(r.contacts);
   }
   const double n = double(st.iterations());
-  st.counters["collide_ms"] = collide_ms / n;
-  st.counters["pairs"] = pairs / n;
-  st.counters["collider_contacts"] = colliders / n;
-  st.counters["particles"] = double(model.particle_count());
+  count(st, model, n, collide_ms, broad_ms, projection_ms, detections, repairs, pairs, colliders);
+  st.counters["solve_ms"] = (step_ms - collide_ms) / n;
+}
+
+void BM_ClothFoldFrame(benchmark::State& st, bool contact) {
+  taut::SceneDesc scene = fold_scene();
+  if (!contact) scene.contact.reset();
+  const taut::Model model = taut::build_model(scene);
+  run_frames(st, scene, model, folded_state());
+}
+
+// Four 100 x 100 cloths, 1 m square, flat, 2 cm apart above the ground (the lowest at 5 cm),
+// self- and object contact of thickness 4 mm; 12 frames (0.2 s) before timing, by when the
+// stack has landed.
+const taut::SceneDesc& stack_scene() {
+  static const taut::SceneDesc scene = [] {
+    std::string objects;
+    for (int k = 0; k < 4; ++k) {
+      objects += std::string(k ? ", " : "") + R"({"name": "cloth)" + std::to_string(k) +
+                 R"(", "type": "cloth", "size": [1, 1], "resolution": [100, 100], "normal": [0, 1, 0], "center": [)" +
+                 std::to_string(0.03 * k) + ", " + std::to_string(0.05 + 0.02 * k) +
+                 R"(, 0], "material": {"density": 0.2, "young": 1e5, "poisson": 0.3, "thickness": 0.001}})";
+    }
+    return taut::parse_scene(R"({"name": "cloth_stack", "dt": 0.016666666666666666, "gravity": [0, -9.81, 0],
+      "damping": 0.1, "solver": {"name": "xpbd", "scheme": "gauss-seidel", "iterations": 5, "substeps": 10},
+      "objects": [)" + objects + R"(],
+      "colliders": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "friction": 0.6, "margin": 0.003}],
+      "contact": {"self": true, "objects": true, "thickness": 0.004, "friction": 0.3}})",
+                             "cloth_stack.json", ".");
+  }();
+  return scene;
+}
+
+void BM_ClothStackFrame(benchmark::State& st) {
+  const taut::SceneDesc& scene = stack_scene();
+  static const taut::Model model = taut::build_model(scene);
+  static const taut::State landed = [] {
+    auto solver = taut::make_solver(stack_scene().solver, model);
+    taut::State s = taut::initial_state(model);
+    const taut::StepOptions options = taut::step_options(stack_scene(), 1);
+    for (int f = 0; f < 12; ++f) taut::step_frame(*solver, model, s, options);
+    return s;
+  }();
+  run_frames(st, scene, model, landed);
 }
 
 }  // namespace
@@ -58,4 +123,5 @@ void BM_ClothFoldFrame(benchmark::State& st, bool contact) {
 // A fixed number of frames, so both variants step through the same stretch of the fold.
 BENCHMARK_CAPTURE(BM_ClothFoldFrame, with_self_contact, true)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClothFoldFrame, without_contact, false)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ClothStackFrame)->Arg(1)->Iterations(5)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();

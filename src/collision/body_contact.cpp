@@ -1,7 +1,9 @@
 #include "collision/body_contact.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 namespace taut::collision {
@@ -44,37 +46,88 @@ bool shares_particle(SurfaceContactKind kind, const std::array<Index, 4>& p) {
   return p[0] == p[2] || p[0] == p[3] || p[1] == p[2] || p[1] == p[3];
 }
 
-// The boxes of every primitive over the particles' positions a and b, grown by its radius plus
-// `half` plus the largest grow_i of its particles (none: no per-particle term). Returns the sum
-// of the edges' and triangles' largest box extents (the grid's cell size).
-Real fill_boxes(const ContactSurface& s, const std::vector<Vec3>& a, const std::vector<Vec3>& b, Real half,
-                const std::vector<Real>* grow, std::vector<Box>& boxes) {
-  const std::size_t nv = s.vertices.size(), ne = s.edges.size(), nt = s.triangles.size();
-  boxes.resize(nv + ne + nt);
-  auto box_of = [&](const Index* p, int count, Real g) {
-    Box x{a[std::size_t(p[0])].cwiseMin(b[std::size_t(p[0])]), a[std::size_t(p[0])].cwiseMax(b[std::size_t(p[0])])};
-    Real most = grow ? (*grow)[std::size_t(p[0])] : Real(0);
-    for (int k = 1; k < count; ++k) {
-      const std::size_t i = std::size_t(p[k]);
-      x.lo = x.lo.cwiseMin(a[i]).cwiseMin(b[i]);
-      x.hi = x.hi.cwiseMax(a[i]).cwiseMax(b[i]);
-      if (grow) most = std::max(most, (*grow)[i]);
-    }
-    x.lo.array() -= g + most;
-    x.hi.array() += g + most;
-    return x;
-  };
-  Real extent = 0;
-  for (std::size_t k = 0; k < nv; ++k) boxes[k] = box_of(&s.vertices[k], 1, s.vertex_radius[k] + half);
-  for (std::size_t k = 0; k < ne; ++k) {
-    boxes[nv + k] = box_of(s.edges[k].data(), 2, s.edge_radius[k] + half);
-    extent += (boxes[nv + k].hi - boxes[nv + k].lo).maxCoeff();
+// Box k (vertices, then edges, then triangles) over its particles' positions a and b, grown by
+// its radius plus `half` plus the largest grow_i of its particles (none: no per-particle term);
+// margin is that growth. With carry, carried is the largest carry_i of its particles.
+void primitive_box(const ContactSurface& s, std::size_t k, const std::vector<Vec3>& a, const std::vector<Vec3>& b,
+                   Real half, const std::vector<Real>* grow, const std::vector<Real>* carry, Box& box, Real& margin,
+                   Real* carried) {
+  const std::size_t nv = s.vertices.size(), ne = s.edges.size();
+  const Index* p;
+  int count;
+  Real g = half;
+  if (k < nv) {
+    p = &s.vertices[k], count = 1, g += s.vertex_radius[k];
+  } else if (k < nv + ne) {
+    p = s.edges[k - nv].data(), count = 2, g += s.edge_radius[k - nv];
+  } else {
+    p = s.triangles[k - nv - ne].data(), count = 3;
   }
-  for (std::size_t k = 0; k < nt; ++k) {
-    boxes[nv + ne + k] = box_of(s.triangles[k].data(), 3, half);
-    extent += (boxes[nv + ne + k].hi - boxes[nv + ne + k].lo).maxCoeff();
+  Box x{a[std::size_t(p[0])].cwiseMin(b[std::size_t(p[0])]), a[std::size_t(p[0])].cwiseMax(b[std::size_t(p[0])])};
+  Real most = grow ? (*grow)[std::size_t(p[0])] : Real(0);
+  Real carried_most = carry ? (*carry)[std::size_t(p[0])] : Real(0);
+  for (int q = 1; q < count; ++q) {
+    const std::size_t i = std::size_t(p[q]);
+    x.lo = x.lo.cwiseMin(a[i]).cwiseMin(b[i]);
+    x.hi = x.hi.cwiseMax(a[i]).cwiseMax(b[i]);
+    if (grow) most = std::max(most, (*grow)[i]);
+    if (carry) carried_most = std::max(carried_most, (*carry)[i]);
+  }
+  x.lo.array() -= g + most;
+  x.hi.array() += g + most;
+  box = x;
+  margin = g + most;
+  if (carry) *carried = carried_most;
+}
+
+// The largest value of box k's particles.
+Real primitive_most(const ContactSurface& s, std::size_t k, const std::vector<Real>& value) {
+  const std::size_t nv = s.vertices.size(), ne = s.edges.size();
+  if (k < nv) return value[std::size_t(s.vertices[k])];
+  if (k < nv + ne) {
+    const auto& e = s.edges[k - nv];
+    return std::max(value[std::size_t(e[0])], value[std::size_t(e[1])]);
+  }
+  const auto& t = s.triangles[k - nv - ne];
+  return std::max({value[std::size_t(t[0])], value[std::size_t(t[1])], value[std::size_t(t[2])]});
+}
+
+// Every primitive's box (primitive_box) into boxes, margin and (with carry) carried. Returns the
+// sum of the edges' and triangles' largest box extents (the grid's cell size).
+Real fill_boxes(const ContactSurface& s, const std::vector<Vec3>& a, const std::vector<Vec3>& b, Real half,
+                const std::vector<Real>* grow, std::vector<Box>& boxes, std::vector<Real>& margin,
+                const std::vector<Real>* carry = nullptr, std::vector<Real>* carried = nullptr) {
+  const std::size_t nv = s.vertices.size(), n = nv + s.edges.size() + s.triangles.size();
+  boxes.resize(n);
+  margin.resize(n);
+  if (carry) carried->resize(n);
+  Real extent = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    primitive_box(s, k, a, b, half, grow, carry, boxes[k], margin[k], carry ? &(*carried)[k] : nullptr);
+    if (k >= nv) extent += (boxes[k].hi - boxes[k].lo).maxCoeff();
   }
   return extent;
+}
+
+// The most boxes a repair of the last detection may have moved since it (beyond them a full
+// detection runs): a repair costs a grid query per moved box and a pass over the moved ones.
+std::size_t repair_limit(const ContactSurface& s) {
+  return std::max<std::size_t>(256, (s.vertices.size() + s.edges.size() + s.triangles.size()) / 32);
+}
+
+// Whether boxes a and b (grown by margins summing to `grown` around the primitives' tight
+// boxes) hold primitives farther apart than `reach`: the distance between the tight boxes, the
+// norm of their separations along the axes, max(0, grown - (a.hi - b.lo), grown - (b.hi - a.lo)),
+// is a lower bound on the primitives' distance. A cheap test before the closest points; the
+// margin 1e-9 reach covers the round-off of taking the tight boxes back out of the grown ones.
+bool boxes_beyond(const Box& a, const Box& b, Real grown, Real reach) {
+  Real g2 = 0;
+  for (int k = 0; k < 3; ++k) {
+    const Real sep = std::max({Real(0), grown - (a.hi[k] - b.lo[k]), grown - (b.hi[k] - a.lo[k])});
+    g2 += sep * sep;
+  }
+  const Real r = reach * (1 + Real(1e-9));
+  return g2 > r * r;
 }
 
 // Cells as large as the mean edge/triangle box: each such box covers at most 2 cells an axis
@@ -163,10 +216,28 @@ void build_rest_neighbourhood(const Model& model, BodyContactScratch& scratch) {
   scratch.rest_neighbour.clear();
   scratch.rest_revision = model.revision;
   scratch.rest_built = true;
+  // The boxes (primitives) holding each particle, for a repair of a detection.
+  const std::size_t nv = s.vertices.size(), ne = s.edges.size(), nt = s.triangles.size();
+  scratch.primitive_first.assign(model.particle_count() + 1, 0);
+  auto each_particle = [&](auto&& f) {
+    for (std::size_t k = 0; k < nv; ++k) f(s.vertices[k], k);
+    for (std::size_t k = 0; k < ne; ++k)
+      for (Index i : s.edges[k]) f(i, nv + k);
+    for (std::size_t k = 0; k < nt; ++k)
+      for (Index i : s.triangles[k]) f(i, nv + ne + k);
+  };
+  each_particle([&](Index i, std::size_t) { ++scratch.primitive_first[std::size_t(i) + 1]; });
+  for (std::size_t i = 0; i < model.particle_count(); ++i) scratch.primitive_first[i + 1] += scratch.primitive_first[i];
+  scratch.primitive.resize(scratch.primitive_first.back());
+  {
+    std::vector<std::uint32_t> next(scratch.primitive_first.begin(), scratch.primitive_first.end() - 1);
+    each_particle([&](Index i, std::size_t k) { scratch.primitive[next[std::size_t(i)]++] = std::uint32_t(k); });
+  }
   if (s.edges.empty() && s.triangles.empty()) return;
   const auto& rest = model.rest_position;
   std::vector<Box> boxes;
-  const Real extent = fill_boxes(s, rest, rest, s.thickness, nullptr, boxes);
+  std::vector<Real> margin;
+  const Real extent = fill_boxes(s, rest, rest, s.thickness, nullptr, boxes, margin);
   SortedGrid grid;
   grid.build(boxes, cell_size(s, extent));
   std::vector<std::array<std::uint32_t, 2>> pairs;
@@ -195,6 +266,39 @@ bool rest_neighbours(const BodyContactScratch& scratch, std::uint32_t i, std::ui
 
 namespace {
 
+// The motion bound of particle u for a detection (or repair) at a substep with k substeps left
+// (this one included): the rest of the step at the substep's own pace plus gravity's reach.
+Real motion_bound(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
+                  std::size_t u, Real k, Real h) {
+  const Real reach = model.gravity.norm() * (k * h) * (k * h) / 2;
+  return model.contact.thickness / 2 + Real(1.25) * (k * (predicted[u] - start[u]).norm() + reach);
+}
+
+// Whether the pair of detection boxes i < j may come within its search distance while every
+// particle stays within its bound b of its anchor P: not excluded, not rest neighbours, and
+// d(P) - (B_A + B_B) <= D + slack (otherwise d >= d(P) - (B_A + B_B) > D + slack all along).
+bool within_reach(const Model& model, const BodyContactScratch& scratch, std::uint32_t i, std::uint32_t j, float& room) {
+  const ContactSurface& s = model.contact;
+  // The test below on the boxes first: margin_A + margin_B = D + slack + B_A + B_B.
+  const Real grown = scratch.detect_margin[i] + scratch.detect_margin[j];
+  if (boxes_beyond(scratch.detect_boxes[i], scratch.detect_boxes[j], grown, grown)) return false;
+  const PairInfo q = pair_of(s, i, j);
+  if (excluded_pair(model, q.c.kind, q.c.particles, q.object_a, q.object_b)) return false;
+  if (q.object_a == q.object_b && rest_neighbours(scratch, i, j)) return false;
+  const auto& p = q.c.particles;
+  const auto& b = scratch.bound;
+  const auto& P = scratch.anchor;
+  const bool vt = q.c.kind == SurfaceContactKind::vertex_triangle;
+  const Real ba = vt ? b[std::size_t(p[0])] : std::max(b[std::size_t(p[0])], b[std::size_t(p[1])]);
+  const Real bb = vt ? std::max({b[std::size_t(p[1])], b[std::size_t(p[2])], b[std::size_t(p[3])]})
+                     : std::max(b[std::size_t(p[2])], b[std::size_t(p[3])]);
+  const Real r = pair_distance(q.c.kind, P[std::size_t(p[0])], P[std::size_t(p[1])], P[std::size_t(p[2])],
+                               P[std::size_t(p[3])]) - (q.c.distance + s.thickness);
+  room = float(r);
+  if (Real(room) > r) room = std::nextafter(room, -std::numeric_limits<float>::infinity());  // rounded down
+  return r - (ba + bb) <= 0;
+}
+
 // A detection at P = start: the bound b, the boxes at P grown by b, the grid, the candidate list.
 void detect(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
             Real h, BodyContactScratch& scratch) {
@@ -204,47 +308,130 @@ void detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
   scratch.anchor.resize(start.size());
   scratch.bound.resize(start.size());
   const Real k = Real(std::max(substeps_left, 1));
-  const Real reach = model.gravity.norm() * (k * h) * (k * h) / 2;
   for (Index i : s.vertices) {
     const std::size_t u = std::size_t(i);
     scratch.anchor[u] = start[u];
-    scratch.bound[u] = s.thickness / 2 + Real(1.25) * (k * (predicted[u] - start[u]).norm() + reach);
+    scratch.bound[u] = motion_bound(model, start, predicted, u, k, h);
   }
   const Real half = s.thickness;  // (D + slack) / 2 without the radii
-  const Real extent = fill_boxes(s, start, start, half, &scratch.bound, scratch.boxes);
-  scratch.grid.build(scratch.boxes, cell_size(s, extent));
+  const Real extent = fill_boxes(s, start, start, half, &scratch.bound, scratch.detect_boxes, scratch.detect_margin);
+  scratch.grid.build(scratch.detect_boxes, cell_size(s, extent));
+  scratch.moved.assign(scratch.detect_boxes.size(), 0);
+  scratch.moved_list.clear();
   auto& list = scratch.candidates;
+  auto& rooms = scratch.candidate_room;
   list.clear();
+  rooms.clear();
   for_each_box_pair(s, scratch.grid, [&](std::uint32_t i, std::uint32_t j) {
-    const PairInfo q = pair_of(s, i, j);
-    if (excluded_pair(model, q.c.kind, q.c.particles, q.object_a, q.object_b)) return;
-    if (q.object_a == q.object_b && rest_neighbours(scratch, i, j)) return;
-    // Out of reach while the bound holds: d >= d(P) - (B_A + B_B) > D + slack all along.
-    const auto& p = q.c.particles;
-    const auto& b = scratch.bound;
-    const bool vt = q.c.kind == SurfaceContactKind::vertex_triangle;
-    const Real ba = vt ? b[std::size_t(p[0])] : std::max(b[std::size_t(p[0])], b[std::size_t(p[1])]);
-    const Real bb = vt ? std::max({b[std::size_t(p[1])], b[std::size_t(p[2])], b[std::size_t(p[3])]})
-                       : std::max(b[std::size_t(p[2])], b[std::size_t(p[3])]);
-    if (pair_distance(q.c.kind, start[std::size_t(p[0])], start[std::size_t(p[1])], start[std::size_t(p[2])],
-                      start[std::size_t(p[3])]) - (ba + bb) > q.c.distance + s.thickness)
-      return;
+    float room;
+    if (!within_reach(model, scratch, i, j, room)) return;
     list.push_back({i, j});
+    rooms.push_back(room);
   });
   // Room for half as many again: a detection a little larger than the last allocates nothing.
   if (list.capacity() < list.size() + list.size() / 2) list.reserve(2 * list.size());
+  if (rooms.capacity() < list.capacity()) rooms.reserve(list.capacity());
+  if (scratch.moved_list.capacity() < repair_limit(s)) scratch.moved_list.reserve(repair_limit(s));
+  if (scratch.affected.capacity() < repair_limit(s)) scratch.affected.reserve(repair_limit(s));
+  if (scratch.outside.capacity() < s.vertices.size()) scratch.outside.reserve(s.vertices.size());
   scratch.detected = true;
 }
 
-// Whether every surface particle's path x_n -> y of this substep stays within its bound of P.
-bool within_bound(const ContactSurface& s, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
-                  const BodyContactScratch& scratch) {
-  if (!scratch.detected || scratch.anchor.size() != start.size()) return false;
+// The surface particles whose path x_n -> y of this substep leaves their bound of P, into
+// scratch.outside (ascending).
+void outside_bound(const ContactSurface& s, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
+                   BodyContactScratch& scratch) {
+  scratch.outside.clear();
   for (Index i : s.vertices) {
     const std::size_t u = std::size_t(i);
     const Real b2 = scratch.bound[u] * scratch.bound[u];
     if ((start[u] - scratch.anchor[u]).squaredNorm() > b2 || (predicted[u] - scratch.anchor[u]).squaredNorm() > b2)
-      return false;
+      scratch.outside.push_back(std::uint32_t(i));
+  }
+}
+
+// Repairs the last detection where a few particles left their bounds: each gets a new anchor
+// (its x_n) and bound, the boxes of its primitives are rebuilt there, their pairs leave the list
+// and those within reach (within_reach with the new anchors) join it again, from the grid (the
+// boxes not moved since it was built) and from the boxes moved since. The argument above holds
+// particle by particle (each within its own bound of its own anchor: the closest-point distance
+// moves at most by each primitive's largest displacement), so nothing is missed. False (nothing
+// changed) where the boxes to move would exceed repair_limit: a full detection is then cheaper.
+bool repair(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
+            Real h, BodyContactScratch& scratch) {
+  const ContactSurface& s = model.contact;
+  auto& affected = scratch.affected;
+  affected.clear();
+  std::size_t fresh = 0;  // affected boxes not moved before
+  for (std::uint32_t u : scratch.outside)
+    for (std::uint32_t q = scratch.primitive_first[u]; q < scratch.primitive_first[u + 1]; ++q) {
+      const std::uint32_t k = scratch.primitive[q];
+      if (scratch.moved[k] & 2) continue;  // already listed
+      scratch.moved[k] |= 2;
+      fresh += !(scratch.moved[k] & 1);
+      if (affected.size() < repair_limit(s)) affected.push_back(k);
+    }
+  const bool fits = affected.size() < repair_limit(s) && scratch.moved_list.size() + fresh <= repair_limit(s);
+  if (!fits) {
+    for (std::uint32_t k : affected) scratch.moved[k] &= 1;
+    for (std::uint32_t u : scratch.outside)  // flags set beyond the list's end
+      for (std::uint32_t q = scratch.primitive_first[u]; q < scratch.primitive_first[u + 1]; ++q)
+        scratch.moved[scratch.primitive[q]] &= 1;
+    return false;
+  }
+  ++scratch.repairs;
+  std::sort(affected.begin(), affected.end());
+  const Real k = Real(std::max(substeps_left, 1));
+  for (std::uint32_t u : scratch.outside) {
+    scratch.anchor[u] = start[u];
+    scratch.bound[u] = motion_bound(model, start, predicted, u, k, h);
+  }
+  const Real half = s.thickness;
+  for (std::uint32_t b : affected)
+    primitive_box(s, b, scratch.anchor, scratch.anchor, half, &scratch.bound, nullptr, scratch.detect_boxes[b],
+                  scratch.detect_margin[b], nullptr);
+  // The affected boxes' pairs leave the list (the others keep their order) ...
+  auto& list = scratch.candidates;
+  auto& rooms = scratch.candidate_room;
+  std::size_t kept = 0;
+  for (std::size_t q = 0; q < list.size(); ++q)
+    if (!(scratch.moved[list[q][0]] & 2) && !(scratch.moved[list[q][1]] & 2)) {
+      list[kept] = list[q];
+      rooms[kept++] = rooms[q];
+    }
+  list.resize(kept);
+  rooms.resize(kept);
+  // ... and come back where within reach: against the grid's boxes not moved since it was built,
+  // the boxes moved before, and the affected ones after them (each pair once).
+  const auto e0 = std::uint32_t(s.vertices.size()), t0 = std::uint32_t(e0 + s.edges.size()),
+             end = std::uint32_t(t0 + s.triangles.size());
+  auto partners = [&](std::uint32_t a, std::uint32_t& lo, std::uint32_t& hi) {
+    if (a < e0) lo = t0, hi = end;         // a vertex: the triangles
+    else if (a < t0) lo = e0, hi = t0;     // an edge: the edges
+    else lo = 0, hi = e0;                  // a triangle: the vertices
+  };
+  auto consider = [&](std::uint32_t a, std::uint32_t b) {
+    const std::uint32_t i = std::min(a, b), j = std::max(a, b);
+    float room;
+    if (scratch.detect_boxes[i].overlaps(scratch.detect_boxes[j]) && within_reach(model, scratch, i, j, room)) {
+      list.push_back({i, j});
+      rooms.push_back(room);
+    }
+  };
+  for (std::uint32_t a : affected) {
+    std::uint32_t lo, hi;
+    partners(a, lo, hi);
+    scratch.grid.for_each_overlapping(scratch.detect_boxes[a], [&](std::uint32_t b) {
+      if (b >= lo && b < hi && b != a && !scratch.moved[b]) consider(a, b);
+    });
+    for (std::uint32_t b : scratch.moved_list)
+      if (b >= lo && b < hi && !(scratch.moved[b] & 2)) consider(a, b);
+    for (std::uint32_t b : affected)
+      if (b > a && b >= lo && b < hi) consider(a, b);
+  }
+  for (std::uint32_t b : affected) {
+    if (!(scratch.moved[b] & 1)) scratch.moved_list.push_back(b);
+    scratch.moved[b] = 1;
   }
   return true;
 }
@@ -258,26 +445,50 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   scratch.gap_at_prediction.clear();
   const ContactSurface& s = model.contact;
   if (!s.enabled() || s.edges.size() + s.triangles.size() == 0) return;
-  if (detect_now || !within_bound(s, start, predicted, scratch)) detect(model, start, predicted, substeps_left, h, scratch);
+  const auto broad_start = std::chrono::steady_clock::now();
+  if (detect_now || !scratch.detected || scratch.anchor.size() != start.size()) {
+    detect(model, start, predicted, substeps_left, h, scratch);
+  } else {
+    outside_bound(s, start, predicted, scratch);
+    if (!scratch.outside.empty() && !repair(model, start, predicted, substeps_left, h, scratch))
+      detect(model, start, predicted, substeps_left, h, scratch);
+  }
+  scratch.broad_phase_ms +=
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - broad_start).count();
   // The substep's own boxes over x_n and y, and its sweeps.
   auto& sweep = scratch.sweep;
   sweep.resize(predicted.size());
   for (Index i : s.vertices) sweep[std::size_t(i)] = (predicted[std::size_t(i)] - start[std::size_t(i)]).norm();
   const Real slack = s.thickness;  // beyond the contact distance: room for the solve's corrections
-  fill_boxes(s, start, predicted, (s.thickness + slack) / 2, nullptr, scratch.boxes);
+  fill_boxes(s, start, predicted, (s.thickness + slack) / 2, nullptr, scratch.boxes, scratch.box_margin, &sweep,
+             &scratch.box_sweep);
+  // Each box's reach since the detection: the largest |y - P| of its particles plus its sweep.
+  // A listed pair's distance at y is at least d(P) - (|y - P|_A + |y - P|_B), so one whose room
+  // d(P) - (D + slack) exceeds the two reaches fails the motion bound below: skipped on two
+  // numbers, before its boxes (most listed pairs in most substeps: the detection's bound covers
+  // the rest of the step).
+  auto& drift = scratch.drift;
+  drift.resize(predicted.size());
+  for (Index i : s.vertices) drift[std::size_t(i)] = (predicted[std::size_t(i)] - scratch.anchor[std::size_t(i)]).norm();
+  auto& reach = scratch.box_reach;
+  reach.resize(scratch.boxes.size());
+  for (std::size_t k = 0; k < reach.size(); ++k) reach[k] = primitive_most(s, k, drift) + scratch.box_sweep[k];
   const auto& boxes = scratch.boxes;
   const auto& x = predicted;
-  const std::size_t nv = s.vertices.size();
   auto& gaps = scratch.gap_at_prediction;
   gaps.clear();
-  for (const auto& [i, j] : scratch.candidates) {
+  const auto& list = scratch.candidates;
+  const float* room = scratch.candidate_room.data();
+  for (std::size_t l = 0; l < list.size(); ++l) {
+    const std::uint32_t i = list[l][0], j = list[l][1];
+    if (Real(room[l]) > reach[i] + reach[j]) continue;
     if (!boxes[i].overlaps(boxes[j])) continue;
+    // The motion bound, d(y) - (s_A + s_B) > D + slack, on the boxes first (margins: D + slack).
+    const Real sa = scratch.box_sweep[i], sb = scratch.box_sweep[j];
+    const Real grown = scratch.box_margin[i] + scratch.box_margin[j];
+    if (boxes_beyond(boxes[i], boxes[j], grown, grown + sa + sb)) continue;
     const PairInfo q = pair_of(s, i, j);
     const auto& p = q.c.particles;
-    const bool vt = i < nv;
-    const Real sa = vt ? sweep[std::size_t(p[0])] : std::max(sweep[std::size_t(p[0])], sweep[std::size_t(p[1])]);
-    const Real sb = vt ? std::max({sweep[std::size_t(p[1])], sweep[std::size_t(p[2])], sweep[std::size_t(p[3])]})
-                       : std::max(sweep[std::size_t(p[2])], sweep[std::size_t(p[3])]);
     if (pair_distance(q.c.kind, x[std::size_t(p[0])], x[std::size_t(p[1])], x[std::size_t(p[2])], x[std::size_t(p[3])]) -
             (sa + sb) > q.c.distance + slack)
       continue;  // the motion bound

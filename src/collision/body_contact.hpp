@@ -26,14 +26,24 @@
 // D + thickness along the whole path (d >= d(P) - (B_A + B_B)) and, its boxes inside the
 // grown ones, every pair whose substep boxes overlap and that can come that close is in the
 // list: the substep's candidates are the list filtered by the box overlap and the motion bound.
-// Where it fails, the substep detects anew from its x_n. Detection also runs at every step's
-// first substep, so a step depends on its start state alone (checkpoints resume bit for bit).
+// The argument holds particle by particle (the closest-point distance of two primitives moves
+// at most by the largest displacement of each one's particles), so each particle may have its
+// own anchor P_i: where the check fails for a few particles, a repair gives each of them a new
+// anchor (its x_n) and bound, rebuilds its primitives' boxes, drops their pairs from the list and
+// lists again those within reach (the grid queried for the boxes not moved since it was built,
+// the moved ones directly); where more than repair_limit boxes would have moved since the
+// detection, the substep detects anew from its x_n. Detection also runs at every step's first
+// substep, so a step depends on its start state alone (checkpoints resume bit for bit).
+// Before its boxes, each listed pair is tested on its stored room d(P) - (D + thickness): its
+// distance at y is at least d(P) - (|y - P|_A + |y - P|_B), so a room beyond the two
+// primitives' drifts |y - P| plus sweeps fails the motion bound (most pairs, most substeps).
 // The bound covers the rest of the step at the substep's own pace plus gravity's reach,
 //   b_i = thickness / 2 + 5/4 (k |y_i - x_n,i| + |g| (k h)^2 / 2),   k = substeps left in the step,
 // with half the thickness as room for the solve's corrections (the same "search farther than
 // the contact distance, bound the motion, re-detect when the bound is spent" as Offset
 // Geometric Contact, Chen et al. 2025; Macklin et al. 2014 fix a step's contact set from the
-// prediction too). cloth_fold: about 1.6 detections per frame of 10 substeps.
+// prediction too). 100 x 100 cloth_fold: one detection and about four repairs (of one or two
+// particles each) per frame of 10 substeps; the repairs replaced ~2 further full detections.
 //
 // Response (every PBD/XPBD iteration, src/solvers/pbd/): each candidate is an inequality
 //   C(x) = n . r(x) - D >= 0,   r = sum_k c_k x_k the closest-point difference,
@@ -62,10 +72,30 @@ namespace taut::collision {
 struct BodyContactScratch {
   std::vector<Box> boxes;   // vertices, then edges, then triangles
   std::vector<Real> sweep;  // (particles) |y - x_n|
+  std::vector<Real> box_margin;  // (boxes) how far each box is grown around its primitive's own box
+  std::vector<Real> box_sweep;   // (boxes) the largest sweep of each primitive's particles
   SortedGrid grid;
   std::vector<Vec3> anchor;  // (particles) P: the positions at the last detection
   std::vector<Real> bound;   // (particles) b: how far each may move from P before a new detection
-  std::vector<std::array<std::uint32_t, 2>> candidates;  // box pairs of the last detection, grid order
+  std::vector<Box> detect_boxes;      // the last detection's boxes (at P, grown): the grid's
+  std::vector<Real> detect_margin;    // (boxes) their growth
+  // box pairs of the last detection, in grid order (vertex-triangle, then edge-edge), then the
+  // pairs a repair put back
+  std::vector<std::array<std::uint32_t, 2>> candidates;
+  // (candidates) each pair's room d(P) - (D + slack) at the anchors, rounded down
+  std::vector<float> candidate_room;
+  std::vector<Real> drift;      // (particles) |y - P| this substep
+  std::vector<Real> box_reach;  // (boxes) the largest drift plus the largest sweep of its particles
+  // Repairs of the last detection (a few particles past their bounds; body_contact.cpp):
+  // primitive[primitive_first[u] .. primitive_first[u + 1]) are the boxes holding particle u;
+  // moved (boxes) bit 0: rebuilt at a new anchor since the grid was built (listed in
+  // moved_list), bit 1: in the repair under way (listed in affected); outside: the particles
+  // past their bounds in this substep.
+  std::vector<std::uint32_t> primitive_first, primitive;
+  std::vector<std::uint8_t> moved;
+  std::vector<std::uint32_t> moved_list, affected, outside;
+  std::size_t repairs = 0;  // repairs run so far (diagnostics, tests)
+  double broad_phase_ms = 0;  // wall time of the detections and repairs so far (StepReport)
   // (the substep's contacts) each pair's gap at y (surface_contact_gap with x0 = x_n): the
   // projection skips a pair while gap(y) - (m_A + m_B) > D, m = the largest |x - y| of a
   // primitive's particles (the gap moves at most that far from its value at y).

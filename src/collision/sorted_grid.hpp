@@ -46,7 +46,7 @@ class SortedGrid {
     // two million cells, where more pairs per cell beats a wrong key.
     inv_cell_ = 1 / cell;
     while (((top - origin_) * inv_cell_).maxCoeff() >= Real((1 << 21) - 2)) inv_cell_ *= Real(0.5);
-    std::array<int, 3> extent{};
+    std::array<int, 3>& extent = extent_;
     for (int k = 0; k < 3; ++k) extent[std::size_t(k)] = cell_index(top[k], k) + 1;
     for (int k = 0; k < 3; ++k) {
       bits_[std::size_t(k)] = 1;
@@ -63,12 +63,14 @@ class SortedGrid {
     }
     if (needed > entries_.capacity()) entries_.reserve(needed + needed / 2);
     if (scratch_.capacity() < entries_.capacity()) scratch_.reserve(entries_.capacity());
+    lo_cell_.resize(boxes.size());
     for (std::uint32_t i = 0; i < boxes.size(); ++i) {
       const Box& b = boxes[i];
       int lo[3], hi[3];
       for (int k = 0; k < 3; ++k) {
         lo[k] = cell_index(b.lo[k], k);
         hi[k] = cell_index(b.hi[k], k);
+        lo_cell_[i][std::size_t(k)] = lo[k];
       }
       for (int z = lo[2]; z <= hi[2]; ++z)
         for (int y = lo[1]; y <= hi[1]; ++y)
@@ -92,8 +94,7 @@ class SortedGrid {
           std::uint32_t i = entries_[a].box, j = entries_[b].box;
           if (i > j) std::swap(i, j);
           if (!accept(i, j) || !boxes[i].overlaps(boxes[j])) continue;
-          const Vec3 corner = boxes[i].lo.cwiseMax(boxes[j].lo);
-          if (key(cell_index(corner[0], 0), cell_index(corner[1], 1), cell_index(corner[2], 2)) != cell) continue;
+          if (corner_key(i, j) != cell) continue;
           f(i, j);
         }
       begin = end;
@@ -126,12 +127,39 @@ class SortedGrid {
         for (std::size_t b = same ? a + 1 : b0; b < b1; ++b) {
           const std::uint32_t i = entries_[a].box, j = entries_[b].box;
           if (!boxes[i].overlaps(boxes[j])) continue;
-          const Vec3 corner = boxes[i].lo.cwiseMax(boxes[j].lo);
-          if (key(cell_index(corner[0], 0), cell_index(corner[1], 1), cell_index(corner[2], 2)) != cell) continue;
+          if (corner_key(i, j) != cell) continue;
           f(i, j);
         }
       begin = end;
     }
+  }
+
+  /// Calls f(k) once for every box k whose box overlaps `query` (a box that was not binned, e.g.
+  /// one primitive's box after the build): a binary search for each cell the query covers, and
+  /// each box reported only in the cell of the lowest corner of its intersection with the query.
+  template <class F>
+  void for_each_overlapping(const Box& query, const F& f) const {
+    const std::vector<Box>& boxes = *boxes_;
+    if (entries_.empty()) return;
+    int lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::min(cell_index(query.lo[k], k), extent_[std::size_t(k)] - 1);
+      hi[k] = std::min(cell_index(query.hi[k], k), extent_[std::size_t(k)] - 1);
+    }
+    for (int z = lo[2]; z <= hi[2]; ++z)
+      for (int y = lo[1]; y <= hi[1]; ++y)
+        for (int x = lo[0]; x <= hi[0]; ++x) {
+          const std::uint64_t cell = key(x, y, z);
+          auto it = std::lower_bound(entries_.begin(), entries_.end(), cell,
+                                     [](const Entry& e, std::uint64_t c) { return e.key < c; });
+          for (; it != entries_.end() && it->key == cell; ++it) {
+            const std::uint32_t k = it->box;
+            if (!boxes[k].overlaps(query)) continue;
+            const auto& c = lo_cell_[k];
+            if (key(std::max(c[0], lo[0]), std::max(c[1], lo[1]), std::max(c[2], lo[2])) != cell) continue;
+            f(k);
+          }
+        }
   }
 
   std::size_t entry_count() const { return entries_.size(); }
@@ -144,6 +172,13 @@ class SortedGrid {
   int cell_index(Real v, int axis) const {
     const Real c = std::floor((v - origin_[axis]) * inv_cell_);
     return int(std::clamp(c, Real(0), Real((1 << 21) - 1)));
+  }
+  // The key of the cell holding the lowest corner of boxes i and j's intersection: the cell
+  // index is monotone in the coordinate, so it is the larger of their lowest cells, per axis.
+  std::uint64_t corner_key(std::uint32_t i, std::uint32_t j) const {
+    const auto& a = lo_cell_[i];
+    const auto& b = lo_cell_[j];
+    return key(std::max(a[0], b[0]), std::max(a[1], b[1]), std::max(a[2], b[2]));
   }
   std::uint64_t key(int x, int y, int z) const {
     return std::uint64_t(x) | (std::uint64_t(y) << bits_[0]) | (std::uint64_t(z) << (bits_[0] + bits_[1]));
@@ -169,9 +204,10 @@ class SortedGrid {
   const std::vector<Box>* boxes_ = nullptr;
   Vec3 origin_ = Vec3::Zero();
   Real inv_cell_ = 1;
-  std::array<int, 3> bits_{};
+  std::array<int, 3> bits_{}, extent_{};
   int key_bits_ = 0;
   std::vector<Entry> entries_, scratch_;
+  std::vector<std::array<int, 3>> lo_cell_;  // (boxes) each box's lowest cell, per axis
   std::uint32_t count_[1u << 11] = {};
 };
 

@@ -129,10 +129,16 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
     const auto collide_start = std::chrono::steady_clock::now();
     collision::collide(model, data.start_position, data.inertial_target, t_end, h, data.collider_pose, data.contacts,
                        solver.contact_reach(model));
-    if (data.body_contact)
-      collision::collide_bodies(model, data.start_position, data.inertial_target, *data.body_contact,
-                                data.surface_contacts, substeps - s, h, s == 0);
-    else
+    if (data.body_contact) {
+      collision::BodyContactScratch& b = *data.body_contact;
+      const std::size_t detections = b.detections, repairs = b.repairs;
+      const double broad = b.broad_phase_ms;
+      collision::collide_bodies(model, data.start_position, data.inertial_target, b, data.surface_contacts,
+                                substeps - s, h, s == 0);
+      report.body_detections += b.detections - detections;
+      report.body_repairs += b.repairs - repairs;
+      report.broad_phase_ms += b.broad_phase_ms - broad;
+    } else
       data.surface_contacts.clear();
     report.collide_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - collide_start).count();
     solver.solve(model, data, state, report);

@@ -378,9 +378,9 @@ TEST(BodyContact, LazyDetectionMatchesFreshDetection) {
         thrown_new = lazy.detected && std::find(lazy.candidates.begin(), lazy.candidates.end(), thrown_pair) ==
                                           lazy.candidates.end();
       }
-      const std::size_t before = lazy.detections;
+      const std::size_t before = lazy.detections + lazy.repairs;
       collide_bodies(m, x, y, lazy, contacts, substeps - sub, h, sub == 0);
-      if (sub > 0 && lazy.detections == before) ++reused;
+      if (sub > 0 && lazy.detections + lazy.repairs == before) ++reused;
       BodyContactScratch fresh;
       collide_bodies(m, x, y, fresh, fresh_contacts, substeps - sub, h, true);
       std::set<PairKey> a, b;
@@ -404,7 +404,7 @@ TEST(BodyContact, LazyDetectionMatchesFreshDetection) {
       }
       checked_close += close;
       if (fast) {
-        EXPECT_GT(lazy.detections, before) << "a vertex far past its bound must trigger a detection";
+        EXPECT_GT(lazy.detections + lazy.repairs, before) << "a vertex far past its bound must trigger a detection or repair";
         const std::array<Index, 4> want{s.vertices[0], s.triangles[thrown_pair[1] - s.vertices.size() - s.edges.size()][0],
                                         s.triangles[thrown_pair[1] - s.vertices.size() - s.edges.size()][1],
                                         s.triangles[thrown_pair[1] - s.vertices.size() - s.edges.size()][2]};
@@ -419,6 +419,97 @@ TEST(BodyContact, LazyDetectionMatchesFreshDetection) {
   EXPECT_GT(reused, std::size_t(steps * (substeps - 1) / 2)) << "detection should mostly be reused";
   EXPECT_LT(lazy.detections, std::size_t(steps * substeps));
   EXPECT_GT(thrown_caught, 0u) << "no thrown vertex met a pair missing from the reused list";
+  EXPECT_GT(checked_close, 1000u);
+}
+
+// Repairs of a detection (a few particles past their bounds get new anchors, their primitives'
+// pairs are rebuilt from the grid and from the boxes moved before): at every substep a few
+// vertices are thrown onto far triangles (some of them the same or neighbouring vertices again,
+// so moved boxes meet moved boxes, and one vertex thrown back and forth), one substep throws
+// a third of the cloth (beyond the repair limit: a full detection). The lists are checked as in
+// LazyDetectionMatchesFreshDetection: nothing a fresh detection would not list, every pair that
+// comes within the search distance on the path, each pair once.
+TEST(BodyContact, RepairedDetectionMatchesFreshDetection) {
+  Crumpled k = crumpled_cloth(5);
+  const Model& m = k.model;
+  const ContactSurface& s = m.contact;
+  std::mt19937_64 rng(11);
+  BodyContactScratch lazy;
+  std::vector<SurfaceContact> contacts, fresh_contacts;
+  const int steps = 3, substeps = 8;
+  const Real h = 0.002;
+  std::vector<Vec3> x = k.start, y(x.size());
+  std::size_t checked_close = 0, thrown_close = 0;
+  std::uniform_int_distribution<std::size_t> pick_vertex(0, s.vertices.size() - 1), pick_triangle(0, s.triangles.size() - 1);
+  for (int step = 0; step < steps; ++step)
+    for (int sub = 0; sub < substeps; ++sub) {
+      for (std::size_t i = 0; i < x.size(); ++i) y[i] = x[i] + random_vec(rng, -0.001, 0.001);
+      const bool many = step == 1 && sub == 5;
+      std::vector<std::size_t> thrown;
+      if (many) {
+        for (std::size_t v = 0; v < s.vertices.size(); v += 3) thrown.push_back(v);
+      } else if (sub > 0) {
+        thrown = {pick_vertex(rng), pick_vertex(rng), std::size_t(sub % 3)};  // vertices 0-2 again and again
+      }
+      for (std::size_t v : thrown) {
+        const auto& tri = s.triangles[pick_triangle(rng)];
+        const Vec3 n = (y[tri[1]] - y[tri[0]]).cross(y[tri[2]] - y[tri[0]]).normalized();
+        y[std::size_t(s.vertices[v])] = (y[tri[0]] + y[tri[1]] + y[tri[2]]) / 3 + 0.004 * n;
+      }
+      const std::size_t detections = lazy.detections, repairs = lazy.repairs;
+      collide_bodies(m, x, y, lazy, contacts, substeps - sub, h, sub == 0);
+      if (many) EXPECT_GT(lazy.detections, detections) << "a third of the cloth thrown: past the repair limit";
+      else if (sub > 0) {
+        EXPECT_EQ(lazy.detections, detections) << "step " << step << " substep " << sub;
+        EXPECT_GT(lazy.repairs, repairs) << "step " << step << " substep " << sub;
+      }
+      BodyContactScratch fresh;
+      collide_bodies(m, x, y, fresh, fresh_contacts, substeps - sub, h, true);
+      std::set<PairKey> a;
+      for (const auto& c : contacts) a.insert(key_of(c));
+      EXPECT_EQ(a.size(), contacts.size()) << "a pair listed twice";
+      // Nothing beyond the rules (body_contact.hpp; no radii here): boxes over x_n and y grown by
+      // the thickness overlap, d(y) - (s_A + s_B) <= D + thickness, not excluded, farther than
+      // the search distance at rest (one object: not rest neighbours). (A fresh detection's own reach filter may leave out pairs that a
+      // repaired list keeps: its particles' older bounds are wider.)
+      for (const auto& c : contacts) {
+        const auto& p = c.particles;
+        const std::size_t split = c.kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
+        Box A{Vec3::Constant(1e300), Vec3::Constant(-1e300)}, B = A;
+        Real sa = 0, sb = 0;
+        for (std::size_t q = 0; q < 4; ++q) {
+          Box& X = q < split ? A : B;
+          X.lo = X.lo.cwiseMin(x[p[q]]).cwiseMin(y[p[q]]);
+          X.hi = X.hi.cwiseMax(x[p[q]]).cwiseMax(y[p[q]]);
+          (q < split ? sa : sb) = std::max(q < split ? sa : sb, (y[p[q]] - x[p[q]]).norm());
+        }
+        A.lo.array() -= s.thickness, A.hi.array() += s.thickness, B.lo.array() -= s.thickness, B.hi.array() += s.thickness;
+        EXPECT_TRUE(A.overlaps(B));
+        EXPECT_LE(pair_distance(c.kind, y[p[0]], y[p[1]], y[p[2]], y[p[3]]) - (sa + sb), c.distance + s.thickness + 1e-12);
+        EXPECT_FALSE(excluded_pair(m, c.kind, p, 0, 0));
+        const auto& r = m.rest_position;
+        EXPECT_GT(pair_distance(c.kind, r[p[0]], r[p[1]], r[p[2]], r[p[3]]), c.distance + s.thickness);
+      }
+      for (const auto& c : fresh_contacts) {
+        const auto& p = c.particles;
+        Real nearest = 1e300;
+        for (int q = 0; q <= 20; ++q) {
+          auto at = [&](Index i) { return Vec3(x[i] + (q / Real(20)) * (y[i] - x[i])); };
+          nearest = std::min(nearest, pair_distance(c.kind, at(p[0]), at(p[1]), at(p[2]), at(p[3])));
+        }
+        if (nearest > c.distance + s.thickness) continue;
+        ++checked_close;
+        const bool listed = a.count(key_of(c)) > 0;
+        EXPECT_TRUE(listed) << "step " << step << " substep " << sub << ": a pair within reach is missing";
+        for (std::size_t v : thrown)
+          if (!many && (p[0] == s.vertices[v] || p[1] == s.vertices[v] || p[2] == s.vertices[v] || p[3] == s.vertices[v]))
+            thrown_close += listed;
+      }
+      x = y;
+    }
+  EXPECT_EQ(lazy.detections, std::size_t(steps + 1));  // each step's first substep and the many-thrown one
+  EXPECT_GT(lazy.repairs, std::size_t(steps * (substeps - 1) - 2));
+  EXPECT_GT(thrown_close, 50u) << "the thrown vertices' pairs within reach";
   EXPECT_GT(checked_close, 1000u);
 }
 

@@ -22,6 +22,7 @@
 #include "solvers/schedule/rows.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 namespace taut {
@@ -51,6 +52,7 @@ PositionBasedSolver::PositionBasedSolver(PositionBasedKind kind, const SolverDes
 void PositionBasedSolver::prepare(const Model& model) {
   const std::size_t n = model.particle_count();
   contact_dx_.resize(n);
+  moved_sq_.resize(n);
   accumulated_dx_.resize(n);
   if (primal_correction_) {
     restore_force_.resize(n);
@@ -280,6 +282,7 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
 }
 
 [[gnu::noinline]] void PositionBasedSolver::project_surface_contacts(const Model& model, const StepData& data) {
+  const auto clock_start = std::chrono::steady_clock::now();
   Real* x = rows_.data();
   const Real mu = model.contact.friction;
   std::array<Vec3, 4> p, p0, dx;
@@ -292,18 +295,20 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
   // skipped; most candidates are apart in most iterations.
   const Real* gap_y = data.body_contact && data.body_contact->gap_at_prediction.size() == contacts.size()
                           ? data.body_contact->gap_at_prediction.data() : nullptr;
+  // |x - y|^2 of every surface particle, kept up to date as pairs move them: four loads a pair
+  // instead of four positions and their predictions.
+  Real* moved = moved_sq_.data();
+  if (gap_y)
+    for (Index i : model.contact.vertices) moved[i] = (at(x, i) - y[std::size_t(i)]).squaredNorm();
   for (std::size_t q = 0; q < contacts.size(); ++q) {
     const SurfaceContact& c = contacts[q];
     if (gap_y) {
       const Real room = gap_y[q] - c.distance;
       if (room > 0) {
-        const std::size_t first_b = c.kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
-        Real ma = 0, mb = 0;
-        for (std::size_t k = 0; k < 4; ++k) {
-          const Index i = c.particles[k];
-          const Real m2 = (at(x, i) - y[std::size_t(i)]).squaredNorm();
-          (k < first_b ? ma : mb) = std::max(k < first_b ? ma : mb, m2);
-        }
+        const auto& i = c.particles;
+        const bool vt = c.kind == SurfaceContactKind::vertex_triangle;
+        const Real ma = vt ? moved[i[0]] : std::max(moved[i[0]], moved[i[1]]);
+        const Real mb = vt ? std::max({moved[i[1]], moved[i[2]], moved[i[3]]}) : std::max(moved[i[2]], moved[i[3]]);
         if (std::sqrt(ma) + std::sqrt(mb) < room) continue;
       }
     }
@@ -318,8 +323,10 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
       const Index i = c.particles[k];
       at(x, i) = p[k];
       contact_dx_[std::size_t(i)] += dx[k];
+      moved[i] = (p[k] - y[std::size_t(i)]).squaredNorm();
     }
   }
+  pair_projection_ms_ += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - clock_start).count();
 }
 
 // Chebyshev semi-iterative acceleration (Wang 2015, eq. 11-12) after iteration k produced q^:
@@ -465,6 +472,7 @@ void PositionBasedSolver::solve(const Model& model, const StepData& data, State&
   const int iterations = data.iterations;
   const int threads = std::max(1, std::min<int>(data.threads, int(work_ / 4096)));
   update_scales(model, iterations);
+  pair_projection_ms_ = 0;
   auto& x = state.position;
   start(model, data, x);
   if (desc_.chebyshev) {
@@ -507,6 +515,7 @@ void PositionBasedSolver::solve(const Model& model, const StepData& data, State&
   }
   store_rows(x);
   report.iterations = iterations;
+  report.pair_projection_ms += pair_projection_ms_;
 }
 
 }  // namespace taut

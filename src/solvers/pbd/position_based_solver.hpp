@@ -85,6 +85,8 @@ class PositionBasedSolver final : public Solver {
   SolverDesc desc_;
   // Scratch, sized once.
   std::vector<Vec3> contact_dx_;  // displacement of the inequality projections (contacts, tethers)
+  std::vector<Real> moved_sq_;    // (particles) |x - y|^2 of the surface particles, in the pair projection
+  double pair_projection_ms_ = 0;  // this substep's project_surface_contacts wall time (StepReport)
   std::vector<Vec3> accumulated_dx_;
   std::vector<Vec3> restore_force_, restore_start_;  // primal restore: grad C(x1)^T lambda, x before it
   // Primal correction's Anderson acceleration (anderson.hpp): history, and the iterate before
