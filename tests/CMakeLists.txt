@@ -24,6 +24,7 @@ set(taut_test_sources
   solvers/test_bending_plate.cpp
   solvers/test_static.cpp
   collision/test_body_contact.cpp
+  collision/test_distance_hessians.cpp
   collision/test_colliders.cpp
   scene/test_scene.cpp
   io/test_obj.cpp

@@ -145,6 +145,115 @@ inline Real segment_segment_distance_gradient(const Vec3& p0, const Vec3& p1, co
   return d;
 }
 
+// --- Second derivatives (the contact barrier between bodies, src/collision/barrier.hpp) ---
+//
+// In each region of a pair the squared distance is the minimum over that region's free
+// parameters alpha (m <= 2: a face's two barycentric weights, an edge's one, none at a vertex;
+// both edge parameters, one, or none where the other is clamped) of f(x, alpha) = |r|^2,
+// r = sum_k c_k(alpha) x_k, c affine in alpha. Danskin gives grad d^2 = f_x = 2 c_k r, and the
+// implicit function theorem on f_alpha = 0 its Hessian,
+//   grad^2 d^2 = f_xx - f_xalpha f_alphaalpha^-1 f_alphax,
+//   f_xx = 2 c c^T (x) I3,  f_alphaalpha = 2 J^T J (J = dr/dalpha = sum_k dc_k x_k),
+//   (f_xalpha)_(k, j) = 2 (dc_kj r + c_k J_j),
+// exact wherever the region is that of a neighbourhood (the formulas ipc-toolkit writes out
+// region by region: point-point, point-line, point-plane, line-line; Li et al. 2020 sec. 4.1).
+// Across a region's border d^2 is C1 only. Nearly parallel edges (sin^2 of their angle below
+// parallel_sin2, where f_alphaalpha becomes singular and d^2 is not C2 at parallel) keep s fixed
+// and take the point-line part alone: the Hessian then exceeds the exact one by a PSD term
+// (an upper bound, as Newton wants it), while the value and gradient stay exact. IPC instead
+// mollifies the edge-edge barrier there (Li et al. 2020 sec. 4.3).
+using Vec12 = Eigen::Matrix<Real, 12, 1>;
+using Mat12 = Eigen::Matrix<Real, 12, 12>;
+
+inline constexpr Real parallel_sin2 = 1e-8;
+
+/// d^2 = |sum_k c_k x_k|^2 with its gradient and Hessian over (x0..x3) for a region whose m
+/// free parameters move the coefficients by dc[k][j] (see above); hess optional.
+inline Real region_distance2(const std::array<Vec3, 4>& x, const std::array<Real, 4>& c, const Real (&dc)[4][2], int m,
+                             Vec12* grad, Mat12* hess) {
+  Vec3 r = Vec3::Zero();
+  for (std::size_t k = 0; k < 4; ++k) r += c[k] * x[k];
+  if (grad)
+    for (int k = 0; k < 4; ++k) grad->segment<3>(3 * k) = 2 * c[std::size_t(k)] * r;
+  if (!hess) return r.squaredNorm();
+  for (int a = 0; a < 4; ++a)
+    for (int b = 0; b < 4; ++b)
+      hess->block<3, 3>(3 * a, 3 * b) = (2 * c[std::size_t(a)] * c[std::size_t(b)]) * Mat3::Identity();
+  if (m == 0) return r.squaredNorm();
+  Eigen::Matrix<Real, 3, 2> J = Eigen::Matrix<Real, 3, 2>::Zero();
+  for (int j = 0; j < m; ++j)
+    for (std::size_t k = 0; k < 4; ++k) J.col(j) += dc[k][j] * x[k];
+  Eigen::Matrix<Real, 12, 2> F = Eigen::Matrix<Real, 12, 2>::Zero();
+  for (int j = 0; j < m; ++j)
+    for (int k = 0; k < 4; ++k)
+      F.block<3, 1>(3 * k, j) = 2 * (dc[std::size_t(k)][j] * r + c[std::size_t(k)] * J.col(j));
+  if (m == 1) {
+    const Real A = 2 * J.col(0).squaredNorm();
+    if (A > 0) *hess -= F.col(0) * F.col(0).transpose() / A;
+  } else {
+    const Eigen::Matrix2d A = 2 * J.transpose() * J;
+    const Real det = A.determinant();
+    if (det > 0) {
+      Eigen::Matrix2d inv;
+      inv << A(1, 1), -A(0, 1), -A(1, 0), A(0, 0);
+      inv /= det;
+      *hess -= F * inv * F.transpose();
+    }
+  }
+  return r.squaredNorm();
+}
+
+/// Squared distance from p to triangle (a, b, c), its gradient and (optional) Hessian over
+/// (p, a, b, c), region by region (face, edge, vertex) as above.
+inline Real point_triangle_distance2_derivatives(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c, Vec12* grad,
+                                                 Mat12* hess) {
+  const Vec3 w = closest_point_triangle_weights(p, a, b, c);
+  const std::array<Real, 4> k = vertex_triangle_coefficients(w);
+  Real dc[4][2] = {{0, 0}, {0, 0}, {0, 0}, {0, 0}};
+  int free[3], n = 0;
+  for (int i = 0; i < 3; ++i)
+    if (w[i] > 0) free[n++] = i;
+  // Weights w_free[0] = 1 - sum of the others; each other weight is a parameter: c_(1+i) = -w_i.
+  for (int j = 0; j + 1 < n; ++j) {
+    dc[1 + free[0]][j] = 1;
+    dc[1 + free[j + 1]][j] = -1;
+  }
+  return region_distance2({p, a, b, c}, k, dc, std::max(n - 1, 0), grad, hess);
+}
+
+/// Squared distance between segments p0-p1 and q0-q1, its gradient and (optional) Hessian over
+/// (p0, p1, q0, q1): each parameter strictly inside (0, 1) is free; nearly parallel segments
+/// hold s (above).
+inline Real segment_segment_distance2_derivatives(const Vec3& p0, const Vec3& p1, const Vec3& q0, const Vec3& q1,
+                                                  Vec12* grad, Mat12* hess) {
+  const auto [s, t] = closest_segment_parameters(p0, p1, q0, q1);
+  const std::array<Real, 4> k = edge_edge_coefficients(s, t);
+  const Vec3 d1 = p1 - p0, d2 = q1 - q0;
+  const bool parallel = d1.cross(d2).squaredNorm() <= parallel_sin2 * d1.squaredNorm() * d2.squaredNorm();
+  Real dc[4][2] = {{0, 0}, {0, 0}, {0, 0}, {0, 0}};
+  int m = 0;
+  if (s > 0 && s < 1 && !parallel) {
+    dc[0][m] = -1;
+    dc[1][m] = 1;
+    ++m;
+  }
+  if (t > 0 && t < 1) {
+    dc[2][m] = 1;
+    dc[3][m] = -1;
+    ++m;
+  }
+  return region_distance2({p0, p1, q0, q1}, k, dc, m, grad, hess);
+}
+
+/// From d^2 and its derivatives to those of d = sqrt(d^2) (d > 0): grad d = grad d^2 / (2 d),
+/// grad^2 d = grad^2 d^2 / (2 d) - grad d^2 grad d^2^T / (4 d^3).
+inline Real distance_from_squared(Real d2, Vec12& grad, Mat12* hess) {
+  const Real d = std::sqrt(d2);
+  if (hess) *hess = *hess / (2 * d) - grad * grad.transpose() / (4 * d * d2);
+  grad /= 2 * d;
+  return d;
+}
+
 /// Sign of the orientation determinant det[a - d, b - d, c - d] (> 0: d below the plane of
 /// a, b, c seen counter-clockwise). Double precision with Shewchuk's static error bound for
 /// orient3d (1997, "Adaptive precision floating-point arithmetic", errboundA = (7 + 56 eps) eps
