@@ -2,12 +2,16 @@
 #include <taut/potential.hpp>
 
 #include "collision/barrier.hpp"
+#include "collision/body_contact.hpp"
 #include "collision/contacts.hpp"
 #include "elements/element_types.hpp"
 
 #include <cmath>
 
 namespace taut {
+
+using collision::Mat12;
+using collision::Vec12;
 
 IncrementalPotential::IncrementalPotential(const Model& model) : model_(&model) {
   dof_.assign(model.particle_count(), -1);
@@ -21,6 +25,9 @@ IncrementalPotential::IncrementalPotential(const Model& model) : model_(&model) 
   acceleration_.assign(model.particle_count(), Vec3::Zero());
   start_.resize(model.particle_count());
   pin_target_ = model.pins.target;
+  on_surface_.assign(model.particle_count(), 0);
+  if (model.contact.enabled())
+    for (Index i : model.contact.vertices) on_surface_[std::size_t(i)] = 1;
 }
 
 void IncrementalPotential::set_step(const State& start, Real h) {
@@ -39,6 +46,12 @@ void IncrementalPotential::set_step(const State& start, Real h) {
     momentum_target_[i] = start.position[i] + h * decay * start.velocity[i];
   }
   pin_target_ = start.controls.pin_target.size() == model_->pins.size() ? start.controls.pin_target : model_->pins.target;
+  if (model_->contact.enabled()) {
+    // The collide stage's pairs between bodies for this step alone (a fresh detection).
+    if (!body_scratch_) body_scratch_ = std::make_shared<collision::BodyContactScratch>();
+    collision::collide_bodies(*model_, start.position, y_, *body_scratch_, surface_candidates_, 1, h, true);
+    set_surface_contacts(*model_, start.position, surface_candidates_);
+  }
   if (model_->colliders.empty()) return;
   // The collide stage's candidates for this step, with the energy-based solvers' reach.
   collision::collide(*model_, start.position, y_, start.time + h, h, poses_, candidates_, contact_reach(*model_));
@@ -58,6 +71,118 @@ void IncrementalPotential::set_step(const Model& model, const StepData& data) {
     momentum_target_[i] = y_[i] - (h_ * h_) * acceleration_[i];
   }
   if (!model.colliders.empty()) set_contacts(model, data.start_position, data.contacts, data.collider_pose);
+  if (model.contact.enabled()) set_surface_contacts(model, data.start_position, data.surface_contacts);
+}
+
+// The barrier pairs between bodies, lagged at x_n (IPC sec. 5.1). The collide stage lists every
+// pair the straight path x_n -> y may bring within thickness + radii + thickness of each other
+// (src/collision/body_contact.hpp: a pair left out has its substep boxes apart by more than that,
+// or d(y) - (s_A + s_B) exceeds it); so while every surface particle stays within thickness / 2
+// of its path (its zone, kept by max_step), a pair left out stays beyond thickness + radii, where
+// its barrier is zero. A pair already touching at x_n (d <= 0: a start that overlaps) has no
+// finite barrier and is left out. kappa: solver.barrier_stiffness, else the pair's mean free
+// particle mass over h^2 (the inertia term's own stiffness, as for colliders: a resting pair
+// then sits where -b'(d) = g h^2 whatever its mass, and the Newton system keeps its scale).
+void IncrementalPotential::redetect_surface(const std::vector<Vec3>& x) {
+  if (!model_->contact.enabled()) return;
+  if (!body_scratch_) body_scratch_ = std::make_shared<collision::BodyContactScratch>();
+  collision::collide_bodies(*model_, start_, x, *body_scratch_, surface_candidates_, 1, h_, true);
+  std::vector<SurfaceContact> candidates;
+  candidates.swap(surface_candidates_);
+  set_surface_contacts(*model_, start_, candidates);
+  candidates.swap(surface_candidates_);
+  std::copy(x.begin(), x.end(), zone_end_.begin());
+}
+
+void IncrementalPotential::set_surface_contacts(const Model& model, const std::vector<Vec3>& start,
+                                                const std::vector<SurfaceContact>& candidates) {
+  const ContactSurface& surface = model.contact;
+  surface_pairs_.clear();
+  zone_end_ = y_;
+  for (const SurfaceContact& c : candidates) {
+    Real mass = 0;
+    int free = 0;
+    std::array<Vec3, 4> x0;
+    for (std::size_t k = 0; k < 4; ++k) {
+      const std::size_t i = std::size_t(c.particles[k]);
+      x0[k] = start[i];
+      if (dof_[i] >= 0) {
+        mass += model.mass[i];
+        ++free;
+      }
+    }
+    if (free == 0) continue;
+    const Real kappa = model.barrier.stiffness > 0 ? model.barrier.stiffness : mass / free / (h_ * h_);
+    Real d0;
+    const SurfaceBarrierPair pair = collision::lag_surface_pair(c, surface.thickness, kappa, surface.friction, x0, d0);
+    if (d0 > 0) surface_pairs_.push_back(pair);
+  }
+  // The Hessian's pattern holds every pair's 16 blocks: a new revision when the pairs' particles change.
+  bool same = pattern_pairs_.size() == surface_pairs_.size();
+  for (std::size_t k = 0; same && k < surface_pairs_.size(); ++k) same = pattern_pairs_[k] == surface_pairs_[k].particles;
+  if (!same) {
+    pattern_pairs_.resize(surface_pairs_.size());
+    for (std::size_t k = 0; k < surface_pairs_.size(); ++k) pattern_pairs_[k] = surface_pairs_[k].particles;
+    ++pattern_revision_;
+  }
+}
+
+namespace {
+// Distance from p to the segment a-b.
+Real distance_to_path(const Vec3& p, const Vec3& a, const Vec3& b) {
+  const Vec3 e = b - a;
+  const Real ee = e.squaredNorm();
+  const Real t = ee > 0 ? std::clamp((p - a).dot(e) / ee, Real(0), Real(1)) : Real(0);
+  return (p - (a + t * e)).norm();
+}
+}  // namespace
+
+bool IncrementalPotential::surface_feasible(const std::vector<Vec3>& x) const {
+  if (!model_->contact.enabled()) return true;
+  const Real zone = model_->contact.thickness / 2;
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (on_surface_[i] && dof_[i] >= 0 && distance_to_path(x[i], start_[i], zone_end_[i]) > zone) return false;
+  for (const SurfaceBarrierPair& p : surface_pairs_) {
+    const auto& q = p.particles;
+    if (!(collision::surface_pair_distance(p, {x[std::size_t(q[0])], x[std::size_t(q[1])], x[std::size_t(q[2])],
+                                               x[std::size_t(q[3])]}) > 0))
+      return false;
+  }
+  return true;
+}
+
+// The step's bound for contact between bodies: each surface particle kept in its zone (the
+// distance to its path is convex along the step, so the largest t inside is found by
+// bisection), then each pair's distance kept above a tenth of its value at x (as for colliders).
+Real IncrementalPotential::max_surface_step(const std::vector<Vec3>& x, const Eigen::VectorXd& d, Real t) const {
+  const Real zone = model_->contact.thickness / 2;
+  auto step_of = [&](std::size_t i) -> Vec3 { return dof_[i] < 0 ? Vec3::Zero() : Vec3(d.segment<3>(dof_[i])); };
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (!on_surface_[i] || dof_[i] < 0) continue;
+    const Vec3 dx = step_of(i);
+    if (distance_to_path(x[i] + t * dx, start_[i], zone_end_[i]) <= zone) continue;
+    Real lo = 0, hi = t;  // inside at lo (x is in its zone), outside at hi
+    for (int k = 0; k < 50 && hi - lo > 1e-12 * t; ++k) {
+      const Real mid = (lo + hi) / 2;
+      (distance_to_path(x[i] + mid * dx, start_[i], zone_end_[i]) <= zone ? lo : hi) = mid;
+    }
+    t = lo;
+    zone_reached_ = true;
+  }
+  for (const SurfaceBarrierPair& p : surface_pairs_) {
+    std::array<Vec3, 4> xp, dp;
+    Real most = 0;
+    for (std::size_t k = 0; k < 4; ++k) {
+      const std::size_t i = std::size_t(p.particles[k]);
+      xp[k] = x[i];
+      dp[k] = step_of(i);
+      most = std::max(most, dp[k].norm());
+    }
+    const Real d0 = collision::surface_pair_distance(p, xp);
+    if (!(d0 > 0) || Real(0.9) * d0 >= 2 * most * t) continue;  // cannot come within d0 / 10
+    t = std::min(t, collision::surface_time_of_impact(p, xp, dp, Real(0.1) * d0));
+  }
+  return t;
 }
 
 // The barrier pairs of the step with their lagged friction (IPC sec. 5.1: normal force and
@@ -116,6 +241,7 @@ bool IncrementalPotential::vertex_feasible(Index i, const Vec3& xi) const {
 }
 
 bool IncrementalPotential::feasible(const std::vector<Vec3>& x) const {
+  if (!surface_feasible(x)) return false;
   if (model_->colliders.empty()) return true;
   for (std::size_t i = 0; i < x.size(); ++i)
     if (dof_[i] >= 0 && !vertex_feasible(Index(i), x[i])) return false;
@@ -167,10 +293,12 @@ Real IncrementalPotential::max_vertex_step(Index i, const Vec3& xi, const Vec3& 
 }
 
 Real IncrementalPotential::max_step(const std::vector<Vec3>& x, const Eigen::VectorXd& d) const {
-  if (model_->colliders.empty()) return 1;
   Real t = 1;
-  for (std::size_t i = 0; i < x.size(); ++i)
-    if (dof_[i] >= 0) t = std::min(t, max_vertex_step(Index(i), x[i], d.segment<3>(dof_[i])));
+  if (!model_->colliders.empty())
+    for (std::size_t i = 0; i < x.size(); ++i)
+      if (dof_[i] >= 0) t = std::min(t, max_vertex_step(Index(i), x[i], d.segment<3>(dof_[i])));
+  zone_reached_ = false;
+  if (model_->contact.enabled() && t > 0) t = max_surface_step(x, d, t);
   return t;
 }
 
@@ -338,6 +466,26 @@ Real IncrementalPotential::assemble(const std::vector<Vec3>& x, Eigen::VectorXd*
                                       gp ? &g : nullptr, hessian ? &H : nullptr, true);
       if (gp) add_grad(p.particle, g);
       if (hessian) add_block(p.particle, p.particle, H);
+    }
+  }
+  // Contact between bodies: each pair's 16 blocks, zeros included while it is inactive (the
+  // pattern of the step, pattern_revision).
+  if (model.contact.enabled()) {
+    const Real dhat = model.contact.thickness, slip = model.barrier.friction_velocity * h_;
+    for (const SurfaceBarrierPair& p : surface_pairs_) {
+      std::array<Vec3, 4> xp, x0;
+      for (std::size_t k = 0; k < 4; ++k) {
+        xp[k] = x[std::size_t(p.particles[k])];
+        x0[k] = start_[std::size_t(p.particles[k])];
+      }
+      Vec12 g;
+      Mat12 H;
+      energy += collision::surface_pair_terms(p, dhat, slip, xp, x0, gp ? &g : nullptr, hessian ? &H : nullptr, true);
+      if (gp)
+        for (int a = 0; a < 4; ++a) add_grad(p.particles[std::size_t(a)], g.segment<3>(3 * a));
+      if (hessian)
+        for (int a = 0; a < 4; ++a)
+          for (int b = 0; b < 4; ++b) add_block(p.particles[std::size_t(a)], p.particles[std::size_t(b)], H.block<3, 3>(3 * a, 3 * b));
     }
   }
   return energy;

@@ -25,6 +25,7 @@ set(taut_test_sources
   solvers/test_static.cpp
   collision/test_body_contact.cpp
   collision/test_distance_hessians.cpp
+  collision/test_body_barrier.cpp
   collision/test_colliders.cpp
   scene/test_scene.cpp
   io/test_obj.cpp

@@ -19,7 +19,9 @@
 
 #include <Eigen/Sparse>
 
+#include <array>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 namespace taut {
@@ -55,6 +57,18 @@ struct BarrierPair {
   Real mu_lambda;  // friction coefficient times the lagged normal force, N
   Vec3 normal;     // lagged unit normal at x_n, the collider's defined pose
   Vec3 anchor;     // x_n carried to the substep's end by the surface, defined pose
+};
+
+/// One pair of the contact between bodies (scene `contact`: vertex-triangle or edge-edge) in a
+/// step's barrier (src/collision/barrier.hpp), with its lagged friction data taken at x_n.
+struct SurfaceBarrierPair {
+  std::array<Index, 4> particles;
+  SurfaceContactKind kind;
+  Real radius;                        // the primitives' radii (ropes), m: the barrier acts on d - radius
+  Real kappa;                         // barrier stiffness, N/m
+  Real mu_lambda;                     // contact friction times the lagged normal force, N
+  std::array<Real, 4> coefficients;   // the closest-point coefficients c_k at x_n
+  Vec3 normal;                        // the unit closest direction at x_n
 };
 
 class IncrementalPotential {
@@ -99,6 +113,19 @@ class IncrementalPotential {
   static Real contact_reach(const Model& model) { return model.colliders.empty() ? 0 : 2 * model.barrier.distance; }
   /// The barrier pairs of the step (sorted by particle).
   const std::vector<BarrierPair>& contacts() const { return pairs_; }
+  /// The step's pairs between bodies (scene `contact`), in the collide stage's order: each is
+  /// kappa b(d - radius) with dhat = contact.thickness, plus lagged friction.
+  const std::vector<SurfaceBarrierPair>& surface_contacts() const { return surface_pairs_; }
+  /// Changes whenever the Hessian's sparsity pattern does (the body pairs' particles): a
+  /// solver that analysed the pattern analyses it again.
+  std::uint64_t pattern_revision() const { return pattern_revision_; }
+  /// Whether the last max_step was cut short by a surface particle's zone (within thickness / 2
+  /// of its path). A solver then re-detects at its accepted iterate (redetect_surface).
+  bool surface_zone_reached() const { return zone_reached_; }
+  /// The collide stage's pairs between bodies anew, for the path x_n -> x (x: an accepted
+  /// iterate): the zones become thickness / 2 around that path. G is unchanged where both lists
+  /// are complete (a pair in one list alone has no barrier there).
+  void redetect_surface(const std::vector<Vec3>& x);
   Real barrier_distance() const { return model_->barrier.distance; }
   /// Largest step t in (0, 1] along the DOF direction d from x that keeps every pair's distance
   /// above a tenth of its value at x (continuous collision detection against each collider at
@@ -165,6 +192,20 @@ class IncrementalPotential {
   std::vector<ColliderPose> poses_;
   std::vector<Contact> candidates_;
   std::vector<Vec3> start_;
+  // Contact between bodies: the pairs, whether each particle is on a contact surface (its zone:
+  // within half the thickness of its path x_n -> y), the set_step(State) path's own detection,
+  // and the pattern's revision.
+  void set_surface_contacts(const Model& model, const std::vector<Vec3>& start, const std::vector<SurfaceContact>& candidates);
+  Real max_surface_step(const std::vector<Vec3>& x, const Eigen::VectorXd& d, Real t) const;
+  bool surface_feasible(const std::vector<Vec3>& x) const;
+  std::vector<SurfaceBarrierPair> surface_pairs_;
+  std::vector<char> on_surface_;
+  std::shared_ptr<collision::BodyContactScratch> body_scratch_;
+  std::vector<SurfaceContact> surface_candidates_;
+  std::vector<std::array<Index, 4>> pattern_pairs_;
+  std::vector<Vec3> zone_end_;  // the end of each particle's path (y, or the re-detection's x)
+  mutable bool zone_reached_ = false;
+  std::uint64_t pattern_revision_ = 0;
 };
 
 }  // namespace taut

@@ -173,6 +173,9 @@ struct SolverInfo {
 std::vector<SolverInfo> solver_list();
 /// Iteration schemes a position-based solver accepts.
 std::vector<std::string> scheme_list();
+/// The solvers that take contact between bodies (Solver::takes_body_contact), for messages:
+/// "pbd, xpbd or newton".
+std::string body_contact_solvers();
 
 /// Creates a solver by name for `model` (prepared for it). Throws InputError naming
 /// `solver.name` or `solver.scheme` when unknown or when the solver cannot take the model.

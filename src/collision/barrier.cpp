@@ -210,4 +210,94 @@ Real pair_terms(const BarrierPair& pair, const Collider& c, const ColliderPose& 
   return energy;
 }
 
+SurfaceBarrierPair lag_surface_pair(const SurfaceContact& contact, Real thickness, Real kappa, Real mu,
+                                    const std::array<Vec3, 4>& start, Real& d0) {
+  SurfaceBarrierPair pair{contact.particles, contact.kind, contact.distance - thickness, kappa, 0, {}, Vec3::UnitY()};
+  Vec3 r = Vec3::Zero();
+  if (contact.kind == SurfaceContactKind::vertex_triangle)
+    pair.coefficients = vertex_triangle_coefficients(closest_point_triangle_weights(start[0], start[1], start[2], start[3]));
+  else {
+    const auto [s, t] = closest_segment_parameters(start[0], start[1], start[2], start[3]);
+    pair.coefficients = edge_edge_coefficients(s, t);
+  }
+  for (std::size_t k = 0; k < 4; ++k) r += pair.coefficients[k] * start[k];
+  const Real len = r.norm();
+  if (len > 0) pair.normal = r / len;
+  d0 = len - pair.radius;
+  if (mu > 0 && d0 > 0) pair.mu_lambda = mu * -kappa * barrier(d0, thickness).db;
+  return pair;
+}
+
+Real surface_pair_terms(const SurfaceBarrierPair& pair, Real dhat, Real slip, const std::array<Vec3, 4>& x,
+                        const std::array<Vec3, 4>& start, Vec12* grad, Mat12* hess, bool psd) {
+  if (grad) grad->setZero();
+  if (hess) hess->setZero();
+  Real energy = 0;
+  // Barrier: the cheap distance first; derivatives only where it acts.
+  const Real d = surface_pair_distance(pair, x);
+  if (d < dhat) {
+    const BarrierTerms b = barrier(d, dhat);
+    energy += pair.kappa * b.b;
+    if (!std::isfinite(energy)) return energy;  // touching: no finite derivatives
+    if (grad) {
+      Vec12 gd;
+      Mat12 Hd;
+      surface_pair_distance(pair, x, &gd, hess ? &Hd : nullptr);
+      *grad += pair.kappa * b.db * gd;
+      if (hess) {
+        Mat12 Hb = pair.kappa * (b.d2b * gd * gd.transpose() + b.db * Hd);
+        if (psd) {
+          Eigen::SelfAdjointEigenSolver<Mat12> eig(Hb);
+          if (eig.eigenvalues().minCoeff() < 0)
+            Hb = eig.eigenvectors() * eig.eigenvalues().cwiseMax(0).asDiagonal() * eig.eigenvectors().transpose();
+        }
+        *hess += Hb;
+      }
+    }
+  }
+  // Lagged friction on u = P sum_k c_k (x_k - x_n,k): grad_k = c_k mu lambda f1(y)/y u,
+  // Hessian blocks c_a c_b mu lambda P Hu P (PSD, as for colliders).
+  if (pair.mu_lambda > 0) {
+    const Vec3& n = pair.normal;
+    Vec3 r = Vec3::Zero();
+    for (std::size_t k = 0; k < 4; ++k) r += pair.coefficients[k] * (x[k] - start[k]);
+    const Vec3 u = r - r.dot(n) * n;
+    const Real y = u.norm();
+    energy += pair.mu_lambda * friction_f0(y, slip);
+    const Real phi = friction_f1_over_y(y, slip);
+    if (grad)
+      for (int k = 0; k < 4; ++k) grad->segment<3>(3 * k) += pair.coefficients[std::size_t(k)] * pair.mu_lambda * phi * u;
+    if (hess) {
+      const Mat3 P = Mat3::Identity() - n * n.transpose();
+      Mat3 Hu = phi * Mat3::Identity();
+      if (y > 0) Hu -= (y >= slip ? 1 / (y * y * y) : 1 / (slip * slip * y)) * u * u.transpose();
+      const Mat3 K = pair.mu_lambda * P * Hu * P;
+      for (int a = 0; a < 4; ++a)
+        for (int b = 0; b < 4; ++b)
+          hess->block<3, 3>(3 * a, 3 * b) += (pair.coefficients[std::size_t(a)] * pair.coefficients[std::size_t(b)]) * K;
+    }
+  }
+  return energy;
+}
+
+Real surface_time_of_impact(const SurfaceBarrierPair& pair, const std::array<Vec3, 4>& x,
+                            const std::array<Vec3, 4>& dx, Real level) {
+  const bool vt = pair.kind == SurfaceContactKind::vertex_triangle;
+  const Real la = vt ? dx[0].norm() : std::max(dx[0].norm(), dx[1].norm());
+  const Real lb = vt ? std::max({dx[1].norm(), dx[2].norm(), dx[3].norm()}) : std::max(dx[2].norm(), dx[3].norm());
+  const Real speed = la + lb;
+  if (speed == 0) return 1;
+  Real t = 0, gap0 = -1;
+  std::array<Vec3, 4> p;
+  for (int it = 0; it < 200; ++it) {
+    for (std::size_t k = 0; k < 4; ++k) p[k] = x[k] + t * dx[k];
+    const Real gap = surface_pair_distance(pair, p) - level;
+    if (gap0 < 0) gap0 = gap;
+    if (!(gap > 0) || gap <= Real(0.01) * gap0) return t;
+    t += gap / speed;
+    if (t >= 1) return 1;
+  }
+  return t;
+}
+
 }  // namespace taut::collision

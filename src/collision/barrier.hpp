@@ -20,6 +20,7 @@
 #include <taut/solver.hpp>
 
 #include "collision/contacts.hpp"
+#include "collision/distance_kernels.hpp"
 #include "collision/mesh_collider.hpp"
 
 #include <cmath>
@@ -79,5 +80,58 @@ BarrierPair lag_pair(Index particle, std::uint32_t collider, const Collider& c, 
 
 /// d(x) (signed distance minus margin at the end pose) and the world outward normal.
 Real pair_distance(const BarrierPair& pair, const Collider& c, const ColliderPose& pose, const Vec3& x, Vec3& normal);
+
+// --- Contact between bodies (scene `contact`) ---
+//
+// On every vertex-triangle and edge-edge pair of the collide stage (StepData::surface_contacts),
+// with d the unsigned distance between the primitives (distance_kernels.hpp) minus their radii
+// (ropes) and dhat = contact.thickness:
+//   barrier    kappa b(d), the b above (IPC eq. 6 on the distance; Li et al. 2020 use d^2 with
+//              dhat^2, the same zero set and reach), grad = kappa b' grad d,
+//              Hessian kappa (b'' grad d grad d^T + b' grad^2 d), projected to PSD as one 12 x 12
+//              block (its eigenvalues clamped at 0; IPC sec. 4.3);
+//   friction   mu lambda f0(|u|), u = P sum_k c_k (x_k - x_n,k), lagged at x_n (IPC eqs. 14-16):
+//              the closest-point coefficients c_k, the tangent projector P = I - n n^T of the
+//              closest direction n, and lambda = -kappa b'(d(x_n)), fixed for the step.
+// The distance is unsigned: a pair that starts apart stays apart because the barrier is
+// infinite at d = 0 and the line search never lets d reach 0 (max_surface_step).
+
+/// The pair's distance d (between the primitives, minus the radii) at positions x of its four
+/// particles; optionally its gradient and Hessian over them.
+inline Real surface_pair_distance(const SurfaceBarrierPair& pair, const std::array<Vec3, 4>& x, Vec12* grad = nullptr,
+                                  Mat12* hess = nullptr) {
+  Vec12 g;
+  const Real d2 = pair.kind == SurfaceContactKind::vertex_triangle
+                      ? point_triangle_distance2_derivatives(x[0], x[1], x[2], x[3], grad ? &g : nullptr, hess)
+                      : segment_segment_distance2_derivatives(x[0], x[1], x[2], x[3], grad ? &g : nullptr, hess);
+  if (!grad) return std::sqrt(d2) - pair.radius;
+  if (!(d2 > 0)) {
+    grad->setZero();
+    if (hess) hess->setZero();
+    return -pair.radius;
+  }
+  const Real d = distance_from_squared(d2, g, hess);
+  *grad = g;
+  return d - pair.radius;
+}
+
+/// The pair's lagged data at x_n (`start`): coefficients, closest direction, and mu lambda from
+/// the barrier's force there (`mu` the contact friction); `d0` receives d(x_n).
+SurfaceBarrierPair lag_surface_pair(const SurfaceContact& contact, Real thickness, Real kappa, Real mu,
+                                    const std::array<Vec3, 4>& start, Real& d0);
+
+/// The pair's barrier and friction at x (its particles' positions; `start` their x_n): energy,
+/// optionally the gradient and the Hessian (psd: projected as Newton assembles it).
+Real surface_pair_terms(const SurfaceBarrierPair& pair, Real dhat, Real slip, const std::array<Vec3, 4>& x,
+                        const std::array<Vec3, 4>& start, Vec12* grad, Mat12* hess, bool psd);
+
+/// Largest t in [0, 1] such that the pair's d stays above `level` along x + s dx for s in
+/// [0, t] (x above level): conservative advancement on d, which moves at most
+/// L = max over one primitive's particles of |dx| plus the other's per unit t (closest points
+/// are convex combinations), so each advance by gap / L is safe (the additive CCD bound of
+/// Li et al. 2021, "Codimensional IPC", sec. 4.3, without its subtraction of the mean motion).
+/// Stops within 1% of the first gap, which stays conservative.
+Real surface_time_of_impact(const SurfaceBarrierPair& pair, const std::array<Vec3, 4>& x,
+                            const std::array<Vec3, 4>& dx, Real level);
 
 }  // namespace taut::collision

@@ -29,6 +29,19 @@ std::vector<std::string> scheme_list() {
   return {"gauss-seidel", "colored-gauss-seidel", "symmetric-gauss-seidel", "colored-symmetric-gauss-seidel", "jacobi"};
 }
 
+// The solvers whose takes_body_contact() is true (tests/collision/test_body_barrier.cpp checks
+// the two agree), so that make_solver refuses before building one.
+namespace {
+constexpr const char* body_contact_names[] = {"pbd", "xpbd", "newton"};
+bool takes_body_contact(const std::string& name) {
+  for (const char* n : body_contact_names)
+    if (name == n) return true;
+  return false;
+}
+}  // namespace
+
+std::string body_contact_solvers() { return "pbd, xpbd or newton"; }
+
 namespace {
 std::unique_ptr<Solver> make_any_solver(const SolverDesc& desc, const Model& model) {
   if (desc.name == "pbd") return std::make_unique<PositionBasedSolver>(PositionBasedKind::pbd, desc, model);
@@ -45,10 +58,10 @@ std::unique_ptr<Solver> make_any_solver(const SolverDesc& desc, const Model& mod
 
 std::unique_ptr<Solver> make_solver(const SolverDesc& desc, const Model& model) {
   // Refused before the solver is built (and before a run writes anything); the pipeline checks
-  // the same when a solver is handed another model.
-  if (model.contact.enabled() && desc.name != "pbd" && desc.name != "xpbd")
+  // the same (Solver::takes_body_contact) when a solver is handed another model.
+  if (model.contact.enabled() && !takes_body_contact(desc.name))
     throw InputError("solver.name", desc.name + " does not take contact between bodies yet (the scene's `contact` "
-                                    "block); use pbd or xpbd, or remove `contact`");
+                                    "block); use " + body_contact_solvers() + ", or remove `contact`");
   return make_any_solver(desc, model);
 }
 

@@ -101,7 +101,7 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
   if (!solver.is_prepared_for(model)) {
     if (model.contact.enabled() && !solver.takes_body_contact())
       throw InputError("solver.name", solver.name() + " does not take contact between bodies yet (the scene's "
-                                      "`contact` block); use pbd or xpbd, or remove `contact`");
+                                      "`contact` block); use " + body_contact_solvers() + ", or remove `contact`");
     solver.prepare(model);
   }
   size_step_data(model, data);

@@ -160,9 +160,11 @@ expect_bad "contact friction not a number" scene.json "contact.friction" -- run 
 scene "$(ok_scene "$C" ', "contact": [true]')"
 expect_bad "contact not an object" scene.json "contact" -- run s/scene.json --frames 2
 scene "$(ok_scene "$C" ', "contact": {"self": true}')"
-for solver in newton vbd quasi-newton projective fast-projection stable-constrained; do
+for solver in vbd quasi-newton projective fast-projection stable-constrained; do
   expect_bad "contact with $solver" scene.json "solver.name" "contact between bodies" -- run s/scene.json --frames 2 --solver $solver
 done
+expect_bad "contact with newton static" scene.json "solver.static" "contact between bodies" -- run s/scene.json --frames 2 \
+  --solver newton --set solver.static=true
 scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/nope.obj"}]')"
 expect_bad "missing mesh collider file" "colliders[0].file" nope.obj -- run s/scene.json --frames 2
 scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh"}]')"
@@ -463,6 +465,22 @@ if [x.get("crossing_triangles") for x in f] != [0] * 60: errors.append("with con
 if max(x["contacts_by_kind"]["vertex_triangle"] for x in f) == 0: errors.append("no vertex-triangle pairs with contact")
 if g[-1].get("crossing_triangles", 0) <= 0: errors.append("without contact: %r crossings at frame 60" % g[-1].get("crossing_triangles"))
 for e in errors: print("FAIL: [check-intersections] " + e, file=sys.stderr)
+sys.exit(1 if errors else 0)
+EOF
+fi
+
+# newton takes contact between bodies (its barrier): cloth_on_cloth's sheet lands on the net with
+# no crossing triangle pair at any frame
+new_case
+if expect_ok "run cloth_on_cloth --check-intersections" -- run cloth_on_cloth --frames 30 --out N --stats N.json --quiet \
+     --check-intersections; then
+  python3 - N.json <<'EOF' && pass || FAILS=$((FAILS + 1))
+import json, sys
+f = json.load(open(sys.argv[1]))["frames"]
+errors = []
+if [x.get("crossing_triangles") for x in f] != [0] * 30: errors.append("crossings: %r" % [x.get("crossing_triangles") for x in f])
+if max(x["contacts_by_kind"]["vertex_triangle"] + x["contacts_by_kind"]["edge_edge"] for x in f) == 0: errors.append("no pairs")
+for e in errors: print("FAIL: [cloth_on_cloth] " + e, file=sys.stderr)
 sys.exit(1 if errors else 0)
 EOF
 fi

@@ -514,7 +514,7 @@ TEST(BodyContact, SceneKeyDefaultsAndValidation) {
 TEST(BodyContact, SolversWithoutItRefuse) {
   const SceneDesc scene = parse_scene(R"({"objects": [{"type": "cloth"}], "contact": {}})", "s.json", ".");
   const Model model = build_model(scene);
-  for (const char* name : {"newton", "vbd", "quasi-newton", "projective", "fast-projection", "stable-constrained"}) {
+  for (const char* name : {"vbd", "quasi-newton", "projective", "fast-projection", "stable-constrained"}) {
     SolverDesc d = scene.solver;
     d.name = name;
     try {
@@ -525,7 +525,7 @@ TEST(BodyContact, SolversWithoutItRefuse) {
       EXPECT_NE(std::string(e.what()).find("contact"), std::string::npos) << e.what();
     }
   }
-  for (const char* name : {"pbd", "xpbd"}) {
+  for (const char* name : {"pbd", "xpbd", "newton"}) {  // newton: its barrier (test_body_barrier.cpp)
     SolverDesc d = scene.solver;
     d.name = name;
     EXPECT_NO_THROW(make_solver(d, model));

@@ -28,6 +28,11 @@ void NewtonSolver::prepare(const Model& model) {
     throw InputError("solver.name", "newton does not take tethers (long-range attachments are inequality constraints): "
                                     "set \"tethers\": false or use pbd/xpbd");
   if (static_) {
+    // The zone that keeps the pairs between bodies complete follows each particle's path
+    // x_n -> y, which a static solve leaves (IncrementalPotential::set_surface_contacts).
+    if (model.contact.enabled())
+      throw InputError("solver.static", "a static solve does not take contact between bodies (the scene's `contact` "
+                                        "block); solve in time, or remove `contact`");
     if (!constraints_.empty())
       throw InputError("solver.static", "a static solve takes elastic energies only; this model has hard constraints "
                                         "(compliance 0): give them a compliance, or solve in time");
@@ -67,6 +72,14 @@ void NewtonSolver::prepare(const Model& model) {
   prepared(model);
 }
 
+// The symbolic factorisation, again whenever the pattern changed (the pairs between bodies).
+void NewtonSolver::analyze_pattern() {
+  if (pattern_analyzed_ && analyzed_revision_ == potential_.pattern_revision()) return;
+  ldlt_.analyzePattern(H_);
+  pattern_analyzed_ = true;
+  analyzed_revision_ = potential_.pattern_revision();
+}
+
 void NewtonSolver::trial_point(const std::vector<Vec3>& x, Real step, std::vector<Vec3>& out) const {
   for (std::size_t i = 0; i < x.size(); ++i) {
     const Index k = potential_.dof(Index(i));
@@ -90,10 +103,7 @@ NewtonSolver::Outcome NewtonSolver::minimise(std::vector<Vec3>& x, Real scale, i
       break;
     }
     H_.setFromTriplets(triplets_.begin(), triplets_.end());
-    if (!pattern_analyzed_) {
-      ldlt_.analyzePattern(H_);
-      pattern_analyzed_ = true;
-    }
+    analyze_pattern();
     ldlt_.factorize(H_);
     bool newton_step = ldlt_.info() == Eigen::Success;
     if (newton_step) d_ = ldlt_.solve(-g_);
@@ -139,6 +149,9 @@ NewtonSolver::Outcome NewtonSolver::minimise(std::vector<Vec3>& x, Real scale, i
     // round-off floor; further iterations would only repeat the factorisation.
     if (!accepted) break;
     x.swap(trial_);
+    // A step cut short by a surface particle's zone: the pairs between bodies anew around the
+    // path to x, so that the next steps have room (IncrementalPotential::redetect_surface).
+    if (potential_.surface_zone_reached()) potential_.redetect_surface(x);
     G = potential_.hessian(x, g_, triplets_);
   }
   last_gradient_ = g_.norm();
@@ -249,10 +262,7 @@ int NewtonSolver::minimise_constrained(std::vector<Vec3>& x) {
       triplets_.emplace_back(n + j, n + j, -regularisation_[j]);
     }
     H_.setFromTriplets(triplets_.begin(), triplets_.end());
-    if (!pattern_analyzed_) {
-      ldlt_.analyzePattern(H_);
-      pattern_analyzed_ = true;
-    }
+    analyze_pattern();
     ldlt_.factorize(H_);
     if (ldlt_.info() != Eigen::Success) break;
     rhs_.head(n) = -grad_l_;

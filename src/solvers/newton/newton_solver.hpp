@@ -55,6 +55,8 @@ class NewtonSolver final : public Solver {
   void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
   void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
   Real contact_reach(const Model& model) const override { return IncrementalPotential::contact_reach(model); }
+  /// Contact between bodies enters G as its barrier (IncrementalPotential::surface_contacts).
+  bool takes_body_contact() const override { return true; }
   using Solver::residuals;
   int last_newton_iterations() const { return last_iterations_; }
   /// Multipliers of the hard constraints after the last substep (N for distance rows).
@@ -87,6 +89,8 @@ class NewtonSolver final : public Solver {
   Eigen::SparseMatrix<Real> H_;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<Real>> ldlt_;
   bool pattern_analyzed_ = false;
+  std::uint64_t analyzed_revision_ = 0;  // the potential's pattern_revision when it was analysed
+  void analyze_pattern();
   Eigen::VectorXd g_, d_, g_trial_;
   // Static: the unbalanced force at x_n (pins at the start), the load offset b = -(1 - l) r0, the last
   // converged state and the kinematic particles' end targets.
