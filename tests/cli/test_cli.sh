@@ -472,9 +472,10 @@ EOF
 fi
 
 # newton takes contact between bodies (its barrier): cloth_on_cloth's sheet lands on the net with
-# no crossing triangle pair at any frame
+# no crossing triangle pair at any frame (30 Newton frames with contact: the hang limit is 120 s,
+# as for cloth_fold above)
 new_case
-if expect_ok "run cloth_on_cloth --check-intersections" -- run cloth_on_cloth --frames 30 --out N --stats N.json --quiet \
+if LIMIT=120 expect_ok "run cloth_on_cloth --check-intersections" -- run cloth_on_cloth --frames 30 --out N --stats N.json --quiet \
      --check-intersections; then
   python3 - N.json <<'EOF' && pass || FAILS=$((FAILS + 1))
 import json, sys
