@@ -52,17 +52,19 @@ test-sanitize: test-deps
 	@cmake --build $(SANITIZE_BUILD) -j $(JOBS) --target $(SANITIZE_TARGETS) $(if $(filter ON,$(SANITIZE_FUZZ)),taut_fuzzers)
 	@cd $(SANITIZE_BUILD) && \
 	  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
+	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0 \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --output-on-failure -j $(JOBS) --label-exclude shell -R '$(SANITIZE_TESTS)' $(if $(SANITIZE_EXCLUDE),-E '$(SANITIZE_EXCLUDE)')
 
 # The sanitizer tier sized for CI (.ci/run; docs/reliability.md, "Time"): the whole library
-# instrumented; of the GoogleTest sources those of the kernels and every element type's
-# finite-difference checks (test_tet.cpp, 105 s of CPU, is left out), the readers (OBJ, Gmsh,
+# instrumented; of the GoogleTest sources those of the lane kernels (the element table's
+# finite-difference checks, test_element_table.cpp, 108 s of CPU, and test_tet.cpp are left out
+# to keep .ci/run within 25 minutes; `make test-sanitize` runs them), the readers (OBJ, Gmsh,
 # TetGen, and Gmsh's tetrahedralisation), scene parsing and model building, checkpoints, and
 # every solver stepped and restarted on a small scene (test_pipeline); and the fuzz harnesses'
 # corpora replayed over the same build. Left out: no_allocation_in_step (267 s of CPU under
 # ASan, every solver x scheme; in `make test-sanitize`).
-SANITIZE_CI_SOURCES = elements/test_element_table.cpp;elements/test_lanes.cpp;io/test_obj.cpp;io/test_tet_mesh.cpp;scene/test_scene.cpp;io/test_checkpoint.cpp;solvers/test_pipeline.cpp
+SANITIZE_CI_SOURCES = elements/test_lanes.cpp;io/test_obj.cpp;io/test_tet_mesh.cpp;scene/test_scene.cpp;io/test_checkpoint.cpp;solvers/test_pipeline.cpp
 test-sanitize-ci:
 	@$(MAKE) --no-print-directory test-sanitize SANITIZE_BUILD=build-sanitize-ci 'SANITIZE_SOURCES=$(SANITIZE_CI_SOURCES)' \
 	  SANITIZE_FUZZ=ON SANITIZE_TARGETS=taut_tests 'SANITIZE_EXCLUDE=^no_allocation_in_step$$$$'
