@@ -26,6 +26,14 @@
 //                            energy is of projective form, Bouaziz et al. 2014 eq. 5)
 //   kkt_row                  stable-constrained keeps the type as a compliant row of its KKT
 //                            system (Tournier et al. 2015: the stiff constraints), not an energy
+//   constraint_hessian(...)  sum_r lambda_r d2C_r, exact (kkt_row types: stable-constrained's
+//                            geometric stiffness; constraint_curvature is its PSD part)
+//   projective_system(b,j,w,L)  the element's share w A^T A of projective dynamics' matrix
+//                            (Bouaziz et al. 2014, eq. 13) over its particles, row-major; false
+//                            where it has none (dihedral bending, tethers; volume unless w.volume)
+//   projective_rhs(...)      its local step, w A^T p with p the projection of A x onto the
+//                            element's constraint set (eq. 12), per particle (only the types
+//                            projective dynamics takes; isometric bending has p = 0 and none)
 //   permute(b, order)        reorders every per-element array (colouring)
 //   projection_cost          work of one projection relative to a distance's (thread counts)
 // The XPBD projection kernels stay with each element's mathematics (distance.hpp, bending.hpp,
@@ -41,6 +49,7 @@
 #include "elements/tet.hpp"
 #include "elements/tet_constraints.hpp"
 #include "elements/tether.hpp"
+#include "elements/projective_weights.hpp"
 #include "model/coloring.hpp"
 
 #include <span>
@@ -52,6 +61,7 @@ namespace taut::elements {
 /// What an element reads besides the positions: the step's compliant pin targets.
 struct ElementContext {
   const Vec3* pin_target = nullptr;
+  const Vec3* rest_position = nullptr;  // the model's (projective_rhs of coincident spring ends)
 };
 
 template <std::size_t N>
@@ -145,6 +155,30 @@ struct SpringElement {
     blocks[0] = blocks[3] = K;
     blocks[1] = blocks[2] = -K;
   }
+  static void constraint_hessian(const Batch&, Index, const Nodes<2>& x, const Real* lambda, Mat3* blocks) {
+    const Mat3 K = lambda[0] * Distance::constraint_hessian_block(x[0], x[1]);
+    blocks[0] = blocks[3] = K;
+    blocks[1] = blocks[2] = -K;
+  }
+  /// A x = x_a - x_b with weight k = 1/alpha; p = l0 (x_a - x_b)/|x_a - x_b| (Liu et al. 2013,
+  /// eq. 12), the rest direction where the ends coincide (any direction is a projection there).
+  static bool projective_system(const Batch& b, Index j, const ProjectiveWeights&, Real* L) {
+    const Real k = 1 / b.compliance[j];
+    L[0] = L[3] = k;
+    L[1] = L[2] = -k;
+    return true;
+  }
+  static void projective_rhs(const Batch& b, Index j, const Nodes<2>& x, const ElementContext& ctx,
+                             const ProjectiveWeights&, Vec3* r) {
+    Vec3 e = x[0] - x[1];
+    const Real len = e.norm();
+    if (len > 0)
+      e /= len;
+    else
+      e = (ctx.rest_position[b.particles[j][0]] - ctx.rest_position[b.particles[j][1]]).normalized();
+    r[0] = (b.rest_length[j] / b.compliance[j]) * e;
+    r[1] = -r[0];
+  }
   static Real violation(const Batch& b, Index j, const Nodes<2>& x, const ElementContext&) {
     return b.compliance[j] == 0 ? std::abs(Distance::value(x[0], x[1], b.rest_length[j])) : Real(0);
   }
@@ -193,6 +227,15 @@ struct MembraneElement {
         for (int c = 0; c < 3; ++c) hess[3 * a + c] = He.block<3, 3>(3 * a, 3 * c);
     }
     return Membrane::energy(x, B, b.measure[j], l);
+  }
+  /// The triangle's Laplacian with the tets' Lame weighting: quasi-newton's initial Hessian
+  /// (projective dynamics itself refuses membranes: no projective_rhs).
+  static bool projective_system(const Batch& b, Index j, const ProjectiveWeights& w, Real* L) {
+    const auto g = Membrane::shape_gradients(Membrane::rest_matrix(b.rest_inverse[j]));
+    const Real wj = (w.tet_mu * b.mu[j] + w.tet_lambda * b.lambda[j]) * b.measure[j];
+    for (int k = 0; k < 3; ++k)
+      for (int l = 0; l < 3; ++l) L[3 * k + l] = wj * g[k].dot(g[l]);
+    return true;
   }
   static Real constraint_force(const Batch& b, Index j, const Nodes<3>& x, const ElementContext&, Real inv_h2,
                                const Real* lambda, Vec3* f) {
@@ -333,6 +376,15 @@ struct IsometricBendingElement {
     grad = (k * K[local]) * IsometricBending::value(x, K);
     hess = (k * K[local] * K[local]) * Mat3::Identity();
   }
+  /// E = k/2 |K x|^2 is of projective form with A x = K x and the constant projection p = 0: it
+  /// lies in S exactly and needs no local step (no projective_rhs).
+  static bool projective_system(const Batch& b, Index j, const ProjectiveWeights&, Real* L) {
+    const Real k = 1 / b.compliance[j];
+    const auto& K = b.weight[j];
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 4; ++c) L[4 * a + c] = k * K[a] * K[c];
+    return true;
+  }
   static Real constraint_force(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&, Real inv_h2,
                                const Real* lambda, Vec3* f) {
     const Eigen::Map<const Vec3> lam(lambda);
@@ -416,6 +468,30 @@ struct SolidElement {
       hess = project_psd(TetElement<Material>::vertex_hessian(x, t.rest_inverse[j], t.rest_volume[j], l, local));
       return 0;
     });
+  }
+  /// A x = F = sum_k x_k b_k^T with w = (w.tet_mu mu + w.tet_lambda lambda) V (Bouaziz et al.
+  /// 2014, sec. 5.3); every material has it (quasi-newton's initial Hessian), only the corotated
+  /// one a local step.
+  static bool projective_system(const Batch& t, Index j, const ProjectiveWeights& w, Real* L) {
+    const auto g = shape_gradients(t.rest_inverse[j]);
+    const Real wj = (w.tet_mu * t.mu[j] + w.tet_lambda * t.lambda[j]) * t.rest_volume[j];
+    for (int k = 0; k < 4; ++k)
+      for (int l = 0; l < 4; ++l) L[4 * k + l] = wj * g[k].dot(g[l]);
+    return true;
+  }
+  /// The corotated local step: p = w_dev R + w_vol (F + c R), R = rotation_of(F) (the energy's
+  /// own polar decomposition), c = (3 - tr(R^T F)) / 3, so that w_vol |F - p|^2 / 2 is the
+  /// volumetric term lambda V (tr(R^T F) - 3)^2 / 2; r_k = p b_k. Corotated batches only
+  /// (projective_refusal).
+  static void projective_rhs(const Batch& t, Index j, const Nodes<4>& x, const ElementContext&,
+                             const ProjectiveWeights& w, Vec3* r) {
+    const Mat3 F = deformation_gradient(x, t.rest_inverse[j]);
+    const Real V = t.rest_volume[j], w_dev = w.tet_mu * t.mu[j] * V, w_vol = w.tet_lambda * t.lambda[j] * V;
+    const Mat3 R = rotation_of(F);
+    Mat3 P = w_dev * R;
+    if (w_vol > 0) P += w_vol * (F + ((3 - (R.transpose() * F).trace()) / 3) * R);
+    const auto g = shape_gradients(t.rest_inverse[j]);
+    for (int k = 0; k < 4; ++k) r[k] = P * g[k];
   }
   static Real constraint_force(const Batch& t, Index j, const Nodes<4>& x, const ElementContext&, Real inv_h2,
                                const Real* lambda, Vec3* f) {
@@ -530,14 +606,29 @@ struct VolumeElement {
   /// lambda d2(det F), the blocks -lambda [F (b_a x b_c)]_x, projected to PSD by eigenvalue clamping.
   static Real constraint_scale(const Batch&, Index) { return 1; }
   static void constraint_curvature(const Batch& v, Index j, const Nodes<4>& x, Real lambda, Mat3* blocks) {
-    const Mat3 F = deformation_gradient(x, v.rest_inverse[j]);
-    const auto b = shape_gradients(v.rest_inverse[j]);
+    constraint_hessian(v, j, x, &lambda, blocks);
     Mat12 K;
     for (int a = 0; a < 4; ++a)
-      for (int c = 0; c < 4; ++c) K.block<3, 3>(3 * a, 3 * c) = lambda * det_hessian_block(F, b[a], b[c]);
+      for (int c = 0; c < 4; ++c) K.block<3, 3>(3 * a, 3 * c) = blocks[4 * a + c];
     K = project_psd(K);
     for (int a = 0; a < 4; ++a)
       for (int c = 0; c < 4; ++c) blocks[4 * a + c] = K.block<3, 3>(3 * a, 3 * c);
+  }
+  static void constraint_hessian(const Batch& v, Index j, const Nodes<4>& x, const Real* lambda, Mat3* blocks) {
+    const Mat3 F = deformation_gradient(x, v.rest_inverse[j]);
+    const auto b = shape_gradients(v.rest_inverse[j]);
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 4; ++c) blocks[4 * a + c] = lambda[0] * det_hessian_block(F, b[a], b[c]);
+  }
+  /// As a tetrahedron with weight 1/alpha, where w.volume (quasi-newton's initial Hessian only:
+  /// projective dynamics refuses volume constraints).
+  static bool projective_system(const Batch& v, Index j, const ProjectiveWeights& w, Real* L) {
+    if (!w.volume) return false;
+    const auto g = shape_gradients(v.rest_inverse[j]);
+    const Real k = 1 / v.compliance[j];
+    for (int a = 0; a < 4; ++a)
+      for (int c = 0; c < 4; ++c) L[4 * a + c] = k * g[a].dot(g[c]);
+    return true;
   }
   static Real violation(const Batch& v, Index j, const Nodes<4>& x, const ElementContext&) {
     return v.compliance[j] == 0 ? std::abs(VolumeConstraint::value(deformation_gradient(x, v.rest_inverse[j]))) : Real(0);
@@ -590,6 +681,18 @@ struct PinElement {
   }
   static Real constraint_energy(const Batch& b, Index j, const Nodes<1>& x, const ElementContext& ctx) {
     return Pin::value(x[0], ctx.pin_target[j]).squaredNorm() / (2 * b.compliance[j]);
+  }
+  static void constraint_hessian(const Batch&, Index, const Nodes<1>&, const Real*, Mat3* blocks) {
+    blocks[0].setZero();  // C = x - target is linear
+  }
+  /// A x = x with weight k = 1/alpha and the constant projection p = target.
+  static bool projective_system(const Batch& b, Index j, const ProjectiveWeights&, Real* L) {
+    L[0] = 1 / b.compliance[j];
+    return true;
+  }
+  static void projective_rhs(const Batch& b, Index j, const Nodes<1>&, const ElementContext& ctx,
+                             const ProjectiveWeights&, Vec3* r) {
+    r[0] = ctx.pin_target[j] / b.compliance[j];
   }
   static Real violation(const Batch&, Index, const Nodes<1>&, const ElementContext&) { return 0; }
   static void permute(Batch& b, const std::vector<Index>& order) {

@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 
 namespace taut {
@@ -326,6 +327,91 @@ TYPED_TEST(ElementTable, ConstraintForceIsTheJacobianTransposeTimesLambda) {
     auto slack = this->model.rest_position;
     slack[0] -= Real(0.02) * (kRest[0] - kRest[1]).normalized();
     EXPECT_EQ(E::violation(b, 0, this->nodes(slack), this->context()), 0);
+  }
+}
+
+// Stable-constrained's geometric stiffness: constraint_hessian(lambda) = d/dx (grad C^T lambda),
+// exact, by finite differences of constraint_force at a fixed lambda. Every KKT row type has it.
+TYPED_TEST(ElementTable, ConstraintHessianIsTheJacobianOfTheConstraintForce) {
+  using E = typename TestFixture::Element;
+  constexpr int n = E::arity;
+  if constexpr (requires { &E::constraint_hessian; }) {
+    const auto& b = this->batch();
+    const int rows = E::multipliers(b);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<Real> u(-1, 1);
+    std::vector<Real> lambda(static_cast<std::size_t>(rows));
+    for (auto& l : lambda) l = u(rng);
+    auto force = [&](const Eigen::VectorXd& v) {
+      Vec3 f[n];
+      E::constraint_force(b, 0, this->unflat(v), this->context(), 0, lambda.data(), f);
+      Eigen::VectorXd out(3 * n);
+      for (int k = 0; k < n; ++k) out.template segment<3>(3 * k) = f[k];
+      return out;
+    };
+    const Eigen::VectorXd x = this->flat(this->nodes(this->deformed));
+    Mat3 blocks[n * n];
+    E::constraint_hessian(b, 0, this->unflat(x), lambda.data(), blocks);
+    Eigen::MatrixXd K(3 * n, 3 * n);
+    for (int a = 0; a < n; ++a)
+      for (int c = 0; c < n; ++c) K.block<3, 3>(3 * a, 3 * c) = blocks[n * a + c];
+    if (K.isZero(0)) {
+      // A linear C (pins: x - target): grad C^T lambda does not depend on x at all.
+      EXPECT_EQ(force(x), force(x + Eigen::VectorXd::Constant(3 * n, 0.01)));
+    } else {
+      test::expect_jacobian_matches(force, K, x);
+    }
+  } else {
+    EXPECT_FALSE(E::kkt_row) << "a row of stable-constrained's KKT system needs constraint_hessian";
+  }
+}
+
+// Projective dynamics' form w/2 |A x - p|^2 of the element (Bouaziz et al. 2014, eq. 5): its
+// share L = w A^T A of S is symmetric PSD and, but for pins, blind to translations (A x is a
+// difference of positions); where projective dynamics takes the element, the local step r = w
+// A^T p(x) makes L x - r the energy's gradient (the envelope theorem: p(x) minimises over the
+// constraint set), so the local-global fixed point is a stationary point of G. Round-off bound:
+// L x - r cancels terms of size |L| |x| and |r| down to |grad E|.
+TYPED_TEST(ElementTable, ProjectiveFormIsTheEnergy) {
+  using E = typename TestFixture::Element;
+  constexpr int n = E::arity;
+  const auto& b = this->batch();
+  if constexpr (requires { &E::projective_system; }) {
+    Real L[n * n];
+    ProjectiveWeights weights;
+    if (!E::projective_system(b, 0, weights, L)) {
+      EXPECT_TRUE((std::is_same_v<E, VolumeElement>)) << "only volume constraints are left out by default";
+      weights.volume = true;
+      ASSERT_TRUE(E::projective_system(b, 0, weights, L));
+    }
+    Eigen::Map<const Eigen::Matrix<Real, n, n, Eigen::RowMajor>> Lm(L);
+    EXPECT_LE((Lm - Lm.transpose()).norm(), 1e-14 * Lm.norm());
+    using Square = Eigen::Matrix<Real, n, n>;
+    EXPECT_GE(Eigen::SelfAdjointEigenSolver<Square>(Lm).eigenvalues().minCoeff(), -1e-12 * Lm.norm());
+    if constexpr (!std::is_same_v<E, PinElement>) {
+      EXPECT_LE((Lm * Eigen::Matrix<Real, n, 1>::Ones()).norm(), 1e-12 * Lm.norm());
+    }
+    if (E::projective_refusal(b) != nullptr) return;  // a preconditioner only (quasi-newton)
+    const auto x = this->nodes(this->deformed);
+    Vec3 r[n];
+    for (auto& v : r) v.setZero();
+    if constexpr (requires { &E::projective_rhs; }) {
+      const ElementContext context{this->pin_target.data(), this->model.rest_position.data()};
+      E::projective_rhs(b, 0, x, context, weights, r);
+    }
+    const Eigen::VectorXd g = this->gradient(this->flat(x));
+    Real size = 0;
+    for (int k = 0; k < n; ++k) {
+      Vec3 lx = Vec3::Zero();
+      for (int l = 0; l < n; ++l) lx += Lm(k, l) * x[l];
+      EXPECT_LE((lx - r[k] - g.template segment<3>(3 * k)).norm(),
+                64 * std::numeric_limits<Real>::epsilon() * (Lm.norm() * this->flat(x).norm() + r[k].norm()))
+          << "particle " << k;
+      size += g.template segment<3>(3 * k).norm();
+    }
+    EXPECT_GT(size, 0);  // the deformed element is loaded: the check is not 0 = 0
+  } else {
+    EXPECT_NE(E::projective_refusal(b), nullptr) << "an element projective dynamics takes needs projective_system";
   }
 }
 

@@ -3,24 +3,10 @@
 #include <taut/error.hpp>
 
 #include "elements/element_types.hpp"
-#include "elements/tet.hpp"
 
 #include <omp.h>
 
 namespace taut {
-
-namespace {
-
-// The local step of one corotated tetrahedron: w_dev R + w_vol P with R = rotation_of(F) (the
-// energy's own polar decomposition) and P = U diag(s + c) V^T = F + c R, c = (3 - tr(R^T F))/3.
-Mat3 corotated_projection(const Mat3& F, Real w_dev, Real w_vol) {
-  const Mat3 R = elements::rotation_of(F);
-  if (w_vol <= 0) return w_dev * R;
-  const Real c = (3 - (R.transpose() * F).trace()) / 3;
-  return w_dev * R + w_vol * (F + c * R);
-}
-
-}  // namespace
 
 ProjectiveSolver::ProjectiveSolver(const SolverDesc& desc, const Model& model)
     : potential_(model) {
@@ -38,8 +24,13 @@ void ProjectiveSolver::prepare(const Model& model) {
     throw InputError("solver.name", std::string("projective: ") + why);
   system_.emplace(model, ProjectiveWeights{});
   x_start_.resize(model.particle_count());
-  tet_projection_.resize(model.tets.size());
-  for (std::size_t b = 0; b < model.tets.size(); ++b) tet_projection_[b].resize(model.tets[b].size());
+  // One slot per element particle for the local step's w A^T p, batch by batch in table order.
+  std::size_t slots = 0;
+  elements::for_each_element_type([&]<class E>() {
+    if constexpr (requires { &E::projective_rhs; })
+      for (const auto& batch : E::batches(model)) slots += E::arity * batch.size();
+  });
+  local_.resize(slots);
   rhs0_.resize(system_->free_count(), 3);
   rhs_.resize(system_->free_count(), 3);
   solution_.resize(system_->free_count(), 3);
@@ -53,16 +44,13 @@ void ProjectiveSolver::solve(const Model& model, const StepData& data, State& st
   const Real h = data.h;
   system_->factor(h);  // a no-op while h is unchanged
   auto& x = state.position;
-  // The constant part of the global step's right-hand side,
-  // M y/h^2 + sum k target (pins) - (pinned particles' couplings).
+  // The constant part of the global step's right-hand side, M y/h^2 - (pinned particles'
+  // couplings); the pins' k target comes with the local step.
   potential_.set_step(model, data);
   const auto& y = potential_.inertial_target();
   x_start_ = data.start_position;  // for residuals()
   for (std::size_t i = 0; i < x.size(); ++i)
     if (const Index f = system_->free_index(Index(i)); f >= 0) rhs0_.row(f) = model.mass[i] / (h * h) * y[i].transpose();
-  for (std::size_t j = 0; j < model.pins.size(); ++j)
-    if (const Index f = system_->free_index(model.pins.particle[j]); f >= 0)
-      rhs0_.row(f) += data.pin_target[j].transpose() / model.pins.compliance[j];
   system_->couple_pinned(model, x, rhs0_);
   const bool contacts = !model.colliders.empty();
   if (contacts) potential_.make_feasible(x);  // a start on or inside a surface (a moving collider's sweep)
@@ -81,38 +69,28 @@ void ProjectiveSolver::solve(const Model& model, const StepData& data, State& st
 
 void ProjectiveSolver::iterate(const Model& model, std::vector<Vec3>& x, int threads) {
   rhs_ = rhs0_;
-  // Local step. Springs: p = l0 (x_a - x_b)/|x_a - x_b| (Liu et al. 2013, eq. 12).
-  const auto& d = model.distance;
-  for (std::size_t j = 0; j < d.size(); ++j) {
-    const Index a = d.particles[j][0], b = d.particles[j][1];
-    Vec3 e = x[a] - x[b];
-    const Real len = e.norm();
-    if (len > 0)
-      e /= len;
-    else  // coincident ends: any direction is a projection; take the rest direction
-      e = (model.rest_position[a] - model.rest_position[b]).normalized();
-    const Vec3 p = (d.rest_length[j] / d.compliance[j]) * e;
-    if (const Index f = system_->free_index(a); f >= 0) rhs_.row(f) += p.transpose();
-    if (const Index f = system_->free_index(b); f >= 0) rhs_.row(f) -= p.transpose();
-  }
-  // Tetrahedra (Bouaziz et al. 2014, sec. 5.3): each element independent, then gathered serially.
-  for (std::size_t bi = 0; bi < model.tets.size(); ++bi) {
-    const auto& t = model.tets[bi];
-    auto& P = tet_projection_[bi];
-    const auto n = std::ptrdiff_t(t.size());
+  // Local step (Bouaziz et al. 2014, sec. 4): every element's w A^T p from its projection p of
+  // A x (the element table's projective_rhs), each independent of the others, then gathered in
+  // element order, so that the sum does not depend on the thread count.
+  const elements::ElementContext context{potential_.pin_target().data(), model.rest_position.data()};
+  const ProjectiveWeights weights{};
+  Vec3* slot = local_.data();
+  elements::for_each_element_type([&]<class E>() {
+    if constexpr (requires { &E::projective_rhs; })
+      for (const auto& batch : E::batches(model)) {
+        const auto n = std::ptrdiff_t(batch.size());
 #pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && n > 512)
-    for (std::ptrdiff_t j = 0; j < n; ++j) {
-      const auto& p = t.particles[std::size_t(j)];
-      const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, t.rest_inverse[std::size_t(j)]);
-      const Real V = t.rest_volume[std::size_t(j)];
-      P[std::size_t(j)] = corotated_projection(F, 2 * t.mu[std::size_t(j)] * V, 3 * t.lambda[std::size_t(j)] * V);
-    }
-    for (std::size_t j = 0; j < t.size(); ++j) {
-      const auto b = elements::shape_gradients(t.rest_inverse[j]);
-      for (int k = 0; k < 4; ++k)
-        if (const Index f = system_->free_index(t.particles[j][k]); f >= 0) rhs_.row(f) += (P[j] * b[k]).transpose();
-    }
-  }
+        for (std::ptrdiff_t j = 0; j < n; ++j)
+          E::projective_rhs(batch, Index(j), elements::gather(x, E::particles(batch, Index(j))), context, weights,
+                            slot + E::arity * j);
+        for (std::ptrdiff_t j = 0; j < n; ++j) {
+          const auto p = E::particles(batch, Index(j));
+          for (int k = 0; k < E::arity; ++k)
+            if (const Index f = system_->free_index(p[k]); f >= 0) rhs_.row(f) += slot[E::arity * j + k].transpose();
+        }
+        slot += E::arity * n;
+      }
+  });
   // Contacts: the barrier's and friction's forces at x join the right-hand side.
   if (!model.colliders.empty()) {
     Index last = -1;  // a particle's pairs are consecutive: its terms are summed once

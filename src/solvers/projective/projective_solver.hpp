@@ -66,7 +66,7 @@ class ProjectiveSolver final : public Solver {
   std::function<void(int, const std::vector<Vec3>&)> observer_;
   // Scratch, sized once.
   std::vector<Vec3> x_start_;
-  std::vector<std::vector<Mat3>> tet_projection_;  // per batch, w_dev R + w_vol P per element
+  std::vector<Vec3> local_;  // the local step's w A^T p per element particle (prepare sizes it)
   Eigen::MatrixX3d rhs0_, rhs_, solution_;          // (n_free x 3)
   Eigen::VectorXd g_, d_;
   std::vector<Vec3> trial_;

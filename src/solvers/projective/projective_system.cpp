@@ -2,8 +2,7 @@
 
 #include <taut/error.hpp>
 
-#include "elements/membrane.hpp"
-#include "elements/tet.hpp"
+#include "elements/element_types.hpp"
 
 #include <Eigen/OrderingMethods>
 
@@ -11,51 +10,21 @@ namespace taut {
 
 namespace {
 
-// Calls f(particle_k, particle_l, L_kl) for every entry of one element's w A^T A.
+// Calls f(particle_k, particle_l, L_kl) for every entry of every element's w A^T A (the element
+// table's projective_system), in the table's order.
 template <class F>
 void for_each_entry(const Model& model, const ProjectiveWeights& weights, F&& f) {
-  const auto& d = model.distance;
-  for (std::size_t j = 0; j < d.size(); ++j) {
-    const Real k = 1 / d.compliance[j];
-    const Index a = d.particles[j][0], b = d.particles[j][1];
-    f(a, a, k);
-    f(b, b, k);
-    f(a, b, -k);
-    f(b, a, -k);
-  }
-  for (std::size_t j = 0; j < model.pins.size(); ++j) {
-    const Index i = model.pins.particle[j];
-    f(i, i, 1 / model.pins.compliance[j]);
-  }
-  // Isometric bending (Bergou et al. 2006): E = k/2 |K x|^2 is of projective form with A x = K x
-  // and the constant projection p = 0, so it lies in S exactly and needs no local step.
-  const auto& ib = model.isometric_bending;
-  for (std::size_t j = 0; j < ib.size(); ++j) {
-    const Real k = 1 / ib.compliance[j];
-    const auto& K = ib.weight[j];
-    for (int a = 0; a < 4; ++a)
-      for (int c = 0; c < 4; ++c) f(ib.particles[j][a], ib.particles[j][c], k * K[a] * K[c]);
-  }
-  auto tet = [&](const std::array<Index, 4>& p, const Mat3& rest_inverse, Real w) {
-    const auto b = elements::shape_gradients(rest_inverse);
-    for (int k = 0; k < 4; ++k)
-      for (int l = 0; l < 4; ++l) f(p[k], p[l], w * b[k].dot(b[l]));
-  };
-  for (const auto& t : model.tets)
-    for (std::size_t j = 0; j < t.size(); ++j)
-      tet(t.particles[j], t.rest_inverse[j], (weights.tet_mu * t.mu[j] + weights.tet_lambda * t.lambda[j]) * t.rest_volume[j]);
-  // Membranes: the triangle's Laplacian with the tets' Lame weighting (the initial Hessian of
-  // quasi-newton; projective itself refuses membranes).
-  const auto& mb = model.membranes;
-  for (std::size_t j = 0; j < mb.size(); ++j) {
-    const auto b = elements::Membrane::shape_gradients(elements::Membrane::rest_matrix(mb.rest_inverse[j]));
-    const Real w = (weights.tet_mu * mb.mu[j] + weights.tet_lambda * mb.lambda[j]) * mb.measure[j];
-    for (int k = 0; k < 3; ++k)
-      for (int l = 0; l < 3; ++l) f(mb.particles[j][k], mb.particles[j][l], w * b[k].dot(b[l]));
-  }
-  if (weights.volume)
-    for (std::size_t j = 0; j < model.volume.size(); ++j)
-      tet(model.volume.particles[j], model.volume.rest_inverse[j], 1 / model.volume.compliance[j]);
+  elements::for_each_element_type([&]<class E>() {
+    if constexpr (requires { &E::projective_system; }) {
+      Real L[E::arity * E::arity];
+      elements::for_each_element_of<E>(model, [&](const auto& batch, std::size_t, Index j) {
+        if (!E::projective_system(batch, j, weights, L)) return;
+        const auto p = E::particles(batch, j);
+        for (int k = 0; k < E::arity; ++k)
+          for (int l = 0; l < E::arity; ++l) f(p[k], p[l], L[E::arity * k + l]);
+      });
+    }
+  });
 }
 
 }  // namespace

@@ -3,11 +3,13 @@
 //   S = M/h^2 + sum_i w_i A_i^T A_i
 // over the free particles (inverse mass > 0). The x, y and z coordinates decouple and share one
 // scalar n_free x n_free matrix; pinned particles are eliminated (their couplings belong on the
-// right-hand side, see couple_pinned()). Element terms (A_i the element's linear operator):
+// right-hand side, see couple_pinned()). Element terms (A_i the element's linear operator; each
+// element type's projective_system in src/elements/element_types.hpp):
 //   spring (a, b), k = 1/alpha:   A x = x_a - x_b           -> k [[1, -1], [-1, 1]]
 //   compliant pin, k = 1/alpha:   A x = x_i                 -> k
 //   isometric bending, 1/alpha:   A x = sum_i K_i x_i, p = 0 -> k (K_i K_j)_(i,j)  (exact: quadratic)
 //   tetrahedron, weight w:        A x = F = sum_k x_k b_k^T -> w (b_k . b_l)_(k,l)
+//   membrane, weight w:           as a tetrahedron over the triangle (only as a preconditioner)
 //   volume constraint, 1/alpha:   as a tetrahedron (only as a preconditioner, `volume`)
 // Projective dynamics uses it as its global step, quasi-Newton as its initial Hessian.
 // The matrix is ordered once (AMD) and factored with a sparse Cholesky whenever h changes; the
@@ -15,15 +17,11 @@
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 
+#include "elements/projective_weights.hpp"
+
 #include <Eigen/Sparse>
 
 namespace taut {
-
-/// Tetrahedron weight w = (tet_mu mu + tet_lambda lambda) V; bending never enters S.
-struct ProjectiveWeights {
-  Real tet_mu = 2, tet_lambda = 3;
-  bool volume = false;  // volume constraints (C = det F - 1) with weight 1/alpha
-};
 
 /// Where a substep's iterations start: x_n, y, or whichever of the two has the lower G.
 enum class InitialGuess { previous_position, inertial_target, lower_potential };
@@ -41,10 +39,6 @@ class ProjectiveSystem {
   /// Free index of a particle (its row in S), -1 if pinned.
   Index free_index(Index particle) const { return free_[particle]; }
   Index free_count() const { return free_count_; }
-  /// Weight of tetrahedron j of batch b.
-  Real tet_weight(const TetBatch& t, std::size_t j) const {
-    return (weights_.tet_mu * t.mu[j] + weights_.tet_lambda * t.lambda[j]) * t.rest_volume[j];
-  }
   /// B -= (sum_i w_i A_i^T A_i)_(free, pinned) x_pinned: the pinned particles' share of the
   /// global step, constant within a step since pinned particles do not move.
   void couple_pinned(const Model& model, const std::vector<Vec3>& x, Eigen::MatrixX3d& B) const;

@@ -2,16 +2,29 @@
 
 #include <taut/error.hpp>
 
-#include "elements/distance.hpp"
 #include "elements/element_types.hpp"
-#include "elements/tet.hpp"
 
 #include <array>
+#include <cassert>
 #include <cmath>
 
 namespace taut {
 
-using elements::Distance;
+namespace {
+
+// f.template operator()<E>(batch, j) for every element of a kkt_row type (a row of the KKT
+// system: springs, volume, pins), in table order.
+template <class F>
+void for_each_row_element(const Model& model, F&& f) {
+  elements::for_each_element_type([&]<class E>() {
+    if constexpr (E::kkt_row)
+      elements::for_each_element_of<E>(model, [&](const auto& batch, std::size_t, Index j) {
+        f.template operator()<E>(batch, j);
+      });
+  });
+}
+
+}  // namespace
 
 StableConstrainedSolver::StableConstrainedSolver(const SolverDesc& desc, const Model& model)
     : tolerance_(desc.tolerance), potential_(model) {
@@ -43,13 +56,15 @@ void StableConstrainedSolver::prepare(const Model& model) {
   elements::for_each_element_type([&]<class E>() { row_kind[std::size_t(E::kind)] = E::kkt_row; });
   for (const ElementRef& e : potential_.elements())
     if (!row_kind[std::size_t(e.kind)]) energies_.push_back(e);
-  volume_row_ = Eigen::Index(model.distance.size());
-  pin_row_ = volume_row_ + Eigen::Index(model.volume.size());
-  rows_ = pin_row_ + 3 * Eigen::Index(model.pins.size());
+  // The rows: every element's multipliers() rows, kkt_row types in table order, each with its
+  // element's compliance.
+  rows_ = 0;
+  for_each_row_element(model, [&]<class E>(const auto& batch, Index) { rows_ += E::multipliers(batch); });
   alpha_.resize(rows_);
-  for (std::size_t j = 0; j < model.distance.size(); ++j) alpha_[Eigen::Index(j)] = model.distance.compliance[j];
-  for (std::size_t j = 0; j < model.volume.size(); ++j) alpha_[volume_row_ + Eigen::Index(j)] = model.volume.compliance[j];
-  for (std::size_t j = 0; j < model.pins.size(); ++j) alpha_.segment<3>(pin_row_ + 3 * Eigen::Index(j)).setConstant(model.pins.compliance[j]);
+  Eigen::Index row = 0;
+  for_each_row_element(model, [&]<class E>(const auto& batch, Index j) {
+    for (int q = 0; q < E::multipliers(batch); ++q) alpha_[row++] = batch.compliance[std::size_t(j)];
+  });
   Real mass = 0;
   Index free = 0;
   for (std::size_t i = 0; i < model.particle_count(); ++i)
@@ -135,64 +150,42 @@ Real StableConstrainedSolver::residual(const std::vector<Vec3>& x, const Eigen::
       for (int a = 0; a < n; ++a)
         for (int b = 0; b < n; ++b) add_block(p[a], p[b], H[a * n + b]);
   }
-  // Springs: C = |x_a - x_b| - l, grad C = (n, -n), geometric stiffness -lambda d2C.
-  const auto& dist = model.distance;
-  for (std::size_t j = 0; j < dist.size(); ++j) {
-    const Eigen::Index row = Eigen::Index(j);
-    const Index a = dist.particles[j][0], b = dist.particles[j][1];
-    Vec3 ga, gb;
-    Distance::gradient(x[a], x[b], ga, gb);
-    const Real l = lambda[row];
-    add_r(a, -l * ga);
-    add_r(b, -l * gb);
-    r[d + row] = Distance::value(x[a], x[b], dist.rest_length[j]) + alpha_[row] * l;
-    if (kkt) {
-      const Mat3 K = -l * Distance::constraint_hessian_block(x[a], x[b]);
-      add_block(a, a, K);
-      add_block(b, b, K);
-      add_block(a, b, -K);
-      add_block(b, a, -K);
-      add_jacobian(row, a, ga);
-      add_jacobian(row, b, gb);
-      add_diagonal(row, 2);
-    }
-  }
-  // Volume: C = det F - 1, grad_a C = cof(F) b_a, d2C from elements::det_hessian_block.
-  const auto& vol = model.volume;
-  for (std::size_t j = 0; j < vol.size(); ++j) {
-    const Eigen::Index row = volume_row_ + Eigen::Index(j);
-    const auto& p = vol.particles[j];
-    const Mat3 F = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, vol.rest_inverse[j]);
-    const Mat3 C = elements::cofactor(F);
-    const auto bs = elements::shape_gradients(vol.rest_inverse[j]);
-    const Real l = lambda[row];
-    Real g2 = 0;
-    for (int a = 0; a < 4; ++a) {
-      const Vec3 g = C * bs[a];
-      add_r(p[a], -l * g);
-      if (kkt) add_jacobian(row, p[a], g);
-      g2 += g.squaredNorm();
-    }
-    r[d + row] = F.determinant() - 1 + alpha_[row] * l;
-    if (kkt) {
-      for (int a = 0; a < 4; ++a)
-        for (int b = 0; b < 4; ++b) add_block(p[a], p[b], -l * elements::det_hessian_block(F, bs[a], bs[b]));
-      add_diagonal(row, g2);
-    }
-  }
-  // Compliant pins: C = x - target (3 rows), grad C = I, d2C = 0.
-  for (std::size_t j = 0; j < model.pins.size(); ++j) {
-    const Eigen::Index row = pin_row_ + 3 * Eigen::Index(j);
-    const Index i = model.pins.particle[j];
-    const Vec3 l = lambda.segment<3>(row);
-    add_r(i, -l);
-    r.segment<3>(d + row) = x[i] - potential_.pin_target()[j] + alpha_.segment<3>(row).cwiseProduct(l);
-    if (kkt)
-      for (int k = 0; k < 3; ++k) {
-        add_jacobian(row + k, i, Vec3::Unit(k));
-        add_diagonal(row + k, 1);
+  // The rows (springs C = |x_a - x_b| - l, volume C = det F - 1, pins C = x - target): C + alpha
+  // lambda, the Jacobian rows (grad C_q as constraint_force at a unit lambda) and the geometric
+  // stiffness -sum lambda_q d2C_q (constraint_hessian, exact).
+  const elements::ElementContext context{potential_.pin_target().data()};
+  Eigen::Index row = 0;
+  for_each_row_element(model, [&]<class E>(const auto& batch, Index j) {
+    constexpr int n = E::arity;
+    const auto p = E::particles(batch, j);
+    const auto nodes = elements::gather(x, p);
+    const int m = E::multipliers(batch);
+    assert(m <= 3);
+    Real c[3], unit[3], minus_lambda[3];
+    E::constraint_value(batch, j, nodes, context, c);
+    for (int q = 0; q < m; ++q) {
+      for (int k = 0; k < m; ++k) unit[k] = k == q;
+      Vec3 g[n];
+      E::constraint_force(batch, j, nodes, context, 0, unit, g);
+      const Real l = lambda[row + q];
+      minus_lambda[q] = -l;
+      Real g2 = 0;
+      for (int a = 0; a < n; ++a) {
+        add_r(p[a], -l * g[a]);
+        if (kkt) add_jacobian(row + q, p[a], g[a]);
+        g2 += g[a].squaredNorm();
       }
-  }
+      r[d + row + q] = c[q] + alpha_[row + q] * l;
+      if (kkt) add_diagonal(row + q, g2);
+    }
+    if (kkt) {
+      Mat3 K[n * n];
+      E::constraint_hessian(batch, j, nodes, minus_lambda, K);
+      for (int a = 0; a < n; ++a)
+        for (int b = 0; b < n; ++b) add_block(p[a], p[b], K[n * a + b]);
+    }
+    row += m;
+  });
   if (kkt) {
     if (kkt->rows() != d + rows_) kkt->resize(d + rows_, d + rows_);
     kkt->setFromTriplets(triplets_.begin(), triplets_.end());
@@ -202,19 +195,11 @@ Real StableConstrainedSolver::residual(const std::vector<Vec3>& x, const Eigen::
 
 Real StableConstrainedSolver::hard_violation(const std::vector<Vec3>& x) const {
   Real c2 = 0;
-  const auto& dist = model_->distance;
-  for (std::size_t j = 0; j < dist.size(); ++j)
-    if (dist.compliance[j] == 0) {
-      const Real c = Distance::value(x[dist.particles[j][0]], x[dist.particles[j][1]], dist.rest_length[j]);
-      c2 += c * c;
-    }
-  const auto& vol = model_->volume;
-  for (std::size_t j = 0; j < vol.size(); ++j)
-    if (vol.compliance[j] == 0) {
-      const auto& p = vol.particles[j];
-      const Real c = elements::deformation_gradient({x[p[0]], x[p[1]], x[p[2]], x[p[3]]}, vol.rest_inverse[j]).determinant() - 1;
-      c2 += c * c;
-    }
+  const elements::ElementContext context{potential_.pin_target().data()};
+  for_each_row_element(*model_, [&]<class E>(const auto& batch, Index j) {
+    const Real c = E::violation(batch, j, elements::gather(x, E::particles(batch, j)), context);
+    c2 += c * c;
+  });
   return std::sqrt(c2);
 }
 

@@ -58,7 +58,7 @@ class StableConstrainedSolver final : public Solver {
   Real tolerance_;
   IncrementalPotential potential_;
   std::vector<ElementRef> energies_;  // tetrahedra and bending
-  Eigen::Index rows_ = 0, volume_row_ = 0, pin_row_ = 0;
+  Eigen::Index rows_ = 0;  // the KKT system's constraint rows (kkt_row elements' multipliers)
   Eigen::VectorXd alpha_;  // compliance per row
   Real h_ = 0, scale_ = 1;
   std::function<void(int, const std::vector<Vec3>&)> observer_;
