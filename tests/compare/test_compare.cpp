@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 
 namespace taut {
@@ -62,6 +63,47 @@ TEST(Compare, ReferenceAgainstItselfIsExact) {
     EXPECT_LE(*ref.relative_gradient, r.scene.solver.tolerance);
   }
   EXPECT_TRUE(r.warnings.empty()) << r.warnings.front();
+}
+
+// The reference against mathematics, not against itself (TEST-AUDIT item 8): one mass hanging
+// from a pinned end on one spring, along gravity, so the implicit Euler step is one linear
+// equation in the height s: m/h^2 (s - y) - (a - l - s)/alpha = 0, y = s_n + h v_n - h^2 g, a
+// the anchor's height. Each reference frame from the reference's own start. The bound: G's
+// Hessian is at least M/h^2 (the spring is in tension, its curvature across the line is >= 0),
+// so |x - x*| <= |grad G| h^2/m, with |grad G| the reference's stopping gradient, plus round-off.
+TEST(Compare, ReferenceIsTheClosedFormImplicitEulerStep) {
+  CompareOptions o;
+  o.scene = "rope";
+  o.overrides = {"objects.0.segments=1", "objects.0.start=[0,2,0]", "objects.0.end=[0,1.5,0]"};
+  o.solvers = {"xpbd"};
+  o.iterations = {5};
+  o.frames = 3;
+  const CompareResult r = run_compare(o);
+  const Model model = build_model(r.scene);
+  ASSERT_EQ(model.particle_count(), 2u);
+  ASSERT_EQ(model.distance.size(), 1u);
+  ASSERT_EQ(model.inverse_mass[0], 0);
+  const Real h = r.scene.dt, m = model.mass[1], alpha = model.distance.compliance[0];
+  const Real l = model.distance.rest_length[0], a = model.rest_position[0].y(), g = -model.gravity.y();
+  ASSERT_GT(alpha, 0);
+  IncrementalPotential G(model);
+  ASSERT_EQ(r.reference_states.size(), 4u);
+  for (int f = 1; f <= 3; ++f) {
+    const State& start = r.reference_states[std::size_t(f - 1)];
+    const State& end = r.reference_states[std::size_t(f)];
+    const Real sn = start.position[1].y(), y = sn + h * start.velocity[1].y() - h * h * g;
+    const Real s = (m * y / (h * h) + (a - l) / alpha) / (m / (h * h) + 1 / alpha);
+    ASSERT_LT(s, a - l);  // in tension, as the bound assumes
+    G.set_step(start, h);
+    const auto& ref = r.reference_frames.at(std::size_t(f - 1));
+    ASSERT_TRUE(ref.relative_gradient.has_value());
+    const Real bound = *ref.relative_gradient * G.gradient_norm(start.position) * h * h / m +
+                       64 * std::numeric_limits<Real>::epsilon() * a;
+    EXPECT_NEAR(end.position[1].y(), s, bound) << "frame " << f;
+    EXPECT_NEAR(end.position[1].x(), 0, bound) << "frame " << f;
+    EXPECT_NEAR(end.velocity[1].y(), (s - sn) / h, 2 * bound / h) << "frame " << f;
+    EXPECT_GT(std::abs(s - sn), 1e3 * bound) << "frame " << f << ": the mass moves, the check is not 0 = 0";
+  }
 }
 
 TEST(Compare, ReferenceMinimisesG) {

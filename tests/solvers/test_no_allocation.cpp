@@ -1,5 +1,5 @@
 // No allocation inside a step (issue: hot loops allocate nothing). Its own executable, because it
-// replaces the global operator new with a counting one.
+// replaces the global operator new and C's malloc family with counting ones.
 #include <taut/taut.hpp>
 
 #include <algorithm>
@@ -12,8 +12,52 @@ namespace {
 std::atomic<long> allocations{0};
 }
 
-void* operator new(std::size_t n) {
+// C's allocator too (TEST-AUDIT item 10): Eigen's aligned_malloc and other C code call malloc,
+// not operator new. glibc's own entry points do the work; under AddressSanitizer, which
+// replaces malloc itself, only operator new is counted.
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)  // clang's spelling of GCC's __SANITIZE_ADDRESS__
+#define TAUT_ASAN 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__)
+#define TAUT_ASAN 1
+#endif
+#if defined(__GLIBC__) && !defined(TAUT_ASAN)
+extern "C" {
+void* __libc_malloc(std::size_t);
+void* __libc_calloc(std::size_t, std::size_t);
+void* __libc_realloc(void*, std::size_t);
+void* __libc_memalign(std::size_t, std::size_t);
+void* malloc(std::size_t n) {
   ++allocations;
+  return __libc_malloc(n);
+}
+void* calloc(std::size_t n, std::size_t size) {
+  ++allocations;
+  return __libc_calloc(n, size);
+}
+void* realloc(void* p, std::size_t n) {
+  ++allocations;
+  return __libc_realloc(p, n);
+}
+void* memalign(std::size_t alignment, std::size_t n) {
+  ++allocations;
+  return __libc_memalign(alignment, n);
+}
+void* aligned_alloc(std::size_t alignment, std::size_t n) { return memalign(alignment, n); }
+int posix_memalign(void** p, std::size_t alignment, std::size_t n) {
+  *p = memalign(alignment, n);
+  return *p ? 0 : 12;  // ENOMEM
+}
+}
+constexpr bool counts_malloc = true;
+#else
+constexpr bool counts_malloc = false;
+#endif
+
+void* operator new(std::size_t n) {
+  if (!counts_malloc) ++allocations;  // else counted in malloc
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }
@@ -23,7 +67,7 @@ void* operator new(std::size_t n) {
 // (`make test-sanitize`, docs/reliability.md). Without ASan the C++ runtime's forms call these.
 void* operator new[](std::size_t n) { return ::operator new(n); }
 void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  ++allocations;
+  if (!counts_malloc) ++allocations;
   return std::malloc(n ? n : 1);
 }
 void* operator new[](std::size_t n, const std::nothrow_t& t) noexcept { return ::operator new(n, t); }
@@ -36,6 +80,18 @@ void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); 
 
 int main() {
   int failures = 0;
+  {  // The counters see what they must, or every check below would pass for nothing.
+    const long before = allocations.load();
+    void* volatile block = std::malloc(24);
+    std::free(block);
+    int* volatile object = new int(1);
+    delete object;
+    const long seen = allocations.load() - before;
+    if (seen != (counts_malloc ? 2 : 1)) {
+      std::printf("FAIL: the counting allocators saw %ld of %d allocations\n", seen, counts_malloc ? 2 : 1);
+      return 1;
+    }
+  }
   // drape: springs, bending, a collider; membrane_cloth: membranes; beam: corotated tetrahedra;
   // sphere_sweep: moving sphere and capsule colliders; torus_drape: a mesh collider. Contact
   // between bodies (cloth_fold, trampoline) below: its lists grow with the contact, so it is
@@ -166,6 +222,33 @@ int main() {
         ++failures;
       }
     }
-  if (failures == 0) std::printf("no allocation in any step\n");
+  // projective and quasi-newton: the prefactored matrix, the local step's slots and the
+  // L-BFGS history are sized in prepare (corotated tetrahedra; a cloth with isometric bending).
+  for (const char* solver : {"projective", "quasi-newton"})
+    for (const char* base : {"beam", "hanging_cloth"}) {
+      std::vector<std::string> set = {std::string("solver.name=\"") + solver + "\""};
+      if (std::string(base) == "hanging_cloth") set.push_back("objects.0.bending=\"isometric\"");
+      const taut::SceneDesc scene = taut::load_scene(base, set);
+      const taut::Model model = taut::build_model(scene);
+      auto s = taut::make_solver(scene.solver, model);
+      taut::State state = taut::initial_state(model);
+      taut::StepOptions options;
+      options.dt = scene.dt;
+      options.iterations = 5;
+      options.threads = 2;
+      taut::StepReport report = s->step(model, state, options);
+      s->residuals(model, state, report);
+      const long before = allocations.load();
+      for (int k = 0; k < 3; ++k) {
+        report = s->step(model, state, options);
+        s->residuals(model, state, report);
+      }
+      const long during = allocations.load() - before;
+      if (during != 0) {
+        std::printf("FAIL: %s %s: %ld allocations in 3 steps\n", solver, base, during);
+        ++failures;
+      }
+    }
+  if (failures == 0) std::printf("no allocation in any step%s\n", counts_malloc ? " (operator new and malloc counted)" : "");
   return failures == 0 ? 0 : 1;
 }

@@ -14,21 +14,31 @@ namespace taut {
 namespace {
 
 // A pinned cloth with gravity: every element kind a solver might take, chosen per solver.
-std::string cloth(const std::string& solver, const std::string& extra_material = "", const std::string& bending = "dihedral") {
+std::string cloth(const std::string& solver, const std::string& extra_material = "", const std::string& bending = "dihedral",
+                  int resolution = 6) {
+  const std::string r = std::to_string(resolution);
   return R"({"name": "c", "dt": 0.02, "frames": 6,
     "solver": )" + solver + R"(,
-    "objects": [{"name": "cloth", "type": "cloth", "size": [0.4, 0.4], "resolution": [6, 6],
+    "objects": [{"name": "cloth", "type": "cloth", "size": [0.4, 0.4], "resolution": [)" + r + ", " + r + R"(],
       "center": [0, 1, 0], "normal": [0, 0, 1], "bending": ")" + bending + R"(",
       "material": {"density": 0.2, )" + extra_material + R"("young": 1e5, "thickness": 0.001},
       "pin": [{"box_min": [-1, 1.19, -1], "box_max": [1, 1.21, 1]},
               {"indices": [0], "compliance": 1e-4, "offset": [0, 0.01, 0]}]}]})";
 }
 
-std::string solid(const std::string& solver, const std::string& material) {
+std::string solid(const std::string& solver, const std::string& material, const std::string& cells = "[1, 3, 1]") {
   return R"({"name": "s", "dt": 0.02, "frames": 6, "solver": )" + solver + R"(,
-    "objects": [{"name": "box", "type": "box", "size": [0.1, 0.3, 0.1], "cells": [1, 3, 1], "center": [0, 1, 0],
+    "objects": [{"name": "box", "type": "box", "size": [0.1, 0.3, 0.1], "cells": )" + cells + R"(, "center": [0, 1, 0],
       "material": {"model": ")" + material + R"(", "density": 1000, "young": 1e5, "poisson": 0.3},
       "pin": {"box_min": [-1, 1.14, -1], "box_max": [1, 1.16, 1]}}]})";
+}
+
+// A 24 x 24 cloth dropped 5 mm above a sphere: contacts from the first frames on.
+std::string on_sphere(const std::string& solver, const std::string& bending = "dihedral") {
+  return R"({"name": "d", "dt": 0.02, "frames": 6, "solver": )" + solver + R"(,
+    "objects": [{"name": "cloth", "type": "cloth", "size": [0.4, 0.4], "resolution": [24, 24], "center": [0, 0.205, 0],
+      "normal": [0, 1, 0], "bending": ")" + bending + R"(", "material": {"density": 0.2, "young": 1e5, "thickness": 0.001}}],
+    "colliders": [{"type": "sphere", "center": [0, 0, 0], "radius": 0.2, "friction": 0.3}]})";
 }
 
 struct RestartCase {
@@ -92,6 +102,63 @@ INSTANTIATE_TEST_SUITE_P(
           "solver": {"name": "fast-projection", "iterations": 20},
           "objects": [{"name": "rope", "type": "rope", "start": [0, 1, 0], "end": [0.5, 1, 0], "segments": 6,
             "material": {"density": 0.1}, "pin": {"indices": [0]}}]})"}),
+    [](const auto& info) { return info.param.name; });
+
+// The thread count must not change a result (issue 14, TEST-AUDIT item 10): three frames on 1,
+// 2 and 4 threads, the same bits, for every solver. The scenes are large enough that each
+// parallel loop does split (more than 512 elements: 24 x 24 cloth has 1 728 springs, the
+// 4 x 12 x 4 box 960 tetrahedra); four threads on two cores still split every loop four ways.
+class Threads : public ::testing::TestWithParam<RestartCase> {};
+
+TEST_P(Threads, ResultDoesNotDependOnTheThreadCount) {
+  const SceneDesc scene = test::scene_from_json(GetParam().scene);
+  const Model model = build_model(scene);
+  std::size_t contacts = 0;
+  auto run = [&](int threads) {
+    auto solver = make_solver(scene.solver, model);
+    const StepOptions options = step_options(scene, threads);
+    State s = initial_state(model);
+    for (int f = 0; f < 3; ++f) {
+      const StepReport report = solver->step(model, s, options);
+      EXPECT_EQ(report.status, StepStatus::ok);
+      contacts = std::max(contacts, report.contacts);
+    }
+    return s;
+  };
+  const State serial = run(1);
+  if (!model.colliders.empty()) EXPECT_GT(contacts, 0u) << "the cloth must reach the sphere";
+  Real moved = 0;
+  for (std::size_t i = 0; i < serial.position.size(); ++i)
+    moved = std::max(moved, (serial.position[i] - model.rest_position[i]).norm());
+  EXPECT_GT(moved, 1e-4);
+  for (int threads : {2, 4}) {
+    const State parallel = run(threads);
+    for (std::size_t i = 0; i < serial.position.size(); ++i) {
+      ASSERT_EQ(serial.position[i], parallel.position[i]) << threads << " threads, particle " << i;
+      ASSERT_EQ(serial.velocity[i], parallel.velocity[i]) << threads << " threads, particle " << i;
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    EverySolver, Threads,
+    ::testing::Values(
+        RestartCase{"pbd_colored", cloth(R"({"name": "pbd", "scheme": "colored-gauss-seidel", "iterations": 8})", "", "dihedral", 24)},
+        RestartCase{"xpbd_jacobi", cloth(R"({"name": "xpbd", "scheme": "jacobi", "iterations": 8})", "", "dihedral", 24)},
+        RestartCase{"xpbd_tets", solid(R"({"name": "xpbd", "scheme": "colored-gauss-seidel", "iterations": 5})", "neo-hookean", "[4, 12, 4]")},
+        RestartCase{"newton", cloth(R"({"name": "newton", "iterations": 10})", "", "dihedral", 24)},
+        RestartCase{"vbd", cloth(R"({"name": "vbd", "iterations": 10})", "", "dihedral", 24)},
+        RestartCase{"vbd_tets", solid(R"({"name": "vbd", "iterations": 10})", "stvk", "[4, 12, 4]")},
+        RestartCase{"projective_tets", solid(R"({"name": "projective", "iterations": 10})", "corotated", "[4, 12, 4]")},
+        RestartCase{"projective_isometric", cloth(R"({"name": "projective", "iterations": 10})", "", "isometric", 24)},
+        RestartCase{"quasi_newton_tets", solid(R"({"name": "quasi-newton", "iterations": 10})", "corotated", "[4, 12, 4]")},
+        RestartCase{"stable_constrained", cloth(R"({"name": "stable-constrained", "iterations": 10})", "", "dihedral", 24)},
+        // With colliders (the contact barrier of the energy solvers, the contact list of xpbd).
+        RestartCase{"xpbd_colored_sphere", on_sphere(R"({"name": "xpbd", "scheme": "colored-gauss-seidel", "iterations": 8})")},
+        RestartCase{"newton_sphere", on_sphere(R"({"name": "newton", "iterations": 10})")},
+        RestartCase{"vbd_sphere", on_sphere(R"({"name": "vbd", "iterations": 10})")},
+        RestartCase{"projective_sphere", on_sphere(R"({"name": "projective", "iterations": 10})", "isometric")},
+        RestartCase{"quasi_newton_sphere", on_sphere(R"({"name": "quasi-newton", "iterations": 10})")}),
     [](const auto& info) { return info.param.name; });
 
 // A hard pin with a motion sits exactly on its path at the end of every substep, and its
