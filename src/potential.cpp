@@ -26,6 +26,7 @@ IncrementalPotential::IncrementalPotential(const Model& model) : model_(&model) 
   start_.resize(model.particle_count());
   pin_target_ = model.pins.target;
   on_surface_.assign(model.particle_count(), 0);
+  surface_vertex_begin_.assign(model.particle_count() + 1, 0);
   if (model.contact.enabled())
     for (Index i : model.contact.vertices) on_surface_[std::size_t(i)] = 1;
 }
@@ -117,6 +118,22 @@ void IncrementalPotential::set_surface_contacts(const Model& model, const std::v
     const SurfaceBarrierPair pair = collision::lag_surface_pair(c, surface.thickness, kappa, surface.friction, x0, d0);
     if (d0 > 0) surface_pairs_.push_back(pair);
   }
+  // Particle -> pairs (CSR), the arrays keeping their capacity from step to step: counts summed
+  // to each particle's end, then filled backwards (each entry at --end), which leaves begin[i]
+  // at the particle's start and its pairs in the collide stage's order.
+  const std::size_t n = model.particle_count();
+  surface_vertex_begin_.assign(n + 1, 0);
+  for (const SurfaceBarrierPair& p : surface_pairs_)
+    for (Index i : p.particles) ++surface_vertex_begin_[std::size_t(i)];
+  for (std::size_t i = 1; i <= n; ++i) surface_vertex_begin_[i] += surface_vertex_begin_[i - 1];
+  surface_vertex_pair_.resize(std::size_t(surface_vertex_begin_[n]));
+  surface_vertex_slot_.resize(std::size_t(surface_vertex_begin_[n]));
+  for (std::size_t k = surface_pairs_.size(); k-- > 0;)
+    for (std::size_t a = 4; a-- > 0;) {
+      const std::size_t e = std::size_t(--surface_vertex_begin_[std::size_t(surface_pairs_[k].particles[a])]);
+      surface_vertex_pair_[e] = Index(k);
+      surface_vertex_slot_[e] = std::uint8_t(a);
+    }
   // The Hessian's pattern holds every pair's 16 blocks: a new revision when the pairs' particles change.
   bool same = pattern_pairs_.size() == surface_pairs_.size();
   for (std::size_t k = 0; same && k < surface_pairs_.size(); ++k) same = pattern_pairs_[k] == surface_pairs_[k].particles;
@@ -151,23 +168,81 @@ bool IncrementalPotential::surface_feasible(const std::vector<Vec3>& x) const {
   return true;
 }
 
+// The largest s in [0, t] with x_i + s dx inside particle i's zone (x_i inside): t where
+// x_i + t dx is inside; else by bisection, the distance to the path being convex along the step.
+Real IncrementalPotential::zone_step(std::size_t i, const Vec3& xi, const Vec3& dx, Real t) const {
+  const Real zone = model_->contact.thickness / 2;
+  if (distance_to_path(xi + t * dx, start_[i], zone_end_[i]) <= zone) return t;
+  Real lo = 0, hi = t;  // inside at lo, outside at hi
+  for (int k = 0; k < 50 && hi - lo > 1e-12 * t; ++k) {
+    const Real mid = (lo + hi) / 2;
+    (distance_to_path(xi + mid * dx, start_[i], zone_end_[i]) <= zone ? lo : hi) = mid;
+  }
+  return lo;
+}
+
+Real IncrementalPotential::max_surface_vertex_step(Index i, const std::vector<Vec3>& x, const Vec3& dx,
+                                                   bool& zone_reached) const {
+  const std::size_t v = std::size_t(i);
+  if (!on_surface_[v] || dof_[v] < 0 || dx.squaredNorm() == 0) return 1;
+  Real t = zone_step(v, x[v], dx, 1);
+  if (t < 1) zone_reached = true;
+  const Real len = dx.norm();
+  for (Index e = surface_vertex_begin_[v]; e < surface_vertex_begin_[v + 1]; ++e) {
+    const SurfaceBarrierPair& p = surface_pairs_[std::size_t(surface_vertex_pair_[std::size_t(e)])];
+    std::array<Vec3, 4> xp, dp;
+    for (std::size_t k = 0; k < 4; ++k) {
+      xp[k] = x[std::size_t(p.particles[k])];
+      dp[k] = Vec3::Zero();
+    }
+    dp[surface_vertex_slot_[std::size_t(e)]] = dx;
+    const Real d0 = collision::surface_pair_distance(p, xp);
+    if (!(d0 > 0) || Real(0.9) * d0 >= len * t) continue;  // cannot come within d0 / 10
+    t = std::min(t, collision::surface_time_of_impact(p, xp, dp, Real(0.1) * d0));
+  }
+  return t;
+}
+
+Real IncrementalPotential::surface_vertex_terms(Index i, const std::vector<Vec3>& x, Vec3* grad, Mat3* hess) const {
+  if (grad) grad->setZero();
+  if (hess) hess->setZero();
+  const std::size_t v = std::size_t(i);
+  if (surface_vertex_begin_[v] == surface_vertex_begin_[v + 1]) return 0;
+  const Real dhat = model_->contact.thickness, slip = model_->barrier.friction_velocity * h_;
+  Real energy = 0;
+  Vec12 g;
+  Mat12 H;
+  Mat3 block = Mat3::Zero();
+  for (Index e = surface_vertex_begin_[v]; e < surface_vertex_begin_[v + 1]; ++e) {
+    const SurfaceBarrierPair& p = surface_pairs_[std::size_t(surface_vertex_pair_[std::size_t(e)])];
+    const int a = surface_vertex_slot_[std::size_t(e)];
+    std::array<Vec3, 4> xp, x0;
+    for (std::size_t k = 0; k < 4; ++k) {
+      xp[k] = x[std::size_t(p.particles[k])];
+      x0[k] = start_[std::size_t(p.particles[k])];
+    }
+    // The unprojected 12 x 12 Hessian: only its (a, a) block is kept, projected below.
+    energy += collision::surface_pair_terms(p, dhat, slip, xp, x0, grad ? &g : nullptr, hess ? &H : nullptr, false);
+    if (!std::isfinite(energy)) return energy;  // touching: no finite derivatives
+    if (grad) *grad += g.segment<3>(3 * a);
+    if (hess) block += H.block<3, 3>(3 * a, 3 * a);
+  }
+  if (hess) *hess = elements::project_psd(block);
+  return energy;
+}
+
 // The step's bound for contact between bodies: each surface particle kept in its zone (the
 // distance to its path is convex along the step, so the largest t inside is found by
 // bisection), then each pair's distance kept above a tenth of its value at x (as for colliders).
 Real IncrementalPotential::max_surface_step(const std::vector<Vec3>& x, const Eigen::VectorXd& d, Real t) const {
-  const Real zone = model_->contact.thickness / 2;
   auto step_of = [&](std::size_t i) -> Vec3 { return dof_[i] < 0 ? Vec3::Zero() : Vec3(d.segment<3>(dof_[i])); };
   for (std::size_t i = 0; i < x.size(); ++i) {
     if (!on_surface_[i] || dof_[i] < 0) continue;
-    const Vec3 dx = step_of(i);
-    if (distance_to_path(x[i] + t * dx, start_[i], zone_end_[i]) <= zone) continue;
-    Real lo = 0, hi = t;  // inside at lo (x is in its zone), outside at hi
-    for (int k = 0; k < 50 && hi - lo > 1e-12 * t; ++k) {
-      const Real mid = (lo + hi) / 2;
-      (distance_to_path(x[i] + mid * dx, start_[i], zone_end_[i]) <= zone ? lo : hi) = mid;
+    const Real ti = zone_step(i, x[i], step_of(i), t);
+    if (ti < t) {
+      t = ti;
+      zone_reached_ = true;
     }
-    t = lo;
-    zone_reached_ = true;
   }
   for (const SurfaceBarrierPair& p : surface_pairs_) {
     std::array<Vec3, 4> xp, dp;
@@ -246,6 +321,13 @@ bool IncrementalPotential::feasible(const std::vector<Vec3>& x) const {
   for (std::size_t i = 0; i < x.size(); ++i)
     if (dof_[i] >= 0 && !vertex_feasible(Index(i), x[i])) return false;
   return true;
+}
+
+bool IncrementalPotential::reachable(const std::vector<Vec3>& x, const std::vector<Vec3>& to, Eigen::VectorXd& d) const {
+  d.resize(dofs_);
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (dof_[i] >= 0) d.segment<3>(dof_[i]) = to[i] - x[i];
+  return feasible(to) && max_step(x, d) >= 1;
 }
 
 int IncrementalPotential::make_feasible(std::vector<Vec3>& x) {

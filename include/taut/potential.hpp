@@ -137,6 +137,11 @@ class IncrementalPotential {
   Real max_vertex_step(Index i, const Vec3& xi, const Vec3& dx) const;
   /// Whether x (a start or initial guess) is strictly outside every pair and inside the zone.
   bool feasible(const std::vector<Vec3>& x) const;
+  /// Whether the straight move from x to `to` (a start other than x, such as y) crosses no
+  /// contact: max_step along it reaches 1. With contact between bodies feasible(to) is not
+  /// enough: the pairs' distance is unsigned, so a y through the other cloth is apart from it
+  /// too. `d`: scratch, resized to dofs().
+  bool reachable(const std::vector<Vec3>& x, const std::vector<Vec3>& to, Eigen::VectorXd& d) const;
   bool vertex_feasible(Index i, const Vec3& xi) const;
   /// Moves every particle of x that lies at or inside a pair's surface (d <= 0: a collider
   /// that moved onto it, or a start inside) out along the normal to d = dhat / 2, so that the
@@ -144,6 +149,21 @@ class IncrementalPotential {
   int make_feasible(std::vector<Vec3>& x);
   /// The contact terms of particle i at xi: energy, gradient and Hessian block (psd: clamped).
   Real contact_vertex_terms(Index i, const Vec3& xi, Vec3* grad, Mat3* hess, bool psd = true) const;
+  // --- Contact between bodies, one particle at a time (VBD's vertex blocks, projective's forces) ---
+  /// The number of the step's pairs between bodies that particle i belongs to (a CSR over
+  /// surface_contacts(), built with them).
+  Index surface_pair_count(Index i) const {
+    return surface_vertex_begin_[std::size_t(i) + 1] - surface_vertex_begin_[std::size_t(i)];
+  }
+  /// Particle i's part of the pairs between bodies with the other particles at x: the sum over
+  /// its pairs of their barrier + lagged friction energy, optionally the pairs' gradient rows of
+  /// x_i and the sum of their 3 x 3 diagonal blocks d2/dx_i^2, projected to PSD (eigenvalues
+  /// clamped at 0, as VBD's vertex blocks are: Chen et al. 2024, sec. 3.4).
+  Real surface_vertex_terms(Index i, const std::vector<Vec3>& x, Vec3* grad, Mat3* hess) const;
+  /// max_step's bound for particle i moved by dx alone, the others at x: its zone (within
+  /// thickness / 2 of its path) and each of its pairs' distance above a tenth of its value at x.
+  /// `zone_reached` becomes true where the zone cut the step (then redetect_surface).
+  Real max_surface_vertex_step(Index i, const std::vector<Vec3>& x, const Vec3& dx, bool& zone_reached) const;
 
   /// Every element of E (compliant springs, bending, pins, membranes, tetrahedra, compliant
   /// volume), in assembly order; compliance-0 elements are constraints and are left out.
@@ -204,6 +224,11 @@ class IncrementalPotential {
   std::vector<SurfaceContact> surface_candidates_;
   std::vector<std::array<Index, 4>> pattern_pairs_;
   std::vector<Vec3> zone_end_;  // the end of each particle's path (y, or the re-detection's x)
+  // Particle -> its pairs between bodies (CSR): entries surface_vertex_begin_[i] ..
+  // surface_vertex_begin_[i + 1], each a pair's index and the particle's slot in it.
+  std::vector<Index> surface_vertex_begin_, surface_vertex_pair_;
+  std::vector<std::uint8_t> surface_vertex_slot_;
+  Real zone_step(std::size_t i, const Vec3& xi, const Vec3& dx, Real t) const;
   mutable bool zone_reached_ = false;
   std::uint64_t pattern_revision_ = 0;
 };

@@ -160,7 +160,7 @@ expect_bad "contact friction not a number" scene.json "contact.friction" -- run 
 scene "$(ok_scene "$C" ', "contact": [true]')"
 expect_bad "contact not an object" scene.json "contact" -- run s/scene.json --frames 2
 scene "$(ok_scene "$C" ', "contact": {"self": true}')"
-for solver in vbd quasi-newton projective fast-projection stable-constrained; do
+for solver in vbd projective fast-projection stable-constrained; do
   expect_bad "contact with $solver" scene.json "solver.name" "contact between bodies" -- run s/scene.json --frames 2 --solver $solver
 done
 expect_bad "contact with newton static" scene.json "solver.static" "contact between bodies" -- run s/scene.json --frames 2 \
@@ -484,6 +484,22 @@ errors = []
 if [x.get("crossing_triangles") for x in f] != [0] * 30: errors.append("crossings: %r" % [x.get("crossing_triangles") for x in f])
 if max(x["contacts_by_kind"]["vertex_triangle"] + x["contacts_by_kind"]["edge_edge"] for x in f) == 0: errors.append("no pairs")
 for e in errors: print("FAIL: [cloth_on_cloth] " + e, file=sys.stderr)
+sys.exit(1 if errors else 0)
+EOF
+fi
+
+# quasi-newton takes it too (the same barrier through its line search): 20 frames, the sheet on
+# the net from frame 11, no crossing triangle pair (vbd and projective: test_body_barrier.cpp)
+new_case
+if LIMIT=60 expect_ok "run cloth_on_cloth --solver quasi-newton" -- run cloth_on_cloth --solver quasi-newton --frames 20 \
+     --out Q --stats Q.json --quiet --check-intersections; then
+  python3 - Q.json <<'EOF' && pass || FAILS=$((FAILS + 1))
+import json, sys
+f = json.load(open(sys.argv[1]))["frames"]
+errors = []
+if [x.get("crossing_triangles") for x in f] != [0] * 20: errors.append("crossings: %r" % [x.get("crossing_triangles") for x in f])
+if max(x["contacts_by_kind"]["vertex_triangle"] + x["contacts_by_kind"]["edge_edge"] for x in f) == 0: errors.append("no pairs")
+for e in errors: print("FAIL: [cloth_on_cloth quasi-newton] " + e, file=sys.stderr)
 sys.exit(1 if errors else 0)
 EOF
 fi

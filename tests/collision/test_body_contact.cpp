@@ -603,9 +603,11 @@ TEST(BodyContact, SceneKeyDefaultsAndValidation) {
 }
 
 TEST(BodyContact, SolversWithoutItRefuse) {
-  const SceneDesc scene = parse_scene(R"({"objects": [{"type": "cloth"}], "contact": {}})", "s.json", ".");
+  // A cloth every energy solver takes (compliant springs, isometric bending).
+  const SceneDesc scene = parse_scene(R"({"objects": [{"type": "cloth", "bending": "isometric",
+    "material": {"young": 1e5, "thickness": 0.001}}], "contact": {}})", "s.json", ".");
   const Model model = build_model(scene);
-  for (const char* name : {"vbd", "quasi-newton", "projective", "fast-projection", "stable-constrained"}) {
+  for (const char* name : {"vbd", "projective", "fast-projection", "stable-constrained"}) {
     SolverDesc d = scene.solver;
     d.name = name;
     try {
@@ -616,7 +618,8 @@ TEST(BodyContact, SolversWithoutItRefuse) {
       EXPECT_NE(std::string(e.what()).find("contact"), std::string::npos) << e.what();
     }
   }
-  for (const char* name : {"pbd", "xpbd", "newton"}) {  // newton: its barrier (test_body_barrier.cpp)
+  // newton, quasi-newton: the barrier on the pairs (test_body_barrier.cpp)
+  for (const char* name : {"pbd", "xpbd", "newton", "quasi-newton"}) {
     SolverDesc d = scene.solver;
     d.name = name;
     EXPECT_NO_THROW(make_solver(d, model));

@@ -55,8 +55,11 @@ void QuasiNewtonSolver::solve(const Model& model, const StepData& data, State& s
     if (guess_ != InitialGuess::previous_position) {
       const Real G_y = potential_.gradient(potential_.inertial_target(), g_trial_);
       ++evaluations;
-      // y may lie inside a collider: the barrier needs a start outside every contact.
-      if ((guess_ == InitialGuess::inertial_target || G_y < G) && potential_.feasible(potential_.inertial_target())) {
+      // y may lie inside a collider: the barrier needs a start outside every contact; with
+      // contact between bodies, one that x_n reaches without crossing a pair.
+      const bool start_ok = model.contact.enabled() ? potential_.reachable(x, potential_.inertial_target(), d_)
+                                                    : potential_.feasible(potential_.inertial_target());
+      if ((guess_ == InitialGuess::inertial_target || G_y < G) && start_ok) {
         x = potential_.inertial_target();
         G = G_y;
         g_.swap(g_trial_);
@@ -121,6 +124,15 @@ void QuasiNewtonSolver::solve(const Model& model, const StepData& data, State& s
       x.swap(trial_);
       g_.swap(g_trial_);
       G = G_trial;
+      // A step cut short by a surface particle's zone: the pairs between bodies anew around the
+      // path to x (as newton does), so that the next steps have room. G is unchanged where both
+      // lists are complete (IncrementalPotential::redetect_surface); G and its gradient are
+      // evaluated again all the same, so that the line search compares values of one list.
+      if (potential_.surface_zone_reached()) {
+        potential_.redetect_surface(x);
+        G = potential_.gradient(x, g_);
+        ++evaluations;
+      }
       gnorm = g_.norm();
       if (observer_) observer_(it + 1, x);
     }

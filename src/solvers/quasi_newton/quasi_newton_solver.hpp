@@ -10,8 +10,10 @@
 // 1/alpha; bending is left out of S (L-BFGS learns it from gradients). With an empty history
 // the step is PD's x <- x - S^-1 grad G. Each substep starts from whichever of x_n and y has
 // the lower G, and stops when |grad G| <= tolerance |grad G(x_n)| or after `iterations`
-// updates. Hard constraints and colliders are refused (InputError naming solver.name), as for
-// Newton.
+// updates. Hard constraints are refused (InputError naming solver.name). Colliders and contact
+// between bodies (scene `contact`) are in G as IPC's barrier and lagged friction
+// (IncrementalPotential): the line search starts at max_step, which crosses no contact, and a
+// step cut short by a surface particle's zone re-detects the pairs between bodies, as Newton's.
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 #include <taut/solver.hpp>
@@ -35,6 +37,7 @@ class QuasiNewtonSolver final : public Solver {
   void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
   void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
   Real contact_reach(const Model& model) const override { return IncrementalPotential::contact_reach(model); }
+  bool takes_body_contact() const override { return true; }
   using Solver::residuals;
 
   /// Test and measurement hook: called with (iteration, x) after every iteration (0: the start).
