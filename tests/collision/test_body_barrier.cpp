@@ -13,6 +13,7 @@
 #include "collision/barrier.hpp"
 #include "collision/body_contact.hpp"
 #include "fd_check.hpp"
+#include "solvers/vbd/vbd_solver.hpp"
 
 #include <Eigen/Eigenvalues>
 
@@ -278,7 +279,7 @@ TEST(BodyBarrierScenes, CompareNewtonReferenceWithContact) {
   // Isometric bending, so that projective takes the scene too.
   o.overrides = with(coarse, {"objects.1.center=[0.02,0.31,0.01]", "dt=0.008333333333333333", "objects.0.bending=\"isometric\"",
                               "objects.1.bending=\"isometric\""});
-  o.solvers = {"xpbd", "quasi-newton"};
+  o.solvers = {"xpbd", "quasi-newton", "vbd"};
   o.iterations = {5, 50};
   o.frames = 6;
   const CompareResult r = run_compare(o);
@@ -286,7 +287,7 @@ TEST(BodyBarrierScenes, CompareNewtonReferenceWithContact) {
     ASSERT_TRUE(rf.relative_gradient.has_value());
     EXPECT_LE(*rf.relative_gradient, r.scene.solver.tolerance) << "frame " << rf.frame;
   }
-  ASSERT_EQ(r.rows.size(), 24u);
+  ASSERT_EQ(r.rows.size(), 36u);
   for (const auto& row : r.rows) {
     ASSERT_TRUE(row.rel_error && row.G && row.grad_norm) << row.solver << ", frame " << row.frame;
     EXPECT_TRUE(std::isfinite(*row.rel_error) && std::isfinite(*row.G)) << row.solver;
@@ -370,7 +371,32 @@ TEST_P(BodyBarrierSolvers, RestartFromACopiedStateIsBitIdentical) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(EnergySolvers, BodyBarrierSolvers, ::testing::Values("quasi-newton"), test_name);
+INSTANTIATE_TEST_SUITE_P(EnergySolvers, BodyBarrierSolvers, ::testing::Values("quasi-newton", "vbd"), test_name);
+
+// vbd's colour sweep with pairs between bodies: a net of 41 x 41 = 1681 vertices, so that the
+// solver does use two threads (at most one per 512 vertices); the vertices in a pair run serially
+// after the coloured sweep, so 1 and 2 threads give the same bits.
+TEST(BodyBarrierScenes, VbdBitwiseIdenticalOnOneAndTwoThreads) {
+  const SceneDesc scene = load_scene("cloth_on_cloth", {"objects.0.resolution=[40,40]", "objects.1.resolution=[8,8]",
+                                                        "objects.1.center=[0.02,0.31,0.01]", "solver.name=\"vbd\"",
+                                                        "solver.iterations=10", "frames=6"});
+  const Model model = build_model(scene);
+  State one = initial_state(model), two = one;
+  auto s1 = make_solver(scene.solver, model), s2 = make_solver(scene.solver, model);
+  std::size_t most = 0;
+  for (int f = 1; f <= scene.frames; ++f) {
+    const StepReport r = step_frame(*s1, model, one, step_options(scene, 1));
+    ASSERT_EQ(r.status, StepStatus::ok);
+    step_frame(*s2, model, two, step_options(scene, 2));
+    most = std::max(most, r.vertex_triangle_contacts + r.edge_edge_contacts);
+  }
+  EXPECT_EQ(dynamic_cast<const VertexBlockDescentSolver&>(*s2).last_threads(), 2);
+  EXPECT_GT(most, 0u);
+  for (std::size_t i = 0; i < one.position.size(); ++i) {
+    ASSERT_EQ(one.position[i], two.position[i]) << "particle " << i;
+    ASSERT_EQ(one.velocity[i], two.velocity[i]) << "particle " << i;
+  }
+}
 
 // Refusals: the solvers that take `contact` say so (takes_body_contact agrees with the
 // registry's list, which refuses before building a solver), and newton's static solve refuses it

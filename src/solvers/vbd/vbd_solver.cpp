@@ -86,6 +86,11 @@ void VertexBlockDescentSolver::prepare(const Model& model) {
     if (color[i] >= 0) color_vertex_[fill[color[i]]++] = Index(i);
   x_prev_.resize(n);
   x_cur_.resize(n);
+  coupled_.clear();
+  coupled_.reserve(color_vertex_.size());
+  coupled_mark_.assign(n, 0);
+  zone_hit_.assign(n, 0);
+  d_.resize(potential_.dofs());
   g_.resize(potential_.dofs());
   prepared(model);
 }
@@ -96,12 +101,13 @@ Real VertexBlockDescentSolver::local_potential(const Model& model, Index i, cons
   for (Index a = adjacency_begin_[i]; a < adjacency_begin_[i + 1]; ++a)
     G += potential_.element_energy(elements_[adjacency_element_[a]], x);
   if (has_contacts_) G += potential_.contact_vertex_terms(i, x[i], nullptr, nullptr);
+  if (has_body_contact_) G += potential_.surface_vertex_terms(i, x, nullptr, nullptr);
   return G;
 }
 
 // One vertex's block Newton step (Chen et al. 2024, eqs. 5-8), with an optional backtracking
 // line search on the local potential (Armijo, c = 1e-4).
-void VertexBlockDescentSolver::update_vertex(const Model& model, Index i, std::vector<Vec3>& x) const {
+void VertexBlockDescentSolver::update_vertex(const Model& model, Index i, std::vector<Vec3>& x) {
   const Real m = model.mass[i] * inv_h2_;
   Vec3 f = -m * (x[i] - potential_.inertial_target()[i]);
   Mat3 H = m * Mat3::Identity();
@@ -119,12 +125,24 @@ void VertexBlockDescentSolver::update_vertex(const Model& model, Index i, std::v
     f -= g;
     H += K;
   }
+  if (has_body_contact_ && coupled_mark_[std::size_t(i)]) {  // its pairs between bodies (PSD block)
+    Vec3 g;
+    Mat3 K;
+    potential_.surface_vertex_terms(i, x, &g, &K);
+    f -= g;
+    H += K;
+  }
   // H >= (m/h^2) I by construction; the test guards against non-finite input.
   const Real det = H.determinant();
   if (!(std::abs(det) > Real(1e-300)) || !std::isfinite(det)) return;
   Vec3 dx = H.inverse() * f;
   // The vertex's own bound: no step crosses its contacts or leaves its zone (1 without contacts).
   if (has_contacts_) dx *= potential_.max_vertex_step(i, x[i], dx);
+  if (has_body_contact_) {  // its zone and its pairs between bodies, the other vertices fixed
+    bool reached = false;
+    dx *= potential_.max_surface_vertex_step(i, x, dx, reached);
+    if (reached) zone_hit_[std::size_t(i)] = 1;
+  }
   if (!line_search_) {
     x[i] += dx;
     return;
@@ -151,18 +169,50 @@ void VertexBlockDescentSolver::update_vertex(const Model& model, Index i, std::v
 
 // One sweep: every colour in turn; a colour's vertices share no element, so they update in
 // parallel and read only vertices of other colours (same result for any thread count).
+// With contact between bodies a pair joins vertices that the element colouring may have put in
+// one colour (a sheet's vertex over the net's triangle): two of them updating at once would each
+// read the other mid-update, and the result would depend on the threads. The colouring is not
+// redone per detection (the pairs change every step and at every re-detection, a greedy
+// colouring costs more than it saves at two threads); instead the vertices in a pair
+// (coupled_) are left out of the coloured sweep and run serially after it, in colour order.
+// The serial path runs the same order, so 1 and N threads give the same bits.
 void VertexBlockDescentSolver::sweep(const Model& model, std::vector<Vec3>& x, int threads) {
   const std::size_t colors = color_count();
+  const bool coupled = has_body_contact_;
   if (threads <= 1) {
-    for (Index i : color_vertex_) update_vertex(model, i, x);
-    return;
-  }
+    for (Index i : color_vertex_)
+      if (!coupled || !coupled_mark_[std::size_t(i)]) update_vertex(model, i, x);
+  } else {
 #pragma omp parallel num_threads(threads)
-  for (std::size_t c = 0; c < colors; ++c) {
-    const Index begin = color_begin_[c], end = color_begin_[c + 1];
+    for (std::size_t c = 0; c < colors; ++c) {
+      const Index begin = color_begin_[c], end = color_begin_[c + 1];
 #pragma omp for schedule(static)
-    for (Index k = begin; k < end; ++k) update_vertex(model, color_vertex_[k], x);
+      for (Index k = begin; k < end; ++k)
+        if (!coupled || !coupled_mark_[std::size_t(color_vertex_[k])]) update_vertex(model, color_vertex_[k], x);
+    }
   }
+  if (!coupled) return;
+  for (Index i : coupled_) update_vertex(model, i, x);
+  // A vertex whose zone cut its step: the pairs anew around the path to x (Newton's re-detection,
+  // IncrementalPotential::redetect_surface), between sweeps, where no vertex is mid-update.
+  bool reached = false;
+  for (Index i : coupled_) reached = reached || zone_hit_[std::size_t(i)];
+  if (!reached)
+    for (Index i : color_vertex_) reached = reached || zone_hit_[std::size_t(i)];
+  if (!reached) return;
+  std::fill(zone_hit_.begin(), zone_hit_.end(), char(0));
+  potential_.redetect_surface(x);
+  couple_surface_vertices();
+}
+
+void VertexBlockDescentSolver::couple_surface_vertices() {
+  for (Index i : coupled_) coupled_mark_[std::size_t(i)] = 0;
+  coupled_.clear();
+  for (Index i : color_vertex_)
+    if (potential_.surface_pair_count(i) > 0) {
+      coupled_.push_back(i);
+      coupled_mark_[std::size_t(i)] = 1;
+    }
 }
 
 void VertexBlockDescentSolver::solve(const Model& model, const StepData& data, State& state, StepReport& report) {
@@ -176,10 +226,10 @@ void VertexBlockDescentSolver::solve(const Model& model, const StepData& data, S
   const auto& v = state.velocity;
   potential_.set_step(model, data);
   has_contacts_ = !model.colliders.empty();
-  if (has_contacts_) {
-    potential_.make_feasible(x);  // a start on or inside a surface (a moving collider's sweep)
-    x_feasible_ = x;
-  }
+  has_body_contact_ = model.contact.enabled();
+  if (has_contacts_) potential_.make_feasible(x);  // a start on or inside a surface (a moving collider's sweep)
+  if (has_contacts_ || has_body_contact_) x_feasible_ = x;
+  if (has_body_contact_) couple_surface_vertices();
   const std::vector<Vec3>& y = potential_.inertial_target();
   switch (start_) {
     case Start::previous: break;
@@ -210,6 +260,10 @@ void VertexBlockDescentSolver::solve(const Model& model, const StepData& data, S
   if (has_contacts_)
     for (std::size_t i = 0; i < x.size(); ++i)
       if (model.inverse_mass[i] > 0 && !potential_.vertex_feasible(Index(i), x[i])) x[i] = x_feasible_[i];
+  // A start that x_n does not reach without crossing a pair between bodies (y through the other
+  // cloth) or leaving a zone: the whole start is x_n's (a pair couples two vertices, so no vertex
+  // alone can be reset).
+  if (has_body_contact_ && !potential_.reachable(x_feasible_, x, d_)) x = x_feasible_;
   if (observer_) observer_(0, x);
   if (chebyshev_) {
     x_prev_ = x;
@@ -223,9 +277,17 @@ void VertexBlockDescentSolver::solve(const Model& model, const StepData& data, S
       // 2015, eq. 12; VBD sec. 3.8), after `chebyshev_delay` plain sweeps.
       const int j = k + 1;
       omega = j < chebyshev_delay_ ? 1 : j == chebyshev_delay_ ? 2 / (2 - rho_ * rho_) : 4 / (4 - rho_ * rho_ * omega);
-      if (omega != 1 && !has_contacts_)
+      if (omega != 1 && has_body_contact_) {
+        // Pairs couple vertices: the extrapolation is taken whole where the whole move crosses no
+        // pair, no collider and no zone (IncrementalPotential::max_step reaches 1), else not at all.
+        for (std::size_t i = 0; i < x.size(); ++i)
+          if (const Index f = potential_.dof(Index(i)); f >= 0) d_.segment<3>(f) = (omega - 1) * (x[i] - x_prev_[i]);
+        if (potential_.max_step(x, d_) >= 1)
+          for (std::size_t i = 0; i < x.size(); ++i)
+            if (potential_.dof(Index(i)) >= 0) x[i] = omega * (x[i] - x_prev_[i]) + x_prev_[i];
+      } else if (omega != 1 && !has_contacts_)
         for (std::size_t i = 0; i < x.size(); ++i) x[i] = omega * (x[i] - x_prev_[i]) + x_prev_[i];
-      if (omega != 1 && has_contacts_)  // an extrapolation into a contact is not taken
+      else if (omega != 1 && has_contacts_)  // an extrapolation into a contact is not taken
         for (std::size_t i = 0; i < x.size(); ++i) {
           const Vec3 e = omega * (x[i] - x_prev_[i]) + x_prev_[i];
           if (model.inverse_mass[i] > 0 && potential_.vertex_feasible(Index(i), e)) x[i] = e;

@@ -14,7 +14,15 @@
 // Chebyshev acceleration with a given spectral radius (paper sec. 3.8; Wang 2015). Start
 // (`initial_guess`): x_n, y, the lower-G of the two, or the paper's adaptive guess
 // x_n + h v_n + h^2 a~ (sec. 3.7). A fixed number of sweeps per substep (no tolerance test).
-// Hard constraints and colliders are refused (InputError naming solver.name), as for Newton.
+// Hard constraints are refused (InputError naming solver.name). Colliders: each vertex's
+// barrier and lagged friction pairs (IncrementalPotential::contact_vertex_terms) join its block,
+// and its step is cut to the bound that crosses none (max_vertex_step). Contact between bodies
+// (scene `contact`): each vertex's pairs (vertex-triangle, edge-edge) join its block as their
+// gradient rows and their 3 x 3 diagonal blocks, projected to PSD
+// (IncrementalPotential::surface_vertex_terms), its step is cut by max_surface_vertex_step, and a
+// sweep in which a vertex's zone cut its step is followed by a re-detection, as Newton's. A pair
+// couples vertices that the colouring (by elements) may have given one colour: those vertices
+// run serially after the coloured sweep (sweep()), so threads still cannot change a bit.
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 #include <taut/solver.hpp>
@@ -36,6 +44,7 @@ class VertexBlockDescentSolver final : public Solver {
   void solve(const Model& model, const StepData& data, State& state, StepReport& report) override;
   void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
   Real contact_reach(const Model& model) const override { return IncrementalPotential::contact_reach(model); }
+  bool takes_body_contact() const override { return true; }
   using Solver::residuals;
 
   /// Test and measurement hook: called with (iteration, x) after every sweep (0: the start).
@@ -51,10 +60,18 @@ class VertexBlockDescentSolver final : public Solver {
 
  private:
   void sweep(const Model& model, std::vector<Vec3>& x, int threads);
-  void update_vertex(const Model& model, Index i, std::vector<Vec3>& x) const;
+  void update_vertex(const Model& model, Index i, std::vector<Vec3>& x);
   Real local_potential(const Model& model, Index i, const std::vector<Vec3>& x) const;
 
+  // The vertices in a pair between bodies (surface_pair_count > 0), free, in colour order; and a
+  // mark per vertex. Rebuilt after each detection.
+  void couple_surface_vertices();
+
   bool has_contacts_ = false;       // the model has colliders: the barrier terms are on
+  bool has_body_contact_ = false;   // the scene has `contact`: the pairs between bodies are on
+  std::vector<Index> coupled_;
+  std::vector<char> coupled_mark_, zone_hit_;  // per vertex; zone_hit_: its zone cut its step
+  Eigen::VectorXd d_;                          // Chebyshev's extrapolation with contact between bodies
   std::vector<Vec3> x_feasible_;     // the substep's start made feasible (contacts)
   IncrementalPotential potential_;
   std::vector<ElementRef> elements_;
