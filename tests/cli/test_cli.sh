@@ -160,7 +160,7 @@ expect_bad "contact friction not a number" scene.json "contact.friction" -- run 
 scene "$(ok_scene "$C" ', "contact": [true]')"
 expect_bad "contact not an object" scene.json "contact" -- run s/scene.json --frames 2
 scene "$(ok_scene "$C" ', "contact": {"self": true}')"
-for solver in projective fast-projection stable-constrained; do
+for solver in fast-projection stable-constrained; do
   expect_bad "contact with $solver" scene.json "solver.name" "contact between bodies" -- run s/scene.json --frames 2 --solver $solver
 done
 expect_bad "contact with newton static" scene.json "solver.static" "contact between bodies" -- run s/scene.json --frames 2 \

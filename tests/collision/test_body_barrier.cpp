@@ -279,7 +279,7 @@ TEST(BodyBarrierScenes, CompareNewtonReferenceWithContact) {
   // Isometric bending, so that projective takes the scene too.
   o.overrides = with(coarse, {"objects.1.center=[0.02,0.31,0.01]", "dt=0.008333333333333333", "objects.0.bending=\"isometric\"",
                               "objects.1.bending=\"isometric\""});
-  o.solvers = {"xpbd", "quasi-newton", "vbd"};
+  o.solvers = {"xpbd", "quasi-newton", "vbd", "projective"};
   o.iterations = {5, 50};
   o.frames = 6;
   const CompareResult r = run_compare(o);
@@ -287,7 +287,7 @@ TEST(BodyBarrierScenes, CompareNewtonReferenceWithContact) {
     ASSERT_TRUE(rf.relative_gradient.has_value());
     EXPECT_LE(*rf.relative_gradient, r.scene.solver.tolerance) << "frame " << rf.frame;
   }
-  ASSERT_EQ(r.rows.size(), 36u);
+  ASSERT_EQ(r.rows.size(), 48u);
   for (const auto& row : r.rows) {
     ASSERT_TRUE(row.rel_error && row.G && row.grad_norm) << row.solver << ", frame " << row.frame;
     EXPECT_TRUE(std::isfinite(*row.rel_error) && std::isfinite(*row.G)) << row.solver;
@@ -371,7 +371,7 @@ TEST_P(BodyBarrierSolvers, RestartFromACopiedStateIsBitIdentical) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(EnergySolvers, BodyBarrierSolvers, ::testing::Values("quasi-newton", "vbd"), test_name);
+INSTANTIATE_TEST_SUITE_P(EnergySolvers, BodyBarrierSolvers, ::testing::Values("quasi-newton", "vbd", "projective"), test_name);
 
 // vbd's colour sweep with pairs between bodies: a net of 41 x 41 = 1681 vertices, so that the
 // solver does use two threads (at most one per 512 vertices); the vertices in a pair run serially

@@ -607,7 +607,7 @@ TEST(BodyContact, SolversWithoutItRefuse) {
   const SceneDesc scene = parse_scene(R"({"objects": [{"type": "cloth", "bending": "isometric",
     "material": {"young": 1e5, "thickness": 0.001}}], "contact": {}})", "s.json", ".");
   const Model model = build_model(scene);
-  for (const char* name : {"projective", "fast-projection", "stable-constrained"}) {
+  for (const char* name : {"fast-projection", "stable-constrained"}) {
     SolverDesc d = scene.solver;
     d.name = name;
     try {
@@ -618,8 +618,8 @@ TEST(BodyContact, SolversWithoutItRefuse) {
       EXPECT_NE(std::string(e.what()).find("contact"), std::string::npos) << e.what();
     }
   }
-  // newton, quasi-newton, vbd: the barrier on the pairs (test_body_barrier.cpp)
-  for (const char* name : {"pbd", "xpbd", "newton", "quasi-newton", "vbd"}) {
+  // newton, quasi-newton, vbd, projective: the barrier on the pairs (test_body_barrier.cpp)
+  for (const char* name : {"pbd", "xpbd", "newton", "quasi-newton", "vbd", "projective"}) {
     SolverDesc d = scene.solver;
     d.name = name;
     EXPECT_NO_THROW(make_solver(d, model));

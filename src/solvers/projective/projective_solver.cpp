@@ -64,12 +64,12 @@ void ProjectiveSolver::solve(const Model& model, const StepData& data, State& st
     if (const Index f = system_->free_index(model.pins.particle[j]); f >= 0)
       rhs0_.row(f) += data.pin_target[j].transpose() / model.pins.compliance[j];
   system_->couple_pinned(model, x, rhs0_);
-  const bool contacts = !model.colliders.empty();
-  if (contacts) potential_.make_feasible(x);  // a start on or inside a surface (a moving collider's sweep)
+  const bool contacts = !model.colliders.empty() || model.contact.enabled();
+  if (!model.colliders.empty()) potential_.make_feasible(x);  // a start on or inside a surface (a moving collider's sweep)
   if ((guess_ == InitialGuess::inertial_target ||
        (guess_ == InitialGuess::lower_potential && potential_.gradient(y, g_) < potential_.gradient(x, g_))) &&
-      (!contacts || potential_.feasible(y)))
-    x = y;
+      (!contacts || (model.contact.enabled() ? potential_.reachable(x, y, d_) : potential_.feasible(y))))
+    x = y;  // with contact between bodies, only a y that x_n reaches without crossing a pair
   if (observer_) observer_(0, x);
   // Solve: local projections and the prefactored global step.
   for (int it = 1; it <= data.iterations; ++it) {
@@ -126,9 +126,19 @@ void ProjectiveSolver::iterate(const Model& model, std::vector<Vec3>& x, int thr
       }
     }
   }
+  // Contact between bodies: each particle's pairs' forces at x (surface_vertex_terms' gradient
+  // rows, the helper VBD's vertex blocks use).
+  if (model.contact.enabled())
+    for (std::size_t i = 0; i < x.size(); ++i)
+      if (potential_.surface_pair_count(Index(i)) > 0)
+        if (const Index f = system_->free_index(Index(i)); f >= 0) {
+          Vec3 g;
+          potential_.surface_vertex_terms(Index(i), x, &g, nullptr);
+          rhs_.row(f) -= g.transpose();
+        }
   // Global step.
   system_->solve(rhs_, solution_);
-  if (!model.colliders.empty()) {
+  if (!model.colliders.empty() || model.contact.enabled()) {
     contact_step(x);
     return;
   }
@@ -151,6 +161,9 @@ void ProjectiveSolver::contact_step(std::vector<Vec3>& x) {
     }
     if (potential_.value(trial_) <= G + Real(1e-4) * t * slope) {
       x.swap(trial_);
+      // A step cut short by a surface particle's zone: the pairs between bodies anew around the
+      // path to x (as Newton's), so that the next iterations have room.
+      if (potential_.surface_zone_reached()) potential_.redetect_surface(x);
       return;
     }
   }

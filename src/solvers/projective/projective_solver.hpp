@@ -24,6 +24,10 @@
 // and backtracks on G (Armijo). The prefactored S is kept: Bouaziz et al. 2014's collision
 // constraints would change S whenever the active set changes (a refactorisation) and, being
 // projections, would not keep the iterates from crossing between projections.
+// Contact between bodies (scene `contact`) enters the same way: each particle's pairs'
+// (vertex-triangle, edge-edge) barrier and friction forces at x join the right-hand side
+// (IncrementalPotential::surface_vertex_terms), max_step bounds the step by their time of impact
+// and the zones, and a step cut short by a zone re-detects the pairs (as Newton's).
 #include <taut/model.hpp>
 #include <taut/potential.hpp>
 #include <taut/solver.hpp>
@@ -47,6 +51,7 @@ class ProjectiveSolver final : public Solver {
   /// |grad G(x_n)| of the last substep.
   void residuals(const Model& model, const State& state, const StepData& data, StepReport& report) override;
   Real contact_reach(const Model& model) const override { return IncrementalPotential::contact_reach(model); }
+  bool takes_body_contact() const override { return true; }
   using Solver::residuals;
 
   /// Test and measurement hook: called with (iteration, x) after every iteration (0: the start).
