@@ -375,7 +375,8 @@ INSTANTIATE_TEST_SUITE_P(EnergySolvers, BodyBarrierSolvers, ::testing::Values("q
 
 // vbd's colour sweep with pairs between bodies: a net of 41 x 41 = 1681 vertices, so that the
 // solver does use two threads (at most one per 512 vertices); the vertices in a pair run serially
-// after the coloured sweep, so 1 and 2 threads give the same bits.
+// after the coloured sweep, so 1 and 2 threads give the same bits. (Checked against the
+// mistake: with the vertices in pairs left in the coloured sweep, it fails at particle 4.)
 TEST(BodyBarrierScenes, VbdBitwiseIdenticalOnOneAndTwoThreads) {
   const SceneDesc scene = load_scene("cloth_on_cloth", {"objects.0.resolution=[40,40]", "objects.1.resolution=[8,8]",
                                                         "objects.1.center=[0.02,0.31,0.01]", "solver.name=\"vbd\"",
