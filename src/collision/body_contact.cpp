@@ -267,11 +267,30 @@ bool rest_neighbours(const BodyContactScratch& scratch, std::uint32_t i, std::ui
 namespace {
 
 // The motion bound of particle u for a detection (or repair) at a substep with k substeps left
-// (this one included): the rest of the step at the substep's own pace plus gravity's reach.
+// (this one included): the rest of the step at the substep's own pace relative to the common
+// translation's, v (the substep's y - x_n of the translation T the checks take out), plus
+// gravity's reach. At least |y_u - x_n,u - v|: the substep itself stays within it.
 Real motion_bound(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
-                  std::size_t u, Real k, Real h) {
+                  std::size_t u, Real k, Real h, const Vec3& v) {
   const Real reach = model.gravity.norm() * (k * h) * (k * h) / 2;
-  return model.contact.thickness / 2 + Real(1.25) * (k * (predicted[u] - start[u]).norm() + reach);
+  return model.contact.thickness / 2 + Real(1.25) * (k * (predicted[u] - start[u] - v).norm() + reach);
+}
+
+// The common velocity a detection takes out of the motion bound (the translation T moves by it
+// in the detection's substep): the surface particles' mean y - x_n where that leaves less
+// motion in all (sum of |y - x_n - v|) than none, else zero (a cloth pinned at one side).
+Vec3 common_velocity(const ContactSurface& s, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted) {
+  if (s.vertices.empty()) return Vec3::Zero();
+  Vec3 mean = Vec3::Zero();
+  for (Index i : s.vertices) mean += predicted[std::size_t(i)] - start[std::size_t(i)];
+  mean /= Real(s.vertices.size());
+  Real with = 0, without = 0;
+  for (Index i : s.vertices) {
+    const Vec3 v = predicted[std::size_t(i)] - start[std::size_t(i)];
+    with += (v - mean).norm();
+    without += v.norm();
+  }
+  return with < without ? mean : Vec3::Zero();
 }
 
 // Whether the pair of detection boxes i < j may come within its search distance while every
@@ -300,7 +319,9 @@ bool within_reach(const Model& model, const BodyContactScratch& scratch, std::ui
 }
 
 // A detection at P = start: the bound b, the boxes at P grown by b, the grid, the candidate list.
-void detect(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
+// Returns the common velocity v of the bounds (common_velocity): the substep's translation T
+// is 0 at x_n and v at y.
+Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
             Real h, BodyContactScratch& scratch) {
   const ContactSurface& s = model.contact;
   if (!scratch.rest_built || scratch.rest_revision != model.revision) build_rest_neighbourhood(model, scratch);
@@ -308,10 +329,11 @@ void detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
   scratch.anchor.resize(start.size());
   scratch.bound.resize(start.size());
   const Real k = Real(std::max(substeps_left, 1));
+  const Vec3 v = common_velocity(s, start, predicted);
   for (Index i : s.vertices) {
     const std::size_t u = std::size_t(i);
     scratch.anchor[u] = start[u];
-    scratch.bound[u] = motion_bound(model, start, predicted, u, k, h);
+    scratch.bound[u] = motion_bound(model, start, predicted, u, k, h, v);
   }
   const Real half = s.thickness;  // (D + slack) / 2 without the radii
   const Real extent = fill_boxes(s, start, start, half, &scratch.bound, scratch.detect_boxes, scratch.detect_margin);
@@ -335,19 +357,40 @@ void detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
   if (scratch.affected.capacity() < repair_limit(s)) scratch.affected.reserve(repair_limit(s));
   if (scratch.outside.capacity() < s.vertices.size()) scratch.outside.reserve(s.vertices.size());
   scratch.detected = true;
+  return v;
 }
 
-// The surface particles whose path x_n -> y of this substep leaves their bound of P, into
-// scratch.outside (ascending).
+// The surface particles whose path x_n -> y of this substep, less a translation T common to all
+// (t_start at x_n, t_predicted at y, straight between), leaves their bound of P, into
+// scratch.outside (ascending). T is the one of two that leaves fewer outside: none, or the
+// particles' mean displacement from their anchors (a cloth falling as a whole: its own shape
+// moves little). Distances between primitives do not change under a common translation, so
+// the argument holds for the positions less T as for the positions.
 void outside_bound(const ContactSurface& s, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
-                   BodyContactScratch& scratch) {
-  scratch.outside.clear();
+                   BodyContactScratch& scratch, Vec3& t_start, Vec3& t_predicted) {
+  Vec3 ms = Vec3::Zero(), mp = Vec3::Zero();
   for (Index i : s.vertices) {
-    const std::size_t u = std::size_t(i);
-    const Real b2 = scratch.bound[u] * scratch.bound[u];
-    if ((start[u] - scratch.anchor[u]).squaredNorm() > b2 || (predicted[u] - scratch.anchor[u]).squaredNorm() > b2)
-      scratch.outside.push_back(std::uint32_t(i));
+    ms += start[std::size_t(i)] - scratch.anchor[std::size_t(i)];
+    mp += predicted[std::size_t(i)] - scratch.anchor[std::size_t(i)];
   }
+  ms /= Real(std::max<std::size_t>(s.vertices.size(), 1));
+  mp /= Real(std::max<std::size_t>(s.vertices.size(), 1));
+  auto out = [&](std::size_t u, const Vec3& ts, const Vec3& tp) {
+    const Real b2 = scratch.bound[u] * scratch.bound[u];
+    return (start[u] - ts - scratch.anchor[u]).squaredNorm() > b2 ||
+           (predicted[u] - tp - scratch.anchor[u]).squaredNorm() > b2;
+  };
+  std::size_t fixed = 0, moving = 0;
+  for (Index i : s.vertices) {
+    fixed += out(std::size_t(i), Vec3::Zero(), Vec3::Zero());
+    moving += out(std::size_t(i), ms, mp);
+  }
+  t_start = moving < fixed ? ms : Vec3::Zero();
+  t_predicted = moving < fixed ? mp : Vec3::Zero();
+  scratch.outside.clear();
+  if (std::min(fixed, moving) == 0) return;
+  for (Index i : s.vertices)
+    if (out(std::size_t(i), t_start, t_predicted)) scratch.outside.push_back(std::uint32_t(i));
 }
 
 // Repairs the last detection where a few particles left their bounds: each gets a new anchor
@@ -357,8 +400,9 @@ void outside_bound(const ContactSurface& s, const std::vector<Vec3>& start, cons
 // particle by particle (each within its own bound of its own anchor: the closest-point distance
 // moves at most by each primitive's largest displacement), so nothing is missed. False (nothing
 // changed) where the boxes to move would exceed repair_limit: a full detection is then cheaper.
+// The new anchors are x_n less the substep's translation (t_start at x_n, t_predicted at y).
 bool repair(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
-            Real h, BodyContactScratch& scratch) {
+            Real h, const Vec3& t_start, const Vec3& t_predicted, BodyContactScratch& scratch) {
   const ContactSurface& s = model.contact;
   auto& affected = scratch.affected;
   affected.clear();
@@ -383,8 +427,8 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
   std::sort(affected.begin(), affected.end());
   const Real k = Real(std::max(substeps_left, 1));
   for (std::uint32_t u : scratch.outside) {
-    scratch.anchor[u] = start[u];
-    scratch.bound[u] = motion_bound(model, start, predicted, u, k, h);
+    scratch.anchor[u] = start[u] - t_start;
+    scratch.bound[u] = motion_bound(model, start, predicted, u, k, h, t_predicted - t_start);
   }
   const Real half = s.thickness;
   for (std::uint32_t b : affected)
@@ -446,12 +490,17 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   const ContactSurface& s = model.contact;
   if (!s.enabled() || s.edges.size() + s.triangles.size() == 0) return;
   const auto broad_start = std::chrono::steady_clock::now();
+  // The substep's common translation T (outside_bound): the positions less T stay within the
+  // bounds of their anchors.
+  Vec3 t_start = Vec3::Zero(), t_predicted = Vec3::Zero();
   if (detect_now || !scratch.detected || scratch.anchor.size() != start.size()) {
-    detect(model, start, predicted, substeps_left, h, scratch);
+    t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
   } else {
-    outside_bound(s, start, predicted, scratch);
-    if (!scratch.outside.empty() && !repair(model, start, predicted, substeps_left, h, scratch))
-      detect(model, start, predicted, substeps_left, h, scratch);
+    outside_bound(s, start, predicted, scratch, t_start, t_predicted);
+    if (!scratch.outside.empty() && !repair(model, start, predicted, substeps_left, h, t_start, t_predicted, scratch)) {
+      t_start = Vec3::Zero();
+      t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
+    }
   }
   scratch.broad_phase_ms +=
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - broad_start).count();
@@ -462,17 +511,29 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   const Real slack = s.thickness;  // beyond the contact distance: room for the solve's corrections
   fill_boxes(s, start, predicted, (s.thickness + slack) / 2, nullptr, scratch.boxes, scratch.box_margin, &sweep,
              &scratch.box_sweep);
-  // Each box's reach since the detection: the largest |y - P| of its particles plus its sweep.
-  // A listed pair's distance at y is at least d(P) - (|y - P|_A + |y - P|_B), so one whose room
+  // Each box's reach since the detection: the largest |y - T - P| of its particles plus its
+  // sweep. A listed pair's distance at y (that of y - T) is at least
+  // d(P) - (|y - T - P|_A + |y - T - P|_B), so one whose room
   // d(P) - (D + slack) exceeds the two reaches fails the motion bound below: skipped on two
   // numbers, before its boxes (most listed pairs in most substeps: the detection's bound covers
   // the rest of the step).
   auto& drift = scratch.drift;
   drift.resize(predicted.size());
-  for (Index i : s.vertices) drift[std::size_t(i)] = (predicted[std::size_t(i)] - scratch.anchor[std::size_t(i)]).norm();
+  for (Index i : s.vertices)
+    drift[std::size_t(i)] = (predicted[std::size_t(i)] - t_predicted - scratch.anchor[std::size_t(i)]).norm();
   auto& reach = scratch.box_reach;
   reach.resize(scratch.boxes.size());
   for (std::size_t k = 0; k < reach.size(); ++k) reach[k] = primitive_most(s, k, drift) + scratch.box_sweep[k];
+  // The surface particles' mean y - x_n, u, for the relative motion bound below (where some
+  // particle sweeps more than |u|: otherwise it cannot tighten the bound).
+  Vec3 mean_motion = Vec3::Zero();
+  Real most_sweep = 0;
+  for (Index i : s.vertices) {
+    mean_motion += predicted[std::size_t(i)] - start[std::size_t(i)];
+    most_sweep = std::max(most_sweep, sweep[std::size_t(i)]);
+  }
+  mean_motion /= Real(std::max<std::size_t>(s.vertices.size(), 1));
+  const bool relative = mean_motion.squaredNorm() > 0 && most_sweep > 0;
   const auto& boxes = scratch.boxes;
   const auto& x = predicted;
   auto& gaps = scratch.gap_at_prediction;
@@ -489,9 +550,21 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
     if (boxes_beyond(boxes[i], boxes[j], grown, grown + sa + sb)) continue;
     const PairInfo q = pair_of(s, i, j);
     const auto& p = q.c.particles;
-    if (pair_distance(q.c.kind, x[std::size_t(p[0])], x[std::size_t(p[1])], x[std::size_t(p[2])], x[std::size_t(p[3])]) -
-            (sa + sb) > q.c.distance + slack)
-      continue;  // the motion bound
+    const Real d = pair_distance(q.c.kind, x[std::size_t(p[0])], x[std::size_t(p[1])], x[std::size_t(p[2])],
+                                 x[std::size_t(p[3])]);
+    if (d - (sa + sb) > q.c.distance + slack) continue;  // the motion bound
+    // The same bound on the sweeps less the substep's mean motion u (d moves with the particles'
+    // motion relative to any common translation): a cloth falling as a whole sweeps far, but
+    // its primitives hardly move against each other.
+    if (relative) {
+      const std::size_t split = q.c.kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
+      Real ra = 0, rb = 0;
+      for (std::size_t k = 0; k < 4; ++k) {
+        const std::size_t u = std::size_t(p[k]);
+        (k < split ? ra : rb) = std::max(k < split ? ra : rb, (predicted[u] - start[u] - mean_motion).norm());
+      }
+      if (d - (ra + rb) > q.c.distance + slack) continue;
+    }
     contacts.push_back(q.c);
     std::array<Vec3, 4> xy, x0;
     for (std::size_t k = 0; k < 4; ++k) {

@@ -13,32 +13,40 @@
 // involves no free particle, or is ruled out by the motion bound
 //   d(y) - (s_A + s_B) > D + thickness,   s = the largest |y - x_n| of a primitive's particles,
 // (along the straight path from x_n to y each closest point moves at most its primitive's s, so
-// such a pair cannot come within D + thickness during the substep).
+// such a pair cannot come within D + thickness during the substep), or by the same bound on the
+// sweeps less the substep's mean motion u, s' = the largest |y - x_n - u| of a primitive's
+// particles (a common translation changes no distance: a cloth falling as a whole sweeps far,
+// its primitives hardly against each other).
 //
 // The sorted grid (sorted_grid.hpp) does not run every substep. A detection at positions P (the
 // x_n of the substep it runs in) gives each surface particle a bound b_i on how far it may move
 // before the next one, pairs the primitives' boxes at P grown by their radius, half the search
 // distance and the largest b of their particles, and keeps the pairs the exclusions above leave
 // and that are within reach, d(P) - (B_A + B_B) <= D + thickness (B: the largest b of a
-// primitive's particles), as the list `candidates`. Every substep then checks |x_n - P| <= b
-// and |y - P| <= b for every surface particle (so, by convexity, the whole path x_n -> y is
-// within b of P); where that holds, a pair missing from the list stays farther than
-// D + thickness along the whole path (d >= d(P) - (B_A + B_B)) and, its boxes inside the
-// grown ones, every pair whose substep boxes overlap and that can come that close is in the
-// list: the substep's candidates are the list filtered by the box overlap and the motion bound.
+// primitive's particles), as the list `candidates`. Every substep then checks
+// |x_n - T_n - P| <= b and |y - T_y - P| <= b for every surface particle, T a translation
+// common to all of them (none, or their mean displacement from their anchors, whichever leaves
+// fewer outside; at the detection's own substep T_n = 0, T_y = v below), so, by convexity, the
+// whole path x_n - T -> y - T is within b of P; where that holds, a pair missing from the list
+// stays farther than D + thickness along the whole path (d(x) = d(x - T) >= d(P) - (B_A + B_B))
+// and, its boxes inside the grown ones, every pair whose substep boxes overlap and that can come
+// that close is in the list: the substep's candidates are the list filtered by the box overlap
+// and the motion bound.
 // The argument holds particle by particle (the closest-point distance of two primitives moves
 // at most by the largest displacement of each one's particles), so each particle may have its
 // own anchor P_i: where the check fails for a few particles, a repair gives each of them a new
-// anchor (its x_n) and bound, rebuilds its primitives' boxes, drops their pairs from the list and
+// anchor (its x_n - T_n) and bound, rebuilds its primitives' boxes, drops their pairs from the list and
 // lists again those within reach (the grid queried for the boxes not moved since it was built,
 // the moved ones directly); where more than repair_limit boxes would have moved since the
 // detection, the substep detects anew from its x_n. Detection also runs at every step's first
 // substep, so a step depends on its start state alone (checkpoints resume bit for bit).
 // Before its boxes, each listed pair is tested on its stored room d(P) - (D + thickness): its
-// distance at y is at least d(P) - (|y - P|_A + |y - P|_B), so a room beyond the two
-// primitives' drifts |y - P| plus sweeps fails the motion bound (most pairs, most substeps).
-// The bound covers the rest of the step at the substep's own pace plus gravity's reach,
-//   b_i = thickness / 2 + 5/4 (k |y_i - x_n,i| + |g| (k h)^2 / 2),   k = substeps left in the step,
+// distance at y is at least d(P) - (|y - T_y - P|_A + |y - T_y - P|_B), so a room beyond the two
+// primitives' drifts |y - T_y - P| plus sweeps fails the motion bound (most pairs, most substeps).
+// The bound covers the rest of the step at the substep's own pace, relative to the common
+// velocity v (the particles' mean y - x_n where that leaves less motion in all than none, else
+// 0), plus gravity's reach,
+//   b_i = thickness / 2 + 5/4 (k |y_i - x_n,i - v| + |g| (k h)^2 / 2),   k = substeps left in the step,
 // with half the thickness as room for the solve's corrections (the same "search farther than
 // the contact distance, bound the motion, re-detect when the bound is spent" as Offset
 // Geometric Contact, Chen et al. 2025; Macklin et al. 2014 fix a step's contact set from the

@@ -513,6 +513,80 @@ TEST(BodyContact, RepairedDetectionMatchesFreshDetection) {
   EXPECT_GT(checked_close, 1000u);
 }
 
+// A cloth moving as a whole (a common translation of 0.1 a substep, five times its particles'
+// bounds without it, plus a jitter of 1 mm each way): the detection's bounds leave the common
+// motion out (body_contact.cpp, common_velocity and outside_bound), so every step lists its
+// pairs once, at its first substep, and the list stays complete: every pair that comes within
+// the search distance on the path x_n -> y is listed, none beyond the rules (checked as in
+// RepairedDetectionMatchesFreshDetection). Also with the cloth's first row held still: its
+// motion is then no translation (the held particles move against the common one, and take
+// their bound from that), and the list must stay complete all the same.
+TEST(BodyContact, TranslatedClothKeepsItsDetection) {
+  for (const bool held : {false, true}) {
+    Crumpled k = crumpled_cloth(6);
+    const Model& m = k.model;
+    const ContactSurface& s = m.contact;
+    std::mt19937_64 rng(13);
+    BodyContactScratch lazy;
+    std::vector<SurfaceContact> contacts, fresh_contacts;
+    const int steps = 2, substeps = 8;
+    const Real h = 0.002;
+    const Vec3 shift(0.05, -0.08, 0.03);
+    std::vector<Vec3> x = k.start, y(x.size());
+    std::size_t checked_close = 0;
+    for (int step = 0; step < steps; ++step)
+      for (int sub = 0; sub < substeps; ++sub) {
+        for (std::size_t i = 0; i < x.size(); ++i)
+          y[i] = held && i < 12 ? x[i] : Vec3(x[i] + shift + random_vec(rng, -0.001, 0.001));
+        const std::size_t detections = lazy.detections, repairs = lazy.repairs;
+        collide_bodies(m, x, y, lazy, contacts, substeps - sub, h, sub == 0);
+        if (!held && sub > 0) {
+          EXPECT_EQ(lazy.detections, detections) << "step " << step << " substep " << sub;
+          EXPECT_EQ(lazy.repairs, repairs) << "step " << step << " substep " << sub;
+        }
+        BodyContactScratch fresh;
+        collide_bodies(m, x, y, fresh, fresh_contacts, substeps - sub, h, true);
+        std::set<PairKey> a;
+        for (const auto& c : contacts) a.insert(key_of(c));
+        EXPECT_EQ(a.size(), contacts.size()) << "a pair listed twice";
+        for (const auto& c : contacts) {
+          const auto& p = c.particles;
+          const std::size_t split = c.kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
+          Box A{Vec3::Constant(1e300), Vec3::Constant(-1e300)}, B = A;
+          Real sa = 0, sb = 0;
+          for (std::size_t q = 0; q < 4; ++q) {
+            Box& X = q < split ? A : B;
+            X.lo = X.lo.cwiseMin(x[p[q]]).cwiseMin(y[p[q]]);
+            X.hi = X.hi.cwiseMax(x[p[q]]).cwiseMax(y[p[q]]);
+            (q < split ? sa : sb) = std::max(q < split ? sa : sb, (y[p[q]] - x[p[q]]).norm());
+          }
+          A.lo.array() -= s.thickness, A.hi.array() += s.thickness, B.lo.array() -= s.thickness, B.hi.array() += s.thickness;
+          EXPECT_TRUE(A.overlaps(B));
+          EXPECT_LE(pair_distance(c.kind, y[p[0]], y[p[1]], y[p[2]], y[p[3]]) - (sa + sb), c.distance + s.thickness + 1e-12);
+          EXPECT_FALSE(excluded_pair(m, c.kind, p, 0, 0));
+          const auto& r = m.rest_position;
+          EXPECT_GT(pair_distance(c.kind, r[p[0]], r[p[1]], r[p[2]], r[p[3]]), c.distance + s.thickness);
+        }
+        for (const auto& c : fresh_contacts) {
+          const auto& p = c.particles;
+          Real nearest = 1e300;
+          for (int q = 0; q <= 20; ++q) {
+            auto at = [&](Index i) { return Vec3(x[i] + (q / Real(20)) * (y[i] - x[i])); };
+            nearest = std::min(nearest, pair_distance(c.kind, at(p[0]), at(p[1]), at(p[2]), at(p[3])));
+          }
+          if (nearest > c.distance + s.thickness) continue;
+          ++checked_close;
+          EXPECT_TRUE(a.count(key_of(c))) << "step " << step << " substep " << sub << ": a pair within reach is missing";
+        }
+        x = y;
+      }
+    if (!held) {
+      EXPECT_EQ(lazy.detections, std::size_t(steps)) << "one detection a step";
+    }
+    EXPECT_GT(checked_close, 1000u);
+  }
+}
+
 // One vertex-triangle contact in the face region: the projection restores the gap D exactly
 // (every particle moves along the fixed normal and the closest point's weights b are held, so
 // the gap (p - sum b_k x_k) . n is linear in dlambda; the corners move by different amounts, so
