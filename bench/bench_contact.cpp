@@ -5,7 +5,8 @@
 // issue's case, a 100 x 100 cloth draping a 3072-triangle torus (scene torus_drape) with and
 // without self-contact; a 50 x 50 cloth on a 35 000-triangle body mesh, with and without; and
 // four 100 x 100 cloths (40 000 particles) dropped flat onto each other and the ground, with self-
-// and object contact (timed from frame 12, when all four lie in a stack). The counters split the
+// and object contact (timed from frame 12, when all four lie in a stack), against the same frames
+// without the `contact` block from the same stacked state. The counters split the
 // step into its stages, per frame: broad_ms (the detections and repairs of the pair list),
 // narrow_ms (the rest of the collide stage: the list's filter by the substep's motion, and the
 // collider contacts), solve_ms (the rest of the step), of which projection_ms projects the pairs;
@@ -111,16 +112,18 @@ const taut::SceneDesc& stack_scene() {
   return scene;
 }
 
-void BM_ClothStackFrame(benchmark::State& st) {
-  const taut::SceneDesc& scene = stack_scene();
-  static const taut::Model model = taut::build_model(scene);
+void BM_ClothStackFrame(benchmark::State& st, bool contact) {
+  taut::SceneDesc scene = stack_scene();
+  if (!contact) scene.contact.reset();
+  static const taut::Model stacked = taut::build_model(stack_scene());
   static const taut::State landed = [] {
-    auto solver = taut::make_solver(stack_scene().solver, model);
-    taut::State s = taut::initial_state(model);
+    auto solver = taut::make_solver(stack_scene().solver, stacked);
+    taut::State s = taut::initial_state(stacked);
     const taut::StepOptions options = taut::step_options(stack_scene(), 1);
-    for (int f = 0; f < 12; ++f) taut::step_frame(*solver, model, s, options);
+    for (int f = 0; f < 12; ++f) taut::step_frame(*solver, stacked, s, options);
     return s;
   }();
+  const taut::Model model = taut::build_model(scene);
   run_frames(st, scene, model, landed);
 }
 
@@ -237,5 +240,6 @@ BENCHMARK_CAPTURE(BM_TorusDrapeFall, with_self_contact, true)->Arg(1)->Iteration
 BENCHMARK_CAPTURE(BM_TorusDrapeFall, without_contact, false)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClothOnBodyFrame, with_self_contact, true)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClothOnBodyFrame, without_contact, false)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_ClothStackFrame)->Arg(1)->Iterations(5)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ClothStackFrame, with_contact, true)->Arg(1)->Iterations(5)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ClothStackFrame, without_contact, false)->Arg(1)->Iterations(5)->Unit(benchmark::kMillisecond);
 BENCHMARK_MAIN();
