@@ -513,10 +513,11 @@ TEST(BodyContact, RepairedDetectionMatchesFreshDetection) {
   EXPECT_GT(checked_close, 1000u);
 }
 
-// A cloth moving as a whole (a common translation of 0.1 a substep, five times its particles'
-// bounds without it, plus a jitter of 1 mm each way): the detection's bounds leave the common
-// motion out (body_contact.cpp, common_velocity and outside_bound), so every step lists its
-// pairs once, at its first substep, and the list stays complete: every pair that comes within
+// A cloth moving as a whole (a common translation of 0.1 a substep, plus a jitter of 1 mm each
+// way): the detection's bounds leave the common motion out (body_contact.cpp, common_velocity
+// and outside_bound), so every step lists its pairs once, at its first substep, about as many
+// as the same cloth jittering in place lists (bounds from the full motion would cover the
+// step's 0.8 of translation and list nearly every pair), and the list stays complete: every pair that comes within
 // the search distance on the path x_n -> y is listed, none beyond the rules (checked as in
 // RepairedDetectionMatchesFreshDetection). Also with the cloth's first row held still: its
 // motion is then no translation (the held particles move against the common one, and take
@@ -533,7 +534,12 @@ TEST(BodyContact, TranslatedClothKeepsItsDetection) {
     const Real h = 0.002;
     const Vec3 shift(0.05, -0.08, 0.03);
     std::vector<Vec3> x = k.start, y(x.size());
+    // The same cloth and jitter without the translation (x less the translation so far).
+    BodyContactScratch still;
+    std::vector<Vec3> xs(x.size()), ys(x.size());
+    std::vector<SurfaceContact> still_contacts;
     std::size_t checked_close = 0;
+    int moved = 0;  // substeps translated so far
     for (int step = 0; step < steps; ++step)
       for (int sub = 0; sub < substeps; ++sub) {
         for (std::size_t i = 0; i < x.size(); ++i)
@@ -543,6 +549,19 @@ TEST(BodyContact, TranslatedClothKeepsItsDetection) {
         if (!held && sub > 0) {
           EXPECT_EQ(lazy.detections, detections) << "step " << step << " substep " << sub;
           EXPECT_EQ(lazy.repairs, repairs) << "step " << step << " substep " << sub;
+        }
+        if (!held) {
+          for (std::size_t i = 0; i < x.size(); ++i) {
+            xs[i] = x[i] - Real(moved) * shift;
+            ys[i] = y[i] - Real(moved + 1) * shift;
+          }
+          collide_bodies(m, xs, ys, still, still_contacts, substeps - sub, h, sub == 0);
+          if (sub == 0) {
+            EXPECT_GT(still.candidates.size(), 100u);
+            EXPECT_LE(lazy.candidates.size(), still.candidates.size() + still.candidates.size() / 2)
+                << "step " << step << ": the translation listed more pairs than the jitter alone";
+          }
+          ++moved;
         }
         BodyContactScratch fresh;
         collide_bodies(m, x, y, fresh, fresh_contacts, substeps - sub, h, true);
