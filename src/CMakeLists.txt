@@ -57,7 +57,9 @@ target_sources(taut_core PRIVATE
   potential.cpp
 )
 target_link_libraries(taut_core PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
-target_compile_definitions(taut_core PRIVATE TAUT_SCENE_DIR="${TAUT_SCENE_DIR}")
+# On the one source that reads it, not the whole target: a path in every object's command line
+# would keep ccache from sharing objects between checkouts (worktrees, CI clones).
+set_property(SOURCE scene/scene_parse.cpp APPEND PROPERTY COMPILE_DEFINITIONS TAUT_SCENE_DIR="${TAUT_SCENE_DIR}")
 
 # Tetrahedralisation of closed surfaces with Gmsh's C++ API (Debian libgmsh-dev, docs/meshes.md),
 # as the imported target taut::gmsh (found again by tautConfig.cmake: no absolute path in the

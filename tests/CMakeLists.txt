@@ -55,7 +55,10 @@ target_include_directories(taut_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJEC
 target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_CXX taut_warnings)
 # The tests reach the kernels inline (lane math, sweeps): compiled as the library is.
 target_compile_options(taut_tests PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
-target_compile_definitions(taut_tests PRIVATE TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# Only where it is read (as TAUT_SCENE_DIR in src/: ccache then shares the other objects
+# between checkouts).
+set_property(SOURCE collision/test_colliders.cpp solvers/test_bending_plate.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+             TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 taut_precompile(taut_tests <gtest/gtest.h>)
 # taut view's Session (no window needed), when the viewer is built.
 if(TARGET taut_viewer AND NOT TAUT_TEST_SOURCES)
