@@ -267,13 +267,18 @@ bool rest_neighbours(const BodyContactScratch& scratch, std::uint32_t i, std::ui
 namespace {
 
 // The motion bound of particle u for a detection (or repair) at a substep with k substeps left
-// (this one included): the rest of the step at the substep's own pace relative to the common
-// translation's, v (the substep's y - x_n of the translation T the checks take out), plus
-// gravity's reach. At least |y_u - x_n,u - v|: the substep itself stays within it.
+// (this one included): how far u may stray from its anchor's path P + sigma w (w its substep's
+// own displacement, body_contact.hpp) over the rest of the step: gravity's reach (what the
+// straight path leaves out of a free fall), and prediction_room of the rest of the step at the
+// substep's pace relative to the common velocity v (the forces' changes of velocity), with the
+// 5/4 and thickness / 2 of room as before. Only the room for a changed velocity is per
+// particle: where the path's prediction fails for a few particles a repair re-anchors them.
+constexpr Real prediction_room = Real(0.25);
 Real motion_bound(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
                   std::size_t u, Real k, Real h, const Vec3& v) {
   const Real reach = model.gravity.norm() * (k * h) * (k * h) / 2;
-  return model.contact.thickness / 2 + Real(1.25) * (k * (predicted[u] - start[u] - v).norm() + reach);
+  return model.contact.thickness / 2 +
+         Real(1.25) * (prediction_room * k * (predicted[u] - start[u] - v).norm() + reach);
 }
 
 // The common velocity a detection takes out of the motion bound (the translation T moves by it
@@ -293,12 +298,37 @@ Vec3 common_velocity(const ContactSurface& s, const std::vector<Vec3>& start, co
   return with < without ? mean : Vec3::Zero();
 }
 
-// Whether the pair of detection boxes i < j may come within its search distance while every
-// particle stays within its bound b of its anchor P: not excluded, not rest neighbours, and
-// d(P) - (B_A + B_B) <= D + slack (otherwise d >= d(P) - (B_A + B_B) > D + slack all along).
-bool within_reach(const Model& model, const BodyContactScratch& scratch, std::uint32_t i, std::uint32_t j, float& room) {
+// The pair's relative rate on its anchor paths: max_A |w - c| + max_B |w - c| with c the middle
+// of the box of its four particles' w. d(P + sigma w) = d(P + sigma (w - c)) (a common
+// translation changes no distance) and the closest-point distance moves at most by each
+// primitive's largest displacement, so |d(P(sigma)) - d(P(sigma0))| <= |sigma - sigma0| rate.
+Real pair_rate(const std::vector<Vec3>& w, const std::array<Index, 4>& p, std::size_t split) {
+  Vec3 lo = w[std::size_t(p[0])], hi = lo;
+  for (std::size_t k = 1; k < 4; ++k) {
+    lo = lo.cwiseMin(w[std::size_t(p[k])]);
+    hi = hi.cwiseMax(w[std::size_t(p[k])]);
+  }
+  const Vec3 c = (lo + hi) / 2;
+  Real ra = 0, rb = 0;
+  for (std::size_t k = 0; k < 4; ++k) {
+    Real& r = k < split ? ra : rb;
+    r = std::max(r, (w[std::size_t(p[k])] - c).norm());
+  }
+  return ra + rb;
+}
+
+// Whether the pair of detection boxes i < j may come within its search distance at substeps
+// sigma0 .. detect_substeps of the detection while every particle stays within its bound b of
+// its anchor path P(sigma) = P + sigma w: not excluded, not rest neighbours, and
+//   d(P(sigma0)) - (K - sigma0) rate - (B_A + B_B) <= D + slack   (K = detect_substeps)
+// (otherwise d(x) >= d(P(sigma)) - (B_A + B_B) >= d(P(sigma0)) - (sigma - sigma0) rate - (B_A +
+// B_B) > D + slack all along). room (rounded down) is d(P(sigma0)) + sigma0 rate - (D + slack),
+// rate (rounded up) the pair's: d(P(sigma)) - (D + slack) >= room - sigma rate for sigma >= sigma0.
+bool within_reach(const Model& model, const BodyContactScratch& scratch, std::uint32_t i, std::uint32_t j, Real sigma0,
+                  float& room, float& rate) {
   const ContactSurface& s = model.contact;
-  // The test below on the boxes first: margin_A + margin_B = D + slack + B_A + B_B.
+  // The test below on the boxes first: margin_A + margin_B = D + slack + B_A + B_B, the tight
+  // boxes hold the anchor paths.
   const Real grown = scratch.detect_margin[i] + scratch.detect_margin[j];
   if (boxes_beyond(scratch.detect_boxes[i], scratch.detect_boxes[j], grown, grown)) return false;
   const PairInfo q = pair_of(s, i, j);
@@ -307,78 +337,110 @@ bool within_reach(const Model& model, const BodyContactScratch& scratch, std::ui
   const auto& p = q.c.particles;
   const auto& b = scratch.bound;
   const auto& P = scratch.anchor;
+  const auto& w = scratch.anchor_velocity;
   const bool vt = q.c.kind == SurfaceContactKind::vertex_triangle;
   const Real ba = vt ? b[std::size_t(p[0])] : std::max(b[std::size_t(p[0])], b[std::size_t(p[1])]);
   const Real bb = vt ? std::max({b[std::size_t(p[1])], b[std::size_t(p[2])], b[std::size_t(p[3])]})
                      : std::max(b[std::size_t(p[2])], b[std::size_t(p[3])]);
-  const Real r = pair_distance(q.c.kind, P[std::size_t(p[0])], P[std::size_t(p[1])], P[std::size_t(p[2])],
-                               P[std::size_t(p[3])]) - (q.c.distance + s.thickness);
+  const Real r_rate = pair_rate(w, p, vt ? 1 : 2);
+  const Real reach = (Real(scratch.detect_substeps) - sigma0) * r_rate + (ba + bb) + q.c.distance + s.thickness;
+  std::array<Vec3, 4> x;
+  for (std::size_t k = 0; k < 4; ++k) x[k] = P[std::size_t(p[k])] + sigma0 * w[std::size_t(p[k])];
+  {
+    // The distance of the primitives' tight boxes at P(sigma0) first: a lower bound on d.
+    const std::size_t split = vt ? 1 : 2;
+    Vec3 alo = x[0], ahi = x[0], blo = x[split], bhi = x[split];
+    for (std::size_t k = 1; k < split; ++k) alo = alo.cwiseMin(x[k]), ahi = ahi.cwiseMax(x[k]);
+    for (std::size_t k = split + 1; k < 4; ++k) blo = blo.cwiseMin(x[k]), bhi = bhi.cwiseMax(x[k]);
+    const Vec3 gap = (alo - bhi).cwiseMax(blo - ahi).cwiseMax(Vec3::Zero());
+    if (gap.squaredNorm() > reach * reach * (1 + Real(1e-9))) return false;
+  }
+  const Real d0 = pair_distance(q.c.kind, x[0], x[1], x[2], x[3]);
+  const Real r = d0 + sigma0 * r_rate - (q.c.distance + s.thickness);
   room = float(r);
   if (Real(room) > r) room = std::nextafter(room, -std::numeric_limits<float>::infinity());  // rounded down
-  return r - (ba + bb) <= 0;
+  rate = float(r_rate);
+  if (Real(rate) < r_rate) rate = std::nextafter(rate, std::numeric_limits<float>::infinity());  // rounded up
+  return d0 <= reach;
 }
 
-// A detection at P = start: the bound b, the boxes at P grown by b, the grid, the candidate list.
-// Returns the common velocity v of the bounds (common_velocity): the substep's translation T
-// is 0 at x_n and v at y.
+// A detection at P = start with w = y - x_n (its anchor paths P + sigma w, sigma = 0 at this
+// substep's x_n, detect_substeps = the substeps left), the bound b, the boxes over the paths
+// grown by b, the grid, the candidate list. Returns the substep's translation T at y: none (y
+// is on the paths).
 Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
             Real h, BodyContactScratch& scratch) {
   const ContactSurface& s = model.contact;
   if (!scratch.rest_built || scratch.rest_revision != model.revision) build_rest_neighbourhood(model, scratch);
   ++scratch.detections;
   scratch.anchor.resize(start.size());
+  scratch.anchor_velocity.resize(start.size());
+  scratch.anchor_end.resize(start.size());
   scratch.bound.resize(start.size());
-  const Real k = Real(std::max(substeps_left, 1));
+  scratch.detect_substeps = std::max(substeps_left, 1);
+  const Real k = Real(scratch.detect_substeps);
   const Vec3 v = common_velocity(s, start, predicted);
   for (Index i : s.vertices) {
     const std::size_t u = std::size_t(i);
     scratch.anchor[u] = start[u];
+    scratch.anchor_velocity[u] = predicted[u] - start[u];
+    scratch.anchor_end[u] = start[u] + k * scratch.anchor_velocity[u];
     scratch.bound[u] = motion_bound(model, start, predicted, u, k, h, v);
   }
   const Real half = s.thickness;  // (D + slack) / 2 without the radii
-  const Real extent = fill_boxes(s, start, start, half, &scratch.bound, scratch.detect_boxes, scratch.detect_margin);
+  const Real extent = fill_boxes(s, scratch.anchor, scratch.anchor_end, half, &scratch.bound, scratch.detect_boxes,
+                                 scratch.detect_margin);
   scratch.grid.build(scratch.detect_boxes, cell_size(s, extent));
   scratch.moved.assign(scratch.detect_boxes.size(), 0);
   scratch.moved_list.clear();
   auto& list = scratch.candidates;
   auto& rooms = scratch.candidate_room;
+  auto& rates = scratch.candidate_rate;
   list.clear();
   rooms.clear();
+  rates.clear();
   for_each_box_pair(s, scratch.grid, [&](std::uint32_t i, std::uint32_t j) {
-    float room;
-    if (!within_reach(model, scratch, i, j, room)) return;
+    float room, rate;
+    if (!within_reach(model, scratch, i, j, 0, room, rate)) return;
     list.push_back({i, j});
     rooms.push_back(room);
+    rates.push_back(rate);
   });
   // Room for half as many again: a detection a little larger than the last allocates nothing.
   if (list.capacity() < list.size() + list.size() / 2) list.reserve(2 * list.size());
   if (rooms.capacity() < list.capacity()) rooms.reserve(list.capacity());
+  if (rates.capacity() < list.capacity()) rates.reserve(list.capacity());
   if (scratch.moved_list.capacity() < repair_limit(s)) scratch.moved_list.reserve(repair_limit(s));
   if (scratch.affected.capacity() < repair_limit(s)) scratch.affected.reserve(repair_limit(s));
   if (scratch.outside.capacity() < s.vertices.size()) scratch.outside.reserve(s.vertices.size());
   scratch.detected = true;
-  return v;
+  return Vec3::Zero();
 }
 
-// The surface particles whose path x_n -> y of this substep, less a translation T common to all
-// (t_start at x_n, t_predicted at y, straight between), leaves their bound of P, into
-// scratch.outside (ascending). T is the one of two that leaves fewer outside: none, or the
-// particles' mean displacement from their anchors (a cloth falling as a whole: its own shape
-// moves little). Distances between primitives do not change under a common translation, so
-// the argument holds for the positions less T as for the positions.
+// The surface particles whose path x_n -> y of this substep (sigma .. sigma + 1 on the anchor
+// paths), less a translation T common to all (t_start at x_n, t_predicted at y, straight
+// between), leaves their bound of the anchor path P(sigma) -> P(sigma + 1), into
+// scratch.outside (ascending): x - T - P(.) is linear along the substep, so its norm stays
+// within b where it is at both ends. T is the one of two that leaves fewer outside: none, or
+// the particles' mean departure from their anchor paths (a cloth falling as a whole gathers
+// gravity's reach in common). Distances between primitives do not change under a common
+// translation, so the argument holds for the positions less T as for the positions.
 void outside_bound(const ContactSurface& s, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
-                   BodyContactScratch& scratch, Vec3& t_start, Vec3& t_predicted) {
+                   Real sigma, BodyContactScratch& scratch, Vec3& t_start, Vec3& t_predicted) {
+  const auto& P = scratch.anchor;
+  const auto& w = scratch.anchor_velocity;
+  auto path = [&](std::size_t u, Real at) { return Vec3(P[u] + at * w[u]); };
   Vec3 ms = Vec3::Zero(), mp = Vec3::Zero();
   for (Index i : s.vertices) {
-    ms += start[std::size_t(i)] - scratch.anchor[std::size_t(i)];
-    mp += predicted[std::size_t(i)] - scratch.anchor[std::size_t(i)];
+    ms += start[std::size_t(i)] - path(std::size_t(i), sigma);
+    mp += predicted[std::size_t(i)] - path(std::size_t(i), sigma + 1);
   }
   ms /= Real(std::max<std::size_t>(s.vertices.size(), 1));
   mp /= Real(std::max<std::size_t>(s.vertices.size(), 1));
   auto out = [&](std::size_t u, const Vec3& ts, const Vec3& tp) {
     const Real b2 = scratch.bound[u] * scratch.bound[u];
-    return (start[u] - ts - scratch.anchor[u]).squaredNorm() > b2 ||
-           (predicted[u] - tp - scratch.anchor[u]).squaredNorm() > b2;
+    return (start[u] - ts - path(u, sigma)).squaredNorm() > b2 ||
+           (predicted[u] - tp - path(u, sigma + 1)).squaredNorm() > b2;
   };
   std::size_t fixed = 0, moving = 0;
   for (Index i : s.vertices) {
@@ -403,6 +465,7 @@ void outside_bound(const ContactSurface& s, const std::vector<Vec3>& start, cons
 // The new anchors are x_n less the substep's translation (t_start at x_n, t_predicted at y).
 bool repair(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
             Real h, const Vec3& t_start, const Vec3& t_predicted, BodyContactScratch& scratch) {
+  const Real sigma = Real(scratch.detect_substeps - std::max(substeps_left, 1));  // this substep on the anchor paths
   const ContactSurface& s = model.contact;
   auto& affected = scratch.affected;
   affected.clear();
@@ -426,25 +489,34 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
   ++scratch.repairs;
   std::sort(affected.begin(), affected.end());
   const Real k = Real(std::max(substeps_left, 1));
+  // The new path passes x_n - T at sigma and y - T at sigma + 1 (P is where it would have been
+  // at the detection's sigma = 0; the boxes cover it from there, a superset of sigma onwards).
+  const Real K = Real(scratch.detect_substeps);
   for (std::uint32_t u : scratch.outside) {
-    scratch.anchor[u] = start[u] - t_start;
+    const Vec3 w = (predicted[u] - t_predicted) - (start[u] - t_start);
+    scratch.anchor_velocity[u] = w;
+    scratch.anchor[u] = start[u] - t_start - sigma * w;
+    scratch.anchor_end[u] = scratch.anchor[u] + K * w;
     scratch.bound[u] = motion_bound(model, start, predicted, u, k, h, t_predicted - t_start);
   }
   const Real half = s.thickness;
   for (std::uint32_t b : affected)
-    primitive_box(s, b, scratch.anchor, scratch.anchor, half, &scratch.bound, nullptr, scratch.detect_boxes[b],
+    primitive_box(s, b, scratch.anchor, scratch.anchor_end, half, &scratch.bound, nullptr, scratch.detect_boxes[b],
                   scratch.detect_margin[b], nullptr);
   // The affected boxes' pairs leave the list (the others keep their order) ...
   auto& list = scratch.candidates;
   auto& rooms = scratch.candidate_room;
+  auto& rates = scratch.candidate_rate;
   std::size_t kept = 0;
   for (std::size_t q = 0; q < list.size(); ++q)
     if (!(scratch.moved[list[q][0]] & 2) && !(scratch.moved[list[q][1]] & 2)) {
       list[kept] = list[q];
+      rates[kept] = rates[q];
       rooms[kept++] = rooms[q];
     }
   list.resize(kept);
   rooms.resize(kept);
+  rates.resize(kept);
   // ... and come back where within reach: against the grid's boxes not moved since it was built,
   // the boxes moved before, and the affected ones after them (each pair once).
   const auto e0 = std::uint32_t(s.vertices.size()), t0 = std::uint32_t(e0 + s.edges.size()),
@@ -456,10 +528,11 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
   };
   auto consider = [&](std::uint32_t a, std::uint32_t b) {
     const std::uint32_t i = std::min(a, b), j = std::max(a, b);
-    float room;
-    if (scratch.detect_boxes[i].overlaps(scratch.detect_boxes[j]) && within_reach(model, scratch, i, j, room)) {
+    float room, rate;
+    if (scratch.detect_boxes[i].overlaps(scratch.detect_boxes[j]) && within_reach(model, scratch, i, j, sigma, room, rate)) {
       list.push_back({i, j});
       rooms.push_back(room);
+      rates.push_back(rate);
     }
   };
   for (std::uint32_t a : affected) {
@@ -493,10 +566,13 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   // The substep's common translation T (outside_bound): the positions less T stay within the
   // bounds of their anchors.
   Vec3 t_start = Vec3::Zero(), t_predicted = Vec3::Zero();
-  if (detect_now || !scratch.detected || scratch.anchor.size() != start.size()) {
+  // (The anchor paths reach the detection's last substep: a later call detects anew.)
+  if (detect_now || !scratch.detected || scratch.anchor.size() != start.size() ||
+      std::max(substeps_left, 1) > scratch.detect_substeps) {
     t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
   } else {
-    outside_bound(s, start, predicted, scratch, t_start, t_predicted);
+    outside_bound(s, start, predicted, Real(scratch.detect_substeps - std::max(substeps_left, 1)), scratch, t_start,
+                  t_predicted);
     if (!scratch.outside.empty() && !repair(model, start, predicted, substeps_left, h, t_start, t_predicted, scratch)) {
       t_start = Vec3::Zero();
       t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
@@ -511,16 +587,20 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   const Real slack = s.thickness;  // beyond the contact distance: room for the solve's corrections
   fill_boxes(s, start, predicted, (s.thickness + slack) / 2, nullptr, scratch.boxes, scratch.box_margin, &sweep,
              &scratch.box_sweep);
-  // Each box's reach since the detection: the largest |y - T - P| of its particles plus its
-  // sweep. A listed pair's distance at y (that of y - T) is at least
-  // d(P) - (|y - T - P|_A + |y - T - P|_B), so one whose room
-  // d(P) - (D + slack) exceeds the two reaches fails the motion bound below: skipped on two
-  // numbers, before its boxes (most listed pairs in most substeps: the detection's bound covers
-  // the rest of the step).
+  // Each box's reach since the detection: the largest |y - T - P(sigma_end)| of its particles
+  // plus its sweep (the substep ends at sigma_end = sigma + 1 on the anchor paths). A listed
+  // pair's distance at y (that of y - T) is at least
+  // d(P(sigma_end)) - (|y - T - P(sigma_end)|_A + |..|_B) >= D + slack + room - sigma_end rate
+  // - (..) (within_reach), so one whose room at sigma_end exceeds the two reaches fails the
+  // motion bound below: skipped on three numbers, before its boxes (most listed pairs in most
+  // substeps: the detection's bound covers the rest of the step).
+  const Real sigma_end = Real(scratch.detect_substeps - std::max(substeps_left, 1) + 1);
   auto& drift = scratch.drift;
   drift.resize(predicted.size());
-  for (Index i : s.vertices)
-    drift[std::size_t(i)] = (predicted[std::size_t(i)] - t_predicted - scratch.anchor[std::size_t(i)]).norm();
+  for (Index i : s.vertices) {
+    const std::size_t u = std::size_t(i);
+    drift[u] = (predicted[u] - t_predicted - (scratch.anchor[u] + sigma_end * scratch.anchor_velocity[u])).norm();
+  }
   auto& reach = scratch.box_reach;
   reach.resize(scratch.boxes.size());
   for (std::size_t k = 0; k < reach.size(); ++k) reach[k] = primitive_most(s, k, drift) + scratch.box_sweep[k];
@@ -540,9 +620,10 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   gaps.clear();
   const auto& list = scratch.candidates;
   const float* room = scratch.candidate_room.data();
+  const float* rate = scratch.candidate_rate.data();
   for (std::size_t l = 0; l < list.size(); ++l) {
     const std::uint32_t i = list[l][0], j = list[l][1];
-    if (Real(room[l]) > reach[i] + reach[j]) continue;
+    if (Real(room[l]) - sigma_end * Real(rate[l]) > reach[i] + reach[j]) continue;
     if (!boxes[i].overlaps(boxes[j])) continue;
     // The motion bound, d(y) - (s_A + s_B) > D + slack, on the boxes first (margins: D + slack).
     const Real sa = scratch.box_sweep[i], sb = scratch.box_sweep[j];

@@ -18,40 +18,52 @@
 // particles (a common translation changes no distance: a cloth falling as a whole sweeps far,
 // its primitives hardly against each other).
 //
-// The sorted grid (sorted_grid.hpp) does not run every substep. A detection at positions P (the
-// x_n of the substep it runs in) gives each surface particle a bound b_i on how far it may move
-// before the next one, pairs the primitives' boxes at P grown by their radius, half the search
-// distance and the largest b of their particles, and keeps the pairs the exclusions above leave
-// and that are within reach, d(P) - (B_A + B_B) <= D + thickness (B: the largest b of a
-// primitive's particles), as the list `candidates`. Every substep then checks
-// |x_n - T_n - P| <= b and |y - T_y - P| <= b for every surface particle, T a translation
-// common to all of them (none, or their mean displacement from their anchors, whichever leaves
-// fewer outside; at the detection's own substep T_n = 0, T_y = v below), so, by convexity, the
-// whole path x_n - T -> y - T is within b of P; where that holds, a pair missing from the list
-// stays farther than D + thickness along the whole path (d(x) = d(x - T) >= d(P) - (B_A + B_B))
-// and, its boxes inside the grown ones, every pair whose substep boxes overlap and that can come
-// that close is in the list: the substep's candidates are the list filtered by the box overlap
-// and the motion bound.
-// The argument holds particle by particle (the closest-point distance of two primitives moves
-// at most by the largest displacement of each one's particles), so each particle may have its
-// own anchor P_i: where the check fails for a few particles, a repair gives each of them a new
-// anchor (its x_n - T_n) and bound, rebuilds its primitives' boxes, drops their pairs from the list and
-// lists again those within reach (the grid queried for the boxes not moved since it was built,
-// the moved ones directly); where more than repair_limit boxes would have moved since the
-// detection, the substep detects anew from its x_n. Detection also runs at every step's first
-// substep, so a step depends on its start state alone (checkpoints resume bit for bit).
-// Before its boxes, each listed pair is tested on its stored room d(P) - (D + thickness): its
-// distance at y is at least d(P) - (|y - T_y - P|_A + |y - T_y - P|_B), so a room beyond the two
-// primitives' drifts |y - T_y - P| plus sweeps fails the motion bound (most pairs, most substeps).
-// The bound covers the rest of the step at the substep's own pace, relative to the common
-// velocity v (the particles' mean y - x_n where that leaves less motion in all than none, else
-// 0), plus gravity's reach,
-//   b_i = thickness / 2 + 5/4 (k |y_i - x_n,i - v| + |g| (k h)^2 / 2),   k = substeps left in the step,
+// The sorted grid (sorted_grid.hpp) does not run every substep. A detection at the x_n of the
+// substep it runs in gives each surface particle an anchor path P_i(sigma) = x_n,i + sigma w_i,
+// w_i = y_i - x_n,i its substep's displacement and sigma the substeps since (0 at that x_n, 1
+// at its y, up to K = the substeps left), and a bound b_i on how far it may stray from that
+// path before the next detection. It pairs the primitives' boxes over their paths (P(0) to
+// P(K)) grown by their radius, half the search distance and the largest b of their particles,
+// and keeps the pairs the exclusions above leave and that are within reach,
+//   d(P(0)) - K rate - (B_A + B_B) <= D + thickness,
+// B the largest b of a primitive's particles and rate the pair's relative rate, max_A |w - c|
+// + max_B |w - c| with c the middle of the box of its four w: a common translation changes no
+// distance, so d(P(sigma)) = d(P(sigma) - sigma c), and the closest-point distance moves at most
+// by each primitive's largest displacement, so d(P(sigma)) >= d(P(0)) - sigma rate (two
+// primitives moving alike, a sheet sliding as a whole, keep their distance; only what they
+// close on each other counts). That list is `candidates`. Every substep sigma -> sigma + 1
+// then checks |x_n - T_n - P(sigma)| <= b and |y - T_y - P(sigma + 1)| <= b for every surface
+// particle, T a translation common to all of them (none, or their mean departure from their
+// paths, whichever leaves fewer outside; at the detection's own substep T = 0, y is on the
+// path), so, x - T - P linear along the substep, the whole path x_n - T -> y - T is within b
+// of P(.); where that holds, a pair missing from the list stays farther than D + thickness
+// along the whole path (d(x) = d(x - T) >= d(P(sigma)) - (B_A + B_B) >= d(P(0)) - K rate -
+// (B_A + B_B)) and, its boxes inside the grown ones, every pair whose substep boxes overlap and
+// that can come that close is in the list: the substep's candidates are the list filtered by
+// the box overlap and the motion bound.
+// The argument holds particle by particle, so each particle may have its own path: where the
+// check fails for a few particles, a repair at substep sigma0 gives each of them a new path
+// (through its x_n - T_n at sigma0 and its y - T_y at sigma0 + 1) and bound, rebuilds its
+// primitives' boxes, drops their pairs from the list and lists again those within reach,
+// d(P(sigma0)) - (K - sigma0) rate - (B_A + B_B) <= D + thickness (the grid queried for the
+// boxes not moved since it was built, the moved ones directly); where more than repair_limit
+// boxes would have moved since the detection, the substep detects anew from its x_n. Detection
+// also runs at every step's first substep, so a step depends on its start state alone
+// (checkpoints resume bit for bit).
+// Before its boxes, each listed pair is tested on its stored room d(P(sigma0)) + sigma0 rate -
+// (D + thickness) and rate: its distance at y is at least room - sigma rate + D + thickness -
+// (|y - T_y - P(sigma)|_A + |..|_B) at sigma = sigma + 1, so a room beyond the two primitives'
+// drifts plus sweeps fails the motion bound (most pairs, most substeps).
+// The bound covers what the straight paths leave out over the rest of the step: gravity's
+// reach and a change of velocity of prediction_room of the particle's own pace relative to the
+// common velocity v (the particles' mean y - x_n where that leaves less motion in all than
+// none, else 0),
+//   b_i = thickness / 2 + 5/4 (k |y_i - x_n,i - v| / 4 + |g| (k h)^2 / 2),   k = substeps left in the step,
 // with half the thickness as room for the solve's corrections (the same "search farther than
 // the contact distance, bound the motion, re-detect when the bound is spent" as Offset
 // Geometric Contact, Chen et al. 2025; Macklin et al. 2014 fix a step's contact set from the
-// prediction too). 100 x 100 cloth_fold: one detection and about four repairs (of one or two
-// particles each) per frame of 10 substeps; the repairs replaced ~2 further full detections.
+// prediction too; the paths extrapolate the substep's velocity as Jolt's predicted bounds do).
+// Measured counts: docs/benchmarks.md, contact sections.
 //
 // Response (every PBD/XPBD iteration, src/solvers/pbd/): each candidate is an inequality
 //   C(x) = n . r(x) - D >= 0,   r = sum_k c_k x_k the closest-point difference,
@@ -83,15 +95,20 @@ struct BodyContactScratch {
   std::vector<Real> box_margin;  // (boxes) how far each box is grown around its primitive's own box
   std::vector<Real> box_sweep;   // (boxes) the largest sweep of each primitive's particles
   SortedGrid grid;
-  std::vector<Vec3> anchor;  // (particles) P: the positions at the last detection
-  std::vector<Real> bound;   // (particles) b: how far each may move from P before a new detection
+  // (particles) the anchor paths P(sigma) = anchor + sigma anchor_velocity, sigma the substeps
+  // since the last detection: P(0) = x_n there and the velocity w its y - x_n (a repaired
+  // particle: its path through its x_n - T and y - T at its repair's substep); anchor_end = P(K)
+  std::vector<Vec3> anchor, anchor_velocity, anchor_end;
+  std::vector<Real> bound;   // (particles) b: how far each may stray from P(sigma) before a new detection
+  int detect_substeps = 0;   // K: the substeps the last detection's paths cover (its substeps left)
   std::vector<Box> detect_boxes;      // the last detection's boxes (at P, grown): the grid's
   std::vector<Real> detect_margin;    // (boxes) their growth
   // box pairs of the last detection, in grid order (vertex-triangle, then edge-edge), then the
   // pairs a repair put back
   std::vector<std::array<std::uint32_t, 2>> candidates;
-  // (candidates) each pair's room d(P) - (D + slack) at the anchors, rounded down
-  std::vector<float> candidate_room;
+  // (candidates) each pair's room d(P(sigma0)) + sigma0 rate - (D + slack) on the anchor paths,
+  // rounded down, and its rate (rounded up): its room at sigma >= sigma0 is at least room - sigma rate
+  std::vector<float> candidate_room, candidate_rate;
   std::vector<Real> drift;      // (particles) |y - P| this substep
   std::vector<Real> box_reach;  // (boxes) the largest drift plus the largest sweep of its particles
   // Repairs of the last detection (a few particles past their bounds; body_contact.cpp):

@@ -426,7 +426,8 @@ TEST(BodyContact, LazyDetectionMatchesFreshDetection) {
 // pairs are rebuilt from the grid and from the boxes moved before): at every substep a few
 // vertices are thrown onto far triangles (some of them the same or neighbouring vertices again,
 // so moved boxes meet moved boxes, and one vertex thrown back and forth), one substep throws
-// a third of the cloth (beyond the repair limit: a full detection). The lists are checked as in
+// a third of the cloth (beyond the repair limit: a full detection; the next substep too, the
+// thrown vertices leaving the paths that carried their throws on). The lists are checked as in
 // LazyDetectionMatchesFreshDetection: nothing a fresh detection would not list, every pair that
 // comes within the search distance on the path, each pair once.
 TEST(BodyContact, RepairedDetectionMatchesFreshDetection) {
@@ -458,7 +459,11 @@ TEST(BodyContact, RepairedDetectionMatchesFreshDetection) {
       }
       const std::size_t detections = lazy.detections, repairs = lazy.repairs;
       collide_bodies(m, x, y, lazy, contacts, substeps - sub, h, sub == 0);
-      if (many) EXPECT_GT(lazy.detections, detections) << "a third of the cloth thrown: past the repair limit";
+      // The substep after the third is thrown: the new paths carry on the throws (each a jump
+      // across the cloth), and those vertices stop, a third of the cloth off its paths: past
+      // the repair limit again.
+      const bool after_many = step == 1 && sub == 6;
+      if (many || after_many) EXPECT_GT(lazy.detections, detections) << "a third of the cloth off its bounds";
       else if (sub > 0) {
         EXPECT_EQ(lazy.detections, detections) << "step " << step << " substep " << sub;
         EXPECT_GT(lazy.repairs, repairs) << "step " << step << " substep " << sub;
@@ -507,8 +512,8 @@ TEST(BodyContact, RepairedDetectionMatchesFreshDetection) {
       }
       x = y;
     }
-  EXPECT_EQ(lazy.detections, std::size_t(steps + 1));  // each step's first substep and the many-thrown one
-  EXPECT_GT(lazy.repairs, std::size_t(steps * (substeps - 1) - 2));
+  EXPECT_EQ(lazy.detections, std::size_t(steps + 2));  // each step's first substep, the many-thrown one and the next
+  EXPECT_GT(lazy.repairs, std::size_t(steps * (substeps - 1) - 3));
   EXPECT_GT(thrown_close, 50u) << "the thrown vertices' pairs within reach";
   EXPECT_GT(checked_close, 1000u);
 }
@@ -604,6 +609,116 @@ TEST(BodyContact, TranslatedClothKeepsItsDetection) {
     }
     EXPECT_GT(checked_close, 1000u);
   }
+}
+
+// The bound on each pair's relative motion along the anchor paths (body_contact.hpp): two
+// sheets 0.3 apart, each on a straight path at its own constant velocity (a common approach,
+// a slide of one across the other, and a turn of each about its normal, so the particles of
+// one sheet move alike but not identically), meet within the search distance at the step's
+// last substeps. Every particle stays on its anchor path, so the step's first detection must
+// list the pairs that meet: no repair, no other detection. A brute force over every
+// vertex-triangle and edge-edge pair checks at every substep that each pair within the
+// search distance somewhere on x_n -> y (21 samples) is listed, and each listed pair of the
+// detection against the rule itself (d(P) - K rate - (B_A + B_B) <= D + thickness, rate from
+// the four velocities about their box's middle). A rule that left the relative motion out of
+// the reach (the per-particle bounds alone cover about 0.11 of the 0.27 the sheets close), or
+// a room that did not shrink with the substeps, misses pairs here.
+TEST(BodyContact, PairsClosingOnTheirPathsAreListedAtDetection) {
+  const SceneDesc scene = parse_scene(
+      R"({"name": "k", "objects": [{"name": "a", "type": "cloth", "size": [1, 1], "resolution": [12, 12], "normal": [0, 1, 0]},
+                                   {"name": "b", "type": "cloth", "size": [1, 1], "resolution": [12, 12], "normal": [0, 1, 0]}],
+          "contact": {"thickness": 0.02, "friction": 0.2}})",
+      "k.json", ".");
+  const Model m = build_model(scene);
+  const ContactSurface& s = m.contact;
+  const Real D = s.thickness, search = D + s.thickness;
+  const int steps = 2, substeps = 8;
+  const Real h = 0.002;
+  // Sheet a above at +0.15 sliding along x, sheet b below at -0.15, each turning about y; the
+  // gap of 0.3 closes by 0.27 over the first step (to 0.03, inside the search distance 0.04
+  // from substep 7 on), the second step goes on to 0.012 apart.
+  const Index na = m.objects[0].particle_count;
+  std::vector<Vec3> x(m.particle_count()), w(m.particle_count());
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const bool top = Index(i) < na;
+    const Vec3 r = m.rest_position[i];
+    x[i] = r + Vec3(0, top ? 0.15 : -0.15, 0);
+    const Vec3 turn = Vec3(0, top ? 0.02 : -0.015, 0).cross(r);
+    w[i] = Vec3(top ? 0.01 : 0, top ? -0.27 / 16 : 0.27 / 16, 0) + turn;
+  }
+  std::vector<Vec3> y(x.size());
+  BodyContactScratch lazy;
+  std::vector<SurfaceContact> contacts;
+  std::size_t within = 0, listed_at_detection = 0;
+  const std::size_t nv = s.vertices.size(), ne = s.edges.size();
+  for (int step = 0; step < steps; ++step)
+    for (int sub = 0; sub < substeps; ++sub) {
+      const Real slow = step == 0 ? 1 : Real(0.1);  // the second step closes 0.018 more
+      for (std::size_t i = 0; i < x.size(); ++i) y[i] = x[i] + slow * w[i];
+      collide_bodies(m, x, y, lazy, contacts, substeps - sub, h, sub == 0);
+      EXPECT_EQ(lazy.repairs, 0u) << "step " << step << " substep " << sub << ": every particle is on its path";
+      if (sub == 0) {
+        // Each listed pair by the rule, from the scratch's anchors, velocities and bounds.
+        listed_at_detection += lazy.candidates.size();
+        for (const auto& [i, j] : lazy.candidates) {
+          const bool vt = i < nv;
+          std::array<Index, 4> p;
+          if (vt) p = {s.vertices[i], s.triangles[j - nv - ne][0], s.triangles[j - nv - ne][1], s.triangles[j - nv - ne][2]};
+          else p = {s.edges[i - nv][0], s.edges[i - nv][1], s.edges[j - nv][0], s.edges[j - nv][1]};
+          const SurfaceContactKind kind = vt ? SurfaceContactKind::vertex_triangle : SurfaceContactKind::edge_edge;
+          Vec3 lo = lazy.anchor_velocity[p[0]], hi = lo;
+          for (Index q : p) lo = lo.cwiseMin(lazy.anchor_velocity[q]), hi = hi.cwiseMax(lazy.anchor_velocity[q]);
+          Real ra = 0, rb = 0, ba = 0, bb = 0;
+          for (std::size_t q = 0; q < 4; ++q) {
+            const bool a = q < (vt ? 1u : 2u);
+            (a ? ra : rb) = std::max(a ? ra : rb, (lazy.anchor_velocity[p[q]] - (lo + hi) / 2).norm());
+            (a ? ba : bb) = std::max(a ? ba : bb, lazy.bound[p[q]]);
+          }
+          const Real d0 = pair_distance(kind, x[p[0]], x[p[1]], x[p[2]], x[p[3]]);
+          EXPECT_LE(d0 - substeps * (ra + rb) - (ba + bb), search + 1e-12);
+        }
+      }
+      std::set<PairKey> a;
+      for (const auto& c : contacts) a.insert(key_of(c));
+      EXPECT_EQ(a.size(), contacts.size()) << "a pair listed twice";
+      // Brute force: every pair, its path's boxes first (a lower bound on its distance).
+      auto check = [&](SurfaceContactKind kind, const std::array<Index, 4>& p, Index oa, Index ob, std::uint32_t i,
+                       std::uint32_t j) {
+        if (excluded_pair(m, kind, p, oa, ob) || (oa == ob && rest_neighbours(lazy, i, j))) return;
+        const std::size_t split = kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
+        Box A{Vec3::Constant(1e300), Vec3::Constant(-1e300)}, B = A;
+        for (std::size_t q = 0; q < 4; ++q) {
+          Box& X = q < split ? A : B;
+          X.lo = X.lo.cwiseMin(x[p[q]]).cwiseMin(y[p[q]]);
+          X.hi = X.hi.cwiseMax(x[p[q]]).cwiseMax(y[p[q]]);
+        }
+        A.lo.array() -= search, A.hi.array() += search;
+        if (!A.overlaps(B)) return;
+        Real nearest = 1e300;
+        for (int q = 0; q <= 20; ++q) {
+          auto at = [&](Index u) { return Vec3(x[u] + (q / Real(20)) * (y[u] - x[u])); };
+          nearest = std::min(nearest, pair_distance(kind, at(p[0]), at(p[1]), at(p[2]), at(p[3])));
+        }
+        if (nearest > search) return;
+        ++within;
+        EXPECT_TRUE(a.count({int(kind), p[0], p[1], p[2], p[3]}))
+            << "step " << step << " substep " << sub << ": a pair within reach is missing";
+      };
+      for (std::size_t v = 0; v < nv; ++v)
+        for (std::size_t t = 0; t < s.triangles.size(); ++t) {
+          const auto& tri = s.triangles[t];
+          check(SurfaceContactKind::vertex_triangle, {s.vertices[v], tri[0], tri[1], tri[2]}, s.vertex_object[v],
+                s.triangle_object[t], std::uint32_t(v), std::uint32_t(nv + ne + t));
+        }
+      for (std::size_t e = 0; e < ne; ++e)
+        for (std::size_t f = e + 1; f < ne; ++f)
+          check(SurfaceContactKind::edge_edge, {s.edges[e][0], s.edges[e][1], s.edges[f][0], s.edges[f][1]},
+                s.edge_object[e], s.edge_object[f], std::uint32_t(nv + e), std::uint32_t(nv + f));
+      x = y;
+    }
+  EXPECT_EQ(lazy.detections, std::size_t(steps));
+  EXPECT_GT(within, 2000u) << "the sheets must meet";
+  EXPECT_GT(listed_at_detection, within / 4);
 }
 
 // One vertex-triangle contact in the face region: the projection restores the gap D exactly
