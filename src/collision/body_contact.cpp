@@ -328,7 +328,7 @@ bool within_reach(const Model& model, const BodyContactScratch& scratch, std::ui
                   float& room, float& rate) {
   const ContactSurface& s = model.contact;
   // The test below on the boxes first: margin_A + margin_B = D + slack + B_A + B_B, the tight
-  // boxes hold the anchor paths.
+  // boxes hold the anchor paths (less sigma v, a common translation).
   const Real grown = scratch.detect_margin[i] + scratch.detect_margin[j];
   if (boxes_beyond(scratch.detect_boxes[i], scratch.detect_boxes[j], grown, grown)) return false;
   const PairInfo q = pair_of(s, i, j);
@@ -366,7 +366,9 @@ bool within_reach(const Model& model, const BodyContactScratch& scratch, std::ui
 
 // A detection at P = start with w = y - x_n (its anchor paths P + sigma w, sigma = 0 at this
 // substep's x_n, detect_substeps = the substeps left), the bound b, the boxes over the paths
-// grown by b, the grid, the candidate list. Returns the substep's translation T at y: none (y
+// less sigma v (v the common velocity: every box in that frame, moving with the cloth as a
+// whole, so a falling cloth's boxes do not stretch along its fall; a common translation
+// changes no distance) grown by b, the grid, the candidate list. Returns the substep's translation T at y: none (y
 // is on the paths).
 Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
             Real h, BodyContactScratch& scratch) {
@@ -380,11 +382,12 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
   scratch.detect_substeps = std::max(substeps_left, 1);
   const Real k = Real(scratch.detect_substeps);
   const Vec3 v = common_velocity(s, start, predicted);
+  scratch.detect_velocity = v;
   for (Index i : s.vertices) {
     const std::size_t u = std::size_t(i);
     scratch.anchor[u] = start[u];
     scratch.anchor_velocity[u] = predicted[u] - start[u];
-    scratch.anchor_end[u] = start[u] + k * scratch.anchor_velocity[u];
+    scratch.anchor_end[u] = start[u] + k * (scratch.anchor_velocity[u] - v);
     scratch.bound[u] = motion_bound(model, start, predicted, u, k, h, v);
   }
   const Real half = s.thickness;  // (D + slack) / 2 without the radii
@@ -496,7 +499,7 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
     const Vec3 w = (predicted[u] - t_predicted) - (start[u] - t_start);
     scratch.anchor_velocity[u] = w;
     scratch.anchor[u] = start[u] - t_start - sigma * w;
-    scratch.anchor_end[u] = scratch.anchor[u] + K * w;
+    scratch.anchor_end[u] = scratch.anchor[u] + K * (w - scratch.detect_velocity);
     scratch.bound[u] = motion_bound(model, start, predicted, u, k, h, t_predicted - t_start);
   }
   const Real half = s.thickness;

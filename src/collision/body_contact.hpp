@@ -23,7 +23,7 @@
 // w_i = y_i - x_n,i its substep's displacement and sigma the substeps since (0 at that x_n, 1
 // at its y, up to K = the substeps left), and a bound b_i on how far it may stray from that
 // path before the next detection. It pairs the primitives' boxes over their paths (P(0) to
-// P(K)) grown by their radius, half the search distance and the largest b of their particles,
+// P(K), less sigma v: in the frame of the common velocity v below) grown by their radius, half the search distance and the largest b of their particles,
 // and keeps the pairs the exclusions above leave and that are within reach,
 //   d(P(0)) - K rate - (B_A + B_B) <= D + thickness,
 // B the largest b of a primitive's particles and rate the pair's relative rate, max_A |w - c|
@@ -97,8 +97,11 @@ struct BodyContactScratch {
   SortedGrid grid;
   // (particles) the anchor paths P(sigma) = anchor + sigma anchor_velocity, sigma the substeps
   // since the last detection: P(0) = x_n there and the velocity w its y - x_n (a repaired
-  // particle: its path through its x_n - T and y - T at its repair's substep); anchor_end = P(K)
+  // particle: its path through its x_n - T and y - T at its repair's substep); anchor_end =
+  // P(K) - K detect_velocity (the detection boxes span P(sigma) - sigma detect_velocity: in the
+  // frame of the detection's common velocity, where distances are the same)
   std::vector<Vec3> anchor, anchor_velocity, anchor_end;
+  Vec3 detect_velocity = Vec3::Zero();
   std::vector<Real> bound;   // (particles) b: how far each may stray from P(sigma) before a new detection
   int detect_substeps = 0;   // K: the substeps the last detection's paths cover (its substeps left)
   std::vector<Box> detect_boxes;      // the last detection's boxes (at P, grown): the grid's
