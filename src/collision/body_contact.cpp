@@ -309,12 +309,12 @@ Real pair_rate(const std::vector<Vec3>& w, const std::array<Index, 4>& p, std::s
     hi = hi.cwiseMax(w[std::size_t(p[k])]);
   }
   const Vec3 c = (lo + hi) / 2;
-  Real ra = 0, rb = 0;
+  Real ra2 = 0, rb2 = 0;  // squared: one root a side
   for (std::size_t k = 0; k < 4; ++k) {
-    Real& r = k < split ? ra : rb;
-    r = std::max(r, (w[std::size_t(p[k])] - c).norm());
+    Real& r2 = k < split ? ra2 : rb2;
+    r2 = std::max(r2, (w[std::size_t(p[k])] - c).squaredNorm());
   }
-  return ra + rb;
+  return std::sqrt(ra2) + std::sqrt(rb2);
 }
 
 // Whether the pair of detection boxes i < j may come within its search distance at substeps
