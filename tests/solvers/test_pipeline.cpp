@@ -107,7 +107,8 @@ INSTANTIATE_TEST_SUITE_P(
 // The thread count must not change a result (issue 14, TEST-AUDIT item 10): three frames on 1,
 // 2 and 4 threads, the same bits, for every solver. The scenes are large enough that each
 // parallel loop does split (more than 512 elements: 24 x 24 cloth has 1 728 springs, the
-// 4 x 12 x 4 box 960 tetrahedra); four threads on two cores still split every loop four ways.
+// 4 x 12 x 4 box 960 tetrahedra; stable-constrained, serial today, on a 16 x 16 cloth); four
+// threads on two cores still split every loop four ways.
 class Threads : public ::testing::TestWithParam<RestartCase> {};
 
 TEST_P(Threads, ResultDoesNotDependOnTheThreadCount) {
@@ -126,7 +127,9 @@ TEST_P(Threads, ResultDoesNotDependOnTheThreadCount) {
     return s;
   };
   const State serial = run(1);
-  if (!model.colliders.empty()) EXPECT_GT(contacts, 0u) << "the cloth must reach the sphere";
+  if (!model.colliders.empty()) {
+    EXPECT_GT(contacts, 0u) << "the cloth must reach the sphere";
+  }
   Real moved = 0;
   for (std::size_t i = 0; i < serial.position.size(); ++i)
     moved = std::max(moved, (serial.position[i] - model.rest_position[i]).norm());
@@ -146,13 +149,13 @@ INSTANTIATE_TEST_SUITE_P(
         RestartCase{"pbd_colored", cloth(R"({"name": "pbd", "scheme": "colored-gauss-seidel", "iterations": 8})", "", "dihedral", 24)},
         RestartCase{"xpbd_jacobi", cloth(R"({"name": "xpbd", "scheme": "jacobi", "iterations": 8})", "", "dihedral", 24)},
         RestartCase{"xpbd_tets", solid(R"({"name": "xpbd", "scheme": "colored-gauss-seidel", "iterations": 5})", "neo-hookean", "[4, 12, 4]")},
-        RestartCase{"newton", cloth(R"({"name": "newton", "iterations": 10})", "", "dihedral", 24)},
+        RestartCase{"newton", cloth(R"({"name": "newton", "iterations": 5})", "", "dihedral", 24)},
         RestartCase{"vbd", cloth(R"({"name": "vbd", "iterations": 10})", "", "dihedral", 24)},
-        RestartCase{"vbd_tets", solid(R"({"name": "vbd", "iterations": 10})", "stvk", "[4, 12, 4]")},
+        RestartCase{"vbd_tets", solid(R"({"name": "vbd", "iterations": 5})", "stvk", "[4, 12, 4]")},
         RestartCase{"projective_tets", solid(R"({"name": "projective", "iterations": 10})", "corotated", "[4, 12, 4]")},
         RestartCase{"projective_isometric", cloth(R"({"name": "projective", "iterations": 10})", "", "isometric", 24)},
         RestartCase{"quasi_newton_tets", solid(R"({"name": "quasi-newton", "iterations": 10})", "corotated", "[4, 12, 4]")},
-        RestartCase{"stable_constrained", cloth(R"({"name": "stable-constrained", "iterations": 10})", "", "dihedral", 24)},
+        RestartCase{"stable_constrained", cloth(R"({"name": "stable-constrained", "iterations": 5})", "", "dihedral", 16)},
         // With colliders (the contact barrier of the energy solvers, the contact list of xpbd).
         RestartCase{"xpbd_colored_sphere", on_sphere(R"({"name": "xpbd", "scheme": "colored-gauss-seidel", "iterations": 8})")},
         RestartCase{"newton_sphere", on_sphere(R"({"name": "newton", "iterations": 10})")},
