@@ -313,12 +313,12 @@ int run_viewer(const ViewerOptions& o) {
   const GLuint lit = program(lit_vs, lit_fs), depth = program(depth_vs, depth_fs), sky = program(sky_vs, sky_fs);
   GLuint empty_vao = 0;
   glGenVertexArrays(1, &empty_vao);
-  Mesh surfaces, lines, points, planes, spheres;  // lines: the ropes' ribbons
+  Mesh surfaces, lines, points, planes, colliders;  // lines: the ropes' ribbons
   surfaces.create();
   lines.create();
   points.create();
   planes.create();
-  spheres.create();
+  colliders.create();
   GLuint shadow_tex = 0, shadow_fbo = 0;
   glGenTextures(1, &shadow_tex);
   glBindTexture(GL_TEXTURE_2D, shadow_tex);
@@ -350,25 +350,10 @@ int run_viewer(const ViewerOptions& o) {
   // same plane for the frames played.
   taut::Bounds seen = bounds0;
   taut::Stage stage0 = taut::make_stage(setup, orbit.camera(o.width, o.height), seen);
-  // Static sphere colliders, tessellated once (the viewer draws no other collider shape yet;
-  // `taut render` draws them all).
-  {
-    std::vector<float> v;
-    constexpr int rings = 24, segments = 48;
-    for (const auto& c : setup.colliders) {
-      if (c.type != taut::ColliderType::sphere || !c.motion.empty()) continue;
-      auto at = [&](int i, int j) {
-        const double th = std::numbers::pi * i / rings, ph = 2 * std::numbers::pi * j / segments;
-        return Vec3(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph));
-      };
-      for (int i = 0; i < rings; ++i)
-        for (int j = 0; j < segments; ++j) {
-          const Vec3 a = at(i, j), b = at(i + 1, j), cc = at(i + 1, j + 1), d = at(i, j + 1);
-          for (const Vec3& n : {a, b, cc, a, cc, d}) push(v, c.center + c.radius * n, n);
-        }
-    }
-    spheres.upload(v);
-  }
+  // Every collider but the planes (the ground) as triangles, tessellated once and posed at each
+  // frame's time as the collide stage poses it (the shapes taut render draws).
+  const std::vector<taut::ColliderShape> collider_shapes = taut::collider_shapes(session.model(), true);
+  std::vector<Vec3> posed, shape_normals;
 
   // Panel state.
   bool playing = !o.frames.has_value() || *o.frames > 0, step_once = false;
@@ -511,6 +496,22 @@ int run_viewer(const ViewerOptions& o) {
       const Vec3 a = c - s * pl.u - s * pl.v, b = c + s * pl.u - s * pl.v, cc = c + s * pl.u + s * pl.v, d = c - s * pl.u + s * pl.v;
       for (const Vec3& p : {a, b, cc, a, cc, d}) push(gnd, p, pl.normal);
     }
+    std::vector<float> col;
+    for (const taut::ColliderShape& shape : collider_shapes) {
+      taut::pose_collider_shape(session.model(), shape, session.state().time, posed);
+      if (shape.smooth) {  // area-weighted vertex normals, as taut render
+        shape_normals.assign(posed.size(), Vec3::Zero());
+        for (const auto& t : shape.triangles) {
+          const Vec3 fn = (posed[t[1]] - posed[t[0]]).cross(posed[t[2]] - posed[t[0]]);
+          for (unsigned v : t) shape_normals[v] += fn;
+        }
+      }
+      for (const auto& t : shape.triangles) {
+        const Vec3 face = (posed[t[1]] - posed[t[0]]).cross(posed[t[2]] - posed[t[0]]).normalized();
+        for (unsigned v : t) push(col, posed[v], shape.smooth ? Vec3(shape_normals[v].normalized()) : face);
+      }
+    }
+    colliders.upload(col);
     surfaces.upload(tri);
     lines.upload(seg);
     points.upload(pts);
@@ -529,7 +530,7 @@ int run_viewer(const ViewerOptions& o) {
     glUniformMatrix4fv(glGetUniformLocation(depth, "u_light_view_proj"), 1, GL_FALSE, light_vp.data());
     surfaces.draw(GL_TRIANGLES);
     lines.draw(GL_TRIANGLES);
-    spheres.draw(GL_TRIANGLES);
+    colliders.draw(GL_TRIANGLES);
     glBindFramebuffer(GL_FRAMEBUFFER, 0);
 
     // The picture.
@@ -582,7 +583,7 @@ int run_viewer(const ViewerOptions& o) {
     }
     glUniform1i(mode, 0);
     set3(lit, "u_color", taut::Palette::collider);
-    spheres.draw(GL_TRIANGLES);
+    colliders.draw(GL_TRIANGLES);
     for (std::size_t k = 0; k < object_tris.size(); ++k) {
       const auto c = taut::object_color(k);
       glUniform3f(color, c[0], c[1], c[2]);

@@ -115,6 +115,23 @@ struct Palette {
   static constexpr std::array<double, 3> collider{0.55, 0.57, 0.60};
 };
 
+/// A collider as triangles for drawing (taut render, taut view), in its defined pose:
+/// pose_collider_shape places it at a time. `smooth`: a curved shape (capsule, sphere), drawn
+/// with vertex normals; else each face's own.
+struct ColliderShape {
+  std::size_t collider = 0;  // index into Model::colliders
+  std::vector<Vec3> vertices;
+  std::vector<std::array<unsigned, 3>> triangles;
+  bool smooth = false;
+};
+/// Every capsule, box and mesh collider of `model` (every sphere too with `spheres`; planes
+/// never: they are the ground), tessellated once, faces outward.
+std::vector<ColliderShape> collider_shapes(const Model& model, bool spheres);
+/// The shape's vertices at `time`, as the collide stage poses its collider: world = reference +
+/// R (x - reference) + T of the collider's motion, a deforming mesh's vertices interpolated
+/// between its animation frames first.
+void pose_collider_shape(const Model& model, const ColliderShape& shape, Real time, std::vector<Vec3>& world);
+
 /// Ray casts frames with one camera and one ground: the setup's plane colliders, or, when there
 /// are none, a ground plane normal to `up` just below `bounds`. Shaded with a key light (with
 /// shadows), a fill light and a sky/ground ambient; one sample per pixel, 2x2 stratified where

@@ -37,14 +37,6 @@ struct GeomInfo {
   std::size_t object = 0;  // object index (surface, tube); shape index (collider)
 };
 
-// A capsule, box or mesh collider as triangles in its defined pose (posed per frame).
-struct ColliderShape {
-  std::size_t collider = 0;  // index into the colliders' model
-  std::vector<Vec3> vertices;
-  std::vector<std::array<unsigned, 3>> triangles;
-  bool smooth = false;  // vertex normals (capsules) or the faces' own (boxes, meshes)
-};
-
 // A capsule: a cylinder between two hemispheres, `around` segments and `rings` per hemisphere.
 ColliderShape capsule_shape(const Vec3& a, const Vec3& b, Real radius) {
   constexpr int around = 48, rings = 12;
@@ -86,6 +78,29 @@ ColliderShape box_shape(const Vec3& center, const Vec3& half, const Mat3& rotati
   return s;
 }
 
+// A sphere: `rings` circles of latitude between the poles, `around` segments each.
+ColliderShape sphere_shape(const Vec3& center, Real radius) {
+  constexpr int around = 48, rings = 24;
+  ColliderShape s;
+  s.smooth = true;
+  for (int i = 0; i <= rings; ++i) {
+    const double theta = std::numbers::pi * i / rings;
+    for (int k = 0; k < around; ++k) {
+      const double phi = 2 * std::numbers::pi * k / around;
+      s.vertices.push_back(center + radius * Vec3(std::sin(theta) * std::cos(phi), std::cos(theta),
+                                                  std::sin(theta) * std::sin(phi)));
+    }
+  }
+  for (unsigned r = 0; r < unsigned(rings); ++r)
+    for (unsigned k = 0; k < unsigned(around); ++k) {
+      const unsigned k1 = (k + 1) % unsigned(around);
+      const unsigned p = r * around + k, q = r * around + k1, p2 = (r + 1) * around + k, q2 = (r + 1) * around + k1;
+      s.triangles.push_back({p, q, q2});  // outward: (q - p) x (p2 - p) points away from the centre
+      s.triangles.push_back({p, q2, p2});
+    }
+  return s;
+}
+
 using Plane = Stage::Plane;
 
 // "Nice" checker size: 1, 2 or 5 times a power of ten, about a fifth of the scene's size.
@@ -103,6 +118,40 @@ struct EmbreeScene {
 };
 
 }  // namespace
+
+std::vector<ColliderShape> collider_shapes(const Model& model, bool spheres) {
+  std::vector<ColliderShape> shapes;
+  for (std::size_t i = 0; i < model.colliders.size(); ++i) {
+    const Collider& c = model.colliders[i];
+    ColliderShape s;
+    switch (c.type) {
+      case ColliderType::plane: continue;  // the ground
+      case ColliderType::sphere:
+        if (!spheres) continue;
+        s = sphere_shape(c.center, c.radius);
+        break;
+      case ColliderType::capsule: s = capsule_shape(c.a, c.b, c.radius); break;
+      case ColliderType::box: s = box_shape(c.center, c.half_size, c.rotation); break;
+      case ColliderType::mesh:
+        s.vertices = c.mesh->vertices;
+        for (const auto& t : c.mesh->triangles) s.triangles.push_back({unsigned(t[0]), unsigned(t[1]), unsigned(t[2])});
+        break;
+    }
+    s.collider = i;
+    shapes.push_back(std::move(s));
+  }
+  return shapes;
+}
+
+void pose_collider_shape(const Model& model, const ColliderShape& shape, Real time, std::vector<Vec3>& world) {
+  const Collider& c = model.colliders[shape.collider];
+  Mat3 R;
+  Vec3 T;
+  collision::pose_at(model, c, time, R, T);
+  if (c.mesh_frames) collision::mesh_vertices_at(c, time, world);
+  else world = shape.vertices;
+  for (auto& x : world) x = c.reference + R * (x - c.reference) + T;
+}
 
 bool needs_all_frames(const RenderSetup& setup) {
   if (!setup.camera) return true;  // the camera is fitted to the whole sequence
@@ -183,22 +232,7 @@ Renderer::Renderer(const RenderSetup& setup, const Camera& camera, const Bounds&
   SceneDesc colliders;
   colliders.colliders = setup.colliders;
   m.colliders = build_model(colliders);
-  for (std::size_t i = 0; i < m.colliders.colliders.size(); ++i) {
-    const Collider& c = m.colliders.colliders[i];
-    ColliderShape s;
-    switch (c.type) {
-      case ColliderType::plane:
-      case ColliderType::sphere: continue;  // the ground, and Embree's spheres
-      case ColliderType::capsule: s = capsule_shape(c.a, c.b, c.radius); break;
-      case ColliderType::box: s = box_shape(c.center, c.half_size, c.rotation); break;
-      case ColliderType::mesh:
-        s.vertices = c.mesh->vertices;
-        for (const auto& t : c.mesh->triangles) s.triangles.push_back({unsigned(t[0]), unsigned(t[1]), unsigned(t[2])});
-        break;
-    }
-    s.collider = i;
-    m.shapes.push_back(std::move(s));
-  }
+  m.shapes = collider_shapes(m.colliders, false);  // spheres: Embree's own
   // One build thread: the BVH (and with it every hit) is the same on every run.
   m.device = rtcNewDevice("threads=1,set_affinity=0");
   if (!m.device) throw std::runtime_error("Embree: cannot create a device (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
@@ -310,18 +344,12 @@ Image Renderer::render(const RenderMesh& frame, Real time) const {
   std::vector<Vec3> defined;
   for (std::size_t si = 0; si < m.shapes.size(); ++si) {
     const ColliderShape& s = m.shapes[si];
-    const Collider& c = m.colliders.colliders[s.collider];
-    Mat3 R;
-    Vec3 T;
-    collision::pose_at(m.colliders, c, time, R, T);
-    if (c.mesh_frames) collision::mesh_vertices_at(c, time, defined);
-    else defined = s.vertices;
+    pose_collider_shape(m.colliders, s, time, defined);
     RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
     auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                            3 * sizeof(float), defined.size()));
     auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
                                                               3 * sizeof(unsigned), s.triangles.size()));
-    for (auto& x : defined) x = c.reference + R * (x - c.reference) + T;
     for (std::size_t i = 0; i < defined.size(); ++i)
       for (int k = 0; k < 3; ++k) vb[3 * i + k] = static_cast<float>(defined[i][k]);
     if (s.smooth) shape_normals[si].assign(defined.size(), Vec3::Zero());

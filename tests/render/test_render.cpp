@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -218,6 +219,84 @@ TEST(Render, CollidersOfEveryShapeAreDrawnWhereTheirMotionPutsThem) {
   r.image = renderer.render(mesh, 1.0);
   background(left);
   collider(right);  // the capsule after its motion
+}
+
+// The shapes taut render and taut view draw: each on its collider's surface where the
+// collider's motion puts it (checked against the pose worked out by hand: the keys' halfway
+// point, 1 m along x and 45 degrees about y), every face outward, planes never drawn, spheres
+// only when asked for. A sphere and a capsule keep their radius about the moved centre and
+// axis (their vertices lie on the surface, so to round-off); the box, turned 45 degrees by its
+// own `rotate` and 45 more by the motion, is axis-aligned with its x and z sizes swapped.
+TEST(Render, ColliderShapesLieOnTheirCollidersWhereTheMotionPutsThem) {
+  const std::string torus = std::string(TAUT_SOURCE_DIR) + "/scenes/torus.obj";
+  const std::string motion = R"("motion": [{"time": 0}, {"time": 1, "translate": [2, 0, 0], "rotate": [0, 90, 0]}])";
+  const SceneDesc scene = test::scene_from_json(R"({"name": "shapes", "frames": 1,
+    "objects": [{"name": "cloth", "type": "cloth", "size": [0.2, 0.2], "resolution": [2, 2], "center": [0, 0.2, 0],
+                 "normal": [0, 1, 0], "material": {"density": 0.2}}],
+    "colliders": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0]},
+                  {"type": "sphere", "center": [0.5, 1, 0.2], "radius": 0.25, )" + motion + R"(},
+                  {"type": "capsule", "a": [-1, 1.3, 0], "b": [-1, 1.7, 0], "radius": 0.15, )" + motion + R"(},
+                  {"type": "box", "center": [0, 2.3, 0], "size": [0.3, 0.6, 0.9], "rotate": [0, 45, 0], )" + motion + R"(},
+                  {"type": "mesh", "file": ")" + torus + R"(", "translate": [0, 1.5, 0], )" + motion + R"(}]})");
+  const Model model = build_model(scene);
+  const std::vector<ColliderShape> all = collider_shapes(model, true);
+  ASSERT_EQ(all.size(), 4u);  // not the plane
+  EXPECT_EQ(collider_shapes(model, false).size(), 3u);  // not the sphere either
+  const Real t = 0.5;
+  const Vec3 T(1, 0, 0);  // halfway along the translation
+  const Real eps = 1e-12;
+  std::vector<Vec3> x;
+  for (const ColliderShape& shape : all) {
+    const Collider& c = model.colliders[shape.collider];
+    pose_collider_shape(model, shape, t, x);
+    ASSERT_EQ(x.size(), shape.vertices.size());
+    ASSERT_FALSE(shape.triangles.empty());
+    // The nearest point of the shape's core (centre, axis, box centre) to p, posed by hand.
+    auto core = [&](const Vec3& p) -> Vec3 {
+      switch (c.type) {
+        case ColliderType::sphere: return c.center + T;
+        case ColliderType::capsule: {
+          const Vec3 a = c.a + T, b = c.b + T;  // the axis is vertical: the turn about y keeps it
+          const Real s = std::clamp((p - a).dot(b - a) / (b - a).squaredNorm(), Real(0), Real(1));
+          return a + s * (b - a);
+        }
+        default: return c.center + T;
+      }
+    };
+    switch (c.type) {
+      case ColliderType::sphere:
+      case ColliderType::capsule:
+        EXPECT_TRUE(shape.smooth);
+        for (const Vec3& p : x) EXPECT_NEAR((p - core(p)).norm(), c.radius, eps) << p.transpose();
+        break;
+      case ColliderType::box:
+        for (const Vec3& p : x) {
+          const Vec3 d = (p - (c.center + T)).cwiseAbs();
+          EXPECT_NEAR(d.x(), 0.45, eps);
+          EXPECT_NEAR(d.y(), 0.3, eps);
+          EXPECT_NEAR(d.z(), 0.15, eps);
+        }
+        break;
+      case ColliderType::mesh: {
+        // The torus (R = 0.3 about its y axis) moved to (1, 1.5, 0) and turned about y: its
+        // vertices' distances from the moved axis are those from the defined one (the shape's
+        // vertices: the file's, placed).
+        for (std::size_t i = 0; i < x.size(); ++i) {
+          const Vec3 d = x[i] - Vec3(1, 1.5, 0), d0 = shape.vertices[i] - Vec3(0, 1.5, 0);
+          EXPECT_NEAR(d.y(), d0.y(), eps);
+          EXPECT_NEAR(std::hypot(d.x(), d.z()), std::hypot(d0.x(), d0.z()), eps);
+        }
+        continue;  // the mesh's faces are the file's
+      }
+      default: ADD_FAILURE() << "a plane was tessellated";
+    }
+    for (const auto& f : shape.triangles) {  // outward: away from the core
+      const Vec3 n = (x[f[1]] - x[f[0]]).cross(x[f[2]] - x[f[0]]);
+      const Vec3 centroid = (x[f[0]] + x[f[1]] + x[f[2]]) / 3;
+      if (n.norm() < 1e-14) continue;  // a pole's sliver (the sphere's)
+      EXPECT_GT(n.dot(centroid - core(centroid)), 0) << "collider " << shape.collider;
+    }
+  }
 }
 
 TEST(Render, SolidsShowTheirBoundary) {
