@@ -634,6 +634,17 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   }
   mean_motion /= Real(std::max<std::size_t>(s.vertices.size(), 1));
   const bool relative = mean_motion.squaredNorm() > 0 && most_sweep > 0;
+  // Each box's velocity ball over this substep (primitive_rate of w = y - x_n), for the pair's
+  // own relative motion bound below.
+  {
+    auto& w = scratch.substep_motion;
+    w.resize(predicted.size());
+    for (Index i : s.vertices) w[std::size_t(i)] = predicted[std::size_t(i)] - start[std::size_t(i)];
+    scratch.substep_rate_center.resize(scratch.boxes.size());
+    scratch.substep_rate_radius.resize(scratch.boxes.size());
+    for (std::size_t b = 0; b < scratch.boxes.size(); ++b)
+      primitive_rate(s, b, w, scratch.substep_rate_center[b], scratch.substep_rate_radius[b]);
+  }
   const auto& boxes = scratch.boxes;
   const auto& x = predicted;
   auto& gaps = scratch.gap_at_prediction;
@@ -665,6 +676,15 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
         (k < split ? ra : rb) = std::max(k < split ? ra : rb, (predicted[u] - start[u] - mean_motion).norm());
       }
       if (d - (ra + rb) > q.c.distance + slack) continue;
+    }
+    // And on the pair's own relative rate over the substep, r_A + r_B + |c_A - c_B| (primitive_rate:
+    // d moves by at most that along the straight paths x_n -> y), so d(x) >= d(y) - rate all
+    // along: two primitives sliding together (a cloth draping as a whole, each part at its own
+    // pace) are not pairs, however fast either moves against the mean.
+    {
+      const Real rate = scratch.substep_rate_radius[i] + scratch.substep_rate_radius[j] +
+                        (scratch.substep_rate_center[i] - scratch.substep_rate_center[j]).norm();
+      if (d - rate > q.c.distance + slack) continue;
     }
     contacts.push_back(q.c);
     std::array<Vec3, 4> xy, x0;

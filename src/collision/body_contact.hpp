@@ -16,7 +16,10 @@
 // such a pair cannot come within D + thickness during the substep), or by the same bound on the
 // sweeps less the substep's mean motion u, s' = the largest |y - x_n - u| of a primitive's
 // particles (a common translation changes no distance: a cloth falling as a whole sweeps far,
-// its primitives hardly against each other).
+// its primitives hardly against each other), or by d(y) - rate > D + thickness with the
+// pair's own relative rate over the substep, r_A + r_B + |c_A - c_B| of the primitives'
+// velocity balls of y - x_n (defined below; d moves at most that far along the straight paths:
+// two parts of a draping cloth sliding along together are no pair).
 //
 // The sorted grid (sorted_grid.hpp) does not run every substep. A detection at the x_n of the
 // substep it runs in gives each surface particle an anchor path P_i(sigma) = x_n,i + sigma w_i,
@@ -119,6 +122,9 @@ struct BodyContactScratch {
   // rounded down, and its rate (rounded up): its room at sigma >= sigma0 is at least room - sigma rate
   std::vector<float> candidate_room, candidate_rate;
   std::vector<Real> drift;      // (particles) |y - P| this substep
+  std::vector<Vec3> substep_motion;       // (particles) y - x_n this substep
+  std::vector<Vec3> substep_rate_center;  // (boxes) each primitive's velocity ball over this substep
+  std::vector<Real> substep_rate_radius;
   std::vector<Real> box_reach;  // (boxes) the largest drift plus the largest sweep of its particles
   // Repairs of the last detection (a few particles past their bounds; body_contact.cpp):
   // primitive[primitive_first[u] .. primitive_first[u + 1]) are the boxes holding particle u;

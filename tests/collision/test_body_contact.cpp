@@ -830,6 +830,71 @@ TEST(BodyContact, MotionBoundCoversAFreeFallExactly) {
 // the triangle tilts and its true distance differs at second order), keeps
 // linear momentum (sum_k m_k dx_k = n dlambda sum_k c_k = 0), and a vertex that crossed the face
 // since x_n goes back to the side it came from.
+// The substep's pair filter on the pair's own relative motion (body_contact.cpp: d(y) - (r_A +
+// r_B + |c_A - c_B|) > D + thickness drops the pair). Two sheets 0.05 apart, beyond the search
+// distance 0.04, tilted 45 degrees (so their boxes, 0.05 / sqrt 2 apart on two axes, overlap),
+// slide together 0.03 a substep in their plane while a third sheet far off stays still: each
+// sweeps 0.03 and moves 0.01 against the mean motion, so the bounds on the sweeps (0.05 - 0.06)
+// and on the motion against the mean (0.05 - 0.02) keep their pairs; the pair's rate is 0, so
+// it is no pair. Then the lower sheet also rises 0.02 towards the other in the substep, to 0.03
+// apart, inside the search distance: every pair that comes within it on the path (21 samples)
+// is a contact.
+TEST(BodyContact, SheetsSlidingTogetherAreNoPairs) {
+  const SceneDesc scene = parse_scene(
+      R"({"name": "k", "objects": [{"name": "a", "type": "cloth", "size": [1, 1], "resolution": [12, 12], "normal": [1, 1, 0]},
+                                   {"name": "b", "type": "cloth", "size": [1, 1], "resolution": [12, 12], "normal": [1, 1, 0]},
+                                   {"name": "c", "type": "cloth", "size": [1, 1], "resolution": [12, 12], "normal": [1, 1, 0]}],
+          "contact": {"thickness": 0.02, "friction": 0.2}})",
+      "k.json", ".");
+  const Model m = build_model(scene);
+  const ContactSurface& s = m.contact;
+  const Real search = s.thickness + s.thickness;
+  const Index n = m.objects[0].particle_count;
+  std::vector<Vec3> x(m.particle_count()), y(x.size());
+  const Vec3 normal = Vec3(1, 1, 0).normalized(), slide(0, 0, 0.03);  // slide: in the sheets' plane
+  auto object_of = [&](Index i) { return int(i / n); };
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const int o = object_of(Index(i));
+    x[i] = m.rest_position[i] + (o == 0 ? 0.05 : o == 1 ? 0.0 : 2.0) * normal;
+    y[i] = o == 2 ? x[i] : Vec3(x[i] + slide);
+  }
+  auto between_sheets = [&](const std::vector<SurfaceContact>& contacts) {
+    std::size_t count = 0;
+    for (const auto& c : contacts) count += object_of(c.particles[0]) != object_of(c.particles[3]);
+    return count;
+  };
+  BodyContactScratch scratch;
+  std::vector<SurfaceContact> contacts;
+  collide_bodies(m, x, y, scratch, contacts, 1, 0.01, true);
+  EXPECT_GT(scratch.candidates.size(), 1000u);  // listed at detection (its bounds have room) ...
+  EXPECT_EQ(between_sheets(contacts), 0u);      // ... and no pair of the substep
+  // The lower sheet rises 0.02 as it slides: the pairs that come within reach are there.
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (object_of(Index(i)) == 1) y[i] += 0.02 * normal;
+  collide_bodies(m, x, y, scratch, contacts, 1, 0.01, true);
+  std::set<PairKey> found;
+  for (const auto& c : contacts) found.insert(key_of(c));
+  std::size_t near = 0;
+  auto check = [&](SurfaceContact c) {
+    const auto& p = c.particles;
+    if (object_of(p[0]) == object_of(p[3]) || object_of(p[0]) == 2 || object_of(p[3]) == 2) return;
+    Real nearest = 1e300;
+    for (int q = 0; q <= 20; ++q) {
+      auto at = [&](Index i) { return Vec3(x[i] + (q / Real(20)) * (y[i] - x[i])); };
+      nearest = std::min(nearest, pair_distance(c.kind, at(p[0]), at(p[1]), at(p[2]), at(p[3])));
+    }
+    if (nearest > search) return;
+    ++near;
+    EXPECT_TRUE(found.count(key_of(c))) << "a pair within the search distance is missing";
+  };
+  for (std::size_t v = 0; v < s.vertices.size(); ++v)
+    for (const auto& t : s.triangles) check({{s.vertices[v], t[0], t[1], t[2]}, 0, SurfaceContactKind::vertex_triangle});
+  for (std::size_t e = 0; e < s.edges.size(); ++e)
+    for (std::size_t f = e + 1; f < s.edges.size(); ++f)
+      check({{s.edges[e][0], s.edges[e][1], s.edges[f][0], s.edges[f][1]}, 0, SurfaceContactKind::edge_edge});
+  EXPECT_GT(near, 1000u);
+}
+
 TEST(BodyContact, ProjectionRestoresDistanceAndMomentum) {
   const std::array<Real, 4> w{1 / 0.5, 1 / 3.0, 1 / 3.0, 1 / 3.0};
   const Real D = 0.01;

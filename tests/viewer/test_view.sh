@@ -76,7 +76,7 @@ else
 fi
 
 # --- colliders --------------------------------------------------------------------------------
-# Every collider shape, moving (1 m along x and 45 degrees about y by frame 30, t = 0.5 s), seen
+# Every collider shape, moving (1 m along x and 45 degrees about y by frame 1, t = 0.5 s), seen
 # against the sky (the camera looks up): the pixels that differ from the same view without the
 # colliders are where the viewer draws them; they must cover those where taut render draws them
 # at that frame's time. Drawn at t = 0, or not at all, the masks would hardly overlap (each
@@ -90,13 +90,14 @@ SHAPES='[{"type": "sphere", "center": [0.4, 2.6, 0], "radius": 0.3, '"$MOTION"'}
   {"type": "box", "center": [0.5, 1.3, 0], "size": [0.5, 0.5, 0.5], "rotate": [0, 20, 0], '"$MOTION"'},
   {"type": "mesh", "file": "'"$SRC"'/scenes/torus.obj", "scale": 1.5, "translate": [-1.4, 2.6, 0], "rotate": [90, 0, 0], '"$MOTION"'}]'
 CCAM='"camera": {"position": [0, 0, 6], "target": [0, 2.4, 0], "fov": 40}'
-echo '{"name": "shapes", "dt": 0.016666666666666666, "frames": 30, '"$CCAM"', "objects": ['"$CLOTH"'], "colliders": '"$SHAPES"'}' >shapes.json
-echo '{"name": "shapes", "dt": 0.016666666666666666, "frames": 30, '"$CCAM"', "objects": ['"$CLOTH"']}' >bare.json
-"$TAUT" run shapes.json --frames 30 --render --width 960 --height 540 --out rs --quiet 2>err || { fail "taut run --render shapes.json failed"; show err; }
-"$TAUT" run bare.json --frames 30 --render --width 960 --height 540 --out rb --quiet 2>err || { fail "taut run --render bare.json failed"; show err; }
-if xv shapes.json --frames 30 --width 960 --height 540 --screenshot vs.png >out 2>err &&
-   xv bare.json --frames 30 --width 960 --height 540 --screenshot vb.png >out 2>err; then
-  read -r fv fr iou <<<"$(python3 "$SRC/tests/viewer/diff_masks.py" vs.png vb.png rs/render/frame_0030.png rb/render/frame_0030.png 330 "$SRC/tests/render")"
+# (one frame of 0.5 s: only frames 0 and 1 to render)
+echo '{"name": "shapes", "dt": 0.5, "frames": 1, '"$CCAM"', "objects": ['"$CLOTH"'], "colliders": '"$SHAPES"'}' >shapes.json
+echo '{"name": "shapes", "dt": 0.5, "frames": 1, '"$CCAM"', "objects": ['"$CLOTH"']}' >bare.json
+"$TAUT" run shapes.json --render --width 960 --height 540 --out rs --quiet 2>err || { fail "taut run --render shapes.json failed"; show err; }
+"$TAUT" run bare.json --render --width 960 --height 540 --out rb --quiet 2>err || { fail "taut run --render bare.json failed"; show err; }
+if xv shapes.json --frames 1 --width 960 --height 540 --screenshot vs.png >out 2>err &&
+   xv bare.json --frames 1 --width 960 --height 540 --screenshot vb.png >out 2>err; then
+  read -r fv fr iou <<<"$(python3 "$SRC/tests/viewer/diff_masks.py" vs.png vb.png rs/render/frame_0001.png rb/render/frame_0001.png 330 "$SRC/tests/render")"
   echo "view vs render, colliders: fraction $fv / $fr, IoU $iou"
   python3 -c "import sys; sys.exit(0 if $fr > 0.03 else 1)" || fail "taut render shows the colliders on only $fr of the picture"
   python3 -c "import sys; sys.exit(0 if $iou >= 0.85 else 1)" || fail "colliders: view's mask IoU with taut render's $iou < 0.85"
