@@ -8,6 +8,7 @@
 #include "solvers/hard_constraints.hpp"
 #include "collision/contacts.hpp"
 #include "solvers/newton/newton_solver.hpp"
+#include "solvers/triplet_assembly.hpp"
 
 #include "elements/tet.hpp"
 
@@ -16,6 +17,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <random>
 
 using namespace taut;
 
@@ -100,6 +103,45 @@ std::vector<Vec3> sqp_step(const Model& model, const State& start, Real dt) {
   State s = start;
   newton.step(model, s, one_step(dt));
   return s.position;
+}
+
+// The one-pass refill (solvers/triplet_assembly.hpp) against setFromTriplets, bit for bit: a
+// random sequence with duplicates (and values of both signs, so their sum depends on its
+// order), refilled with new values over the same (row, column) sequence, then a sequence of
+// another length and one with a moved entry (which must fall back to setFromTriplets), and the
+// first again.
+TEST(TripletAssembly, RefillsEqualSetFromTripletsBitForBit) {
+  std::mt19937_64 rng(5);
+  std::uniform_int_distribution<int> index(0, 29);
+  std::uniform_real_distribution<Real> value(-1, 1);
+  std::vector<Eigen::Triplet<Real>> t;
+  for (int k = 0; k < 600; ++k) t.emplace_back(index(rng), index(rng), value(rng));
+  auto with_values = [&](std::vector<Eigen::Triplet<Real>> u) {
+    for (auto& e : u) e = Eigen::Triplet<Real>(e.row(), e.col(), value(rng) * 1e3);
+    return u;
+  };
+  TripletAssembly assembly;
+  Eigen::SparseMatrix<Real> m(30, 30), reference(30, 30);
+  auto check = [&](const std::vector<Eigen::Triplet<Real>>& u, const char* what) {
+    assembly.assemble(u, m);
+    reference.setFromTriplets(u.begin(), u.end());
+    ASSERT_EQ(m.nonZeros(), reference.nonZeros()) << what;
+    for (int c = 0; c <= 30; ++c) ASSERT_EQ(m.outerIndexPtr()[c], reference.outerIndexPtr()[c]) << what;
+    for (Eigen::Index k = 0; k < m.nonZeros(); ++k) {
+      ASSERT_EQ(m.innerIndexPtr()[k], reference.innerIndexPtr()[k]) << what;
+      ASSERT_EQ(std::memcmp(m.valuePtr() + k, reference.valuePtr() + k, sizeof(Real)), 0)
+          << what << ": entry " << k << " " << m.valuePtr()[k] << " vs " << reference.valuePtr()[k];
+    }
+  };
+  check(t, "first fill");
+  for (int r = 0; r < 3; ++r) check(with_values(t), "refill");
+  std::vector<Eigen::Triplet<Real>> shorter(t.begin(), t.end() - 7);
+  check(with_values(shorter), "shorter sequence");
+  std::vector<Eigen::Triplet<Real>> moved = t;
+  moved[123] = Eigen::Triplet<Real>((moved[123].row() + 1) % 30, moved[123].col(), 0.5);
+  check(moved, "moved entry");
+  check(with_values(t), "the first sequence again");
+  check(with_values(t), "refill again");
 }
 
 }  // namespace

@@ -102,7 +102,7 @@ NewtonSolver::Outcome NewtonSolver::minimise(std::vector<Vec3>& x, Real scale, i
       out.stop = Stop::iterations;
       break;
     }
-    H_.setFromTriplets(triplets_.begin(), triplets_.end());
+    assembly_.assemble(triplets_, H_);
     analyze_pattern();
     ldlt_.factorize(H_);
     bool newton_step = ldlt_.info() == Eigen::Success;
@@ -261,7 +261,7 @@ int NewtonSolver::minimise_constrained(std::vector<Vec3>& x) {
       regularisation_[j] = s > 0 ? Real(1e-8) * s : Real(1);
       triplets_.emplace_back(n + j, n + j, -regularisation_[j]);
     }
-    H_.setFromTriplets(triplets_.begin(), triplets_.end());
+    assembly_.assemble(triplets_, H_);
     analyze_pattern();
     ldlt_.factorize(H_);
     if (ldlt_.info() != Eigen::Success) break;

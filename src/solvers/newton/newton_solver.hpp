@@ -38,6 +38,7 @@
 #include <taut/state.hpp>
 
 #include "solvers/hard_constraints.hpp"
+#include "solvers/triplet_assembly.hpp"
 
 #include <Eigen/Sparse>
 
@@ -87,6 +88,7 @@ class NewtonSolver final : public Solver {
   std::vector<Vec3> trial_, soc_;
   std::vector<Eigen::Triplet<Real>> triplets_;
   Eigen::SparseMatrix<Real> H_;
+  TripletAssembly assembly_;  // H_ refilled in one pass while its triplets repeat
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<Real>> ldlt_;
   bool pattern_analyzed_ = false;
   std::uint64_t analyzed_revision_ = 0;  // the potential's pattern_revision when it was analysed

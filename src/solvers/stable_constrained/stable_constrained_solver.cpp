@@ -188,7 +188,7 @@ Real StableConstrainedSolver::residual(const std::vector<Vec3>& x, const Eigen::
   });
   if (kkt) {
     if (kkt->rows() != d + rows_) kkt->resize(d + rows_, d + rows_);
-    kkt->setFromTriplets(triplets_.begin(), triplets_.end());
+    assembly_.assemble(triplets_, *kkt);
   }
   return merit(r);
 }

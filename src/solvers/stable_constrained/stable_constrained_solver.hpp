@@ -21,6 +21,8 @@
 #include <taut/solver.hpp>
 #include <taut/state.hpp>
 
+#include "solvers/triplet_assembly.hpp"
+
 #include <Eigen/Sparse>
 #include <Eigen/SparseLU>
 
@@ -72,6 +74,7 @@ class StableConstrainedSolver final : public Solver {
   Eigen::VectorXd lambda_, lambda_trial_, r_, r_trial_, rhs_, sol_, dx_;
   std::vector<Eigen::Triplet<Real>> triplets_;
   Eigen::SparseMatrix<Real> kkt_;
+  TripletAssembly assembly_;  // kkt_ refilled in one pass while its triplets repeat
   Eigen::SparseLU<Eigen::SparseMatrix<Real>> lu_;
   bool pattern_analyzed_ = false;
   std::uint64_t analyzed_revision_ = 0;  // the potential's pattern_revision at the analysis
