@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 
 namespace taut {
 namespace {
@@ -297,6 +298,39 @@ TEST(Render, ColliderShapesLieOnTheirCollidersWhereTheMotionPutsThem) {
       EXPECT_GT(n.dot(centroid - core(centroid)), 0) << "collider " << shape.collider;
     }
   }
+}
+
+// A deforming mesh collider (a `sequence` of OBJ files, 2 per second) is drawn with its vertices
+// interpolated between its files at the frame's time, then moved by its motion: a cube of half
+// size 0.5 in the first file and 0.9 in the second, at t = 0.25 s (halfway: 0.7), translated
+// 0.25 along x (a quarter of the way along its key).
+TEST(Render, DeformingColliderIsDrawnBetweenItsFiles) {
+  const std::string dir = ::testing::TempDir() + "/taut_render_seq";
+  std::filesystem::create_directories(dir + "/anim");
+  for (int k = 0; k < 2; ++k) {
+    std::ofstream f(dir + "/anim/cube_" + std::to_string(k) + ".obj");
+    const Real h = k == 0 ? 0.5 : 0.9;
+    for (int v = 0; v < 8; ++v) f << "v " << ((v & 1) ? h : -h) << " " << ((v & 2) ? h : -h) << " " << ((v & 4) ? h : -h) << "\n";
+    for (const char* q : {"1 3 4 2", "5 6 8 7", "1 2 6 5", "3 7 8 4", "2 4 8 6", "1 5 7 3"}) f << "f " << q << "\n";
+  }
+  const SceneDesc scene = parse_scene(R"({"name": "seq", "frames": 1,
+    "objects": [{"type": "cloth", "size": [0.1, 0.1], "resolution": [2, 2], "center": [0, 3, 0], "normal": [0, 1, 0]}],
+    "colliders": [{"type": "mesh", "sequence": "anim/cube_%d.obj", "fps": 2,
+                   "motion": [{"time": 0}, {"time": 1, "translate": [1, 0, 0]}]}]})",
+                                      "seq.json", dir);
+  const Model model = build_model(scene);
+  const std::vector<ColliderShape> shapes = collider_shapes(model, false);
+  ASSERT_EQ(shapes.size(), 1u);
+  std::vector<Vec3> x;
+  pose_collider_shape(model, shapes[0], 0.25, x);
+  ASSERT_EQ(x.size(), 8u);
+  for (const Vec3& p : x) {
+    EXPECT_NEAR(std::abs(p.x() - 0.25), 0.7, 1e-12) << p.transpose();
+    EXPECT_NEAR(std::abs(p.y()), 0.7, 1e-12);
+    EXPECT_NEAR(std::abs(p.z()), 0.7, 1e-12);
+  }
+  pose_collider_shape(model, shapes[0], 5, x);  // the last file held, the motion's last key too
+  for (const Vec3& p : x) EXPECT_NEAR(std::abs(p.x() - 1), 0.9, 1e-12);
 }
 
 TEST(Render, SolidsShowTheirBoundary) {
