@@ -36,7 +36,9 @@ test: test-deps build
 # Release binary hundreds of times). SANITIZE_SOURCES: build taut_tests from these test sources
 # only (CMake TAUT_TEST_SOURCES; default all); SANITIZE_TESTS: a ctest regex (default all);
 # SANITIZE_FUZZ=ON: the libFuzzer harnesses too, over the same instrumented library, and their
-# corpora replayed (as `make test-fuzz` does in its own build).
+# corpora replayed (as `make test-fuzz` does in its own build). Each test may take up to an
+# hour (ctest's default limit is 25 minutes): under the sanitizers the thread-count check of
+# every scheme, Schemes.BitIdenticalForAnyThreadCount, took 29 minutes (docs/reliability.md).
 SANITIZE_BUILD   ?= build-sanitize
 SANITIZE_CXX     ?= clang++-14
 SANITIZE_SOURCES ?=
@@ -54,7 +56,7 @@ test-sanitize: test-deps
 	  ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1 \
 	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0 \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	  ctest --output-on-failure -j $(JOBS) --label-exclude shell -R '$(SANITIZE_TESTS)' $(if $(SANITIZE_EXCLUDE),-E '$(SANITIZE_EXCLUDE)')
+	  ctest --output-on-failure -j $(JOBS) --timeout 3600 --label-exclude shell -R '$(SANITIZE_TESTS)' $(if $(SANITIZE_EXCLUDE),-E '$(SANITIZE_EXCLUDE)')
 
 # The sanitizer tier sized for CI (.ci/run; docs/reliability.md, "Time"): the whole library
 # instrumented; of the GoogleTest sources those of the lane kernels (the element table's
