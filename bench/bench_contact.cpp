@@ -10,7 +10,8 @@
 // step into its stages, per frame: broad_ms (the detections and repairs of the pair list),
 // narrow_ms (the rest of the collide stage: the list's filter by the substep's motion, and the
 // collider contacts), solve_ms (the rest of the step), of which projection_ms projects the pairs;
-// detections and repairs per frame; pairs (the last substep's).
+// detections, repairs and extensions (a list carried into the next step) per frame; pairs (the
+// last substep's).
 #include <taut/taut.hpp>
 
 #include <benchmark/benchmark.h>
@@ -46,7 +47,8 @@ const taut::State& folded_state() {
 }
 
 void count(benchmark::State& st, const taut::Model& model, double frames, double collide_ms, double broad_ms,
-           double projection_ms, double detections, double repairs, double pairs, double colliders) {
+           double projection_ms, double detections, double repairs, double extensions, double pairs,
+           double colliders) {
   const double n = frames;
   st.counters["collide_ms"] = collide_ms / n;
   st.counters["broad_ms"] = broad_ms / n;
@@ -54,6 +56,7 @@ void count(benchmark::State& st, const taut::Model& model, double frames, double
   st.counters["projection_ms"] = projection_ms / n;
   st.counters["detections"] = detections / n;
   st.counters["repairs"] = repairs / n;
+  st.counters["extensions"] = extensions / n;
   st.counters["pairs"] = pairs / n;
   st.counters["collider_contacts"] = colliders / n;
   st.counters["particles"] = double(model.particle_count());
@@ -64,8 +67,8 @@ void count(benchmark::State& st, const taut::Model& model, double frames, double
 void run_frames(benchmark::State& st, const taut::SceneDesc& scene, const taut::Model& model, taut::State state) {
   auto solver = taut::make_solver(scene.solver, model);
   const taut::StepOptions options = taut::step_options(scene, int(st.range(0)));
-  double collide_ms = 0, broad_ms = 0, projection_ms = 0, detections = 0, repairs = 0, pairs = 0, colliders = 0,
-         step_ms = 0;
+  double collide_ms = 0, broad_ms = 0, projection_ms = 0, detections = 0, repairs = 0, extensions = 0, pairs = 0,
+         colliders = 0, step_ms = 0;
   for (auto _ : st) {
     const auto t0 = std::chrono::steady_clock::now();
     const taut::StepReport r = taut::step_frame(*solver, model, state, options);
@@ -75,11 +78,12 @@ void run_frames(benchmark::State& st, const taut::SceneDesc& scene, const taut::
     projection_ms += r.pair_projection_ms;
     detections += double(r.body_detections);
     repairs += double(r.body_repairs);
+    extensions += double(r.body_extensions);
     pairs += double(r.vertex_triangle_contacts + r.edge_edge_contacts);
     colliders += double(r.contacts);
   }
   const double n = double(st.iterations());
-  count(st, model, n, collide_ms, broad_ms, projection_ms, detections, repairs, pairs, colliders);
+  count(st, model, n, collide_ms, broad_ms, projection_ms, detections, repairs, extensions, pairs, colliders);
   st.counters["solve_ms"] = (step_ms - collide_ms) / n;
 }
 

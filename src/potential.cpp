@@ -76,9 +76,9 @@ void IncrementalPotential::set_step(const Model& model, const StepData& data) {
 }
 
 // The barrier pairs between bodies, lagged at x_n (IPC sec. 5.1). The collide stage lists every
-// pair the straight path x_n -> y may bring within thickness + radii + thickness of each other
-// (src/collision/body_contact.hpp: a pair left out has its substep boxes apart by more than that,
-// or d(y) - (s_A + s_B), or d(y) less the pair's relative rate, exceeds it); so while every surface particle stays within thickness / 2
+// pair whose straight path x_n -> y comes within thickness + radii + thickness of each other
+// (src/collision/body_contact.hpp: comes_within leaves out no pair whose path comes that close);
+// so while every surface particle stays within thickness / 2
 // of its path (its zone, kept by max_step), a pair left out stays beyond thickness + radii, where
 // its barrier is zero. A pair already touching at x_n (d <= 0: a start that overlaps) has no
 // finite barrier and is left out. kappa: solver.barrier_stiffness, else the pair's mean free

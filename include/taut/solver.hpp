@@ -60,10 +60,11 @@ struct StepReport {
   std::size_t vertex_triangle_contacts = 0, edge_edge_contacts = 0;
   double collide_ms = 0;           // wall time of the collide stage, summed over the substeps
   // Contact between bodies, summed over the substeps: the broad phase's full detections and
-  // repairs (src/collision/body_contact.hpp) and their wall time (part of collide_ms; the rest
+  // repairs, the lists carried into a new step without a detection (extensions;
+  // src/collision/body_contact.hpp) and their wall time (part of collide_ms; the rest
   // of collide_ms is the narrow phase and the collider contacts), and the wall time of the pair
   // projections in the solve (pbd, xpbd).
-  std::size_t body_detections = 0, body_repairs = 0;
+  std::size_t body_detections = 0, body_repairs = 0, body_extensions = 0;
   double broad_phase_ms = 0, pair_projection_ms = 0;
 };
 

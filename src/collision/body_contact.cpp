@@ -92,6 +92,12 @@ Real primitive_most(const ContactSurface& s, std::size_t k, const std::vector<Re
   return std::max({value[std::size_t(t[0])], value[std::size_t(t[1])], value[std::size_t(t[2])]});
 }
 
+// Box k's radius (a rope's vertex or segment; 0 for a triangle).
+Real primitive_radius(const ContactSurface& s, std::size_t k) {
+  const std::size_t nv = s.vertices.size(), ne = s.edges.size();
+  return k < nv ? s.vertex_radius[k] : k < nv + ne ? s.edge_radius[k - nv] : Real(0);
+}
+
 // Every primitive's box (primitive_box) into boxes, margin and (with carry) carried. Returns the
 // sum of the edges' and triangles' largest box extents (the grid's cell size).
 Real fill_boxes(const ContactSurface& s, const std::vector<Vec3>& a, const std::vector<Vec3>& b, Real half,
@@ -113,6 +119,56 @@ Real fill_boxes(const ContactSurface& s, const std::vector<Vec3>& a, const std::
 // detection runs): a repair costs a grid query per moved box and a pass over the moved ones.
 std::size_t repair_limit(const ContactSurface& s) {
   return std::max<std::size_t>(256, (s.vertices.size() + s.edges.size() + s.triangles.size()) / 32);
+}
+
+// The slack of the list and of the substep's prefilters beyond the contact distance D: the
+// thickness (room for the solve's corrections) and a thousandth of it, so that a pair kept by
+// comes_within (somewhere on its path within D + thickness + that thousandth) is always listed.
+Real list_slack(const ContactSurface& s) { return s.thickness * (1 + Real(1e-3)); }
+
+// Whether the pair's straight path x(tau) = x0 + tau (x1 - x0), tau in [0, 1], comes within
+// `inner` of each other, decided to `outer` > inner: true only where a point of the path lies
+// within outer (so a pair it keeps is always in the list), and true wherever one lies within
+// inner. d(tau) moves by at most `lipschitz` (the pair's relative rate over the path) per unit
+// of tau, so an interval [a, b] whose ends lie at d_a, d_b holds no point nearer than
+// (d_a + d_b - L (b - a)) / 2: intervals are split at their middle, the lowest bound first,
+// until a point within outer is found or every bound exceeds inner (at the latest at widths of
+// 2 (outer - inner) / L: a few splits), at most 64 distances (then false). A pure function of
+// x0 and x1, so the substep's pairs do not depend on which list they were filtered from.
+bool comes_within(SurfaceContactKind kind, const std::array<Index, 4>& p, const std::vector<Vec3>& x0,
+                  const std::vector<Vec3>& x1, Real inner, Real outer, Real lipschitz, Real d1) {
+  std::array<Vec3, 4> a, w;
+  for (std::size_t k = 0; k < 4; ++k) {
+    a[k] = x0[std::size_t(p[k])];
+    w[k] = x1[std::size_t(p[k])] - a[k];
+  }
+  auto at = [&](Real t) {
+    return pair_distance(kind, a[0] + t * w[0], a[1] + t * w[1], a[2] + t * w[2], a[3] + t * w[3]);
+  };
+  const Real d0 = pair_distance(kind, a[0], a[1], a[2], a[3]);
+  if (d0 <= outer || d1 <= outer) return true;
+  struct Span {
+    Real a, da, b, db, bound;
+  };
+  std::array<Span, 64> open;
+  std::size_t n = 0;
+  auto push = [&](Real ta, Real da, Real tb, Real db) {
+    const Real bound = (da + db - lipschitz * (tb - ta)) / 2;
+    if (bound <= inner && n < open.size()) open[n++] = {ta, da, tb, db, bound};
+  };
+  push(0, d0, 1, d1);
+  for (int evaluations = 0; n > 0 && evaluations < 64; ++evaluations) {
+    std::size_t best = 0;
+    for (std::size_t k = 1; k < n; ++k)
+      if (open[k].bound < open[best].bound) best = k;
+    const Span span = open[best];
+    open[best] = open[--n];
+    const Real m = (span.a + span.b) / 2, dm = at(m);
+    if (dm <= outer) return true;
+    push(span.a, span.da, m, dm);
+    push(m, dm, span.b, span.db);
+  }
+  return false;
 }
 
 // Whether boxes a and b (grown by margins summing to `grown` around the primitives' tight
@@ -367,7 +423,7 @@ bool within_reach(const Model& model, const BodyContactScratch& scratch, std::ui
     if (gap.squaredNorm() > reach * reach * (1 + Real(1e-9))) return false;
   }
   const Real d0 = pair_distance(q.c.kind, x[0], x[1], x[2], x[3]);
-  const Real r = d0 + sigma0 * r_rate - (q.c.distance + s.thickness);
+  const Real r = d0 + sigma0 * r_rate - (q.c.distance + list_slack(s));
   room = float(r);
   if (Real(room) > r) room = std::nextafter(room, -std::numeric_limits<float>::infinity());  // rounded down
   rate = float(r_rate);
@@ -401,7 +457,7 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
     scratch.anchor_end[u] = start[u] + k * (scratch.anchor_velocity[u] - v);
     scratch.bound[u] = motion_bound(model, start, predicted, u, k, h, v);
   }
-  const Real half = s.thickness;  // (D + slack) / 2 without the radii
+  const Real half = (s.thickness + list_slack(s)) / 2;  // (D + slack) / 2 without the radii
   const Real extent = fill_boxes(s, scratch.anchor, scratch.anchor_end, half, &scratch.bound, scratch.detect_boxes,
                                  scratch.detect_margin);
   scratch.rate_center.resize(scratch.detect_boxes.size());
@@ -409,6 +465,7 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
   for (std::size_t b = 0; b < scratch.detect_boxes.size(); ++b)
     primitive_rate(s, b, scratch.anchor_velocity, scratch.rate_center[b], scratch.rate_radius[b]);
   scratch.grid.build(scratch.detect_boxes, cell_size(s, extent));
+  scratch.grid_stale = false;
   scratch.moved.assign(scratch.detect_boxes.size(), 0);
   scratch.moved_list.clear();
   auto& list = scratch.candidates;
@@ -485,6 +542,16 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
             Real h, const Vec3& t_start, const Vec3& t_predicted, BodyContactScratch& scratch) {
   const Real sigma = Real(scratch.detect_substeps - std::max(substeps_left, 1));  // this substep on the anchor paths
   const ContactSurface& s = model.contact;
+  if (scratch.grid_stale) {
+    // Every box moved in the last extension: the grid over them all as they are now.
+    Real extent = 0;
+    for (std::size_t b = s.vertices.size(); b < scratch.detect_boxes.size(); ++b)
+      extent += (scratch.detect_boxes[b].hi - scratch.detect_boxes[b].lo).maxCoeff();
+    scratch.grid.build(scratch.detect_boxes, cell_size(s, extent));
+    for (std::uint32_t b : scratch.moved_list) scratch.moved[b] = 0;
+    scratch.moved_list.clear();
+    scratch.grid_stale = false;
+  }
   auto& affected = scratch.affected;
   affected.clear();
   std::size_t fresh = 0;  // affected boxes not moved before
@@ -517,7 +584,7 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
     scratch.anchor_end[u] = scratch.anchor[u] + K * (w - scratch.detect_velocity);
     scratch.bound[u] = motion_bound(model, start, predicted, u, k, h, t_predicted - t_start);
   }
-  const Real half = s.thickness;
+  const Real half = (s.thickness + list_slack(s)) / 2;
   for (std::uint32_t b : affected) {
     primitive_box(s, b, scratch.anchor, scratch.anchor_end, half, &scratch.bound, nullptr, scratch.detect_boxes[b],
                   scratch.detect_margin[b], nullptr);
@@ -573,6 +640,105 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
   return true;
 }
 
+// Carries the list into a new window (the step after the one the last detection or extension
+// covered) without a detection. Every pair not listed satisfies d(P(K)) > D + slack + B_A + B_B
+// at the old window's end (the detection's and the repairs' rules), B a box's largest bound.
+// Each surface particle, at x_n less a common translation T (none, or the mean departure from
+// P(K), whichever departs less in all), is delta from P(K), so d(x_n - T) > D + slack +
+// (B_A - delta_A) + (B_B - delta_B) (delta_A the largest of A's particles). The new paths
+// P'(sigma) = x_n - T + sigma v move every particle with the new common velocity v, which
+// changes no distance: every pair not listed stays beyond D + slack + B'_A + B'_B on them with
+// each box's budget B' = B - delta, and each particle's new bound is the least budget of its
+// boxes. A listed pair's room shrinks likewise, room' = room - K rate - delta_A - delta_B
+// (rounded down), and its rate on the new paths is 0. A particle whose bound its own pace
+// against v, |y - x_n - v|, would use up within the new window, or whose bound is below half
+// a fresh one (motion_bound), is repaired at once (its own path and a fresh bound; their pairs
+// again from the grid, rebuilt then: every box moved); false where that exceeds the repair
+// limit (then a detection runs). Returns T in t.
+bool extend(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
+            Real h, BodyContactScratch& scratch, Vec3& t) {
+  const ContactSurface& s = model.contact;
+  const Real K = Real(scratch.detect_substeps);
+  auto& P = scratch.anchor;
+  auto& w = scratch.anchor_velocity;
+  auto& delta = scratch.drift;  // (particles) |x_n - T - P(K)|
+  delta.resize(start.size());
+  Vec3 mean = Vec3::Zero();
+  for (Index i : s.vertices) mean += start[std::size_t(i)] - (P[std::size_t(i)] + K * w[std::size_t(i)]);
+  mean /= Real(std::max<std::size_t>(s.vertices.size(), 1));
+  Real with = 0, without = 0;
+  for (Index i : s.vertices) {
+    const Vec3 e = start[std::size_t(i)] - (P[std::size_t(i)] + K * w[std::size_t(i)]);
+    with += (e - mean).norm();
+    without += e.norm();
+  }
+  t = with < without ? mean : Vec3::Zero();
+  for (Index i : s.vertices) {
+    const std::size_t u = std::size_t(i);
+    delta[u] = (start[u] - t - (P[u] + K * w[u])).norm();
+  }
+  // Each box's budget (into box_reach) and largest delta (into box_sweep; both are the
+  // substep's own later).
+  const Real half = (s.thickness + list_slack(s)) / 2;
+  const std::size_t boxes = scratch.detect_boxes.size();
+  auto& budget = scratch.box_reach;
+  budget.resize(boxes);
+  auto& box_delta = scratch.box_sweep;
+  box_delta.resize(boxes);
+  for (std::size_t b = 0; b < boxes; ++b) {
+    box_delta[b] = primitive_most(s, b, delta);
+    budget[b] = scratch.detect_margin[b] - half - primitive_radius(s, b) - box_delta[b];
+  }
+  const Vec3 v = common_velocity(s, start, predicted);
+  const Real k = Real(std::max(substeps_left, 1));
+  auto& bound = scratch.bound;
+  std::size_t outside_boxes = 0;
+  scratch.outside.clear();
+  for (Index i : s.vertices) {
+    const std::size_t u = std::size_t(i);
+    Real least = std::numeric_limits<Real>::infinity();
+    for (std::uint32_t q = scratch.primitive_first[u]; q < scratch.primitive_first[u + 1]; ++q)
+      least = std::min(least, budget[scratch.primitive[q]]);
+    const Real fresh = motion_bound(model, start, predicted, u, k, h, v);
+    if (least < fresh / 2 || k * (predicted[u] - start[u] - v).norm() > least) {
+      scratch.outside.push_back(std::uint32_t(u));
+      outside_boxes += scratch.primitive_first[u + 1] - scratch.primitive_first[u];
+    }
+    bound[u] = least;  // the outside ones: a fresh bound in the repair
+  }
+  if (outside_boxes >= repair_limit(s)) return false;
+  auto& list = scratch.candidates;
+  auto& rooms = scratch.candidate_room;
+  auto& rates = scratch.candidate_rate;
+  for (std::size_t l = 0; l < list.size(); ++l) {
+    const Real r = Real(rooms[l]) - K * Real(rates[l]) - box_delta[list[l][0]] - box_delta[list[l][1]];
+    float room = float(r);
+    if (Real(room) > r) room = std::nextafter(room, -std::numeric_limits<float>::infinity());
+    rooms[l] = room;
+    rates[l] = 0;
+  }
+  // The new paths (P' + sigma v, so the boxes over them less sigma v are their points grown),
+  // boxes and velocity balls (all the same: rates 0).
+  scratch.detect_substeps = int(k);
+  scratch.detect_velocity = v;
+  for (Index i : s.vertices) {
+    const std::size_t u = std::size_t(i);
+    P[u] = start[u] - t;
+    w[u] = v;
+    scratch.anchor_end[u] = P[u];
+  }
+  for (std::size_t b = 0; b < boxes; ++b) {
+    primitive_box(s, b, P, scratch.anchor_end, half, &bound, nullptr, scratch.detect_boxes[b], scratch.detect_margin[b],
+                  nullptr);
+    scratch.rate_center[b] = v;
+    scratch.rate_radius[b] = 0;
+  }
+  scratch.grid_stale = true;
+  ++scratch.extensions;
+  if (scratch.outside.empty()) return true;
+  return repair(model, start, predicted, substeps_left, h, t, t, scratch);
+}
+
 }  // namespace
 
 void collide_bodies(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
@@ -586,9 +752,21 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   // The substep's common translation T (outside_bound): the positions less T stay within the
   // bounds of their anchors.
   Vec3 t_start = Vec3::Zero(), t_predicted = Vec3::Zero();
-  // (The anchor paths reach the detection's last substep: a later call detects anew.)
+  // The anchor paths reach the window's last substep (the step's last): the next call carries the
+  // list into a new window where it can (extend), else detects anew; so does a call that is not
+  // the window's next substep.
+  const int left = std::max(substeps_left, 1);
   if (detect_now || !scratch.detected || scratch.anchor.size() != start.size() ||
-      std::max(substeps_left, 1) > scratch.detect_substeps) {
+      scratch.rest_revision != model.revision) {
+    t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
+  } else if (scratch.window_next >= scratch.detect_substeps) {
+    Vec3 t;
+    if (extend(model, start, predicted, substeps_left, h, scratch, t)) {
+      t_start = t_predicted = t;
+    } else {
+      t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
+    }
+  } else if (scratch.window_next + left != scratch.detect_substeps) {
     t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
   } else {
     outside_bound(s, start, predicted, Real(scratch.detect_substeps - std::max(substeps_left, 1)), scratch, t_start,
@@ -598,32 +776,38 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
       t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
     }
   }
+  scratch.window_next = scratch.detect_substeps - left + 1;
   scratch.broad_phase_ms +=
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - broad_start).count();
   // The substep's own boxes over x_n and y, and its sweeps.
   auto& sweep = scratch.sweep;
   sweep.resize(predicted.size());
   for (Index i : s.vertices) sweep[std::size_t(i)] = (predicted[std::size_t(i)] - start[std::size_t(i)]).norm();
-  const Real slack = s.thickness;  // beyond the contact distance: room for the solve's corrections
-  fill_boxes(s, start, predicted, (s.thickness + slack) / 2, nullptr, scratch.boxes, scratch.box_margin, &sweep,
+  const Real slack = list_slack(s);  // beyond the contact distance: room for the solve's corrections
+  fill_boxes(s, start, predicted, (s.thickness + slack) / 2 * (1 + Real(1e-9)), nullptr, scratch.boxes, scratch.box_margin, &sweep,
              &scratch.box_sweep);
-  // Each box's reach since the detection: the largest |y - T - P(sigma_end)| of its particles
-  // plus its sweep (the substep ends at sigma_end = sigma + 1 on the anchor paths). A listed
-  // pair's distance at y (that of y - T) is at least
-  // d(P(sigma_end)) - (|y - T - P(sigma_end)|_A + |..|_B) >= D + slack + room - sigma_end rate
-  // - (..) (within_reach), so one whose room at sigma_end exceeds the two reaches fails the
-  // motion bound below: skipped on three numbers, before its boxes (most listed pairs in most
-  // substeps: the detection's bound covers the rest of the step).
+  // Each box's reach: the largest departure e = x - T - P of its particles from their anchor
+  // paths along the substep (sigma .. sigma_end = sigma + 1 on them; e is linear along the
+  // substep, so at most the larger of its ends, |x_n - T_n - P(sigma)| and |y - T_y -
+  // P(sigma_end)|). A listed pair's distance on the substep's path (that of x - T) is at least
+  // d(P(sigma + tau)) - (e_A + e_B) >= D + slack + room - sigma_end rate - (e_A + e_B)
+  // (within_reach), so one whose room at sigma_end exceeds the two reaches stays beyond D +
+  // slack: skipped on three numbers, before its boxes (most listed pairs in most substeps:
+  // the detection's bound covers the rest of the step; a sheet falling or sliding as a whole
+  // departs from its paths by little however fast it moves).
   const Real sigma_end = Real(scratch.detect_substeps - std::max(substeps_left, 1) + 1);
   auto& drift = scratch.drift;
   drift.resize(predicted.size());
   for (Index i : s.vertices) {
     const std::size_t u = std::size_t(i);
-    drift[u] = (predicted[u] - t_predicted - (scratch.anchor[u] + sigma_end * scratch.anchor_velocity[u])).norm();
+    const Vec3& P = scratch.anchor[u];
+    const Vec3& w = scratch.anchor_velocity[u];
+    drift[u] = std::max((start[u] - t_start - (P + (sigma_end - 1) * w)).norm(),
+                        (predicted[u] - t_predicted - (P + sigma_end * w)).norm());
   }
   auto& reach = scratch.box_reach;
   reach.resize(scratch.boxes.size());
-  for (std::size_t k = 0; k < reach.size(); ++k) reach[k] = primitive_most(s, k, drift) + scratch.box_sweep[k];
+  for (std::size_t k = 0; k < reach.size(); ++k) reach[k] = primitive_most(s, k, drift);
   // The surface particles' mean y - x_n, u, for the relative motion bound below (where some
   // particle sweeps more than |u|: otherwise it cannot tighten the bound).
   Vec3 mean_motion = Vec3::Zero();
@@ -652,19 +836,31 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   const auto& list = scratch.candidates;
   const float* room = scratch.candidate_room.data();
   const float* rate = scratch.candidate_rate.data();
+  // Each prefilter below drops a pair only where its path provably stays beyond D + slack, with
+  // a relative room of 1e-9 for the round-off (comes_within's distances are computed again), so
+  // that the kept pairs are those comes_within keeps, whichever list they were filtered from.
+  constexpr Real round_off = Real(1e-9);
+  auto& keys = scratch.contact_keys;
+  keys.clear();
+  const std::size_t box_count = boxes.size();
+  int bits = 1;
+  while ((std::size_t(1) << bits) < box_count) ++bits;
   for (std::size_t l = 0; l < list.size(); ++l) {
     const std::uint32_t i = list[l][0], j = list[l][1];
-    if (Real(room[l]) - sigma_end * Real(rate[l]) > reach[i] + reach[j]) continue;
+    if (Real(room[l]) - sigma_end * Real(rate[l]) > (reach[i] + reach[j]) * (1 + round_off) + round_off * slack)
+      continue;
     if (!boxes[i].overlaps(boxes[j])) continue;
     // The motion bound, d(y) - (s_A + s_B) > D + slack, on the boxes first (margins: D + slack).
     const Real sa = scratch.box_sweep[i], sb = scratch.box_sweep[j];
     const Real grown = scratch.box_margin[i] + scratch.box_margin[j];
-    if (boxes_beyond(boxes[i], boxes[j], grown, grown + sa + sb)) continue;
+    if (boxes_beyond(boxes[i], boxes[j], grown, (grown + sa + sb) * (1 + round_off))) continue;
     const PairInfo q = pair_of(s, i, j);
     const auto& p = q.c.particles;
     const Real d = pair_distance(q.c.kind, x[std::size_t(p[0])], x[std::size_t(p[1])], x[std::size_t(p[2])],
                                  x[std::size_t(p[3])]);
-    if (d - (sa + sb) > q.c.distance + slack) continue;  // the motion bound
+    const Real within = q.c.distance + slack, beyond = within * (1 + round_off);
+    if (d - (sa + sb) > beyond) continue;  // the motion bound
+    Real lipschitz = sa + sb;  // how far d moves along the path at most
     // The same bound on the sweeps less the substep's mean motion u (d moves with the particles'
     // motion relative to any common translation): a cloth falling as a whole sweeps far, but
     // its primitives hardly move against each other.
@@ -675,17 +871,25 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
         const std::size_t u = std::size_t(p[k]);
         (k < split ? ra : rb) = std::max(k < split ? ra : rb, (predicted[u] - start[u] - mean_motion).norm());
       }
-      if (d - (ra + rb) > q.c.distance + slack) continue;
+      if (d - (ra + rb) > beyond) continue;
+      lipschitz = std::min(lipschitz, ra + rb);
     }
     // And on the pair's own relative rate over the substep, r_A + r_B + |c_A - c_B| (primitive_rate:
     // d moves by at most that along the straight paths x_n -> y), so d(x) >= d(y) - rate all
     // along: two primitives sliding together (a cloth draping as a whole, each part at its own
     // pace) are not pairs, however fast either moves against the mean.
     {
-      const Real rate = scratch.substep_rate_radius[i] + scratch.substep_rate_radius[j] +
+      const Real pair_rate = scratch.substep_rate_radius[i] + scratch.substep_rate_radius[j] +
                         (scratch.substep_rate_center[i] - scratch.substep_rate_center[j]).norm();
-      if (d - rate > q.c.distance + slack) continue;
+      if (d - pair_rate > beyond) continue;
+      lipschitz = std::min(lipschitz, pair_rate);
     }
+    // Kept where the path comes within D + slack (D + thickness decides; the 1e-3 thickness more
+    // of list_slack is comes_within's tolerance): a pure function of x_n and y.
+    if (d > within && !comes_within(q.c.kind, p, start, predicted, q.c.distance + s.thickness, within,
+                                    lipschitz * (1 + round_off), d))
+      continue;
+    keys.push_back({(std::uint64_t(i) << bits) | j, std::uint32_t(contacts.size())});
     contacts.push_back(q.c);
     std::array<Vec3, 4> xy, x0;
     for (std::size_t k = 0; k < 4; ++k) {
@@ -697,8 +901,29 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
     Real gap;
     gaps.push_back(surface_contact_gap(q.c.kind, xy, x0, c, n, gap) ? gap : Real(0));
   }
+  // In the order of the pairs' primitives (vertex-triangle, then edge-edge, each by its first
+  // primitive, then its second): the substep's list is then a function of x_n and y alone, not
+  // of the detection or the repairs it came from (so a detection may serve several steps and a
+  // checkpoint still resumes bit for bit).
+  if (!std::is_sorted(keys.begin(), keys.end(), [](const KeyedIndex& a, const KeyedIndex& b) { return a.key < b.key; })) {
+    radix_sort(keys, scratch.key_buffer, 2 * bits);
+    auto& sorted = scratch.contact_buffer;
+    auto& sorted_gaps = scratch.gap_buffer;
+    sorted.resize(contacts.size());
+    sorted_gaps.resize(gaps.size());
+    for (std::size_t k = 0; k < keys.size(); ++k) {
+      sorted[k] = contacts[keys[k].index];
+      sorted_gaps[k] = gaps[keys[k].index];
+    }
+    std::copy(sorted.begin(), sorted.end(), contacts.begin());
+    std::copy(sorted_gaps.begin(), sorted_gaps.end(), gaps.begin());
+  }
   if (contacts.capacity() < contacts.size() + contacts.size() / 2) contacts.reserve(2 * contacts.size());
   if (gaps.capacity() < contacts.capacity()) gaps.reserve(contacts.capacity());
+  if (keys.capacity() < contacts.capacity()) keys.reserve(contacts.capacity());
+  if (scratch.key_buffer.capacity() < contacts.capacity()) scratch.key_buffer.reserve(contacts.capacity());
+  if (scratch.contact_buffer.capacity() < contacts.capacity()) scratch.contact_buffer.reserve(contacts.capacity());
+  if (scratch.gap_buffer.capacity() < contacts.capacity()) scratch.gap_buffer.reserve(contacts.capacity());
 }
 
 std::size_t count_crossing_triangles(const Model& model, const std::vector<Vec3>& x, BodyContactScratch& scratch) {

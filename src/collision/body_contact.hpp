@@ -2,24 +2,28 @@
 // Contact between simulated bodies (scene `contact`): self-contact of each cloth, shell, rope and
 // solid surface, and contact between objects.
 //
-// Detection (collide stage): every surface primitive (vertex, edge, triangle; a rope's vertices
-// and segments carry its radius) gets the box of its particles at x_n and at the prediction y,
-// grown by its radius and half the search distance D + thickness (D = thickness + radii: the
-// contact distance; the extra thickness is the slack for the solve's own corrections). A pair
-// whose boxes overlap is a candidate of the substep unless it shares a particle, lies in the
-// rest neighbourhood (same object and rest distance within the search distance: such pairs
-// touch at rest and are the elements' business; listed once per model, before any distance
-// test: BodyContactScratch::rest_neighbour),
-// involves no free particle, or is ruled out by the motion bound
-//   d(y) - (s_A + s_B) > D + thickness,   s = the largest |y - x_n| of a primitive's particles,
-// (along the straight path from x_n to y each closest point moves at most its primitive's s, so
-// such a pair cannot come within D + thickness during the substep), or by the same bound on the
-// sweeps less the substep's mean motion u, s' = the largest |y - x_n - u| of a primitive's
-// particles (a common translation changes no distance: a cloth falling as a whole sweeps far,
-// its primitives hardly against each other), or by d(y) - rate > D + thickness with the
+// The substep's pairs (collide stage): every pair of surface primitives (vertex-triangle, edge-
+// edge; a rope's vertices and segments carry its radius) whose straight path x_n -> y comes
+// within D + thickness of each other somewhere (D = thickness + radii: the contact distance;
+// the extra thickness is the slack for the solve's own corrections), except those that share a
+// particle, lie in the rest neighbourhood (same object and rest distance within that search
+// distance: such pairs touch at rest and are the elements' business; listed once per model,
+// before any distance test: BodyContactScratch::rest_neighbour), or involve no free particle.
+// "Comes within" is decided by comes_within (body_contact.cpp) to a thousandth of the thickness:
+// a pair is kept where a point of its path lies within D + thickness (1 + 1e-3), and always
+// where one lies within D + thickness. Cheap tests drop most listed pairs first, each only where
+// the path provably stays farther than that (the substep's boxes over x_n and y grown by half
+// of it; d(y) - (s_A + s_B) beyond it, s = the largest |y - x_n| of a primitive's particles:
+// along the straight path each closest point moves at most its primitive's s; the same on the
+// sweeps less the substep's mean motion u, s' = the largest |y - x_n - u|: a cloth falling as a
+// whole sweeps far, its primitives hardly against each other; d(y) - rate beyond it with the
 // pair's own relative rate over the substep, r_A + r_B + |c_A - c_B| of the primitives'
-// velocity balls of y - x_n (defined below; d moves at most that far along the straight paths:
-// two parts of a draping cloth sliding along together are no pair).
+// velocity balls of y - x_n (defined below): two parts of a draping cloth sliding along
+// together are no pair). The kept pairs are sorted by their primitives (vertex-triangle, then
+// edge-edge, each by its first primitive, then its second). So the substep's list is a function
+// of x_n and y alone: whichever detection, repair or extension below the pairs were filtered
+// from, it is the same list, in the same order, with the same gaps (a step does not depend on
+// when the last detection ran, and a checkpoint resumes bit for bit without one).
 //
 // The sorted grid (sorted_grid.hpp) does not run every substep. A detection at the x_n of the
 // substep it runs in gives each surface particle an anchor path P_i(sigma) = x_n,i + sigma w_i,
@@ -28,7 +32,7 @@
 // path before the next detection. It pairs the primitives' boxes over their paths (P(0) to
 // P(K), less sigma v: in the frame of the common velocity v below) grown by their radius, half the search distance and the largest b of their particles,
 // and keeps the pairs the exclusions above leave and that are within reach,
-//   d(P(0)) - K rate - (B_A + B_B) <= D + thickness,
+//   d(P(0)) - K rate - (B_A + B_B) <= D + slack,
 // B the largest b of a primitive's particles and rate the pair's relative rate, r_A + r_B +
 // |c_A - c_B| with c a primitive's middle of the box of its particles' w and r its largest
 // |w - c| (every particle moves by at most that relative to any c' between c_A and c_B): a common
@@ -40,24 +44,30 @@
 // particle, T a translation common to all of them (none, or their mean departure from their
 // paths, whichever leaves fewer outside; at the detection's own substep T = 0, y is on the
 // path), so, x - T - P linear along the substep, the whole path x_n - T -> y - T is within b
-// of P(.); where that holds, a pair missing from the list stays farther than D + thickness
-// along the whole path (d(x) = d(x - T) >= d(P(sigma)) - (B_A + B_B) >= d(P(0)) - K rate -
-// (B_A + B_B)) and, its boxes inside the grown ones, every pair whose substep boxes overlap and
-// that can come that close is in the list: the substep's candidates are the list filtered by
-// the box overlap and the motion bound.
+// of P(.); where that holds, a pair missing from the list stays farther than D + slack along
+// the whole path (d(x) = d(x - T) >= d(P(sigma)) - (B_A + B_B) >= d(P(0)) - K rate - (B_A +
+// B_B)), so every pair whose path comes that close is in the list: the substep's pairs are the
+// list filtered by the tests above (slack here and below: the thickness and comes_within's
+// thousandth of it).
 // The argument holds particle by particle, so each particle may have its own path: where the
 // check fails for a few particles, a repair at substep sigma0 gives each of them a new path
 // (through its x_n - T_n at sigma0 and its y - T_y at sigma0 + 1) and bound, rebuilds its
 // primitives' boxes, drops their pairs from the list and lists again those within reach,
-// d(P(sigma0)) - (K - sigma0) rate - (B_A + B_B) <= D + thickness (the grid queried for the
+// d(P(sigma0)) - (K - sigma0) rate - (B_A + B_B) <= D + slack (the grid queried for the
 // boxes not moved since it was built, the moved ones directly); where more than repair_limit
-// boxes would have moved since the detection, the substep detects anew from its x_n. Detection
-// also runs at every step's first substep, so a step depends on its start state alone
-// (checkpoints resume bit for bit).
+// boxes would have moved since the detection, the substep detects anew from its x_n.
+// A window ends with its step (K = the substeps left at its detection). The next step's first
+// substep carries the list into a new window where the bounds leave room (extend in
+// body_contact.cpp: each particle's new bound is what its old one has left after its departure
+// from its path and its new path's motion against the common velocity over the new step; a
+// listed pair's room shrinks by the same), repairs the few particles left without room, and
+// detects anew where that would move more than repair_limit boxes. A cloth falling as a whole
+// keeps one list for many steps; a cloth sliding over itself detects about once a step.
 // Before its boxes, each listed pair is tested on its stored room d(P(sigma0)) + sigma0 rate -
-// (D + thickness) and rate: its distance at y is at least room - sigma rate + D + thickness -
-// (|y - T_y - P(sigma)|_A + |..|_B) at sigma = sigma + 1, so a room beyond the two primitives'
-// drifts plus sweeps fails the motion bound (most pairs, most substeps).
+// (D + slack) and rate (slack: the thickness and comes_within's thousandth of it): its distance
+// on the substep's path is at least room - (sigma + 1) rate + D + slack - (e_A + e_B), e a
+// primitive's largest departure of x - T from P along the substep (at x_n or at y), so a room
+// beyond the two departures rules it out (most pairs, most substeps).
 // The bound covers what the straight paths leave out over the rest of the step: gravity's
 // reach and a change of velocity of prediction_room of the particle's own pace relative to the
 // common velocity v (the particles' mean y - x_n where that leaves less motion in all than
@@ -135,11 +145,18 @@ struct BodyContactScratch {
   std::vector<std::uint8_t> moved;
   std::vector<std::uint32_t> moved_list, affected, outside;
   std::size_t repairs = 0;  // repairs run so far (diagnostics, tests)
+  std::size_t extensions = 0;  // lists carried into a new window without a detection (extend)
+  int window_next = 0;         // the substep of the window the next call is at (sigma)
+  bool grid_stale = false;     // the boxes moved since the grid was built (an extension)
   double broad_phase_ms = 0;  // wall time of the detections and repairs so far (StepReport)
   // (the substep's contacts) each pair's gap at y (surface_contact_gap with x0 = x_n): the
   // projection skips a pair while gap(y) - (m_A + m_B) > D, m = the largest |x - y| of a
   // primitive's particles (the gap moves at most that far from its value at y).
   std::vector<Real> gap_at_prediction;
+  // (the substep's contacts) their sort keys (first primitive, second) and the buffers of the sort
+  std::vector<KeyedIndex> contact_keys, key_buffer;
+  std::vector<SurfaceContact> contact_buffer;
+  std::vector<Real> gap_buffer;
   bool detected = false;     // candidates hold a detection for this model's particles
   std::size_t detections = 0;  // detections run so far (diagnostics, tests)
   // The rest neighbourhood, in the broad phase's primitive numbering (vertices, then edges, then
@@ -163,11 +180,11 @@ bool rest_neighbours(const BodyContactScratch& scratch, std::uint32_t i, std::ui
 /// (ObjectRange::triangles / polyline; the rope radius of its material, 0 when not given).
 void build_contact_surface(Model& model, const SceneDesc& scene);
 
-/// The collide stage's contact between bodies: every candidate pair of the substep
-/// x_n = start -> y = predicted (the rules above), in the last detection's deterministic order.
-/// `substeps_left` (this one included) and the substep h size the detection's motion bound;
-/// `detect` forces a detection (the step's first substep), otherwise one runs only where the
-/// last detection's bound is exceeded.
+/// The collide stage's contact between bodies: every pair of the substep x_n = start -> y =
+/// predicted (the rules above), sorted by its primitives. `substeps_left` (this one included)
+/// and the substep h size the detection's motion bound; `detect` forces a detection, otherwise
+/// the last one's list is reused, repaired or carried into the next step as the bounds allow
+/// (the list is the same either way).
 void collide_bodies(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
                     BodyContactScratch& scratch, std::vector<SurfaceContact>& contacts, int substeps_left = 1,
                     Real h = 0, bool detect = true);

@@ -29,6 +29,32 @@ struct Box {
   }
 };
 
+/// A sort key and the index of what it sorts (the grid's cell entries, the substep's pairs).
+struct KeyedIndex {
+  std::uint64_t key;
+  std::uint32_t index;
+};
+
+/// Stable LSD radix sort of v by the lowest key_bits bits of its keys, 11 bits a pass: O(n) and
+/// independent of the thread count. scratch is reused (no allocation once it holds v's size).
+inline void radix_sort(std::vector<KeyedIndex>& v, std::vector<KeyedIndex>& scratch, int key_bits) {
+  constexpr int digit = 11;
+  std::uint32_t count[1u << digit];
+  scratch.resize(v.size());
+  for (int shift = 0; shift < key_bits; shift += digit) {
+    std::fill(std::begin(count), std::end(count), 0u);
+    for (const KeyedIndex& e : v) ++count[(e.key >> shift) & ((1u << digit) - 1)];
+    std::uint32_t sum = 0;
+    for (auto& c : count) {
+      const std::uint32_t k = c;
+      c = sum;
+      sum += k;
+    }
+    for (const KeyedIndex& e : v) scratch[count[(e.key >> shift) & ((1u << digit) - 1)]++] = e;
+    v.swap(scratch);
+  }
+}
+
 class SortedGrid {
  public:
   /// Bins `boxes` into cells of edge `cell` (> 0; the caller's choice, see body_contact.cpp).
@@ -77,14 +103,14 @@ class SortedGrid {
         for (int y = lo[1]; y <= hi[1]; ++y)
           for (int x = lo[0]; x <= hi[0]; ++x) entries_.push_back({key(x, y, z), i});
     }
-    radix_sort();
+    radix_sort(entries_, scratch_, key_bits_);
     // Each entry's box in float, in the entries' (cell) order: a pair loop reads its cell's boxes
     // in sequence, half the bytes. Rounding to nearest is monotone, so a <= b implies
     // float(a) <= float(b): boxes that overlap in double overlap in float, and the float test
     // only drops pairs the double test (run after it) would drop.
     entry_box_.resize(entries_.size());
     for (std::size_t e = 0; e < entries_.size(); ++e) {
-      const Box& b = boxes[entries_[e].box];
+      const Box& b = boxes[entries_[e].index];
       entry_box_[e] = {float(b.lo[0]), float(b.lo[1]), float(b.lo[2]), float(b.hi[0]), float(b.hi[1]), float(b.hi[2])};
     }
   }
@@ -101,7 +127,7 @@ class SortedGrid {
       const std::uint64_t cell = entries_[begin].key;
       for (std::size_t a = begin; a < end; ++a)
         for (std::size_t b = a + 1; b < end; ++b) {
-          std::uint32_t i = entries_[a].box, j = entries_[b].box;
+          std::uint32_t i = entries_[a].index, j = entries_[b].index;
           if (i > j) std::swap(i, j);
           if (!accept(i, j) || !boxes[i].overlaps(boxes[j])) continue;
           if (corner_key(i, j) != cell) continue;
@@ -126,9 +152,9 @@ class SortedGrid {
       const std::uint64_t cell = entries_[begin].key;
       auto stretch = [&](std::uint32_t lo, std::uint32_t hi, std::size_t& first, std::size_t& last) {
         first = begin;
-        while (first < end && entries_[first].box < lo) ++first;
+        while (first < end && entries_[first].index < lo) ++first;
         last = first;
-        while (last < end && entries_[last].box < hi) ++last;
+        while (last < end && entries_[last].index < hi) ++last;
       };
       std::size_t a0, a1, b0, b1;
       stretch(a_lo, a_hi, a0, a1);
@@ -137,7 +163,7 @@ class SortedGrid {
         const FloatBox& fa = entry_box_[a];
         for (std::size_t b = same ? a + 1 : b0; b < b1; ++b) {
           if (!fa.overlaps(entry_box_[b])) continue;
-          const std::uint32_t i = entries_[a].box, j = entries_[b].box;
+          const std::uint32_t i = entries_[a].index, j = entries_[b].index;
           if (!boxes[i].overlaps(boxes[j])) continue;
           if (corner_key(i, j) != cell) continue;
           f(i, j);
@@ -166,7 +192,7 @@ class SortedGrid {
           auto it = std::lower_bound(entries_.begin(), entries_.end(), cell,
                                      [](const Entry& e, std::uint64_t c) { return e.key < c; });
           for (; it != entries_.end() && it->key == cell; ++it) {
-            const std::uint32_t k = it->box;
+            const std::uint32_t k = it->index;
             if (!boxes[k].overlaps(query)) continue;
             const auto& c = lo_cell_[k];
             if (key(std::max(c[0], lo[0]), std::max(c[1], lo[1]), std::max(c[2], lo[2])) != cell) continue;
@@ -178,10 +204,7 @@ class SortedGrid {
   std::size_t entry_count() const { return entries_.size(); }
 
  private:
-  struct Entry {
-    std::uint64_t key;
-    std::uint32_t box;
-  };
+  using Entry = KeyedIndex;  // (cell key, box)
   struct FloatBox {
     float lo[3], hi[3];
     bool overlaps(const FloatBox& o) const {
@@ -204,24 +227,6 @@ class SortedGrid {
   std::uint64_t key(int x, int y, int z) const {
     return std::uint64_t(x) | (std::uint64_t(y) << bits_[0]) | (std::uint64_t(z) << (bits_[0] + bits_[1]));
   }
-  // Stable LSD radix sort of the entries by key, 11 bits a pass over the key's used bits.
-  void radix_sort() {
-    constexpr int digit = 11;
-    scratch_.resize(entries_.size());
-    for (int shift = 0; shift < key_bits_; shift += digit) {
-      std::fill(std::begin(count_), std::end(count_), 0u);
-      for (const Entry& e : entries_) ++count_[(e.key >> shift) & ((1u << digit) - 1)];
-      std::uint32_t sum = 0;
-      for (auto& c : count_) {
-        const std::uint32_t k = c;
-        c = sum;
-        sum += k;
-      }
-      for (const Entry& e : entries_) scratch_[count_[(e.key >> shift) & ((1u << digit) - 1)]++] = e;
-      entries_.swap(scratch_);
-    }
-  }
-
   const std::vector<Box>* boxes_ = nullptr;
   Vec3 origin_ = Vec3::Zero();
   Real inv_cell_ = 1;
@@ -230,7 +235,6 @@ class SortedGrid {
   std::vector<Entry> entries_, scratch_;
   std::vector<FloatBox> entry_box_;  // (entries) each entry's box in float, rounded to nearest
   std::vector<std::array<int, 3>> lo_cell_;  // (boxes) each box's lowest cell, per axis
-  std::uint32_t count_[1u << 11] = {};
 };
 
 }  // namespace taut::collision

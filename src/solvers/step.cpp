@@ -131,12 +131,13 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
                        solver.contact_reach(model));
     if (data.body_contact) {
       collision::BodyContactScratch& b = *data.body_contact;
-      const std::size_t detections = b.detections, repairs = b.repairs;
+      const std::size_t detections = b.detections, repairs = b.repairs, extensions = b.extensions;
       const double broad = b.broad_phase_ms;
       collision::collide_bodies(model, data.start_position, data.inertial_target, b, data.surface_contacts,
-                                substeps - s, h, s == 0);
+                                substeps - s, h, false);
       report.body_detections += b.detections - detections;
       report.body_repairs += b.repairs - repairs;
+      report.body_extensions += b.extensions - extensions;
       report.broad_phase_ms += b.broad_phase_ms - broad;
     } else
       data.surface_contacts.clear();

@@ -250,6 +250,21 @@ PairKey key_of(const SurfaceContact& c) {
   return {int(c.kind), c.particles[0], c.particles[1], c.particles[2], c.particles[3]};
 }
 
+// The substep's pair list is a function of x_n and y alone (body_contact.hpp): a lazy or
+// repaired detection's list, filtered, equals a fresh detection's, pair for pair in the same
+// order, with the same gaps, bit for bit.
+void expect_same_list(const std::vector<SurfaceContact>& a, const BodyContactScratch& sa,
+                      const std::vector<SurfaceContact>& b, const BodyContactScratch& sb, const std::string& where) {
+  ASSERT_EQ(a.size(), b.size()) << where;
+  ASSERT_EQ(sa.gap_at_prediction.size(), a.size()) << where;
+  ASSERT_EQ(sb.gap_at_prediction.size(), b.size()) << where;
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ASSERT_EQ(key_of(a[k]), key_of(b[k])) << where << ", pair " << k;
+    ASSERT_EQ(a[k].distance, b[k].distance) << where << ", pair " << k;
+    ASSERT_EQ(sa.gap_at_prediction[k], sb.gap_at_prediction[k]) << where << ", pair " << k;
+  }
+}
+
 // The collide stage against a brute force over every vertex-triangle and edge-edge pair with the
 // rules of body_contact.hpp written out again (boxes over x_n and y grown by radius + thickness,
 // the exclusions, the rest neighbourhood, the motion bound): it lists no other pair, and it is
@@ -303,6 +318,10 @@ TEST(BodyContact, CollideMatchesBruteForce) {
         ++near_pairs;
         EXPECT_TRUE(found.count(key_of(c))) << "a pair within the search distance is missing";
       }
+      // A listed pair comes within the search distance (and comes_within's thousandth of the
+      // thickness) on its path: 21 samples, each point of the path within 1/40 of it from one,
+      // along which d moves at most by the two sweeps.
+      if (found.count(key_of(c))) EXPECT_LE(nearest, search + th * 1e-3 + (sa + sb) / 40 + 1e-12) << "listed, never near";
       if (!A.overlaps(B) || dist(k.predicted) - (sa + sb) > search) return;
       brute.insert(key_of(c));
     };
@@ -432,6 +451,7 @@ TEST(BodyContact, LazyDetectionMatchesFreshDetection) {
       if (sub > 0 && lazy.detections + lazy.repairs == before) ++reused;
       BodyContactScratch fresh;
       collide_bodies(m, x, y, fresh, fresh_contacts, substeps - sub, h, true);
+      expect_same_list(contacts, lazy, fresh_contacts, fresh, "step " + std::to_string(step) + " substep " + std::to_string(sub));
       std::set<PairKey> a, b;
       for (const auto& c : contacts) a.insert(key_of(c));
       for (const auto& c : fresh_contacts) b.insert(key_of(c));
@@ -519,6 +539,7 @@ TEST(BodyContact, RepairedDetectionMatchesFreshDetection) {
       }
       BodyContactScratch fresh;
       collide_bodies(m, x, y, fresh, fresh_contacts, substeps - sub, h, true);
+      expect_same_list(contacts, lazy, fresh_contacts, fresh, "step " + std::to_string(step) + " substep " + std::to_string(sub));
       std::set<PairKey> a;
       for (const auto& c : contacts) a.insert(key_of(c));
       EXPECT_EQ(a.size(), contacts.size()) << "a pair listed twice";
@@ -565,6 +586,64 @@ TEST(BodyContact, RepairedDetectionMatchesFreshDetection) {
   EXPECT_GT(lazy.repairs, std::size_t(steps * (substeps - 1) - 3));
   EXPECT_GT(thrown_close, 50u) << "the thrown vertices' pairs within reach";
   EXPECT_GT(checked_close, 1000u);
+}
+
+// The list carried across steps (collide_bodies never told to detect, as the step pipeline
+// calls it): a crumpled cloth translating as a whole with a jitter of 0.3 mm (the list is
+// carried into each new step: extend), then one step whose two halves move against each other
+// by 1 cm a substep (past every budget: a detection), then a step where a few vertices are
+// thrown onto far triangles (repairs after an extension), then the jitter again. At every
+// substep the list equals a fresh detection's pair for pair, in order, with the same gaps (so
+// a step's pairs do not depend on the detection they came from, and a checkpoint resumes bit
+// for bit without one); a fresh detection is itself checked against brute force above.
+TEST(BodyContact, ListCarriedAcrossStepsMatchesFreshDetection) {
+  Crumpled k = crumpled_cloth(8);
+  const Model& m = k.model;
+  const ContactSurface& s = m.contact;
+  std::mt19937_64 rng(17);
+  BodyContactScratch lazy;
+  std::vector<SurfaceContact> contacts, fresh_contacts;
+  const int steps = 8, substeps = 4;
+  const Real h = 0.002;
+  const Vec3 shift(0.004, -0.006, 0.002);
+  std::vector<Vec3> x = k.start, y(x.size());
+  std::uniform_int_distribution<std::size_t> pick_vertex(0, s.vertices.size() - 1), pick_triangle(0, s.triangles.size() - 1);
+  std::size_t extensions_while_translating = 0, listed = 0;
+  for (int step = 0; step < steps; ++step)
+    for (int sub = 0; sub < substeps; ++sub) {
+      for (std::size_t i = 0; i < x.size(); ++i) {
+        y[i] = x[i] + shift + random_vec(rng, -0.0003, 0.0003);
+        if (step == 3) y[i] += Vec3(m.rest_position[i].x() < 0 ? 0.01 : -0.01, 0, 0);  // the halves
+      }
+      if (step == 5 && sub > 0)
+        for (int q = 0; q < 3; ++q) {
+          const auto& tri = s.triangles[pick_triangle(rng)];
+          const Vec3 n = (y[tri[1]] - y[tri[0]]).cross(y[tri[2]] - y[tri[0]]).normalized();
+          y[std::size_t(s.vertices[pick_vertex(rng)])] = (y[tri[0]] + y[tri[1]] + y[tri[2]]) / 3 + 0.004 * n;
+        }
+      const std::size_t detections = lazy.detections, extensions = lazy.extensions, repairs = lazy.repairs;
+      collide_bodies(m, x, y, lazy, contacts, substeps - sub, h, false);
+      const std::string where = "step " + std::to_string(step) + " substep " + std::to_string(sub);
+      if (step == 0 && sub == 0) EXPECT_EQ(lazy.detections, 1u);
+      if (sub > 0 && step != 5) {
+        EXPECT_EQ(lazy.detections, detections) << where;
+        EXPECT_EQ(lazy.extensions, extensions) << where;
+      }
+      if (sub == 0 && step > 0 && step != 3 && step != 4) {
+        EXPECT_EQ(lazy.detections, detections) << where << ": the jitter fits the carried bounds";
+        EXPECT_EQ(lazy.extensions, extensions + 1) << where;
+        ++extensions_while_translating;
+      }
+      if (step == 3 && sub == 0) EXPECT_GT(lazy.detections, detections) << where << ": the halves' motion";
+      if (step == 5 && sub > 0) EXPECT_GT(lazy.repairs + lazy.detections, repairs + detections) << where;
+      BodyContactScratch fresh;
+      collide_bodies(m, x, y, fresh, fresh_contacts, substeps - sub, h, true);
+      expect_same_list(contacts, lazy, fresh_contacts, fresh, where);
+      listed += contacts.size();
+      x = y;
+    }
+  EXPECT_GE(extensions_while_translating, 5u);
+  EXPECT_GT(listed, 1000u);
 }
 
 // A cloth moving as a whole (a common translation of 0.1 a substep, plus a jitter of 1 mm each
@@ -619,6 +698,7 @@ TEST(BodyContact, TranslatedClothKeepsItsDetection) {
         }
         BodyContactScratch fresh;
         collide_bodies(m, x, y, fresh, fresh_contacts, substeps - sub, h, true);
+        expect_same_list(contacts, lazy, fresh_contacts, fresh, "step " + std::to_string(step) + " substep " + std::to_string(sub));
         std::set<PairKey> a;
         for (const auto& c : contacts) a.insert(key_of(c));
         EXPECT_EQ(a.size(), contacts.size()) << "a pair listed twice";
@@ -731,7 +811,8 @@ TEST(BodyContact, PairsClosingOnTheirPathsAreListedAtDetection) {
           for (std::size_t q = 0; q < 4; ++q) (q < split ? ba : bb) = std::max(q < split ? ba : bb, lazy.bound[p[q]]);
           const Real rate = r[0] + r[1] + (c[0] - c[1]).norm();
           const Real d0 = pair_distance(kind, x[p[0]], x[p[1]], x[p[2]], x[p[3]]);
-          EXPECT_LE(d0 - substeps * rate - (ba + bb), search + 1e-12);
+          // (the list's slack is the thickness and a thousandth of it: comes_within's tolerance)
+          EXPECT_LE(d0 - substeps * rate - (ba + bb), D + s.thickness * (1 + 1e-3) + 1e-12);
         }
       }
       std::set<PairKey> a;

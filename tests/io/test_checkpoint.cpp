@@ -301,6 +301,42 @@ TEST(Checkpoint, RunResumesToTheBitsOfAnUninterruptedRun) {
   EXPECT_THROW(run_simulation(test::scene_from_json(cloth_scene, {"dt=0.01"}), second, resumed), InputError);
 }
 
+// With contact between bodies: the collide stage carries its pair list from step to step
+// (body_contact.hpp: the list of a substep is a function of its x_n and y alone), so a run
+// resumed from a checkpoint, which starts with a fresh detection, continues to the bits of the
+// uninterrupted run, which did not detect there. A cloth falling edge first into folds on
+// itself (cloth_fold, 14 x 14), the checkpoint at frame 18 when its folds touch.
+TEST(Checkpoint, SelfContactRunResumesToTheBitsOfAnUninterruptedRun) {
+  TempDir dir;
+  const std::vector<std::string> set = {"objects.0.resolution=[14,14]", "frames=26"};
+  const SceneDesc scene = load_scene("cloth_fold", set);
+  RunOptions straight_options;
+  straight_options.out_dir = (dir.path / "straight").string();
+  straight_options.threads = 1;
+  RunInfo straight;
+  run_simulation(scene, straight_options, straight);
+  RunOptions first = straight_options;
+  first.out_dir = (dir.path / "resumed").string();
+  first.checkpoint_every = 18;
+  RunInfo part;
+  run_simulation(load_scene("cloth_fold", {"objects.0.resolution=[14,14]", "frames=18"}), first, part);
+  RunOptions second = first;
+  second.checkpoint_every = 0;
+  second.resume = true;
+  RunInfo resumed;
+  run_simulation(scene, second, resumed);
+  std::size_t pairs = 0;
+  ASSERT_EQ(straight.frames.size(), std::size_t(scene.frames));
+  for (int f = 18; f <= scene.frames; ++f) {
+    EXPECT_EQ(slurp(frame_path(straight_options.out_dir, f, "obj")), slurp(frame_path(second.out_dir, f, "obj")))
+        << "frame " << f;
+    if (f > 18)  // frames[f - 1]: the step that made frame f
+      pairs += straight.frames[std::size_t(f - 1)].vertex_triangle_contacts +
+               straight.frames[std::size_t(f - 1)].edge_edge_contacts;
+  }
+  EXPECT_GT(pairs, 0u) << "the folds must touch after the checkpoint";
+}
+
 TEST(Checkpoint, StopRequestEndsTheRunWithACheckpoint) {
   TempDir dir;
   RunOptions options;
