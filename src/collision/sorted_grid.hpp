@@ -8,7 +8,11 @@
 // entries by an exact cell key (no hash: no bucket collisions to filter) with an LSD radix sort
 // is O(n), stable, and independent of the thread count, so the pairs come out in one
 // deterministic order. Each pair of overlapping boxes is reported once: only in the cell that
-// holds the lowest corner of the boxes' intersection (both boxes cover that cell). Buffers grow
+// holds the lowest corner of the boxes' intersection (both boxes cover that cell). That is the
+// cell where, on each axis, one of the two boxes starts: each entry's key carries below its
+// cell the axes its box starts on there (3 bits), so a cell's entries come in 8 groups and a
+// pair loop visits only the groups that together start on every axis, about 40 % of the
+// cell's pairs, none of them reported in another cell. Buffers grow
 // to the largest detection and are reused: no allocation once warmed up.
 #include <taut/types.hpp>
 
@@ -68,17 +72,18 @@ class SortedGrid {
       origin_ = origin_.cwiseMin(b.lo);
       top = top.cwiseMax(b.hi);
     }
-    // Coarsen the cell until every axis fits 21 bits (a 63-bit key): only for scenes spanning
-    // two million cells, where more pairs per cell beats a wrong key.
+    // Coarsen the cell until every axis fits 20 bits (a 60-bit cell key, and the 3 bits of the
+    // starts): only for scenes spanning a million cells, where more pairs per cell beats a
+    // wrong key.
     inv_cell_ = 1 / cell;
-    while (((top - origin_) * inv_cell_).maxCoeff() >= Real((1 << 21) - 2)) inv_cell_ *= Real(0.5);
+    while (((top - origin_) * inv_cell_).maxCoeff() >= Real((1 << 20) - 2)) inv_cell_ *= Real(0.5);
     std::array<int, 3>& extent = extent_;
     for (int k = 0; k < 3; ++k) extent[std::size_t(k)] = cell_index(top[k], k) + 1;
     for (int k = 0; k < 3; ++k) {
       bits_[std::size_t(k)] = 1;
       while ((1 << bits_[std::size_t(k)]) < extent[std::size_t(k)]) ++bits_[std::size_t(k)];
     }
-    key_bits_ = bits_[0] + bits_[1] + bits_[2];
+    key_bits_ = bits_[0] + bits_[1] + bits_[2] + 3;
     // Grown only when this detection needs more than the buffers hold, then with half again as
     // much headroom, so that the next detections, a little larger, allocate nothing.
     std::size_t needed = 0;
@@ -101,7 +106,11 @@ class SortedGrid {
       }
       for (int z = lo[2]; z <= hi[2]; ++z)
         for (int y = lo[1]; y <= hi[1]; ++y)
-          for (int x = lo[0]; x <= hi[0]; ++x) entries_.push_back({key(x, y, z), i});
+          for (int x = lo[0]; x <= hi[0]; ++x) {
+            const std::uint64_t starts = std::uint64_t(x == lo[0]) | std::uint64_t(y == lo[1]) << 1 |
+                                         std::uint64_t(z == lo[2]) << 2;
+            entries_.push_back({key(x, y, z) << 3 | starts, i});
+          }
     }
     radix_sort(entries_, scratch_, key_bits_);
     // Each entry's box in float, in the entries' (cell) order: a pair loop reads its cell's boxes
@@ -123,14 +132,13 @@ class SortedGrid {
     const std::size_t n = entries_.size();
     for (std::size_t begin = 0; begin < n;) {
       std::size_t end = begin + 1;
-      while (end < n && entries_[end].key == entries_[begin].key) ++end;
-      const std::uint64_t cell = entries_[begin].key;
+      while (end < n && entries_[end].key >> 3 == entries_[begin].key >> 3) ++end;
       for (std::size_t a = begin; a < end; ++a)
         for (std::size_t b = a + 1; b < end; ++b) {
+          if (((entries_[a].key | entries_[b].key) & 7) != 7) continue;  // the lowest corner is elsewhere
           std::uint32_t i = entries_[a].index, j = entries_[b].index;
           if (i > j) std::swap(i, j);
           if (!accept(i, j) || !boxes[i].overlaps(boxes[j])) continue;
-          if (corner_key(i, j) != cell) continue;
           f(i, j);
         }
       begin = end;
@@ -147,26 +155,43 @@ class SortedGrid {
     const std::size_t n = entries_.size();
     const bool same = a_lo == b_lo && a_hi == b_hi;
     for (std::size_t begin = 0; begin < n;) {
-      std::size_t end = begin + 1;
-      while (end < n && entries_[end].key == entries_[begin].key) ++end;
-      const std::uint64_t cell = entries_[begin].key;
-      auto stretch = [&](std::uint32_t lo, std::uint32_t hi, std::size_t& first, std::size_t& last) {
-        first = begin;
-        while (first < end && entries_[first].index < lo) ++first;
-        last = first;
-        while (last < end && entries_[last].index < hi) ++last;
+      const std::uint64_t cell = entries_[begin].key >> 3;
+      // The cell's 8 groups by the axes their boxes start on here (group g: [first[g], first[g + 1])).
+      std::size_t first[9];
+      std::size_t e = begin;
+      for (std::uint64_t g = 0; g < 8; ++g) {
+        first[g] = e;
+        while (e < n && entries_[e].key == (cell << 3 | g)) ++e;
+      }
+      first[8] = e;
+      const std::size_t end = e;
+      // Within a group the entries are in box order: a range is one stretch of it.
+      auto stretch = [&](std::size_t g, std::uint32_t lo, std::uint32_t hi, std::size_t& s0, std::size_t& s1) {
+        s0 = first[g];
+        while (s0 < first[g + 1] && entries_[s0].index < lo) ++s0;
+        s1 = s0;
+        while (s1 < first[g + 1] && entries_[s1].index < hi) ++s1;
       };
-      std::size_t a0, a1, b0, b1;
-      stretch(a_lo, a_hi, a0, a1);
-      stretch(b_lo, b_hi, b0, b1);
-      for (std::size_t a = a0; a < a1; ++a) {
-        const FloatBox& fa = entry_box_[a];
-        for (std::size_t b = same ? a + 1 : b0; b < b1; ++b) {
-          if (!fa.overlaps(entry_box_[b])) continue;
-          const std::uint32_t i = entries_[a].index, j = entries_[b].index;
-          if (!boxes[i].overlaps(boxes[j])) continue;
-          if (corner_key(i, j) != cell) continue;
-          f(i, j);
+      for (std::size_t ga = 0; ga < 8; ++ga) {
+        if (first[ga] == first[ga + 1]) continue;
+        std::size_t a0, a1;
+        stretch(ga, a_lo, a_hi, a0, a1);
+        if (a0 == a1) continue;
+        // Partners start on the axes this group does not (the same range: each group pair once).
+        for (std::size_t gb = same ? ga : 0; gb < 8; ++gb) {
+          if ((ga | gb) != 7 || first[gb] == first[gb + 1]) continue;
+          std::size_t b0, b1;
+          stretch(gb, b_lo, b_hi, b0, b1);
+          for (std::size_t a = a0; a < a1; ++a) {
+            const FloatBox& fa = entry_box_[a];
+            for (std::size_t b = same && gb == ga ? a + 1 : b0; b < b1; ++b) {
+              if (!fa.overlaps(entry_box_[b])) continue;
+              std::uint32_t i = entries_[a].index, j = entries_[b].index;
+              if (same && i > j) std::swap(i, j);
+              if (!boxes[i].overlaps(boxes[j])) continue;
+              f(i, j);
+            }
+          }
         }
       }
       begin = end;
@@ -189,9 +214,9 @@ class SortedGrid {
       for (int y = lo[1]; y <= hi[1]; ++y)
         for (int x = lo[0]; x <= hi[0]; ++x) {
           const std::uint64_t cell = key(x, y, z);
-          auto it = std::lower_bound(entries_.begin(), entries_.end(), cell,
+          auto it = std::lower_bound(entries_.begin(), entries_.end(), cell << 3,
                                      [](const Entry& e, std::uint64_t c) { return e.key < c; });
-          for (; it != entries_.end() && it->key == cell; ++it) {
+          for (; it != entries_.end() && it->key >> 3 == cell; ++it) {
             const std::uint32_t k = it->index;
             if (!boxes[k].overlaps(query)) continue;
             const auto& c = lo_cell_[k];
@@ -215,14 +240,7 @@ class SortedGrid {
   };
   int cell_index(Real v, int axis) const {
     const Real c = std::floor((v - origin_[axis]) * inv_cell_);
-    return int(std::clamp(c, Real(0), Real((1 << 21) - 1)));
-  }
-  // The key of the cell holding the lowest corner of boxes i and j's intersection: the cell
-  // index is monotone in the coordinate, so it is the larger of their lowest cells, per axis.
-  std::uint64_t corner_key(std::uint32_t i, std::uint32_t j) const {
-    const auto& a = lo_cell_[i];
-    const auto& b = lo_cell_[j];
-    return key(std::max(a[0], b[0]), std::max(a[1], b[1]), std::max(a[2], b[2]));
+    return int(std::clamp(c, Real(0), Real((1 << 20) - 1)));
   }
   std::uint64_t key(int x, int y, int z) const {
     return std::uint64_t(x) | (std::uint64_t(y) << bits_[0]) | (std::uint64_t(z) << (bits_[0] + bits_[1]));
