@@ -118,7 +118,7 @@ Real fill_boxes(const ContactSurface& s, const std::vector<Vec3>& a, const std::
 // The most boxes a repair of the last detection may have moved since it (beyond them a full
 // detection runs): a repair costs a grid query per moved box and a pass over the moved ones.
 std::size_t repair_limit(const ContactSurface& s) {
-  return std::max<std::size_t>(256, (s.vertices.size() + s.edges.size() + s.triangles.size()) / 32);
+  return std::max<std::size_t>(256, (s.vertices.size() + s.edges.size() + s.triangles.size()) / 16);
 }
 
 // The slack of the list and of the substep's prefilters beyond the contact distance D: the
