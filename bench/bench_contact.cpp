@@ -235,13 +235,14 @@ void BM_ClothOnBodyFrame(benchmark::State& st, bool contact) {
 
 }  // namespace
 
-// A fixed number of frames, so both variants step through the same stretch of the fold.
+// A fixed number of frames, so both variants step through the same stretch of the fold. The
+// argument is the thread count (the torus cases on 1 and 2: wall time per frame).
 BENCHMARK_CAPTURE(BM_ClothFoldFrame, with_self_contact, true)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClothFoldFrame, without_contact, false)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_TorusDrapeFrame, with_self_contact, true)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_TorusDrapeFrame, without_contact, false)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_TorusDrapeFall, with_self_contact, true)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_TorusDrapeFall, without_contact, false)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TorusDrapeFrame, with_self_contact, true)->Arg(1)->Arg(2)->Iterations(10)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TorusDrapeFrame, without_contact, false)->Arg(1)->Arg(2)->Iterations(10)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TorusDrapeFall, with_self_contact, true)->Arg(1)->Arg(2)->Iterations(10)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_TorusDrapeFall, without_contact, false)->Arg(1)->Arg(2)->Iterations(10)->UseRealTime()->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClothOnBodyFrame, with_self_contact, true)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClothOnBodyFrame, without_contact, false)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ClothStackFrame, with_contact, true)->Arg(1)->Iterations(5)->Unit(benchmark::kMillisecond);

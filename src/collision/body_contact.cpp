@@ -438,7 +438,7 @@ bool within_reach(const Model& model, const BodyContactScratch& scratch, std::ui
 // changes no distance) grown by b, the grid, the candidate list. Returns the substep's translation T at y: none (y
 // is on the paths).
 Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
-            Real h, BodyContactScratch& scratch) {
+            Real h, BodyContactScratch& scratch, int threads) {
   const ContactSurface& s = model.contact;
   if (!scratch.rest_built || scratch.rest_revision != model.revision) build_rest_neighbourhood(model, scratch);
   ++scratch.detections;
@@ -474,13 +474,66 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
   list.clear();
   rooms.clear();
   rates.clear();
-  for_each_box_pair(s, scratch.grid, [&](std::uint32_t i, std::uint32_t j) {
-    float room, rate;
-    if (!within_reach(model, scratch, i, j, 0, room, rate)) return;
-    list.push_back({i, j});
-    rooms.push_back(room);
-    rates.push_back(rate);
-  });
+  const auto e0 = std::uint32_t(s.vertices.size()), t0 = std::uint32_t(e0 + s.edges.size()),
+             end = std::uint32_t(t0 + s.triangles.size());
+  const int parts = std::max(1, threads);
+  if (parts == 1) {
+    for_each_box_pair(s, scratch.grid, [&](std::uint32_t i, std::uint32_t j) {
+      float room, rate;
+      if (!within_reach(model, scratch, i, j, 0, room, rate)) return;
+      list.push_back({i, j});
+      rooms.push_back(room);
+      rates.push_back(rate);
+    });
+  } else {
+    // The grid's entries in `parts` parts at cell starts, each part's vertex-triangle and
+    // edge-edge pairs into its own lists, joined in the order one thread lists them: the same
+    // list on any thread count.
+    auto& part = scratch.parts;
+    part.resize(std::size_t(2 * parts));
+    const std::size_t n = scratch.grid.entry_count();
+#pragma omp parallel for num_threads(parts) schedule(static, 1)
+    for (int t = 0; t < parts; ++t) {
+      const std::size_t first = scratch.grid.cell_start(n * std::size_t(t) / std::size_t(parts)),
+                        last = scratch.grid.cell_start(n * std::size_t(t + 1) / std::size_t(parts));
+      for (int kind = 0; kind < 2; ++kind) {
+        BodyContactScratch::Part& out = part[std::size_t(2 * t + kind)];
+        out.pairs.clear();
+        out.rooms.clear();
+        out.rates.clear();
+        auto keep = [&](std::uint32_t i, std::uint32_t j) {
+          float room, rate;
+          if (!within_reach(model, scratch, i, j, 0, room, rate)) return;
+          out.pairs.push_back({i, j});
+          out.rooms.push_back(room);
+          out.rates.push_back(rate);
+        };
+        if (kind == 0) scratch.grid.for_each_pair_between(0, e0, t0, end, keep, first, last);
+        else scratch.grid.for_each_pair_between(e0, t0, e0, t0, keep, first, last);
+      }
+    }
+    std::size_t total = 0;
+    for (auto& p : part) {
+      total += p.pairs.size();
+      if (p.pairs.capacity() < p.pairs.size() + p.pairs.size() / 2) {  // headroom, as for the list below
+        p.pairs.reserve(2 * p.pairs.size());
+        p.rooms.reserve(2 * p.pairs.size());
+        p.rates.reserve(2 * p.pairs.size());
+      }
+    }
+    if (list.capacity() < total) {
+      list.reserve(total + total / 2);
+      rooms.reserve(total + total / 2);
+      rates.reserve(total + total / 2);
+    }
+    for (int kind = 0; kind < 2; ++kind)
+      for (int t = 0; t < parts; ++t) {
+        const BodyContactScratch::Part& p = part[std::size_t(2 * t + kind)];
+        list.insert(list.end(), p.pairs.begin(), p.pairs.end());
+        rooms.insert(rooms.end(), p.rooms.begin(), p.rooms.end());
+        rates.insert(rates.end(), p.rates.begin(), p.rates.end());
+      }
+  }
   // Room for half as many again: a detection a little larger than the last allocates nothing.
   if (list.capacity() < list.size() + list.size() / 2) list.reserve(2 * list.size());
   if (rooms.capacity() < list.capacity()) rooms.reserve(list.capacity());
@@ -743,7 +796,7 @@ bool extend(const Model& model, const std::vector<Vec3>& start, const std::vecto
 
 void collide_bodies(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
                     BodyContactScratch& scratch, std::vector<SurfaceContact>& contacts, int substeps_left, Real h,
-                    bool detect_now) {
+                    bool detect_now, int threads) {
   contacts.clear();
   scratch.gap_at_prediction.clear();
   const ContactSurface& s = model.contact;
@@ -758,22 +811,22 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   const int left = std::max(substeps_left, 1);
   if (detect_now || !scratch.detected || scratch.anchor.size() != start.size() ||
       scratch.rest_revision != model.revision) {
-    t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
+    t_predicted = detect(model, start, predicted, substeps_left, h, scratch, threads);
   } else if (scratch.window_next >= scratch.detect_substeps) {
     Vec3 t;
     if (extend(model, start, predicted, substeps_left, h, scratch, t)) {
       t_start = t_predicted = t;
     } else {
-      t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
+      t_predicted = detect(model, start, predicted, substeps_left, h, scratch, threads);
     }
   } else if (scratch.window_next + left != scratch.detect_substeps) {
-    t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
+    t_predicted = detect(model, start, predicted, substeps_left, h, scratch, threads);
   } else {
     outside_bound(s, start, predicted, Real(scratch.detect_substeps - std::max(substeps_left, 1)), scratch, t_start,
                   t_predicted);
     if (!scratch.outside.empty() && !repair(model, start, predicted, substeps_left, h, t_start, t_predicted, scratch)) {
       t_start = Vec3::Zero();
-      t_predicted = detect(model, start, predicted, substeps_left, h, scratch);
+      t_predicted = detect(model, start, predicted, substeps_left, h, scratch, threads);
     }
   }
   scratch.window_next = scratch.detect_substeps - left + 1;
@@ -845,61 +898,93 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   const std::size_t box_count = boxes.size();
   int bits = 1;
   while ((std::size_t(1) << bits) < box_count) ++bits;
-  for (std::size_t l = 0; l < list.size(); ++l) {
-    const std::uint32_t i = list[l][0], j = list[l][1];
-    if (Real(room[l]) - sigma_end * Real(rate[l]) > (reach[i] + reach[j]) * (1 + round_off) + round_off * slack)
-      continue;
-    if (!boxes[i].overlaps(boxes[j])) continue;
-    // The motion bound, d(y) - (s_A + s_B) > D + slack, on the boxes first (margins: D + slack).
-    const Real sa = scratch.box_sweep[i], sb = scratch.box_sweep[j];
-    const Real grown = scratch.box_margin[i] + scratch.box_margin[j];
-    if (boxes_beyond(boxes[i], boxes[j], grown, (grown + sa + sb) * (1 + round_off))) continue;
-    const PairInfo q = pair_of(s, i, j);
-    const auto& p = q.c.particles;
-    const Real d = pair_distance(q.c.kind, x[std::size_t(p[0])], x[std::size_t(p[1])], x[std::size_t(p[2])],
-                                 x[std::size_t(p[3])]);
-    const Real within = q.c.distance + slack, beyond = within * (1 + round_off);
-    if (d - (sa + sb) > beyond) continue;  // the motion bound
-    Real lipschitz = sa + sb;  // how far d moves along the path at most
-    // The same bound on the sweeps less the substep's mean motion u (d moves with the particles'
-    // motion relative to any common translation): a cloth falling as a whole sweeps far, but
-    // its primitives hardly move against each other.
-    if (relative) {
-      const std::size_t split = q.c.kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
-      Real ra = 0, rb = 0;
-      for (std::size_t k = 0; k < 4; ++k) {
-        const std::size_t u = std::size_t(p[k]);
-        (k < split ? ra : rb) = std::max(k < split ? ra : rb, (predicted[u] - start[u] - mean_motion).norm());
+  auto filter = [&](std::size_t l0, std::size_t l1, std::vector<KeyedIndex>& keys_out,
+                    std::vector<SurfaceContact>& contacts_out, std::vector<Real>& gaps_out) {
+    for (std::size_t l = l0; l < l1; ++l) {
+      const std::uint32_t i = list[l][0], j = list[l][1];
+      if (Real(room[l]) - sigma_end * Real(rate[l]) > (reach[i] + reach[j]) * (1 + round_off) + round_off * slack)
+        continue;
+      if (!boxes[i].overlaps(boxes[j])) continue;
+      // The motion bound, d(y) - (s_A + s_B) > D + slack, on the boxes first (margins: D + slack).
+      const Real sa = scratch.box_sweep[i], sb = scratch.box_sweep[j];
+      const Real grown = scratch.box_margin[i] + scratch.box_margin[j];
+      if (boxes_beyond(boxes[i], boxes[j], grown, (grown + sa + sb) * (1 + round_off))) continue;
+      const PairInfo q = pair_of(s, i, j);
+      const auto& p = q.c.particles;
+      const Real d = pair_distance(q.c.kind, x[std::size_t(p[0])], x[std::size_t(p[1])], x[std::size_t(p[2])],
+                                   x[std::size_t(p[3])]);
+      const Real within = q.c.distance + slack, beyond = within * (1 + round_off);
+      if (d - (sa + sb) > beyond) continue;  // the motion bound
+      Real lipschitz = sa + sb;  // how far d moves along the path at most
+      // The same bound on the sweeps less the substep's mean motion u (d moves with the particles'
+      // motion relative to any common translation): a cloth falling as a whole sweeps far, but
+      // its primitives hardly move against each other.
+      if (relative) {
+        const std::size_t split = q.c.kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
+        Real ra = 0, rb = 0;
+        for (std::size_t k = 0; k < 4; ++k) {
+          const std::size_t u = std::size_t(p[k]);
+          (k < split ? ra : rb) = std::max(k < split ? ra : rb, (predicted[u] - start[u] - mean_motion).norm());
+        }
+        if (d - (ra + rb) > beyond) continue;
+        lipschitz = std::min(lipschitz, ra + rb);
       }
-      if (d - (ra + rb) > beyond) continue;
-      lipschitz = std::min(lipschitz, ra + rb);
+      // And on the pair's own relative rate over the substep, r_A + r_B + |c_A - c_B| (primitive_rate:
+      // d moves by at most that along the straight paths x_n -> y), so d(x) >= d(y) - rate all
+      // along: two primitives sliding together (a cloth draping as a whole, each part at its own
+      // pace) are not pairs, however fast either moves against the mean.
+      {
+        const Real pair_rate = scratch.substep_rate_radius[i] + scratch.substep_rate_radius[j] +
+                          (scratch.substep_rate_center[i] - scratch.substep_rate_center[j]).norm();
+        if (d - pair_rate > beyond) continue;
+        lipschitz = std::min(lipschitz, pair_rate);
+      }
+      // Kept where the path comes within D + slack (D + thickness decides; the 1e-3 thickness more
+      // of list_slack is comes_within's tolerance): a pure function of x_n and y.
+      if (d > within && !comes_within(q.c.kind, p, start, predicted, q.c.distance + s.thickness, within,
+                                      lipschitz * (1 + round_off), d))
+        continue;
+      keys_out.push_back({(std::uint64_t(i) << bits) | j, std::uint32_t(contacts_out.size())});
+      contacts_out.push_back(q.c);
+      std::array<Vec3, 4> xy, x0;
+      for (std::size_t k = 0; k < 4; ++k) {
+        xy[k] = x[std::size_t(p[k])];
+        x0[k] = start[std::size_t(p[k])];
+      }
+      std::array<Real, 4> c;
+      Vec3 n;
+      Real gap;
+      gaps_out.push_back(surface_contact_gap(q.c.kind, xy, x0, c, n, gap) ? gap : Real(0));
     }
-    // And on the pair's own relative rate over the substep, r_A + r_B + |c_A - c_B| (primitive_rate:
-    // d moves by at most that along the straight paths x_n -> y), so d(x) >= d(y) - rate all
-    // along: two primitives sliding together (a cloth draping as a whole, each part at its own
-    // pace) are not pairs, however fast either moves against the mean.
-    {
-      const Real pair_rate = scratch.substep_rate_radius[i] + scratch.substep_rate_radius[j] +
-                        (scratch.substep_rate_center[i] - scratch.substep_rate_center[j]).norm();
-      if (d - pair_rate > beyond) continue;
-      lipschitz = std::min(lipschitz, pair_rate);
+  };
+  // On several threads for a long list: the list in parts, each part's pairs apart, joined in
+  // the list's order (sorted below in any case: the same pairs on any thread count).
+  const int parts = list.size() >= 20000 ? std::max(1, threads) : 1;
+  if (parts == 1) {
+    filter(0, list.size(), keys, contacts, gaps);
+  } else {
+    auto& part = scratch.filter_parts;
+    part.resize(std::size_t(parts));
+#pragma omp parallel for num_threads(parts) schedule(static, 1)
+    for (int t = 0; t < parts; ++t) {
+      BodyContactScratch::FilterPart& out = part[std::size_t(t)];
+      out.keys.clear();
+      out.contacts.clear();
+      out.gaps.clear();
+      filter(list.size() * std::size_t(t) / std::size_t(parts), list.size() * std::size_t(t + 1) / std::size_t(parts),
+             out.keys, out.contacts, out.gaps);
     }
-    // Kept where the path comes within D + slack (D + thickness decides; the 1e-3 thickness more
-    // of list_slack is comes_within's tolerance): a pure function of x_n and y.
-    if (d > within && !comes_within(q.c.kind, p, start, predicted, q.c.distance + s.thickness, within,
-                                    lipschitz * (1 + round_off), d))
-      continue;
-    keys.push_back({(std::uint64_t(i) << bits) | j, std::uint32_t(contacts.size())});
-    contacts.push_back(q.c);
-    std::array<Vec3, 4> xy, x0;
-    for (std::size_t k = 0; k < 4; ++k) {
-      xy[k] = x[std::size_t(p[k])];
-      x0[k] = start[std::size_t(p[k])];
+    for (auto& p : part) {
+      if (p.keys.capacity() < p.keys.size() + p.keys.size() / 2) {  // headroom, as for the contacts below
+        p.keys.reserve(2 * p.keys.size());
+        p.contacts.reserve(2 * p.keys.size());
+        p.gaps.reserve(2 * p.keys.size());
+      }
+      const auto offset = std::uint32_t(contacts.size());
+      for (const KeyedIndex& k : p.keys) keys.push_back({k.key, k.index + offset});
+      contacts.insert(contacts.end(), p.contacts.begin(), p.contacts.end());
+      gaps.insert(gaps.end(), p.gaps.begin(), p.gaps.end());
     }
-    std::array<Real, 4> c;
-    Vec3 n;
-    Real gap;
-    gaps.push_back(surface_contact_gap(q.c.kind, xy, x0, c, n, gap) ? gap : Real(0));
   }
   // In the order of the pairs' primitives (vertex-triangle, then edge-edge, each by its first
   // primitive, then its second): the substep's list is then a function of x_n and y alone, not

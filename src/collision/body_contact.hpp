@@ -128,6 +128,19 @@ struct BodyContactScratch {
   // box pairs of the last detection, in grid order (vertex-triangle, then edge-edge), then the
   // pairs a repair put back
   std::vector<std::array<std::uint32_t, 2>> candidates;
+  // A threaded detection's pairs, part by part (each thread's cells; vertex-triangle, edge-edge)
+  struct Part {
+    std::vector<std::array<std::uint32_t, 2>> pairs;
+    std::vector<float> rooms, rates;
+  };
+  std::vector<Part> parts;
+  // A threaded substep filter's pairs, part by part (the list's stretches)
+  struct FilterPart {
+    std::vector<KeyedIndex> keys;
+    std::vector<SurfaceContact> contacts;
+    std::vector<Real> gaps;
+  };
+  std::vector<FilterPart> filter_parts;
   // (candidates) each pair's room d(P(sigma0)) + sigma0 rate - (D + slack) on the anchor paths,
   // rounded down, and its rate (rounded up): its room at sigma >= sigma0 is at least room - sigma rate
   std::vector<float> candidate_room, candidate_rate;
@@ -184,10 +197,11 @@ void build_contact_surface(Model& model, const SceneDesc& scene);
 /// predicted (the rules above), sorted by its primitives. `substeps_left` (this one included)
 /// and the substep h size the detection's motion bound; `detect` forces a detection, otherwise
 /// the last one's list is reused, repaired or carried into the next step as the bounds allow
-/// (the list is the same either way).
+/// (the list is the same either way). A detection's pairing runs on `threads` threads (the same
+/// list on any count).
 void collide_bodies(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted,
                     BodyContactScratch& scratch, std::vector<SurfaceContact>& contacts, int substeps_left = 1,
-                    Real h = 0, bool detect = true);
+                    Real h = 0, bool detect = true, int threads = 1);
 
 /// Whether the candidate pair (two primitives' particles) is excluded before any distance:
 /// shares a particle, or belongs to an object pairing the settings leave out.

@@ -151,10 +151,18 @@ class SortedGrid {
   template <class F>
   void for_each_pair_between(std::uint32_t a_lo, std::uint32_t a_hi, std::uint32_t b_lo, std::uint32_t b_hi,
                              const F& f) const {
+    for_each_pair_between(a_lo, a_hi, b_lo, b_hi, f, 0, entries_.size());
+  }
+
+  /// The same over the cells whose entries start in [first_entry, last_entry) (cell_start gives
+  /// such bounds): parts of the grid for threads, their pairs in the grid's order part by part.
+  template <class F>
+  void for_each_pair_between(std::uint32_t a_lo, std::uint32_t a_hi, std::uint32_t b_lo, std::uint32_t b_hi,
+                             const F& f, std::size_t first_entry, std::size_t last_entry) const {
     const std::vector<Box>& boxes = *boxes_;
     const std::size_t n = entries_.size();
     const bool same = a_lo == b_lo && a_hi == b_hi;
-    for (std::size_t begin = 0; begin < n;) {
+    for (std::size_t begin = first_entry; begin < last_entry;) {
       const std::uint64_t cell = entries_[begin].key >> 3;
       // The cell's 8 groups by the axes their boxes start on here (group g: [first[g], first[g + 1])).
       std::size_t first[9];
@@ -227,6 +235,14 @@ class SortedGrid {
   }
 
   std::size_t entry_count() const { return entries_.size(); }
+
+  /// The first entry of the cell that holds entry e, or the end: where a part of the entries
+  /// (for_each_pair_between's range) may start.
+  std::size_t cell_start(std::size_t e) const {
+    if (e >= entries_.size()) return entries_.size();
+    while (e > 0 && entries_[e - 1].key >> 3 == entries_[e].key >> 3) --e;
+    return e;
+  }
 
  private:
   using Entry = KeyedIndex;  // (cell key, box)

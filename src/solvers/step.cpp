@@ -134,7 +134,7 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
       const std::size_t detections = b.detections, repairs = b.repairs, extensions = b.extensions;
       const double broad = b.broad_phase_ms;
       collision::collide_bodies(model, data.start_position, data.inertial_target, b, data.surface_contacts,
-                                substeps - s, h, false);
+                                substeps - s, h, false, data.threads);
       report.body_detections += b.detections - detections;
       report.body_repairs += b.repairs - repairs;
       report.body_extensions += b.extensions - extensions;

@@ -321,7 +321,9 @@ TEST(BodyContact, CollideMatchesBruteForce) {
       // A listed pair comes within the search distance (and comes_within's thousandth of the
       // thickness) on its path: 21 samples, each point of the path within 1/40 of it from one,
       // along which d moves at most by the two sweeps.
-      if (found.count(key_of(c))) EXPECT_LE(nearest, search + th * 1e-3 + (sa + sb) / 40 + 1e-12) << "listed, never near";
+      if (found.count(key_of(c))) {
+        EXPECT_LE(nearest, search + th * 1e-3 + (sa + sb) / 40 + 1e-12) << "listed, never near";
+      }
       if (!A.overlaps(B) || dist(k.predicted) - (sa + sb) > search) return;
       brute.insert(key_of(c));
     };
@@ -624,7 +626,9 @@ TEST(BodyContact, ListCarriedAcrossStepsMatchesFreshDetection) {
       const std::size_t detections = lazy.detections, extensions = lazy.extensions, repairs = lazy.repairs;
       collide_bodies(m, x, y, lazy, contacts, substeps - sub, h, false);
       const std::string where = "step " + std::to_string(step) + " substep " + std::to_string(sub);
-      if (step == 0 && sub == 0) EXPECT_EQ(lazy.detections, 1u);
+      if (step == 0 && sub == 0) {
+        EXPECT_EQ(lazy.detections, 1u);
+      }
       if (sub > 0 && step != 5) {
         EXPECT_EQ(lazy.detections, detections) << where;
         EXPECT_EQ(lazy.extensions, extensions) << where;
@@ -634,8 +638,12 @@ TEST(BodyContact, ListCarriedAcrossStepsMatchesFreshDetection) {
         EXPECT_EQ(lazy.extensions, extensions + 1) << where;
         ++extensions_while_translating;
       }
-      if (step == 3 && sub == 0) EXPECT_GT(lazy.detections, detections) << where << ": the halves' motion";
-      if (step == 5 && sub > 0) EXPECT_GT(lazy.repairs + lazy.detections, repairs + detections) << where;
+      if (step == 3 && sub == 0) {
+        EXPECT_GT(lazy.detections, detections) << where << ": the halves' motion";
+      }
+      if (step == 5 && sub > 0) {
+        EXPECT_GT(lazy.repairs + lazy.detections, repairs + detections) << where;
+      }
       BodyContactScratch fresh;
       collide_bodies(m, x, y, fresh, fresh_contacts, substeps - sub, h, true);
       expect_same_list(contacts, lazy, fresh_contacts, fresh, where);
@@ -644,6 +652,29 @@ TEST(BodyContact, ListCarriedAcrossStepsMatchesFreshDetection) {
     }
   EXPECT_GE(extensions_while_translating, 5u);
   EXPECT_GT(listed, 1000u);
+}
+
+// A detection on several threads (the grid's cells in parts, each part's pairs listed apart and
+// joined in order) lists the same pairs, rooms and rates, in the same order, as on one, and the
+// substep's filter on several threads (the list, ~80 000 pairs here, in parts) keeps the same
+// pairs with the same gaps.
+TEST(BodyContact, ThreadedDetectionListsTheSamePairs) {
+  for (const bool rope : {false, true}) {
+    const Crumpled k = crumpled_cloth(rope ? 21 : 20, rope, 0.03);
+    BodyContactScratch one;
+    std::vector<SurfaceContact> one_contacts;
+    collide_bodies(k.model, k.start, k.predicted, one, one_contacts, 3, 0.002, true, 1);
+    ASSERT_GT(one.candidates.size(), 20000u);  // long enough for the threaded filter
+    for (const int threads : {2, 3, 7}) {
+      BodyContactScratch many;
+      std::vector<SurfaceContact> many_contacts;
+      collide_bodies(k.model, k.start, k.predicted, many, many_contacts, 3, 0.002, true, threads);
+      EXPECT_EQ(many.candidates, one.candidates) << threads << " threads";
+      EXPECT_EQ(many.candidate_room, one.candidate_room) << threads << " threads";
+      EXPECT_EQ(many.candidate_rate, one.candidate_rate) << threads << " threads";
+      expect_same_list(many_contacts, many, one_contacts, one, std::to_string(threads) + " threads");
+    }
+  }
 }
 
 // A cloth moving as a whole (a common translation of 0.1 a substep, plus a jitter of 1 mm each
