@@ -18,7 +18,14 @@
 
 namespace taut::collision {
 
+/// Below this sin^2 of a triangle's angle at a, its normal is mostly round-off (a cross product
+/// of nearly parallel edges): the kernels take such a sliver for its edges.
+inline constexpr Real sliver_sin2 = 1e-12;
+
 /// Closest point of triangle (a, b, c) to p as barycentric weights: q = w[0] a + w[1] b + w[2] c.
+/// An edge's region needs its length^2 (d1 - d3 = |ab|^2, d2 - d6 = |ac|^2, (d4 - d3) + (d5 - d6)
+/// = |bc|^2) positive: an edge of coinciding ends (a cloth's triangle crushed to two points)
+/// divides by none and the triangle goes on to the zero-area case (not a 0/0 weight).
 inline Vec3 closest_point_triangle_weights(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
   const Vec3 ab = b - a, ac = c - a, ap = p - a;
   const Real d1 = ab.dot(ap), d2 = ac.dot(ap);
@@ -27,7 +34,7 @@ inline Vec3 closest_point_triangle_weights(const Vec3& p, const Vec3& a, const V
   const Real d3 = ab.dot(bp), d4 = ac.dot(bp);
   if (d3 >= 0 && d4 <= d3) return {0, 1, 0};  // vertex b
   const Real vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {  // edge ab
+  if (vc <= 0 && d1 >= 0 && d3 <= 0 && d1 - d3 > 0) {  // edge ab
     const Real v = d1 / (d1 - d3);
     return {1 - v, v, 0};
   }
@@ -35,18 +42,19 @@ inline Vec3 closest_point_triangle_weights(const Vec3& p, const Vec3& a, const V
   const Real d5 = ab.dot(cp), d6 = ac.dot(cp);
   if (d6 >= 0 && d5 <= d6) return {0, 0, 1};  // vertex c
   const Real vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {  // edge ac
+  if (vb <= 0 && d2 >= 0 && d6 <= 0 && d2 - d6 > 0) {  // edge ac
     const Real w = d2 / (d2 - d6);
     return {1 - w, 0, w};
   }
   const Real va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {  // edge bc
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0 && (d4 - d3) + (d5 - d6) > 0) {  // edge bc
     const Real w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
     return {0, 1 - w, w};
   }
-  const Real denom = va + vb + vc;
-  if (!(denom > 0)) {
-    // A degenerate (zero-area) triangle: the nearest of its three edges.
+  const Real denom = va + vb + vc;  // |ab x ac|^2 = |ab|^2 |ac|^2 sin^2 of the angle at a
+  if (!(denom > sliver_sin2 * ab.squaredNorm() * ac.squaredNorm())) {
+    // A degenerate triangle (zero area, or so thin that its plane is round-off): the nearest of
+    // its three edges, within its width (below 1e-6 of its edges) of the exact distance.
     Vec3 best{1, 0, 0};
     Real best_d2 = (p - a).squaredNorm();
     const Vec3* v[3] = {&a, &b, &c};

@@ -9,6 +9,7 @@
 #include "collision/body_contact.hpp"
 #include "collision/contacts.hpp"
 #include "collision/distance_kernels.hpp"
+#include "collision/distance_lanes.hpp"
 #include "collision/sorted_grid.hpp"
 #include "fd_check.hpp"
 #include "test_util.hpp"
@@ -102,6 +103,71 @@ TEST(DistanceKernels, GradientsMatchFiniteDifferences) {
       test::expect_gradient_matches(f, analytic, x0, 1e-6);
     }
   }
+}
+
+// The branch-free kernels of the detection's batches (distance_lanes.hpp) against the Voronoi
+// kernels above (themselves checked against brute force), one pair (T = Real) and one pair a
+// lane (T = RealLanes), at random configurations and at the degenerate ones: a zero-area
+// triangle (collinear, and a point), a point in the triangle's plane inside and outside it,
+// parallel, collinear and point segments, identical segments. Both compute an exact minimum
+// (a sliver: its edges, both), so they agree to round-off: 1e-12 of the configuration's size.
+TEST(DistanceKernels, LaneKernelsMatchTheScalarKernels) {
+  using elements::RealLanes;
+  using elements::V3T;
+  constexpr int W = int(RealLanes::size());
+  std::mt19937_64 rng(17);
+  auto v3 = [](const Vec3& v) { return V3T<Real>{v[0], v[1], v[2]}; };
+  auto lanes = [](const std::array<Vec3, W>& v) {
+    return V3T<RealLanes>{RealLanes([&](auto l) { return v[std::size_t(l)][0]; }),
+                          RealLanes([&](auto l) { return v[std::size_t(l)][1]; }),
+                          RealLanes([&](auto l) { return v[std::size_t(l)][2]; })};
+  };
+  int cases = 0;
+  for (int trial = 0; trial < 4000; trial += W) {
+    std::array<std::array<Vec3, W>, 4> x;  // [particle][lane]
+    for (int l = 0; l < W; ++l) {
+      std::array<Vec3, 4> c{random_vec(rng, -1, 1), random_vec(rng, -1, 1), random_vec(rng, -1, 1),
+                            random_vec(rng, -1, 1)};
+      switch ((trial + l) % 12) {
+        case 0: c[3] = c[1] + 0.3 * (c[2] - c[1]); break;          // collinear triangle / parallel segments
+        case 1: c[2] = c[3] = c[1]; break;                          // a point triangle
+        case 2: c[0] = 0.2 * c[1] + 0.3 * c[2] + 0.5 * c[3]; break;  // in the plane, inside
+        case 3: c[0] = 1.4 * c[1] - 0.1 * c[2] - 0.3 * c[3]; break;  // in the plane, outside
+        case 4: c[1] = c[0]; break;                                 // a point segment p
+        case 5: c[3] = c[2]; break;                                 // a point segment q
+        case 6: c[1] = c[0], c[3] = c[2]; break;                    // two points
+        case 7: c[2] = c[0], c[3] = c[1]; break;                    // the same segment
+        case 8: c[2] = c[0] + 2.0 * (c[1] - c[0]), c[3] = c[0] + 3.0 * (c[1] - c[0]); break;  // collinear apart
+        default: break;
+      }
+      for (int q = 0; q < 4; ++q) x[std::size_t(q)][std::size_t(l)] = c[std::size_t(q)];
+    }
+    const RealLanes pt = point_triangle_distance2_lane(lanes(x[0]), lanes(x[1]), lanes(x[2]), lanes(x[3]));
+    const RealLanes ss = segment_segment_distance2_lane(lanes(x[0]), lanes(x[1]), lanes(x[2]), lanes(x[3]));
+    for (int l = 0; l < W; ++l) {
+      const std::size_t u = std::size_t(l);
+      const Vec3 &a = x[0][u], &b = x[1][u], &c = x[2][u], &d = x[3][u];
+      const Real size = std::max({a.norm(), b.norm(), c.norm(), d.norm(), Real(1)});
+      const Real pt_ref = std::sqrt(point_triangle_distance2(a, b, c, d));
+      const Real ss_ref = std::sqrt(segment_segment_distance2(a, b, c, d));
+      EXPECT_NEAR(std::sqrt(point_triangle_distance2_lane(v3(a), v3(b), v3(c), v3(d))), pt_ref, 1e-12 * size)
+          << "trial " << trial + l;
+      EXPECT_NEAR(std::sqrt(Real(pt[l])), pt_ref, 1e-12 * size) << "trial " << trial + l;
+      EXPECT_NEAR(std::sqrt(segment_segment_distance2_lane(v3(a), v3(b), v3(c), v3(d))), ss_ref, 1e-12 * size)
+          << "trial " << trial + l;
+      EXPECT_NEAR(std::sqrt(Real(ss[l])), ss_ref, 1e-12 * size) << "trial " << trial + l;
+      ++cases;
+    }
+  }
+  EXPECT_GE(cases, 4000);
+  // Closed forms: a point 2 above the unit triangle's interior, and 1 beyond its vertex (3, 0, 0)
+  // off the hypotenuse; crossing segments 0.5 apart.
+  const V3T<Real> o{0, 0, 0}, ex{3, 0, 0}, ey{0, 3, 0};
+  EXPECT_NEAR(point_triangle_distance2_lane(V3T<Real>{0.5, 0.5, 2}, o, ex, ey), 4, 1e-14);
+  EXPECT_NEAR(point_triangle_distance2_lane(V3T<Real>{4, 0, 0}, o, ex, ey), 1, 1e-14);
+  EXPECT_NEAR(segment_segment_distance2_lane(V3T<Real>{-1, 0, 0}, V3T<Real>{1, 0, 0}, V3T<Real>{0, -1, 0.5},
+                                             V3T<Real>{0, 1, 0.5}),
+              0.25, 1e-14);
 }
 
 // The crossing test against its closed form: the segment's intersection with the triangle's
