@@ -1,6 +1,9 @@
 #include "collision/body_contact.hpp"
 
+#include "collision/distance_lanes.hpp"
+
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -40,6 +43,18 @@ PairInfo pair_of(const ContactSurface& s, std::uint32_t i, std::uint32_t j) {
   r.c.distance = s.thickness + ra + rb;
   return r;
 }
+
+// The nearest float at or below v (at or above v): for the rooms (rates, boxes) kept in float,
+// which must bound the double values they stand for. Where float(v) rounded the wrong way, one
+// step on its bits (-1 for a positive float, +1 for a negative one or -0: toward -infinity),
+// without a branch (half the values round each way). Infinities and NaN pass through.
+float float_below(Real v) {
+  const float f = float(v);
+  const auto bits = std::bit_cast<std::uint32_t>(f);
+  const std::uint32_t down = (bits >> 31) ? 1u : ~0u;
+  return std::bit_cast<float>(bits + (Real(f) > v ? down : 0u));
+}
+float float_above(Real v) { return -float_below(-v); }
 
 bool shares_particle(SurfaceContactKind kind, const std::array<Index, 4>& p) {
   if (kind == SurfaceContactKind::vertex_triangle) return p[0] == p[1] || p[0] == p[2] || p[0] == p[3];
@@ -192,13 +207,14 @@ Real cell_size(const ContactSurface& s, Real extent) {
   return std::max(extent / Real(s.edges.size() + s.triangles.size()), Real(1e-9));
 }
 
-// Vertex-triangle pairs first, then edge-edge pairs, each in the grid's order.
-template <class F>
+// Vertex-triangle pairs first, then edge-edge pairs, each in the grid's order (exact: see
+// SortedGrid::for_each_pair_between).
+template <bool exact = true, class F>
 void for_each_box_pair(const ContactSurface& s, const SortedGrid& grid, const F& f) {
   const auto e0 = std::uint32_t(s.vertices.size()), t0 = std::uint32_t(e0 + s.edges.size()),
              end = std::uint32_t(t0 + s.triangles.size());
-  grid.for_each_pair_between(0, e0, t0, end, f);
-  grid.for_each_pair_between(e0, t0, e0, t0, f);
+  grid.for_each_pair_between<exact>(0, e0, t0, end, f);
+  grid.for_each_pair_between<exact>(e0, t0, e0, t0, f);
 }
 
 }  // namespace
@@ -384,52 +400,205 @@ void primitive_rate(const ContactSurface& s, std::size_t k, const std::vector<Ve
   radius = std::sqrt(r2);
 }
 
-// Whether the pair of detection boxes i < j may come within its search distance at substeps
-// sigma0 .. detect_substeps of the detection while every particle stays within its bound b of
-// its anchor path P(sigma) = P + sigma w: not excluded, not rest neighbours, and
+constexpr std::uint32_t pinned_bit = std::uint32_t(1) << 31;
+
+// Box k's ReachBox from detect_boxes, detect_margin, rate_center and rate_radius (and the
+// surface): the box shrunk by its margin back to its anchor paths' own box, rounded outward, the
+// margin and the radius rounded up, the velocity ball's centre rounded to nearest and its
+// radius grown by that rounding and rounded up (so r_A + r_B + |c_A - c_B| in float bounds the
+// double rate from above, by the triangle inequality).
+void pack_reach_box(const Model& model, std::size_t k, BodyContactScratch& scratch) {
+  const ContactSurface& s = model.contact;
+  BodyContactScratch::ReachBox& r = scratch.reach_boxes[k];
+  const Box& b = scratch.detect_boxes[k];
+  const Real m = scratch.detect_margin[k];
+  const Vec3& c = scratch.rate_center[k];
+  Real moved = 0;
+  for (int a = 0; a < 3; ++a) {
+    r.lo[a] = float_below(b.lo[a] + m);
+    r.hi[a] = float_above(b.hi[a] - m);
+    r.rate_center[a] = float(c[a]);
+    moved += (Real(r.rate_center[a]) - c[a]) * (Real(r.rate_center[a]) - c[a]);
+  }
+  r.rate_radius = float_above((scratch.rate_radius[k] + std::sqrt(moved)) * (1 + Real(1e-12)));
+  r.margin = float_above(m);
+  r.radius = float_above(primitive_radius(s, k));
+  const std::size_t nv = s.vertices.size(), ne = s.edges.size();
+  const Index* p;
+  int count;
+  Index object;
+  if (k < nv) p = &s.vertices[k], count = 1, object = s.vertex_object[k];
+  else if (k < nv + ne) p = s.edges[k - nv].data(), count = 2, object = s.edge_object[k - nv];
+  else p = s.triangles[k - nv - ne].data(), count = 3, object = s.triangle_object[k - nv - ne];
+  bool pinned = true;
+  for (int q = 0; q < 3; ++q) {
+    r.particles[q] = q < count ? p[q] : Index(-1);
+    if (q < count) pinned = pinned && model.inverse_mass[std::size_t(p[q])] == 0;
+  }
+  r.object = std::uint32_t(object) | (pinned ? pinned_bit : 0);
+}
+
+// The pair of detection boxes i < j as the test below measures it: its particles at P(sigma0), its
+// kind, contact distance D (the radii rounded up), and the parts of its rate r_A + r_B +
+// |c_A - c_B| (radii, |c_A - c_B|^2) and of its reach (its growth, margin_A + margin_B).
+struct ReachCandidate {
+  std::array<Vec3, 4> x;
+  SurfaceContactKind kind;
+  Real distance, rate_radii, center_gap2, grown;
+};
+
+// Within reach: whether the pair of detection boxes i < j may come within its search distance
+// at substeps sigma0 .. detect_substeps of the detection while every particle stays within its
+// bound b of its anchor path P(sigma) = P + sigma w: not excluded, not rest neighbours, and
 //   d(P(sigma0)) - (K - sigma0) rate - (B_A + B_B) <= D + slack   (K = detect_substeps)
 // (otherwise d(x) >= d(P(sigma)) - (B_A + B_B) >= d(P(sigma0)) - (sigma - sigma0) rate - (B_A +
 // B_B) > D + slack all along). room (rounded down) is d(P(sigma0)) + sigma0 rate - (D + slack),
 // rate (rounded up) the pair's: d(P(sigma)) - (D + slack) >= room - sigma rate for sigma >= sigma0.
-bool within_reach(const Model& model, const BodyContactScratch& scratch, std::uint32_t i, std::uint32_t j, Real sigma0,
-                  float& room, float& rate) {
+// In two parts: reach_candidate, every test before the distance d(P(sigma0)) (on the pair's
+// ReachBoxes, the double tests rounded outward), and reach_listed, the test on that distance
+// and the rate (a batch of candidates takes their square roots together, DistanceBatch).
+bool reach_candidate(const Model& model, const BodyContactScratch& scratch, std::uint32_t i, std::uint32_t j,
+                     Real sigma0, ReachCandidate& out) {
   const ContactSurface& s = model.contact;
-  // The test below on the boxes first: margin_A + margin_B = D + slack + B_A + B_B, the tight
-  // boxes hold the anchor paths (less sigma v, a common translation).
-  const Real grown = scratch.detect_margin[i] + scratch.detect_margin[j];
-  if (boxes_beyond(scratch.detect_boxes[i], scratch.detect_boxes[j], grown, grown)) return false;
-  const PairInfo q = pair_of(s, i, j);
-  if (excluded_pair(model, q.c.kind, q.c.particles, q.object_a, q.object_b)) return false;
-  if (q.object_a == q.object_b && rest_neighbours(scratch, i, j)) return false;
-  const auto& p = q.c.particles;
+  const BodyContactScratch::ReachBox& A = scratch.reach_boxes[i];
+  const BodyContactScratch::ReachBox& B = scratch.reach_boxes[j];
+  // Excluded (excluded_pair): an object pairing the settings leave out, every particle pinned.
+  const bool same = ((A.object ^ B.object) & ~pinned_bit) == 0;
+  if (same ? !s.self : !s.objects) return false;
+  if (A.object & B.object & pinned_bit) return false;
+  // The boxes of the anchor paths (less sigma v, a common translation) farther apart than
+  // margin_A + margin_B = D + slack + B_A + B_B: so are the paths, all along.
+  out.grown = Real(A.margin) + Real(B.margin);
+  {
+    Real g2 = 0;
+    for (int k = 0; k < 3; ++k) {
+      const Real sep = std::max({Real(0), Real(B.lo[k]) - Real(A.hi[k]), Real(A.lo[k]) - Real(B.hi[k])});
+      g2 += sep * sep;
+    }
+    if (g2 > out.grown * out.grown * (1 + Real(1e-9))) return false;
+  }
+  const bool vt = i < s.vertices.size();
+  const std::array<Index, 4> p =
+      vt ? std::array<Index, 4>{A.particles[0], B.particles[0], B.particles[1], B.particles[2]}
+         : std::array<Index, 4>{A.particles[0], A.particles[1], B.particles[0], B.particles[1]};
+  out.kind = vt ? SurfaceContactKind::vertex_triangle : SurfaceContactKind::edge_edge;
+  if (shares_particle(out.kind, p)) return false;
+  if (same && rest_neighbours(scratch, i, j)) return false;
   const auto& P = scratch.anchor;
   const auto& w = scratch.anchor_velocity;
-  const bool vt = q.c.kind == SurfaceContactKind::vertex_triangle;
-  const Real r_rate =
-      scratch.rate_radius[i] + scratch.rate_radius[j] + (scratch.rate_center[i] - scratch.rate_center[j]).norm();
-  // grown = D + slack + B_A + B_B (each margin is thickness + its radius + its largest b), with
-  // room for the round-off of summing it in another order.
-  const Real reach = (Real(scratch.detect_substeps) - sigma0) * r_rate + grown * (1 + Real(1e-12));
-  std::array<Vec3, 4> x;
-  for (std::size_t k = 0; k < 4; ++k)
-    x[k] = sigma0 == 0 ? P[std::size_t(p[k])] : Vec3(P[std::size_t(p[k])] + sigma0 * w[std::size_t(p[k])]);
-  {
-    // The distance of the primitives' tight boxes at P(sigma0) first: a lower bound on d.
-    const std::size_t split = vt ? 1 : 2;
-    Vec3 alo = x[0], ahi = x[0], blo = x[split], bhi = x[split];
-    for (std::size_t k = 1; k < split; ++k) alo = alo.cwiseMin(x[k]), ahi = ahi.cwiseMax(x[k]);
-    for (std::size_t k = split + 1; k < 4; ++k) blo = blo.cwiseMin(x[k]), bhi = bhi.cwiseMax(x[k]);
-    const Vec3 gap = (alo - bhi).cwiseMax(blo - ahi).cwiseMax(Vec3::Zero());
-    if (gap.squaredNorm() > reach * reach * (1 + Real(1e-9))) return false;
+  Real c2 = 0;
+  for (int k = 0; k < 3; ++k) {
+    const Real dc = Real(A.rate_center[k]) - Real(B.rate_center[k]);
+    c2 += dc * dc;
   }
-  const Real d0 = pair_distance(q.c.kind, x[0], x[1], x[2], x[3]);
-  const Real r = d0 + sigma0 * r_rate - (q.c.distance + list_slack(s));
-  room = float(r);
-  if (Real(room) > r) room = std::nextafter(room, -std::numeric_limits<float>::infinity());  // rounded down
-  rate = float(r_rate);
-  if (Real(rate) < r_rate) rate = std::nextafter(rate, std::numeric_limits<float>::infinity());  // rounded up
-  return d0 <= reach;
+  out.rate_radii = Real(A.rate_radius) + Real(B.rate_radius);
+  out.center_gap2 = c2;
+  for (std::size_t k = 0; k < 4; ++k)
+    out.x[k] = sigma0 == 0 ? P[std::size_t(p[k])] : Vec3(P[std::size_t(p[k])] + sigma0 * w[std::size_t(p[k])]);
+  out.distance = s.thickness + Real(A.radius) + Real(B.radius);  // the radii rounded up: a room rounded down
+  return true;
 }
+
+// The rest of the test, given the distance d0 = d(P(sigma0)) and the rate (from either
+// distance kernel: the 1e-12 of reach covers their round-off, far inside the thousandth of the
+// thickness that list_slack leaves beyond the search distance). The reach: K - sigma0 times the
+// rate, and the growth (D + slack + B_A + B_B, each margin thickness + its radius + its largest
+// b) with room for the round-off of summing it in another order.
+bool reach_listed(const ContactSurface& s, const BodyContactScratch& scratch, Real distance, Real grown, Real pair_rate,
+                  Real d0, Real sigma0, float& room, float& rate) {
+  const Real reach = (Real(scratch.detect_substeps) - sigma0) * pair_rate + grown * (1 + Real(1e-12));
+  if (!(d0 <= reach * (1 + Real(1e-12)))) return false;
+  room = float_below(d0 + sigma0 * pair_rate - (distance + list_slack(s)));
+  rate = float_above(pair_rate);
+  return true;
+}
+
+// Up to `capacity` pairs of one kind (their four particles' positions, lane-major: x[3 q + k][l]
+// is coordinate k of particle q of pair l) and their distances, measured a lane batch at a time
+// (distance_lanes.hpp). The lanes past a batch's count hold earlier pairs or zeros: finite, unread.
+template <int capacity>
+struct LanePairs {
+  using Lanes = elements::RealLanes;
+  static_assert(capacity % int(Lanes::size()) == 0);
+  alignas(64) Real x[12][capacity] = {};
+  alignas(64) Real distance[capacity];
+
+  void set(int l, const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+    const Vec3* v[4] = {&a, &b, &c, &d};
+    for (int q = 0; q < 4; ++q)
+      for (int k = 0; k < 3; ++k) x[3 * q + k][l] = (*v[q])[k];
+  }
+  /// distance[l] for l < count: vertex-triangle (particle 0 against 1-3) or edge-edge pairs.
+  void measure(bool vertex_triangle, int count) {
+    constexpr int W = int(Lanes::size());
+    constexpr auto aligned = elements::element_aligned;
+    for (int l = 0; l < count; l += W) {
+      elements::V3T<Lanes> v[4];
+      for (int q = 0; q < 4; ++q)
+        v[q] = {Lanes(&x[3 * q][l], aligned), Lanes(&x[3 * q + 1][l], aligned), Lanes(&x[3 * q + 2][l], aligned)};
+      using std::sqrt;
+      sqrt(vertex_triangle ? point_triangle_distance2_lane(v[0], v[1], v[2], v[3])
+                           : segment_segment_distance2_lane(v[0], v[1], v[2], v[3]))
+          .copy_to(&distance[l], aligned);
+    }
+  }
+};
+
+// Candidates of one kind gathered from a detection's pair loop (sigma0 = 0) or a repair's
+// (sigma0 its substep) and measured a lane batch at a time (distance_lanes.hpp), then listed in
+// the order they came: the pairs within reach. On the stack, nothing allocated.
+class DistanceBatch {
+ public:
+  explicit DistanceBatch(Real sigma0) : sigma0_(sigma0) {}
+
+  static constexpr int capacity = 128;
+  using Lanes = elements::RealLanes;
+
+  /// Adds candidate (i, j); list(i, j, room, rate) is called for it if it is listed, at a flush
+  /// (when the batch is full, its kind changes, or at flush()).
+  template <class List>
+  void add(const ContactSurface& s, const BodyContactScratch& scratch, std::uint32_t i, std::uint32_t j,
+           const ReachCandidate& c, const List& list) {
+    if (count_ == capacity || (count_ > 0 && c.kind != kind_)) flush(s, scratch, list);
+    kind_ = c.kind;
+    positions_.set(count_, c.x[0], c.x[1], c.x[2], c.x[3]);
+    pairs_[count_] = {i, j};
+    contact_distance_[count_] = c.distance;
+    grown_[count_] = c.grown;
+    rate_radii_[count_] = c.rate_radii;
+    center_gap2_[count_++] = c.center_gap2;
+  }
+
+  template <class List>
+  void flush(const ContactSurface& s, const BodyContactScratch& scratch, const List& list) {
+    if (count_ == 0) return;
+    positions_.measure(kind_ == SurfaceContactKind::vertex_triangle, count_);
+    constexpr int W = int(Lanes::size());
+    constexpr auto aligned = elements::element_aligned;
+    for (int l = 0; l < count_; l += W) {
+      using std::sqrt;
+      (Lanes(&rate_radii_[l], aligned) + sqrt(Lanes(&center_gap2_[l], aligned))).copy_to(&rate_[l], aligned);
+    }
+    for (int l = 0; l < count_; ++l) {
+      float room, rate;
+      if (reach_listed(s, scratch, contact_distance_[l], grown_[l], rate_[l], positions_.distance[l], sigma0_, room,
+                       rate))
+        list(pairs_[l][0], pairs_[l][1], room, rate);
+    }
+    count_ = 0;
+  }
+
+ private:
+  Real sigma0_;
+  int count_ = 0;
+  SurfaceContactKind kind_ = SurfaceContactKind::vertex_triangle;
+  LanePairs<capacity> positions_;  // at P(sigma0), and d(P(sigma0))
+  alignas(64) Real rate_radii_[capacity] = {};
+  alignas(64) Real center_gap2_[capacity] = {};
+  alignas(64) Real rate_[capacity];  // r_A + r_B + |c_A - c_B|, from the lanes
+  std::array<std::uint32_t, 2> pairs_[capacity];
+  Real contact_distance_[capacity], grown_[capacity];
+};
 
 // A detection at P = start with w = y - x_n (its anchor paths P + sigma w, sigma = 0 at this
 // substep's x_n, detect_substeps = the substeps left), the bound b, the boxes over the paths
@@ -462,8 +631,11 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
                                  scratch.detect_margin);
   scratch.rate_center.resize(scratch.detect_boxes.size());
   scratch.rate_radius.resize(scratch.detect_boxes.size());
-  for (std::size_t b = 0; b < scratch.detect_boxes.size(); ++b)
+  scratch.reach_boxes.resize(scratch.detect_boxes.size());
+  for (std::size_t b = 0; b < scratch.detect_boxes.size(); ++b) {
     primitive_rate(s, b, scratch.anchor_velocity, scratch.rate_center[b], scratch.rate_radius[b]);
+    pack_reach_box(model, b, scratch);
+  }
   scratch.grid.build(scratch.detect_boxes, cell_size(s, extent));
   scratch.grid_stale = false;
   scratch.moved.assign(scratch.detect_boxes.size(), 0);
@@ -477,14 +649,20 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
   const auto e0 = std::uint32_t(s.vertices.size()), t0 = std::uint32_t(e0 + s.edges.size()),
              end = std::uint32_t(t0 + s.triangles.size());
   const int parts = std::max(1, threads);
+  // The grid's pairs of float boxes (reach_candidate's box test implies the double overlap),
+  // measured in batches (DistanceBatch): the pairs within reach at sigma0 = 0.
   if (parts == 1) {
-    for_each_box_pair(s, scratch.grid, [&](std::uint32_t i, std::uint32_t j) {
-      float room, rate;
-      if (!within_reach(model, scratch, i, j, 0, room, rate)) return;
+    DistanceBatch batch(0);
+    auto keep = [&](std::uint32_t i, std::uint32_t j, float room, float rate) {
       list.push_back({i, j});
       rooms.push_back(room);
       rates.push_back(rate);
+    };
+    for_each_box_pair<false>(s, scratch.grid, [&](std::uint32_t i, std::uint32_t j) {
+      ReachCandidate c;
+      if (reach_candidate(model, scratch, i, j, 0, c)) batch.add(s, scratch, i, j, c, keep);
     });
+    batch.flush(s, scratch, keep);
   } else {
     // The grid's entries in `parts` parts at cell starts, each part's vertex-triangle and
     // edge-edge pairs into its own lists, joined in the order one thread lists them: the same
@@ -501,15 +679,19 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
         out.pairs.clear();
         out.rooms.clear();
         out.rates.clear();
-        auto keep = [&](std::uint32_t i, std::uint32_t j) {
-          float room, rate;
-          if (!within_reach(model, scratch, i, j, 0, room, rate)) return;
+        DistanceBatch batch(0);
+        auto list_pair = [&](std::uint32_t i, std::uint32_t j, float room, float rate) {
           out.pairs.push_back({i, j});
           out.rooms.push_back(room);
           out.rates.push_back(rate);
         };
-        if (kind == 0) scratch.grid.for_each_pair_between(0, e0, t0, end, keep, first, last);
-        else scratch.grid.for_each_pair_between(e0, t0, e0, t0, keep, first, last);
+        auto keep = [&](std::uint32_t i, std::uint32_t j) {
+          ReachCandidate c;
+          if (reach_candidate(model, scratch, i, j, 0, c)) batch.add(s, scratch, i, j, c, list_pair);
+        };
+        if (kind == 0) scratch.grid.for_each_pair_between<false>(0, e0, t0, end, keep, first, last);
+        else scratch.grid.for_each_pair_between<false>(e0, t0, e0, t0, keep, first, last);
+        batch.flush(s, scratch, list_pair);
       }
     }
     std::size_t total = 0;
@@ -585,7 +767,7 @@ void outside_bound(const ContactSurface& s, const std::vector<Vec3>& start, cons
 
 // Repairs the last detection where a few particles left their bounds: each gets a new anchor
 // (its x_n) and bound, the boxes of its primitives are rebuilt there, their pairs leave the list
-// and those within reach (within_reach with the new anchors) join it again, from the grid (the
+// and those within reach (reach_candidate with the new anchors) join it again, from the grid (the
 // boxes not moved since it was built) and from the boxes moved since. The argument above holds
 // particle by particle (each within its own bound of its own anchor: the closest-point distance
 // moves at most by each primitive's largest displacement), so nothing is missed. False (nothing
@@ -642,6 +824,7 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
     primitive_box(s, b, scratch.anchor, scratch.anchor_end, half, &scratch.bound, nullptr, scratch.detect_boxes[b],
                   scratch.detect_margin[b], nullptr);
     primitive_rate(s, b, scratch.anchor_velocity, scratch.rate_center[b], scratch.rate_radius[b]);
+    pack_reach_box(model, b, scratch);
   }
   // The affected boxes' pairs leave the list (the others keep their order) ...
   auto& list = scratch.candidates;
@@ -666,14 +849,17 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
     else if (a < t0) lo = e0, hi = t0;     // an edge: the edges
     else lo = 0, hi = e0;                  // a triangle: the vertices
   };
+  DistanceBatch batch(sigma);
+  auto keep = [&](std::uint32_t i, std::uint32_t j, float room, float rate) {
+    list.push_back({i, j});
+    rooms.push_back(room);
+    rates.push_back(rate);
+  };
   auto consider = [&](std::uint32_t a, std::uint32_t b) {
     const std::uint32_t i = std::min(a, b), j = std::max(a, b);
-    float room, rate;
-    if (scratch.detect_boxes[i].overlaps(scratch.detect_boxes[j]) && within_reach(model, scratch, i, j, sigma, room, rate)) {
-      list.push_back({i, j});
-      rooms.push_back(room);
-      rates.push_back(rate);
-    }
+    ReachCandidate c;
+    if (scratch.detect_boxes[i].overlaps(scratch.detect_boxes[j]) && reach_candidate(model, scratch, i, j, sigma, c))
+      batch.add(s, scratch, i, j, c, keep);
   };
   for (std::uint32_t a : affected) {
     std::uint32_t lo, hi;
@@ -686,6 +872,7 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
     for (std::uint32_t b : affected)
       if (b > a && b >= lo && b < hi) consider(a, b);
   }
+  batch.flush(s, scratch, keep);
   for (std::uint32_t b : affected) {
     if (!(scratch.moved[b] & 1)) scratch.moved_list.push_back(b);
     scratch.moved[b] = 1;
@@ -764,10 +951,7 @@ bool extend(const Model& model, const std::vector<Vec3>& start, const std::vecto
   auto& rooms = scratch.candidate_room;
   auto& rates = scratch.candidate_rate;
   for (std::size_t l = 0; l < list.size(); ++l) {
-    const Real r = Real(rooms[l]) - K * Real(rates[l]) - box_delta[list[l][0]] - box_delta[list[l][1]];
-    float room = float(r);
-    if (Real(room) > r) room = std::nextafter(room, -std::numeric_limits<float>::infinity());
-    rooms[l] = room;
+    rooms[l] = float_below(Real(rooms[l]) - K * Real(rates[l]) - box_delta[list[l][0]] - box_delta[list[l][1]]);
     rates[l] = 0;
   }
   // The new paths (P' + sigma v, so the boxes over them less sigma v are their points grown),
@@ -785,6 +969,7 @@ bool extend(const Model& model, const std::vector<Vec3>& start, const std::vecto
                   nullptr);
     scratch.rate_center[b] = v;
     scratch.rate_radius[b] = 0;
+    pack_reach_box(model, b, scratch);
   }
   scratch.grid_stale = true;
   ++scratch.extensions;
@@ -844,7 +1029,7 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   // substep, so at most the larger of its ends, |x_n - T_n - P(sigma)| and |y - T_y -
   // P(sigma_end)|). A listed pair's distance on the substep's path (that of x - T) is at least
   // d(P(sigma + tau)) - (e_A + e_B) >= D + slack + room - sigma_end rate - (e_A + e_B)
-  // (within_reach), so one whose room at sigma_end exceeds the two reaches stays beyond D +
+  // (reach_candidate), so one whose room at sigma_end exceeds the two reaches stays beyond D +
   // slack: skipped on three numbers, before its boxes (most listed pairs in most substeps:
   // the detection's bound covers the rest of the step; a sheet falling or sliding as a whole
   // departs from its paths by little however fast it moves).
@@ -900,61 +1085,91 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   while ((std::size_t(1) << bits) < box_count) ++bits;
   auto filter = [&](std::size_t l0, std::size_t l1, std::vector<KeyedIndex>& keys_out,
                     std::vector<SurfaceContact>& contacts_out, std::vector<Real>& gaps_out) {
-    for (std::size_t l = l0; l < l1; ++l) {
-      const std::uint32_t i = list[l][0], j = list[l][1];
-      if (Real(room[l]) - sigma_end * Real(rate[l]) > (reach[i] + reach[j]) * (1 + round_off) + round_off * slack)
-        continue;
-      if (!boxes[i].overlaps(boxes[j])) continue;
-      // The motion bound, d(y) - (s_A + s_B) > D + slack, on the boxes first (margins: D + slack).
-      const Real sa = scratch.box_sweep[i], sb = scratch.box_sweep[j];
-      const Real grown = scratch.box_margin[i] + scratch.box_margin[j];
-      if (boxes_beyond(boxes[i], boxes[j], grown, (grown + sa + sb) * (1 + round_off))) continue;
-      const PairInfo q = pair_of(s, i, j);
-      const auto& p = q.c.particles;
-      const Real d = pair_distance(q.c.kind, x[std::size_t(p[0])], x[std::size_t(p[1])], x[std::size_t(p[2])],
-                                   x[std::size_t(p[3])]);
-      const Real within = q.c.distance + slack, beyond = within * (1 + round_off);
-      if (d - (sa + sb) > beyond) continue;  // the motion bound
-      Real lipschitz = sa + sb;  // how far d moves along the path at most
-      // The same bound on the sweeps less the substep's mean motion u (d moves with the particles'
-      // motion relative to any common translation): a cloth falling as a whole sweeps far, but
-      // its primitives hardly move against each other.
-      if (relative) {
-        const std::size_t split = q.c.kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
-        Real ra = 0, rb = 0;
-        for (std::size_t k = 0; k < 4; ++k) {
-          const std::size_t u = std::size_t(p[k]);
-          (k < split ? ra : rb) = std::max(k < split ? ra : rb, (predicted[u] - start[u] - mean_motion).norm());
+    // The room test first, over stretches of the list without a branch (most pairs pass it; its
+    // outcome is data-dependent): the stretch's pairs that fail it into `need`, then the rest.
+    constexpr std::size_t stretch = 256;
+    std::uint16_t need[stretch];
+    LanePairs<int(stretch)> lanes[2];  // vertex-triangle, edge-edge
+    std::uint16_t lane_pair[2][stretch];
+    for (std::size_t l0s = l0; l0s < l1; l0s += stretch) {
+      const std::size_t l1s = std::min(l1, l0s + stretch);
+      std::size_t needed = 0;
+      for (std::size_t l = l0s; l < l1s; ++l) {
+        const std::uint32_t i = list[l][0], j = list[l][1];
+        need[needed] = std::uint16_t(l - l0s);
+        needed += !(Real(room[l]) - sigma_end * Real(rate[l]) >
+                    (reach[i] + reach[j]) * (1 + round_off) + round_off * slack);
+      }
+      // The boxes' tests next; the distances d(y) of the pairs they leave a lane batch at a time
+      // (vertex-triangle and edge-edge apart; the order does not matter, the pairs are sorted).
+      int measured[2] = {0, 0};
+      for (std::size_t m = 0; m < needed; ++m) {
+        const std::size_t l = l0s + need[m];
+        const std::uint32_t i = list[l][0], j = list[l][1];
+        if (!boxes[i].overlaps(boxes[j])) continue;
+        // The motion bound, d(y) - (s_A + s_B) > D + slack, on the boxes first (margins: D + slack).
+        const Real sa = scratch.box_sweep[i], sb = scratch.box_sweep[j];
+        const Real grown = scratch.box_margin[i] + scratch.box_margin[j];
+        if (boxes_beyond(boxes[i], boxes[j], grown, (grown + sa + sb) * (1 + round_off))) continue;
+        const PairInfo q = pair_of(s, i, j);
+        const auto& p = q.c.particles;
+        const int kind = q.c.kind == SurfaceContactKind::vertex_triangle ? 0 : 1;
+        lanes[kind].set(measured[kind], x[std::size_t(p[0])], x[std::size_t(p[1])], x[std::size_t(p[2])],
+                        x[std::size_t(p[3])]);
+        lane_pair[kind][measured[kind]++] = std::uint16_t(l - l0s);
+      }
+      for (int kind = 0; kind < 2; ++kind) lanes[kind].measure(kind == 0, measured[kind]);
+      for (int kind = 0; kind < 2; ++kind)
+        for (int m = 0; m < measured[kind]; ++m) {
+          const std::size_t l = l0s + lane_pair[kind][m];
+          const std::uint32_t i = list[l][0], j = list[l][1];
+          const Real sa = scratch.box_sweep[i], sb = scratch.box_sweep[j];
+          const PairInfo q = pair_of(s, i, j);
+          const auto& p = q.c.particles;
+          const Real d = lanes[kind].distance[m];
+          const Real within = q.c.distance + slack, beyond = within * (1 + round_off);
+          if (d - (sa + sb) > beyond) continue;  // the motion bound
+          Real lipschitz = sa + sb;  // how far d moves along the path at most
+          // The same bound on the sweeps less the substep's mean motion u (d moves with the particles'
+          // motion relative to any common translation): a cloth falling as a whole sweeps far, but
+          // its primitives hardly move against each other.
+          if (relative) {
+            const std::size_t split = q.c.kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
+            Real ra = 0, rb = 0;
+            for (std::size_t k = 0; k < 4; ++k) {
+              const std::size_t u = std::size_t(p[k]);
+              (k < split ? ra : rb) = std::max(k < split ? ra : rb, (predicted[u] - start[u] - mean_motion).norm());
+            }
+            if (d - (ra + rb) > beyond) continue;
+            lipschitz = std::min(lipschitz, ra + rb);
+          }
+          // And on the pair's own relative rate over the substep, r_A + r_B + |c_A - c_B| (primitive_rate:
+          // d moves by at most that along the straight paths x_n -> y), so d(x) >= d(y) - rate all
+          // along: two primitives sliding together (a cloth draping as a whole, each part at its own
+          // pace) are not pairs, however fast either moves against the mean.
+          {
+            const Real pair_rate = scratch.substep_rate_radius[i] + scratch.substep_rate_radius[j] +
+                              (scratch.substep_rate_center[i] - scratch.substep_rate_center[j]).norm();
+            if (d - pair_rate > beyond) continue;
+            lipschitz = std::min(lipschitz, pair_rate);
+          }
+          // Kept where the path comes within D + slack (D + thickness decides; the 1e-3 thickness more
+          // of list_slack is comes_within's tolerance): a pure function of x_n and y.
+          if (d > within && !comes_within(q.c.kind, p, start, predicted, q.c.distance + s.thickness, within,
+                                          lipschitz * (1 + round_off), d))
+            continue;
+          keys_out.push_back({(std::uint64_t(i) << bits) | j, std::uint32_t(contacts_out.size())});
+          contacts_out.push_back(q.c);
+          std::array<Vec3, 4> xy, x0;
+          for (std::size_t k = 0; k < 4; ++k) {
+            xy[k] = x[std::size_t(p[k])];
+            x0[k] = start[std::size_t(p[k])];
+          }
+          std::array<Real, 4> c;
+          Vec3 n;
+          Real gap;
+          gaps_out.push_back(surface_contact_gap(q.c.kind, xy, x0, c, n, gap) ? gap : Real(0));
         }
-        if (d - (ra + rb) > beyond) continue;
-        lipschitz = std::min(lipschitz, ra + rb);
-      }
-      // And on the pair's own relative rate over the substep, r_A + r_B + |c_A - c_B| (primitive_rate:
-      // d moves by at most that along the straight paths x_n -> y), so d(x) >= d(y) - rate all
-      // along: two primitives sliding together (a cloth draping as a whole, each part at its own
-      // pace) are not pairs, however fast either moves against the mean.
-      {
-        const Real pair_rate = scratch.substep_rate_radius[i] + scratch.substep_rate_radius[j] +
-                          (scratch.substep_rate_center[i] - scratch.substep_rate_center[j]).norm();
-        if (d - pair_rate > beyond) continue;
-        lipschitz = std::min(lipschitz, pair_rate);
-      }
-      // Kept where the path comes within D + slack (D + thickness decides; the 1e-3 thickness more
-      // of list_slack is comes_within's tolerance): a pure function of x_n and y.
-      if (d > within && !comes_within(q.c.kind, p, start, predicted, q.c.distance + s.thickness, within,
-                                      lipschitz * (1 + round_off), d))
-        continue;
-      keys_out.push_back({(std::uint64_t(i) << bits) | j, std::uint32_t(contacts_out.size())});
-      contacts_out.push_back(q.c);
-      std::array<Vec3, 4> xy, x0;
-      for (std::size_t k = 0; k < 4; ++k) {
-        xy[k] = x[std::size_t(p[k])];
-        x0[k] = start[std::size_t(p[k])];
-      }
-      std::array<Real, 4> c;
-      Vec3 n;
-      Real gap;
-      gaps_out.push_back(surface_contact_gap(q.c.kind, xy, x0, c, n, gap) ? gap : Real(0));
     }
   };
   // On several threads for a long list: the list in parts, each part's pairs apart, joined in

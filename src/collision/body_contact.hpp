@@ -125,6 +125,22 @@ struct BodyContactScratch {
   // particles' w and the largest |w - c| (the pair's rate is r_A + r_B + |c_A - c_B|)
   std::vector<Vec3> rate_center;
   std::vector<Real> rate_radius;
+  // (boxes) what a detection's or repair's pair test reads of each box, in one cache line: the
+  // box of its anchor paths (less sigma v) before the growth, its growth, its velocity ball and
+  // radius, all in float rounded outward (so every test in it drops only what the double test
+  // would drop), its particles and its object (bit 31: every particle pinned). Filled from the
+  // fields above wherever they change (body_contact.cpp: pack_reach_box).
+  struct alignas(64) ReachBox {
+    float lo[3], hi[3];
+    float rate_center[3];
+    float rate_radius;  // with the centre's rounding
+    float margin;
+    float radius;
+    std::uint32_t object;
+    Index particles[3];  // a vertex: [0]; an edge: [0, 1]; a triangle: [0, 1, 2]
+  };
+  static_assert(sizeof(ReachBox) == 64);
+  std::vector<ReachBox> reach_boxes;
   // box pairs of the last detection, in grid order (vertex-triangle, then edge-edge), then the
   // pairs a repair put back
   std::vector<std::array<std::uint32_t, 2>> candidates;

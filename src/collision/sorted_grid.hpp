@@ -148,15 +148,18 @@ class SortedGrid {
   /// The same for the pairs with one box in [a_lo, a_hi) and the other in [b_lo, b_hi) (the same
   /// range: the pairs within it). A cell's entries are in box order, so each range is one
   /// stretch of the cell's run and no other pair is looked at.
-  template <class F>
+  template <bool exact = true, class F>
   void for_each_pair_between(std::uint32_t a_lo, std::uint32_t a_hi, std::uint32_t b_lo, std::uint32_t b_hi,
                              const F& f) const {
-    for_each_pair_between(a_lo, a_hi, b_lo, b_hi, f, 0, entries_.size());
+    for_each_pair_between<exact>(a_lo, a_hi, b_lo, b_hi, f, 0, entries_.size());
   }
 
   /// The same over the cells whose entries start in [first_entry, last_entry) (cell_start gives
   /// such bounds): parts of the grid for threads, their pairs in the grid's order part by part.
-  template <class F>
+  /// With exact false, the pairs whose boxes overlap in float (rounded to nearest): a superset
+  /// of the pairs overlapping in double, for a caller whose own test on the pair implies the
+  /// double overlap (it then reads the boxes once).
+  template <bool exact = true, class F>
   void for_each_pair_between(std::uint32_t a_lo, std::uint32_t a_hi, std::uint32_t b_lo, std::uint32_t b_hi,
                              const F& f, std::size_t first_entry, std::size_t last_entry) const {
     const std::vector<Box>& boxes = *boxes_;
@@ -196,7 +199,7 @@ class SortedGrid {
               if (!fa.overlaps(entry_box_[b])) continue;
               std::uint32_t i = entries_[a].index, j = entries_[b].index;
               if (same && i > j) std::swap(i, j);
-              if (!boxes[i].overlaps(boxes[j])) continue;
+              if (exact && !boxes[i].overlaps(boxes[j])) continue;
               f(i, j);
             }
           }

@@ -241,7 +241,7 @@ TEST(SortedGrid, PairsMatchBruteForce) {
 // pre-filter, the double test deciding.
 TEST(SortedGrid, PairsBetweenRangesMatchBruteForce) {
   std::mt19937_64 rng(17);
-  std::size_t touching = 0, apart = 0;
+  std::size_t touching = 0, apart = 0, loose_apart = 0;
   for (int trial = 0; trial < 4; ++trial) {
     std::vector<Box> boxes;
     const std::uint32_t n = 600;
@@ -277,10 +277,33 @@ TEST(SortedGrid, PairsBetweenRangesMatchBruteForce) {
       EXPECT_EQ(found, brute) << "trial " << trial << (same ? ", within one range" : ", between two");
       if (!same)
         for (std::uint32_t i = 0; i < 100; ++i) (i % 2 ? apart : touching) += brute.count({i, n / 2 + i});
+      // exact = false: pairs whose boxes overlap in float (the detection's loop, whose own test
+      // decides), each once, every double pair among them (and here the one-ulp-apart partners).
+      std::set<std::pair<std::uint32_t, std::uint32_t>> loose, loose_brute;
+      std::size_t loose_reported = 0;
+      auto g = [&](std::uint32_t i, std::uint32_t j) {
+        loose.insert({std::min(i, j), std::max(i, j)});
+        ++loose_reported;
+      };
+      if (same) grid.for_each_pair_between<false>(a_lo, a_hi, a_lo, a_hi, g);
+      else grid.for_each_pair_between<false>(a_lo, a_hi, b_lo, b_hi, g);
+      auto float_box = [](const Box& b) {
+        return Box{b.lo.cast<float>().cast<Real>(), b.hi.cast<float>().cast<Real>()};
+      };
+      for (std::uint32_t i = a_lo; i < a_hi; ++i)
+        for (std::uint32_t j = same ? i + 1 : b_lo; j < (same ? a_hi : b_hi); ++j)
+          if (float_box(boxes[i]).overlaps(float_box(boxes[j]))) loose_brute.insert({i, j});
+      EXPECT_EQ(loose_reported, loose.size()) << "a pair reported twice";
+      EXPECT_TRUE(std::includes(loose_brute.begin(), loose_brute.end(), loose.begin(), loose.end()))
+          << "a pair apart in float, trial " << trial;
+      EXPECT_TRUE(std::includes(loose.begin(), loose.end(), brute.begin(), brute.end())) << "trial " << trial;
+      if (!same)
+        for (std::uint32_t i = 1; i < 100; i += 2) loose_apart += loose.count({i, n / 2 + i});
     }
   }
   EXPECT_EQ(touching, 200u) << "boxes touching on one face overlap";
   EXPECT_EQ(apart, 0u);
+  EXPECT_GT(loose_apart, 0u) << "a double ulp apart is the same float";
 }
 
 // A crumpled cloth: 12 x 12 cells, rest grid, positions thrown about at random (start and
