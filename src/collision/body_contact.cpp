@@ -917,8 +917,8 @@ bool extend(const Model& model, const std::vector<Vec3>& start, const std::vecto
     const std::size_t u = std::size_t(i);
     delta[u] = (start[u] - t - (P[u] + K * w[u])).norm();
   }
-  // Each box's budget (into box_reach) and largest delta (into box_sweep; both are the
-  // substep's own later).
+  // Each box's budget (into box_reach) and largest delta (into box_sweep, the substep's own
+  // later).
   const Real half = (s.thickness + list_slack(s)) / 2;
   const std::size_t boxes = scratch.detect_boxes.size();
   auto& budget = scratch.box_reach;
@@ -1085,8 +1085,8 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   while ((std::size_t(1) << bits) < box_count) ++bits;
   auto filter = [&](std::size_t l0, std::size_t l1, std::vector<KeyedIndex>& keys_out,
                     std::vector<SurfaceContact>& contacts_out, std::vector<Real>& gaps_out) {
-    // The room test first, over stretches of the list without a branch (most pairs pass it; its
-    // outcome is data-dependent): the stretch's pairs that fail it into `need`, then the rest.
+    // The room test first, over stretches of the list: the stretch's pairs it leaves into `need`
+    // (most pairs pass it, in most substeps: a well predicted branch), then the rest.
     constexpr std::size_t stretch = 256;
     std::uint16_t need[stretch];
     LanePairs<int(stretch)> lanes[2];  // vertex-triangle, edge-edge
@@ -1096,9 +1096,9 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
       std::size_t needed = 0;
       for (std::size_t l = l0s; l < l1s; ++l) {
         const std::uint32_t i = list[l][0], j = list[l][1];
-        need[needed] = std::uint16_t(l - l0s);
-        needed += !(Real(room[l]) - sigma_end * Real(rate[l]) >
-                    (reach[i] + reach[j]) * (1 + round_off) + round_off * slack);
+        if (Real(room[l]) - sigma_end * Real(rate[l]) > (reach[i] + reach[j]) * (1 + round_off) + round_off * slack)
+          continue;
+        need[needed++] = std::uint16_t(l - l0s);
       }
       // The boxes' tests next; the distances d(y) of the pairs they leave a lane batch at a time
       // (vertex-triangle and edge-edge apart; the order does not matter, the pairs are sorted).

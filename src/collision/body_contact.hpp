@@ -48,7 +48,11 @@
 // the whole path (d(x) = d(x - T) >= d(P(sigma)) - (B_A + B_B) >= d(P(0)) - K rate - (B_A +
 // B_B)), so every pair whose path comes that close is in the list: the substep's pairs are the
 // list filtered by the tests above (slack here and below: the thickness and comes_within's
-// thousandth of it).
+// thousandth of it). The detection's tests read each box from one cache line (ReachBox: its
+// numbers in float, rounded outward, so they drop only what the double tests would) and
+// measure the candidates' distances a SIMD batch at a time (distance_lanes.hpp): the list holds
+// every pair of the exact rule but those within round-off of their reach, which the thousandth
+// covers.
 // The argument holds particle by particle, so each particle may have its own path: where the
 // check fails for a few particles, a repair at substep sigma0 gives each of them a new path
 // (through its x_n - T_n at sigma0 and its y - T_y at sigma0 + 1) and bound, rebuilds its
@@ -164,7 +168,9 @@ struct BodyContactScratch {
   std::vector<Vec3> substep_motion;       // (particles) y - x_n this substep
   std::vector<Vec3> substep_rate_center;  // (boxes) each primitive's velocity ball over this substep
   std::vector<Real> substep_rate_radius;
-  std::vector<Real> box_reach;  // (boxes) the largest drift plus the largest sweep of its particles
+  // (boxes) the largest departure of its particles from their paths this substep (extend: each
+  // box's budget)
+  std::vector<Real> box_reach;
   // Repairs of the last detection (a few particles past their bounds; body_contact.cpp):
   // primitive[primitive_first[u] .. primitive_first[u + 1]) are the boxes holding particle u;
   // moved (boxes) bit 0: rebuilt at a new anchor since the grid was built (listed in
