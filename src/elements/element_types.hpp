@@ -308,6 +308,17 @@ struct BendingElement {
     }
     return Real(0.5) * k * c * c;
   }
+  /// The vertex block of energy_terms' Gauss-Newton pieces, bit for bit: dE/dx_a = k C grad_a C,
+  /// the block k grad_a C grad_a C^T (one outer product, not the element's sixteen).
+  static void vertex_terms(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&, int local, Vec3& grad,
+                           Mat3& hess) {
+    const Real c = Bending::value(x[0], x[1], x[2], x[3], b.rest_angle[j]);
+    const Real k = 1 / b.compliance[j];
+    Vec3 gr[4];
+    Bending::gradient(x[0], x[1], x[2], x[3], gr[0], gr[1], gr[2], gr[3]);
+    grad = k * c * gr[local];
+    hess = k * gr[local] * gr[local].transpose();
+  }
   static Real constraint_force(const Batch& b, Index j, const Nodes<4>& x, const ElementContext&, Real inv_h2,
                                const Real* lambda, Vec3* f) {
     Bending::gradient(x[0], x[1], x[2], x[3], f[0], f[1], f[2], f[3]);
