@@ -111,6 +111,7 @@ struct StepData {
   std::vector<Vec3> acceleration;     // (n) g + f/m of the free particles: y = x_n + h v_n' + h^2 a
   std::vector<Vec3> pin_target;       // (pins) compliant pin targets of this substep
   std::vector<Contact> contacts;      // sorted by particle, then collider
+  std::vector<std::vector<Contact>> contact_parts;  // the collide stage's lists on several threads
   std::vector<ColliderPose> collider_pose;  // (colliders) this substep's poses
   std::vector<Vec3> kinematic_start;  // (kinematic) positions at the start of the step
   std::vector<SurfaceContact> surface_contacts;  // contact between bodies: in the broad phase's order

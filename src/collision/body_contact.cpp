@@ -774,7 +774,7 @@ void outside_bound(const ContactSurface& s, const std::vector<Vec3>& start, cons
 // changed) where the boxes to move would exceed repair_limit: a full detection is then cheaper.
 // The new anchors are x_n less the substep's translation (t_start at x_n, t_predicted at y).
 bool repair(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
-            Real h, const Vec3& t_start, const Vec3& t_predicted, BodyContactScratch& scratch) {
+            Real h, const Vec3& t_start, const Vec3& t_predicted, BodyContactScratch& scratch, int threads) {
   const Real sigma = Real(scratch.detect_substeps - std::max(substeps_left, 1));  // this substep on the anchor paths
   const ContactSurface& s = model.contact;
   if (scratch.grid_stale) {
@@ -849,30 +849,63 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
     else if (a < t0) lo = e0, hi = t0;     // an edge: the edges
     else lo = 0, hi = e0;                  // a triangle: the vertices
   };
-  DistanceBatch batch(sigma);
-  auto keep = [&](std::uint32_t i, std::uint32_t j, float room, float rate) {
-    list.push_back({i, j});
-    rooms.push_back(room);
-    rates.push_back(rate);
+  // The pairs of affected[k0, k1) onto list(i, j, room, rate), in the affected boxes' order.
+  auto relist = [&](std::size_t k0, std::size_t k1, const auto& list_pair) {
+    DistanceBatch batch(sigma);
+    auto consider = [&](std::uint32_t a, std::uint32_t b) {
+      const std::uint32_t i = std::min(a, b), j = std::max(a, b);
+      ReachCandidate c;
+      if (scratch.detect_boxes[i].overlaps(scratch.detect_boxes[j]) && reach_candidate(model, scratch, i, j, sigma, c))
+        batch.add(s, scratch, i, j, c, list_pair);
+    };
+    for (std::size_t k = k0; k < k1; ++k) {
+      const std::uint32_t a = affected[k];
+      std::uint32_t lo, hi;
+      partners(a, lo, hi);
+      scratch.grid.for_each_overlapping(scratch.detect_boxes[a], [&](std::uint32_t b) {
+        if (b >= lo && b < hi && b != a && !scratch.moved[b]) consider(a, b);
+      });
+      for (std::uint32_t b : scratch.moved_list)
+        if (b >= lo && b < hi && !(scratch.moved[b] & 2)) consider(a, b);
+      for (std::uint32_t b : affected)
+        if (b > a && b >= lo && b < hi) consider(a, b);
+    }
+    batch.flush(s, scratch, list_pair);
   };
-  auto consider = [&](std::uint32_t a, std::uint32_t b) {
-    const std::uint32_t i = std::min(a, b), j = std::max(a, b);
-    ReachCandidate c;
-    if (scratch.detect_boxes[i].overlaps(scratch.detect_boxes[j]) && reach_candidate(model, scratch, i, j, sigma, c))
-      batch.add(s, scratch, i, j, c, keep);
-  };
-  for (std::uint32_t a : affected) {
-    std::uint32_t lo, hi;
-    partners(a, lo, hi);
-    scratch.grid.for_each_overlapping(scratch.detect_boxes[a], [&](std::uint32_t b) {
-      if (b >= lo && b < hi && b != a && !scratch.moved[b]) consider(a, b);
+  // On several threads beyond a few boxes (a grid query each, ~5 us): the boxes in parts, each
+  // part's pairs apart, joined in the boxes' order (a batch lists its pairs in the order they
+  // came): the list one thread makes.
+  const int parts = affected.size() >= 64 ? std::max(1, threads) : 1;
+  if (parts == 1) {
+    relist(0, affected.size(), [&](std::uint32_t i, std::uint32_t j, float room, float rate) {
+      list.push_back({i, j});
+      rooms.push_back(room);
+      rates.push_back(rate);
     });
-    for (std::uint32_t b : scratch.moved_list)
-      if (b >= lo && b < hi && !(scratch.moved[b] & 2)) consider(a, b);
-    for (std::uint32_t b : affected)
-      if (b > a && b >= lo && b < hi) consider(a, b);
+  } else {
+    auto& part = scratch.parts;
+    if (part.size() < std::size_t(parts)) part.resize(std::size_t(parts));
+    const std::size_t n = affected.size();
+#pragma omp parallel for num_threads(parts) schedule(static, 1)
+    for (int t = 0; t < parts; ++t) {
+      BodyContactScratch::Part& out = part[std::size_t(t)];
+      out.pairs.clear();
+      out.rooms.clear();
+      out.rates.clear();
+      relist(n * std::size_t(t) / std::size_t(parts), n * std::size_t(t + 1) / std::size_t(parts),
+             [&](std::uint32_t i, std::uint32_t j, float room, float rate) {
+               out.pairs.push_back({i, j});
+               out.rooms.push_back(room);
+               out.rates.push_back(rate);
+             });
+    }
+    for (int t = 0; t < parts; ++t) {
+      const BodyContactScratch::Part& p = part[std::size_t(t)];
+      list.insert(list.end(), p.pairs.begin(), p.pairs.end());
+      rooms.insert(rooms.end(), p.rooms.begin(), p.rooms.end());
+      rates.insert(rates.end(), p.rates.begin(), p.rates.end());
+    }
   }
-  batch.flush(s, scratch, keep);
   for (std::uint32_t b : affected) {
     if (!(scratch.moved[b] & 1)) scratch.moved_list.push_back(b);
     scratch.moved[b] = 1;
@@ -896,7 +929,7 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
 // again from the grid, rebuilt then: every box moved); false where that exceeds the repair
 // limit (then a detection runs). Returns T in t.
 bool extend(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, int substeps_left,
-            Real h, BodyContactScratch& scratch, Vec3& t) {
+            Real h, BodyContactScratch& scratch, Vec3& t, int threads) {
   const ContactSurface& s = model.contact;
   const Real K = Real(scratch.detect_substeps);
   auto& P = scratch.anchor;
@@ -974,7 +1007,7 @@ bool extend(const Model& model, const std::vector<Vec3>& start, const std::vecto
   scratch.grid_stale = true;
   ++scratch.extensions;
   if (scratch.outside.empty()) return true;
-  return repair(model, start, predicted, substeps_left, h, t, t, scratch);
+  return repair(model, start, predicted, substeps_left, h, t, t, scratch, threads);
 }
 
 }  // namespace
@@ -999,7 +1032,7 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
     t_predicted = detect(model, start, predicted, substeps_left, h, scratch, threads);
   } else if (scratch.window_next >= scratch.detect_substeps) {
     Vec3 t;
-    if (extend(model, start, predicted, substeps_left, h, scratch, t)) {
+    if (extend(model, start, predicted, substeps_left, h, scratch, t, threads)) {
       t_start = t_predicted = t;
     } else {
       t_predicted = detect(model, start, predicted, substeps_left, h, scratch, threads);
@@ -1009,7 +1042,7 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   } else {
     outside_bound(s, start, predicted, Real(scratch.detect_substeps - std::max(substeps_left, 1)), scratch, t_start,
                   t_predicted);
-    if (!scratch.outside.empty() && !repair(model, start, predicted, substeps_left, h, t_start, t_predicted, scratch)) {
+    if (!scratch.outside.empty() && !repair(model, start, predicted, substeps_left, h, t_start, t_predicted, scratch, threads)) {
       t_start = Vec3::Zero();
       t_predicted = detect(model, start, predicted, substeps_left, h, scratch, threads);
     }

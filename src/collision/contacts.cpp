@@ -49,7 +49,8 @@ Vec3 surface_motion(const DeformedMesh& d, const Vec3& x) {
 }
 
 void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, Real t_end,
-             Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach) {
+             Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach, int threads,
+             std::vector<std::vector<Contact>>* parts) {
   contacts.clear();
   poses.resize(model.colliders.size());
   if (model.colliders.empty()) return;
@@ -72,8 +73,9 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
     mesh_vertices_at(k, t_end, p.deformed->mesh.vertices);
     refit(p.deformed->mesh);
   }
-  for (std::size_t i = 0; i < predicted.size(); ++i) {
-    if (model.inverse_mass[i] == 0) continue;
+  // Particle i's candidates, in collider order, onto `out`.
+  auto list = [&](std::size_t i, std::vector<Contact>& out) {
+    if (model.inverse_mass[i] == 0) return;
     const Real reach = (predicted[i] - start[i]).norm() + model.longest_rest_edge + extra_reach;
     for (std::size_t c = 0; c < model.colliders.size(); ++c) {
       const Collider& k = model.colliders[c];
@@ -95,9 +97,31 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
         const Real sweep = (y - to_defined_pose(k, p.start_rotation, p.start_translation, predicted[i])).norm();
         d = signed_distance(k, y, &x0, k.margin + reach + sweep, n) - sweep;
       }
-      if (d - k.margin <= reach) contacts.push_back({Index(i), std::uint32_t(c)});
+      if (d - k.margin <= reach) out.push_back({Index(i), std::uint32_t(c)});
     }
+  };
+  const std::size_t n = predicted.size();
+  // A mesh query costs ~1 us, a shape's ~10 ns: below a couple of thousand particles the
+  // threads' start costs more than they save.
+  const int part_count = parts && threads > 1 && n >= 2048 ? 4 * threads : 1;
+  if (part_count == 1) {
+    for (std::size_t i = 0; i < n; ++i) list(i, contacts);
+    return;
   }
+  // More parts than threads, taken as threads come free: the particles near a mesh cost far
+  // more than the others, and they lie together.
+  parts->resize(std::size_t(part_count));
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+  for (int t = 0; t < part_count; ++t) {
+    std::vector<Contact>& out = (*parts)[std::size_t(t)];
+    out.clear();
+    for (std::size_t i = n * std::size_t(t) / std::size_t(part_count); i < n * std::size_t(t + 1) / std::size_t(part_count); ++i)
+      list(i, out);
+  }
+  std::size_t total = 0;
+  for (const auto& p : *parts) total += p.size();
+  if (contacts.capacity() < total) contacts.reserve(total + total / 2);
+  for (const auto& p : *parts) contacts.insert(contacts.end(), p.begin(), p.end());
 }
 
 Real max_penetration(const Model& model, const std::vector<Vec3>& position, Real t) {

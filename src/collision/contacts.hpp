@@ -134,9 +134,12 @@ inline Vec3 project_contact(const Collider& c, const ColliderPose& pose, Vec3& x
 /// surface's own sweep at y over the substep: the relative motion plus how far its elements'
 /// corrections can carry it (Jolt and Macklin et al. 2014 likewise fix a step's contact set
 /// from the prediction). `extra_reach` widens the search (the energy-based solvers' barrier:
-/// IncrementalPotential::contact_reach; 0 for pbd/xpbd).
+/// IncrementalPotential::contact_reach; 0 for pbd/xpbd). With `threads` > 1 and `parts` (the
+/// caller's scratch, kept between calls) the particles are searched in parts on that many
+/// threads and the parts' lists joined in particle order: the same list on any thread count.
 void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, Real t_end,
-             Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach = 0);
+             Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach = 0,
+             int threads = 1, std::vector<std::vector<Contact>>* parts = nullptr);
 
 /// Largest penetration (margin - signed distance) over all particles and colliders at time t
 /// (the colliders at their pose then), >= 0. An open mesh counts from the particle's side.

@@ -1400,5 +1400,21 @@ TEST(BodyContactScenes, BitwiseIdenticalOnOneAndTwoThreads) {
   }
 }
 
+// The same on a mesh collider with self-contact, past the sizes where the collide stage
+// searches the particles in parts (2048) and a repair relists its boxes in parts (64): the
+// torus drape at 50 x 50 (2601 particles), through its landing on the torus (frame ~14).
+TEST(BodyContactScenes, MeshColliderDrapeBitwiseIdenticalOnOneAndTwoThreads) {
+  SceneDesc scene = load_scene("torus_drape", {"objects.0.resolution=[50,50]", "frames=26"});
+  scene.contact = ContactDesc{};
+  const SceneRun one = run_scene(scene, scene.frames, scene.frames, 1);
+  const SceneRun two = run_scene(scene, scene.frames, scene.frames, 2);
+  EXPECT_GT(one.most_contacts, 100u) << "the cloth never met itself";
+  ASSERT_EQ(one.state.position.size(), two.state.position.size());
+  for (std::size_t i = 0; i < one.state.position.size(); ++i) {
+    ASSERT_EQ(one.state.position[i], two.state.position[i]) << "particle " << i;
+    ASSERT_EQ(one.state.velocity[i], two.state.velocity[i]) << "particle " << i;
+  }
+}
+
 }  // namespace
 }  // namespace taut
