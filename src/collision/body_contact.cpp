@@ -113,20 +113,24 @@ Real primitive_radius(const ContactSurface& s, std::size_t k) {
   return k < nv ? s.vertex_radius[k] : k < nv + ne ? s.edge_radius[k - nv] : Real(0);
 }
 
+// Below this many boxes, a loop over them stays on one thread (its start costs more).
+constexpr std::size_t parallel_boxes = 8192;
+
 // Every primitive's box (primitive_box) into boxes, margin and (with carry) carried. Returns the
 // sum of the edges' and triangles' largest box extents (the grid's cell size).
 Real fill_boxes(const ContactSurface& s, const std::vector<Vec3>& a, const std::vector<Vec3>& b, Real half,
                 const std::vector<Real>* grow, std::vector<Box>& boxes, std::vector<Real>& margin,
-                const std::vector<Real>* carry = nullptr, std::vector<Real>* carried = nullptr) {
+                const std::vector<Real>* carry = nullptr, std::vector<Real>* carried = nullptr, int threads = 1) {
   const std::size_t nv = s.vertices.size(), n = nv + s.edges.size() + s.triangles.size();
   boxes.resize(n);
   margin.resize(n);
   if (carry) carried->resize(n);
-  Real extent = 0;
-  for (std::size_t k = 0; k < n; ++k) {
+  // Box by box (on threads, each its own), then their extent in one order: the same bits.
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && n >= parallel_boxes)
+  for (std::size_t k = 0; k < n; ++k)
     primitive_box(s, k, a, b, half, grow, carry, boxes[k], margin[k], carry ? &(*carried)[k] : nullptr);
-    if (k >= nv) extent += (boxes[k].hi - boxes[k].lo).maxCoeff();
-  }
+  Real extent = 0;
+  for (std::size_t k = nv; k < n; ++k) extent += (boxes[k].hi - boxes[k].lo).maxCoeff();
   return extent;
 }
 
@@ -628,11 +632,13 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
   }
   const Real half = (s.thickness + list_slack(s)) / 2;  // (D + slack) / 2 without the radii
   const Real extent = fill_boxes(s, scratch.anchor, scratch.anchor_end, half, &scratch.bound, scratch.detect_boxes,
-                                 scratch.detect_margin);
+                                 scratch.detect_margin, nullptr, nullptr, threads);
   scratch.rate_center.resize(scratch.detect_boxes.size());
   scratch.rate_radius.resize(scratch.detect_boxes.size());
   scratch.reach_boxes.resize(scratch.detect_boxes.size());
-  for (std::size_t b = 0; b < scratch.detect_boxes.size(); ++b) {
+  const std::size_t box_count = scratch.detect_boxes.size();
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && box_count >= parallel_boxes)
+  for (std::size_t b = 0; b < box_count; ++b) {
     primitive_rate(s, b, scratch.anchor_velocity, scratch.rate_center[b], scratch.rate_radius[b]);
     pack_reach_box(model, b, scratch);
   }
@@ -664,16 +670,18 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
     });
     batch.flush(s, scratch, keep);
   } else {
-    // The grid's entries in `parts` parts at cell starts, each part's vertex-triangle and
-    // edge-edge pairs into its own lists, joined in the order one thread lists them: the same
-    // list on any thread count.
+    // The grid's entries in parts at cell starts, each part's vertex-triangle and edge-edge
+    // pairs into its own lists, joined kind by kind in the parts' order: the same list on any
+    // thread count. Eight parts a thread, taken as threads come free: the pairs crowd where
+    // the cloth lies on itself.
+    const int pieces = 8 * parts;
     auto& part = scratch.parts;
-    part.resize(std::size_t(2 * parts));
+    part.resize(std::size_t(2 * pieces));
     const std::size_t n = scratch.grid.entry_count();
-#pragma omp parallel for num_threads(parts) schedule(static, 1)
-    for (int t = 0; t < parts; ++t) {
-      const std::size_t first = scratch.grid.cell_start(n * std::size_t(t) / std::size_t(parts)),
-                        last = scratch.grid.cell_start(n * std::size_t(t + 1) / std::size_t(parts));
+#pragma omp parallel for num_threads(parts) schedule(dynamic, 1)
+    for (int t = 0; t < pieces; ++t) {
+      const std::size_t first = scratch.grid.cell_start(n * std::size_t(t) / std::size_t(pieces)),
+                        last = scratch.grid.cell_start(n * std::size_t(t + 1) / std::size_t(pieces));
       for (int kind = 0; kind < 2; ++kind) {
         BodyContactScratch::Part& out = part[std::size_t(2 * t + kind)];
         out.pairs.clear();
@@ -709,7 +717,7 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
       rates.reserve(total + total / 2);
     }
     for (int kind = 0; kind < 2; ++kind)
-      for (int t = 0; t < parts; ++t) {
+      for (int t = 0; t < pieces; ++t) {
         const BodyContactScratch::Part& p = part[std::size_t(2 * t + kind)];
         list.insert(list.end(), p.pairs.begin(), p.pairs.end());
         rooms.insert(rooms.end(), p.rooms.begin(), p.rooms.end());
@@ -858,8 +866,8 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
       if (scratch.detect_boxes[i].overlaps(scratch.detect_boxes[j]) && reach_candidate(model, scratch, i, j, sigma, c))
         batch.add(s, scratch, i, j, c, list_pair);
     };
-    for (std::size_t k = k0; k < k1; ++k) {
-      const std::uint32_t a = affected[k];
+    for (std::size_t m = k0; m < k1; ++m) {
+      const std::uint32_t a = affected[m];
       std::uint32_t lo, hi;
       partners(a, lo, hi);
       scratch.grid.for_each_overlapping(scratch.detect_boxes[a], [&](std::uint32_t b) {
@@ -1056,7 +1064,7 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   for (Index i : s.vertices) sweep[std::size_t(i)] = (predicted[std::size_t(i)] - start[std::size_t(i)]).norm();
   const Real slack = list_slack(s);  // beyond the contact distance: room for the solve's corrections
   fill_boxes(s, start, predicted, (s.thickness + slack) / 2 * (1 + Real(1e-9)), nullptr, scratch.boxes, scratch.box_margin, &sweep,
-             &scratch.box_sweep);
+             &scratch.box_sweep, threads);
   // Each box's reach: the largest departure e = x - T - P of its particles from their anchor
   // paths along the substep (sigma .. sigma_end = sigma + 1 on them; e is linear along the
   // substep, so at most the larger of its ends, |x_n - T_n - P(sigma)| and |y - T_y -
@@ -1078,7 +1086,9 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
   }
   auto& reach = scratch.box_reach;
   reach.resize(scratch.boxes.size());
-  for (std::size_t k = 0; k < reach.size(); ++k) reach[k] = primitive_most(s, k, drift);
+  const std::size_t box_total = reach.size();
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && box_total >= parallel_boxes)
+  for (std::size_t k = 0; k < box_total; ++k) reach[k] = primitive_most(s, k, drift);
   // The surface particles' mean y - x_n, u, for the relative motion bound below (where some
   // particle sweeps more than |u|: otherwise it cannot tighten the bound).
   Vec3 mean_motion = Vec3::Zero();
@@ -1097,7 +1107,8 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
     for (Index i : s.vertices) w[std::size_t(i)] = predicted[std::size_t(i)] - start[std::size_t(i)];
     scratch.substep_rate_center.resize(scratch.boxes.size());
     scratch.substep_rate_radius.resize(scratch.boxes.size());
-    for (std::size_t b = 0; b < scratch.boxes.size(); ++b)
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && box_total >= parallel_boxes)
+    for (std::size_t b = 0; b < box_total; ++b)
       primitive_rate(s, b, w, scratch.substep_rate_center[b], scratch.substep_rate_radius[b]);
   }
   const auto& boxes = scratch.boxes;
