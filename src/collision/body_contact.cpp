@@ -908,7 +908,12 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
              });
     }
     for (int t = 0; t < parts; ++t) {
-      const BodyContactScratch::Part& p = part[std::size_t(t)];
+      BodyContactScratch::Part& p = part[std::size_t(t)];
+      if (p.pairs.capacity() < p.pairs.size() + p.pairs.size() / 2) {  // headroom, as the detection's
+        p.pairs.reserve(2 * p.pairs.size());
+        p.rooms.reserve(2 * p.pairs.size());
+        p.rates.reserve(2 * p.pairs.size());
+      }
       list.insert(list.end(), p.pairs.begin(), p.pairs.end());
       rooms.insert(rooms.end(), p.rooms.begin(), p.rooms.end());
       rates.insert(rates.end(), p.rates.begin(), p.rates.end());

@@ -114,9 +114,10 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
   for (int t = 0; t < part_count; ++t) {
     std::vector<Contact>& out = (*parts)[std::size_t(t)];
+    const std::size_t i0 = n * std::size_t(t) / std::size_t(part_count), i1 = n * std::size_t(t + 1) / std::size_t(part_count);
     out.clear();
-    for (std::size_t i = n * std::size_t(t) / std::size_t(part_count); i < n * std::size_t(t + 1) / std::size_t(part_count); ++i)
-      list(i, out);
+    out.reserve((i1 - i0) * model.colliders.size());  // room for every pair: no allocation after the first step
+    for (std::size_t i = i0; i < i1; ++i) list(i, out);
   }
   std::size_t total = 0;
   for (const auto& p : *parts) total += p.size();
