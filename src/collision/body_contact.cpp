@@ -971,6 +971,7 @@ bool extend(const Model& model, const std::vector<Vec3>& start, const std::vecto
   budget.resize(boxes);
   auto& box_delta = scratch.box_sweep;
   box_delta.resize(boxes);
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && boxes >= parallel_boxes)
   for (std::size_t b = 0; b < boxes; ++b) {
     box_delta[b] = primitive_most(s, b, delta);
     budget[b] = scratch.detect_margin[b] - half - primitive_radius(s, b) - box_delta[b];
@@ -996,7 +997,9 @@ bool extend(const Model& model, const std::vector<Vec3>& start, const std::vecto
   auto& list = scratch.candidates;
   auto& rooms = scratch.candidate_room;
   auto& rates = scratch.candidate_rate;
-  for (std::size_t l = 0; l < list.size(); ++l) {
+  const std::size_t listed = list.size();
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && listed >= 8 * parallel_boxes)
+  for (std::size_t l = 0; l < listed; ++l) {
     rooms[l] = float_below(Real(rooms[l]) - K * Real(rates[l]) - box_delta[list[l][0]] - box_delta[list[l][1]]);
     rates[l] = 0;
   }
@@ -1010,6 +1013,7 @@ bool extend(const Model& model, const std::vector<Vec3>& start, const std::vecto
     w[u] = v;
     scratch.anchor_end[u] = P[u];
   }
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1 && boxes >= parallel_boxes)
   for (std::size_t b = 0; b < boxes; ++b) {
     primitive_box(s, b, P, scratch.anchor_end, half, &bound, nullptr, scratch.detect_boxes[b], scratch.detect_margin[b],
                   nullptr);
