@@ -72,10 +72,11 @@ def test_step_releases_the_gil():
     """While one thread is inside a long step, another runs Python: with the GIL held it could run
     at most about one switch interval (5 ms) of that window (a GIL-holding sorted() of similar
     length: 3.6 ms of 178 ms); released, it runs through it (measured 96 %). Asked: a quarter, so
-    that a loaded machine descheduling the spinning thread does not fail it."""
+    that a loaded machine descheduling the spinning thread does not fail it. 300 iterations: a
+    step of ~0.3 s, well above the 0.1 s needed to tell (100 took 0.097 s on a fast run)."""
     import threading
     import time
-    scene = taut.load_scene("hanging_cloth", ["solver.iterations=100"])
+    scene = taut.load_scene("hanging_cloth", ["solver.iterations=300"])
     model = taut.build_model(scene)
     solver = taut.make_solver(scene, model)
     state = taut.initial_state(model)
