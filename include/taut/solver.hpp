@@ -72,6 +72,7 @@ struct StepReport {
 struct Contact {
   Index particle;
   std::uint32_t collider;  // index into Model::colliders
+  Index triangle = -1;     // a mesh collider's triangle nearest y: the solve's searches start from it
 };
 
 /// One candidate pair of contact between simulated bodies (collide stage, scene `contact`):
@@ -112,6 +113,7 @@ struct StepData {
   std::vector<Vec3> pin_target;       // (pins) compliant pin targets of this substep
   std::vector<Contact> contacts;      // sorted by particle, then collider
   std::vector<std::vector<Contact>> contact_parts;  // the collide stage's lists on several threads
+  std::vector<Index> collider_triangle;  // (particles x colliders) each mesh's triangle nearest at the last search
   std::vector<ColliderPose> collider_pose;  // (colliders) this substep's poses
   std::vector<Vec3> kinematic_start;  // (kinematic) positions at the start of the step
   std::vector<SurfaceContact> surface_contacts;  // contact between bodies: in the broad phase's order

@@ -34,9 +34,10 @@ void mesh_vertices_at(const Collider& c, Real t, std::vector<Vec3>& vertices) {
   for (std::size_t i = 0; i < a.size(); ++i) vertices[i] = (1 - s) * a[i] + s * b[i];
 }
 
-Vec3 surface_motion(const DeformedMesh& d, const Vec3& x) {
-  const MeshPoint q = nearest_point(d.mesh, x);
+Vec3 surface_motion(const DeformedMesh& d, const Vec3& x, Index* hint) {
+  const MeshPoint q = nearest_point(d.mesh, x, hinted_bound(d.mesh, x, hint, std::numeric_limits<Real>::infinity()));
   if (q.triangle < 0) return Vec3::Zero();
+  if (hint) *hint = q.triangle;
   const auto& t = d.mesh.triangles[std::size_t(q.triangle)];
   const Vec3 b = barycentric(q.point, d.mesh.vertices[std::size_t(t[0])], d.mesh.vertices[std::size_t(t[1])],
                              d.mesh.vertices[std::size_t(t[2])]);
@@ -50,7 +51,7 @@ Vec3 surface_motion(const DeformedMesh& d, const Vec3& x) {
 
 void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, Real t_end,
              Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach, int threads,
-             std::vector<std::vector<Contact>>* parts) {
+             std::vector<std::vector<Contact>>* parts, std::vector<Index>* nearest) {
   contacts.clear();
   poses.resize(model.colliders.size());
   if (model.colliders.empty()) return;
@@ -73,6 +74,8 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
     mesh_vertices_at(k, t_end, p.deformed->mesh.vertices);
     refit(p.deformed->mesh);
   }
+  const std::size_t nc = model.colliders.size();
+  if (nearest && nearest->size() != predicted.size() * nc) nearest->assign(predicted.size() * nc, -1);
   // Particle i's candidates, in collider order, onto `out`.
   auto list = [&](std::size_t i, std::vector<Contact>& out) {
     if (model.inverse_mass[i] == 0) return;
@@ -80,24 +83,25 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
     for (std::size_t c = 0; c < model.colliders.size(); ++c) {
       const Collider& k = model.colliders[c];
       const ColliderPose& p = poses[c];
+      Index* hint = nearest && k.type == ColliderType::mesh ? &(*nearest)[i * nc + c] : nullptr;
       Vec3 n;
       Real d;
       if (p.deformed) {
         // The surface's own motion at the particle, as for a rigid sweep below.
         const Vec3 y = p.moving ? to_defined_pose(k, p.rotation, p.translation, predicted[i]) : predicted[i];
         const Vec3 x0 = p.moving ? to_defined_pose(k, p.start_rotation, p.start_translation, start[i]) : start[i];
-        const Real sweep = surface_motion(*p.deformed, y).norm() +
+        const Real sweep = surface_motion(*p.deformed, y, hint).norm() +
                            (p.moving ? (y - to_defined_pose(k, p.start_rotation, p.start_translation, predicted[i])).norm() : 0);
-        d = signed_distance(k, y, &x0, k.margin + reach + sweep, n, &p.deformed->mesh) - sweep;
+        d = signed_distance(k, y, &x0, k.margin + reach + sweep, n, &p.deformed->mesh, hint) - sweep;
       } else if (!p.moving) {
-        d = signed_distance(k, predicted[i], &start[i], k.margin + reach, n);
+        d = signed_distance(k, predicted[i], &start[i], k.margin + reach, n, nullptr, hint);
       } else {
         const Vec3 y = to_defined_pose(k, p.rotation, p.translation, predicted[i]);
         const Vec3 x0 = to_defined_pose(k, p.start_rotation, p.start_translation, start[i]);
         const Real sweep = (y - to_defined_pose(k, p.start_rotation, p.start_translation, predicted[i])).norm();
-        d = signed_distance(k, y, &x0, k.margin + reach + sweep, n) - sweep;
+        d = signed_distance(k, y, &x0, k.margin + reach + sweep, n, nullptr, hint) - sweep;
       }
-      if (d - k.margin <= reach) out.push_back({Index(i), std::uint32_t(c)});
+      if (d - k.margin <= reach) out.push_back({Index(i), std::uint32_t(c), hint ? *hint : Index(-1)});
     }
   };
   const std::size_t n = predicted.size();

@@ -22,7 +22,7 @@ namespace taut::collision {
 /// the other shapes). Distances beyond `reach` need not be exact for a mesh (may be infinity).
 /// `surface`: a deforming mesh's surface at this time (none: the collider's own mesh).
 inline Real signed_distance(const Collider& c, const Vec3& x, const Vec3* side, Real reach, Vec3& normal,
-                            const ColliderMesh* surface = nullptr) {
+                            const ColliderMesh* surface = nullptr, Index* hint = nullptr) {
   switch (c.type) {
     case ColliderType::plane:
       normal = c.normal;
@@ -61,7 +61,7 @@ inline Real signed_distance(const Collider& c, const Vec3& x, const Vec3* side, 
       normal = c.rotation.col(k) * (q[k] >= 0 ? Real(1) : Real(-1));
       return d;
     }
-    case ColliderType::mesh: return mesh_signed_distance(surface ? *surface : *c.mesh, x, side, reach, normal);
+    case ColliderType::mesh: return mesh_signed_distance(surface ? *surface : *c.mesh, x, side, reach, normal, hint);
   }
   normal = Vec3::UnitY();
   return std::numeric_limits<Real>::infinity();
@@ -86,9 +86,11 @@ inline Vec3 to_defined_pose(const Collider& c, const Mat3& R, const Vec3& T, con
 /// Projects one particle out of one collider in its defined pose and applies friction against
 /// its motion since `anchor`, the particle's start-of-substep position carried along by the
 /// collider (for a static one, x_start). Returns the correction applied (zero if separated).
-inline Vec3 project_defined(const Collider& c, Vec3& x, const Vec3& anchor, const ColliderMesh* surface = nullptr) {
+/// `hint`: a mesh collider's triangle near x (mesh_signed_distance).
+inline Vec3 project_defined(const Collider& c, Vec3& x, const Vec3& anchor, const ColliderMesh* surface = nullptr,
+                            Index* hint = nullptr) {
   Vec3 n;
-  const Real depth = c.margin - signed_distance(c, x, &anchor, c.margin, n, surface);  // > 0: penetrating
+  const Real depth = c.margin - signed_distance(c, x, &anchor, c.margin, n, surface, hint);  // > 0: penetrating
   if (depth <= 0) return Vec3::Zero();
   Vec3 dx = depth * n;
   // Tangential motion relative to the surface over the substep, after the normal correction.
@@ -108,19 +110,20 @@ inline Vec3 project_defined(const Collider& c, Vec3& x, const Vec3& anchor, cons
 /// friction acts on the motion relative to the moving surface (a moving floor carries what
 /// sticks to it). Returns the world correction applied (zero if separated).
 /// A deforming mesh: how far the surface point nearest x moved over the substep (its
-/// barycentric combination of the vertices' motion).
-Vec3 surface_motion(const DeformedMesh& d, const Vec3& x);
+/// barycentric combination of the vertices' motion). `hint` as for mesh_signed_distance.
+Vec3 surface_motion(const DeformedMesh& d, const Vec3& x, Index* hint = nullptr);
 
-inline Vec3 project_contact(const Collider& c, const ColliderPose& pose, Vec3& x, const Vec3& x_start) {
-  if (!pose.moving && !pose.deformed) return project_defined(c, x, x_start);
+inline Vec3 project_contact(const Collider& c, const ColliderPose& pose, Vec3& x, const Vec3& x_start,
+                            Index* hint = nullptr) {
+  if (!pose.moving && !pose.deformed) return project_defined(c, x, x_start, nullptr, hint);
   Vec3 q = pose.moving ? to_defined_pose(c, pose.rotation, pose.translation, x) : x;
   Vec3 anchor = pose.moving ? to_defined_pose(c, pose.start_rotation, pose.start_translation, x_start) : x_start;
   const ColliderMesh* surface = nullptr;
   if (pose.deformed) {
     surface = &pose.deformed->mesh;
-    anchor += surface_motion(*pose.deformed, q);  // carried along by the deforming surface
+    anchor += surface_motion(*pose.deformed, q, hint);  // carried along by the deforming surface
   }
-  const Vec3 dq = project_defined(c, q, anchor, surface);
+  const Vec3 dq = project_defined(c, q, anchor, surface, hint);
   if (dq == Vec3::Zero()) return dq;
   const Vec3 dx = pose.moving ? Vec3(pose.rotation * dq) : dq;
   x += dx;
@@ -137,9 +140,12 @@ inline Vec3 project_contact(const Collider& c, const ColliderPose& pose, Vec3& x
 /// IncrementalPotential::contact_reach; 0 for pbd/xpbd). With `threads` > 1 and `parts` (the
 /// caller's scratch, kept between calls) the particles are searched in parts on that many
 /// threads and the parts' lists joined in particle order: the same list on any thread count.
+/// `nearest` (particles x colliders, the caller's, kept between calls): each mesh collider's
+/// triangle nearest the particle at its last search, which starts the next (the same answer,
+/// sooner), and goes into the contact (Contact::triangle) for the solve's searches.
 void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, Real t_end,
              Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach = 0,
-             int threads = 1, std::vector<std::vector<Contact>>* parts = nullptr);
+             int threads = 1, std::vector<std::vector<Contact>>* parts = nullptr, std::vector<Index>* nearest = nullptr);
 
 /// Largest penetration (margin - signed distance) over all particles and colliders at time t
 /// (the colliders at their pose then), >= 0. An open mesh counts from the particle's side.

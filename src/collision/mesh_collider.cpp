@@ -254,7 +254,17 @@ Vec3 barycentric(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
   return {1 - v - w, v, w};
 }
 
-Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal) {
+Real hinted_bound(const ColliderMesh& mesh, const Vec3& x, const Index* hint, Real bound) {
+  if (!hint || *hint < 0 || std::size_t(*hint) >= mesh.triangles.size()) return bound;
+  const auto& t = mesh.triangles[std::size_t(*hint)];
+  const TrianglePoint p = closest_point_on_triangle(x, mesh.vertices[std::size_t(t[0])], mesh.vertices[std::size_t(t[1])],
+                                                    mesh.vertices[std::size_t(t[2])]);
+  const Real d2 = (x - p.point).squaredNorm();
+  return std::min(bound, d2 + d2 * Real(1e-12) + std::numeric_limits<Real>::min());
+}
+
+Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal,
+                          Index* hint) {
   constexpr Real inf = std::numeric_limits<Real>::infinity();
   normal = Vec3::UnitY();
   if (mesh.closed) {
@@ -264,8 +274,9 @@ Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* s
   } else if (side) {
     reach = std::max(reach, (x - *side).norm());  // a shell crossed since `side` lies within this
   }
-  const MeshPoint q = nearest_point(mesh, x, reach * reach);
+  const MeshPoint q = nearest_point(mesh, x, hinted_bound(mesh, x, hint, reach * reach));
   if (q.triangle < 0) return inf;
+  if (hint) *hint = q.triangle;
   const Real d = std::sqrt(q.distance_squared);
   const Vec3 diff = x - q.point;
   const Real s = diff.dot(q.pseudonormal);

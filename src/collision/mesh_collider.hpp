@@ -86,7 +86,15 @@ Vec3 barycentric(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
 /// open mesh, positive on the side `side` lies on (where the particle came from; none: x's own
 /// side). Only distances below `reach` need be exact: beyond it, infinity may be returned.
 /// `normal` is the outward unit direction that moves x out (d > 0: away from the surface).
-Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal);
+/// `hint`: a triangle near x (a previous query's; -1 none). Its distance bounds the search (the
+/// nearest triangle is no farther), so the same point is found sooner; set to the triangle found.
+Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal,
+                          Index* hint = nullptr);
+
+/// The search bound nearest_point takes from a hinted triangle (mesh_signed_distance): just
+/// above its squared distance from x (so that the triangle itself passes the strict test), at
+/// most `bound`.
+Real hinted_bound(const ColliderMesh& mesh, const Vec3& x, const Index* hint, Real bound);
 
 }  // namespace collision
 }  // namespace taut

@@ -128,7 +128,7 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
     predict(model, state, kinematic_start, h, Real(s + 1) / substeps, t_end, data);
     const auto collide_start = std::chrono::steady_clock::now();
     collision::collide(model, data.start_position, data.inertial_target, t_end, h, data.collider_pose, data.contacts,
-                       solver.contact_reach(model), data.threads, &data.contact_parts);
+                       solver.contact_reach(model), data.threads, &data.contact_parts, &data.collider_triangle);
     if (data.body_contact) {
       collision::BodyContactScratch& b = *data.body_contact;
       const std::size_t detections = b.detections, repairs = b.repairs, extensions = b.extensions;

@@ -217,6 +217,51 @@ TEST(MeshCollider, TorusMeshIsSolidAndMatchesTheAnalyticTorus) {
   EXPECT_GT(inside, 100);
 }
 
+// A hinted search (mesh_signed_distance's `hint`, the collide stage's and the solve's start)
+// finds what the plain one finds, bit for bit: distance, normal and triangle, on the closed
+// torus (any depth) and on an open shell (a torus less a band of faces, from either side), with
+// hints near, far, none and out of range, and each at the reach the callers use.
+TEST(MeshCollider, HintedSearchFindsWhatThePlainSearchFinds) {
+  const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "objects": [{"type": "cloth", "resolution": [2, 2], "center": [0, 5, 0]}],
+    "colliders": [{"type": "mesh", "file": "torus.obj"}]})", "t.json", TAUT_SOURCE_DIR "/scenes");
+  const Model m = build_model(scene);
+  const ColliderMesh& closed = *m.colliders[0].mesh;
+  auto faces = closed.triangles;
+  faces.erase(faces.begin() + 40, faces.begin() + 100);
+  const ColliderMesh open = collision::make_collider_mesh(closed.vertices, faces, "open torus");
+  ASSERT_TRUE(closed.closed);
+  ASSERT_FALSE(open.closed);
+  std::mt19937_64 rng(29);
+  int found_by_hint = 0;
+  for (const ColliderMesh* mesh : {&closed, &open}) {
+    const Index nt = Index(mesh->triangles.size());
+    std::uniform_int_distribution<Index> any(0, nt - 1);
+    for (int trial = 0; trial < 2000; ++trial) {
+      const Vec3 x = random_vec(rng, -0.5, 0.5), side = x + random_vec(rng, -0.05, 0.05);
+      for (const Real reach : {Real(0.005), Real(0.05), std::numeric_limits<Real>::infinity()}) {
+        Vec3 n0;
+        const Real d0 = collision::mesh_signed_distance(*mesh, x, &side, reach, n0);
+        Index plain = -1;  // the plain search's triangle: its own hint, kept by a plain start
+        Vec3 nt0;
+        const Real dp = collision::mesh_signed_distance(*mesh, x, &side, reach, nt0, &plain);
+        ASSERT_EQ(dp, d0);
+        for (Index hint : {Index(-1), plain, any(rng), any(rng), nt + 5}) {
+          Index h = hint;
+          Vec3 n;
+          const Real d = collision::mesh_signed_distance(*mesh, x, &side, reach, n, &h);
+          ASSERT_EQ(d, d0) << "hint " << hint << " reach " << reach;
+          if (std::isfinite(d0)) {
+            ASSERT_EQ(n, n0) << "hint " << hint;
+            ASSERT_EQ(h, plain) << "hint " << hint;
+            found_by_hint += hint >= 0 && hint < nt && hint != plain;
+          }
+        }
+      }
+    }
+  }
+  EXPECT_GT(found_by_hint, 1000);  // the hints were mostly other triangles than the nearest
+}
+
 // A closed mesh given inside out is turned outward; removing a face makes it an open shell.
 TEST(MeshCollider, OrientationAndOpenShells) {
   std::vector<Vec3> v = {{-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1}, {-1, -1, 1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}};

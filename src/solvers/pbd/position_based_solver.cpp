@@ -273,10 +273,12 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
       const Index i = contacts[std::size_t(k)].particle;
       if (k > 0 && contacts[std::size_t(k) - 1].particle == i) return;  // not the first of its run
       Vec3 p = at(x, i);
-      for (Index q = k; q < nc && contacts[std::size_t(q)].particle == i; ++q)
-        contact_dx_[std::size_t(i)] += collision::project_contact(model.colliders[contacts[std::size_t(q)].collider],
-                                                                  data.collider_pose[contacts[std::size_t(q)].collider], p,
-                                                                  data.start_position[std::size_t(i)]);
+      for (Index q = k; q < nc && contacts[std::size_t(q)].particle == i; ++q) {
+        const Contact& c = contacts[std::size_t(q)];
+        Index near = c.triangle;  // a mesh's search starts from the triangle nearest y
+        contact_dx_[std::size_t(i)] += collision::project_contact(model.colliders[c.collider], data.collider_pose[c.collider],
+                                                                  p, data.start_position[std::size_t(i)], &near);
+      }
       at(x, i) = p;
     });
 }
