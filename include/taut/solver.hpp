@@ -15,6 +15,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -73,6 +74,12 @@ struct Contact {
   Index particle;
   std::uint32_t collider;  // index into Model::colliders
   Index triangle = -1;     // a mesh collider's triangle nearest y: the solve's searches start from it
+  // The collider's signed distance at y, where the solve measures it (its end pose, a deforming
+  // mesh's end surface): a 1-Lipschitz function of the position for the shapes and a closed
+  // mesh, so the solve skips the contact while clearance - |x - y| stays above the margin
+  // (collision::clear_of: no mesh search); -infinity for an open mesh shell, whose distance
+  // signed by the particle's side is not continuous.
+  Real clearance = -std::numeric_limits<Real>::infinity();
 };
 
 /// One candidate pair of contact between simulated bodies (collide stage, scene `contact`):

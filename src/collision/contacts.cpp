@@ -85,23 +85,30 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
       const ColliderPose& p = poses[c];
       Index* hint = nearest && k.type == ColliderType::mesh ? &(*nearest)[i * nc + c] : nullptr;
       Vec3 n;
-      Real d;
+      Real d, raw;
       if (p.deformed) {
         // The surface's own motion at the particle, as for a rigid sweep below.
         const Vec3 y = p.moving ? to_defined_pose(k, p.rotation, p.translation, predicted[i]) : predicted[i];
         const Vec3 x0 = p.moving ? to_defined_pose(k, p.start_rotation, p.start_translation, start[i]) : start[i];
         const Real sweep = surface_motion(*p.deformed, y, hint).norm() +
                            (p.moving ? (y - to_defined_pose(k, p.start_rotation, p.start_translation, predicted[i])).norm() : 0);
-        d = signed_distance(k, y, &x0, k.margin + reach + sweep, n, &p.deformed->mesh, hint) - sweep;
+        raw = signed_distance(k, y, &x0, k.margin + reach + sweep, n, &p.deformed->mesh, hint);
+        d = raw - sweep;
       } else if (!p.moving) {
-        d = signed_distance(k, predicted[i], &start[i], k.margin + reach, n, nullptr, hint);
+        d = raw = signed_distance(k, predicted[i], &start[i], k.margin + reach, n, nullptr, hint);
       } else {
         const Vec3 y = to_defined_pose(k, p.rotation, p.translation, predicted[i]);
         const Vec3 x0 = to_defined_pose(k, p.start_rotation, p.start_translation, start[i]);
         const Real sweep = (y - to_defined_pose(k, p.start_rotation, p.start_translation, predicted[i])).norm();
-        d = signed_distance(k, y, &x0, k.margin + reach + sweep, n, nullptr, hint) - sweep;
+        raw = signed_distance(k, y, &x0, k.margin + reach + sweep, n, nullptr, hint);
+        d = raw - sweep;
       }
-      if (d - k.margin <= reach) out.push_back({Index(i), std::uint32_t(c), hint ? *hint : Index(-1)});
+      // The clearance at y (Contact::clearance): the signed distance the solve measures, where
+      // that is 1-Lipschitz (not an open shell's).
+      const bool lipschitz = k.type != ColliderType::mesh || k.mesh->closed;
+      if (d - k.margin <= reach)
+        out.push_back({Index(i), std::uint32_t(c), hint ? *hint : Index(-1),
+                       lipschitz ? raw : -std::numeric_limits<Real>::infinity()});
     }
   };
   const std::size_t n = predicted.size();

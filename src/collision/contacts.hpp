@@ -105,6 +105,19 @@ inline Vec3 project_defined(const Collider& c, Vec3& x, const Vec3& anchor, cons
   return dx;
 }
 
+/// Whether `contact` is provably clear of its collider at x, y the position the collide stage
+/// measured its clearance at: the signed distance moves by at most |x - y| (1-Lipschitz), so
+/// clearance - |x - y| above the margin (with room for the round-off of both distances and of
+/// the pose's transform) leaves x above it, where project_contact would return zero. The
+/// solve's cheap test before the search (most of a draping cloth's candidates, most iterations).
+inline bool clear_of(const Collider& c, const Contact& contact, const Vec3& x, const Vec3& y) {
+  if (!(contact.clearance > c.margin)) return false;  // an open shell's -infinity too
+  const Real moved = (x - y).norm();
+  const Real round_off =
+      Real(1e-9) * (contact.clearance + moved + c.margin) + Real(1e-12) * y.cwiseAbs().maxCoeff();
+  return contact.clearance - moved > c.margin + round_off;
+}
+
 /// Projects one particle out of one collider at this substep's pose. A moving collider is
 /// solved in its defined pose: x through the end pose, x_start through the start pose, so the
 /// friction acts on the motion relative to the moving surface (a moving floor carries what

@@ -262,6 +262,84 @@ TEST(MeshCollider, HintedSearchFindsWhatThePlainSearchFinds) {
   EXPECT_GT(found_by_hint, 1000);  // the hints were mostly other triangles than the nearest
 }
 
+// Contact::clearance and collision::clear_of, the solve's test before a collider search: the
+// collide stage stores the signed distance at y the solve would measure (the shapes, a closed
+// mesh, a collider on a motion: in its end pose) and -infinity for an open shell; wherever
+// clear_of holds at x, project_contact changes nothing, up to the certificate's own edge
+// (|x - y| just inside clearance - margin). Positions all around each collider, moved from y
+// by up to 3 cm (the margin is 1 cm).
+TEST(Colliders, AContactClearOfItsColliderNeedsNoProjection) {
+  const auto open_path = std::filesystem::temp_directory_path() / "taut_test_open_square.obj";
+  {
+    std::ofstream f(open_path);
+    f << "v -0.5 -0.1 -0.5\nv 0.5 -0.1 -0.5\nv 0.5 -0.1 0.5\nv -0.5 -0.1 0.5\nf 1 3 2\nf 1 4 3\n";
+  }
+  const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "objects": [{"type": "cloth", "resolution": [60, 60], "center": [0, 5, 0]}],
+    "colliders": [{"type": "mesh", "file": "torus.obj", "margin": 0.01},
+                  {"type": "mesh", "file": ")" + open_path.string() + R"(", "margin": 0.01},
+                  {"type": "plane", "point": [0, -0.3, 0], "normal": [0, 1, 0], "margin": 0.01},
+                  {"type": "sphere", "center": [0.3, 0.25, 0], "radius": 0.1, "margin": 0.01,
+                   "motion": [{"time": 0, "translate": [0, 0, 0]}, {"time": 1, "translate": [-0.4, 0, 0.2], "rotate": [0, 90, 0]}]},
+                  {"type": "capsule", "a": [-0.4, 0.2, -0.3], "b": [0.2, 0.3, 0.4], "radius": 0.05, "margin": 0.01},
+                  {"type": "box", "center": [0, 0.35, -0.3], "size": [0.2, 0.1, 0.3], "rotate": [20, 30, 40], "margin": 0.01,
+                   "motion": [{"time": 0, "rotate": [0, 0, 0]}, {"time": 1, "translate": [0.1, 0, 0], "rotate": [0, 45, 0]}]}]})",
+                                      "t.json", TAUT_SOURCE_DIR "/scenes");
+  const Model m = build_model(scene);
+  ASSERT_TRUE(m.colliders[0].mesh->closed);
+  ASSERT_FALSE(m.colliders[1].mesh->closed);
+  const std::size_t n = m.particle_count();
+  std::mt19937_64 rng(31);
+  std::vector<Vec3> start(n), predicted(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    start[i] = random_vec(rng, -0.5, 0.5);
+    predicted[i] = start[i] + random_vec(rng, -0.01, 0.01);
+  }
+  const Real t_end = 0.5, h = 0.01;
+  std::vector<ColliderPose> poses;
+  std::vector<Contact> contacts;
+  collision::collide(m, start, predicted, t_end, h, poses, contacts);
+  ASSERT_GT(contacts.size(), n / 4);
+  int clear = 0, projected = 0, at_edge = 0;
+  std::array<int, 6> listed{};
+  std::uniform_real_distribution<Real> unit(-1, 1), reach(0, 0.03);
+  for (const Contact& c : contacts) {
+    const Collider& col = m.colliders[c.collider];
+    const ColliderPose& pose = poses[c.collider];
+    const std::size_t i = std::size_t(c.particle);
+    ++listed[c.collider];
+    if (c.collider == 1) {
+      EXPECT_EQ(c.clearance, -std::numeric_limits<Real>::infinity());  // an open shell: never skipped
+      continue;
+    }
+    const Vec3 y = pose.moving ? collision::to_defined_pose(col, pose.rotation, pose.translation, predicted[i]) : predicted[i];
+    Vec3 normal;
+    EXPECT_NEAR(c.clearance, signed_distance(col, y, normal), 1e-15) << "collider " << c.collider;
+    for (int trial = 0; trial < 20; ++trial) {
+      const Vec3 u = Vec3(unit(rng), unit(rng), unit(rng)).normalized();
+      // Half the trials on the certificate's own edge (where that lies beyond its round-off),
+      // the others anywhere within 3 cm.
+      const bool edge = trial % 2 == 0 && c.clearance > col.margin + 1e-3;
+      const Vec3 x = predicted[i] + u * (edge ? (c.clearance - col.margin) * (1 - 1e-6) : reach(rng));
+      Vec3 p = x;
+      Index hint = c.triangle;
+      const Vec3 dx = collision::project_contact(col, pose, p, start[i], &hint);
+      if (collision::clear_of(col, c, x, predicted[i])) {
+        ++clear;
+        at_edge += edge;
+        EXPECT_EQ(dx, Vec3::Zero()) << "collider " << c.collider << " at " << x.transpose();
+      } else {
+        EXPECT_FALSE(edge) << "collider " << c.collider;
+        projected += dx != Vec3::Zero();
+      }
+    }
+  }
+  for (int k = 0; k < 6; ++k) EXPECT_GT(listed[std::size_t(k)], 20) << "collider " << k;
+  EXPECT_GT(clear, 5000);
+  EXPECT_GT(at_edge, 2000);
+  EXPECT_GT(projected, 2000);
+  std::filesystem::remove(open_path);
+}
+
 // A closed mesh given inside out is turned outward; removing a face makes it an open shell.
 TEST(MeshCollider, OrientationAndOpenShells) {
   std::vector<Vec3> v = {{-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1}, {-1, -1, 1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}};

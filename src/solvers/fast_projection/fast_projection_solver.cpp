@@ -129,6 +129,7 @@ void FastProjectionSolver::project_contacts(const Model& model, const StepData& 
   // Colliders: each particle's contacts in the collide stage's order (sorted by particle).
   for (const Contact& c : data.contacts) {
     const std::size_t i = std::size_t(c.particle);
+    if (collision::clear_of(model.colliders[c.collider], c, x[i], data.inertial_target[i])) continue;
     collision::project_contact(model.colliders[c.collider], data.collider_pose[c.collider], x[i], data.start_position[i]);
   }
   // Between bodies: the pairs in the broad phase's order (Gauss-Seidel, as pbd/xpbd).

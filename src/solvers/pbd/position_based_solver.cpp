@@ -275,6 +275,8 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
       Vec3 p = at(x, i);
       for (Index q = k; q < nc && contacts[std::size_t(q)].particle == i; ++q) {
         const Contact& c = contacts[std::size_t(q)];
+        // Still clear of its collider since y (collision::clear_of): nothing to project, no search.
+        if (collision::clear_of(model.colliders[c.collider], c, p, data.inertial_target[std::size_t(i)])) continue;
         Index near = c.triangle;  // a mesh's search starts from the triangle nearest y
         contact_dx_[std::size_t(i)] += collision::project_contact(model.colliders[c.collider], data.collider_pose[c.collider],
                                                                   p, data.start_position[std::size_t(i)], &near);
