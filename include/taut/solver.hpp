@@ -80,6 +80,20 @@ struct Contact {
   // (collision::clear_of: no mesh search); -infinity for an open mesh shell, whose distance
   // signed by the particle's side is not continuous.
   Real clearance = -std::numeric_limits<Real>::infinity();
+  // A rigid mesh collider's triangles near y (StepData::collider_nearby[nearby_first, +
+  // nearby_count); none: count 0): every triangle within |clearance| + 2 rho of y (rho =
+  // collision::nearby_reach), so that the nearest to any x within rho of y is among them and
+  // the solve's searches there need no hierarchy.
+  std::uint32_t nearby_first = 0, nearby_count = 0;
+};
+
+/// The collide stage's lower bound on a particle's signed distance to a closed rigid mesh
+/// collider, kept between substeps (StepData::collider_clearance): at least `clearance` at `at`
+/// (the collider's defined pose), so at least clearance - |x - at| at any x (1-Lipschitz). A
+/// particle provably beyond the stage's reach is no candidate, and needs no search.
+struct ClearanceBound {
+  Vec3 at = Vec3::Zero();
+  Real clearance = -std::numeric_limits<Real>::infinity();
 };
 
 /// One candidate pair of contact between simulated bodies (collide stage, scene `contact`):
@@ -120,7 +134,13 @@ struct StepData {
   std::vector<Vec3> pin_target;       // (pins) compliant pin targets of this substep
   std::vector<Contact> contacts;      // sorted by particle, then collider
   std::vector<std::vector<Contact>> contact_parts;  // the collide stage's lists on several threads
+  std::vector<Index> collider_nearby;  // the contacts' nearby triangles (Contact::nearby_first)
+  std::vector<std::vector<Index>> nearby_parts;  // the same, part by part on several threads
   std::vector<Index> collider_triangle;  // (particles x colliders) each mesh's triangle nearest at the last search
+  // (particles x colliders) each closed rigid mesh's distance at its last search, for the
+  // model of revision clearance_revision (collision::collide)
+  std::vector<ClearanceBound> collider_clearance;
+  std::uint64_t clearance_revision = 0;
   std::vector<ColliderPose> collider_pose;  // (colliders) this substep's poses
   std::vector<Vec3> kinematic_start;  // (kinematic) positions at the start of the step
   std::vector<SurfaceContact> surface_contacts;  // contact between bodies: in the broad phase's order

@@ -51,7 +51,9 @@ Vec3 surface_motion(const DeformedMesh& d, const Vec3& x, Index* hint) {
 
 void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, Real t_end,
              Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach, int threads,
-             std::vector<std::vector<Contact>>* parts, std::vector<Index>* nearest) {
+             std::vector<std::vector<Contact>>* parts, std::vector<Index>* nearest,
+             std::vector<ClearanceBound>* clearance, std::vector<Index>* nearby,
+             std::vector<std::vector<Index>>* nearby_parts) {
   contacts.clear();
   poses.resize(model.colliders.size());
   if (model.colliders.empty()) return;
@@ -76,15 +78,33 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
   }
   const std::size_t nc = model.colliders.size();
   if (nearest && nearest->size() != predicted.size() * nc) nearest->assign(predicted.size() * nc, -1);
-  // Particle i's candidates, in collider order, onto `out`.
-  auto list = [&](std::size_t i, std::vector<Contact>& out) {
+  if (clearance && clearance->size() != predicted.size() * nc) clearance->assign(predicted.size() * nc, ClearanceBound{});
+  // Whether a closed rigid mesh's last distance (bound: at least its clearance at its `at`, less
+  // how far y is from there) leaves y beyond `beyond` (margin + reach + sweep), with room for the
+  // round-off of the distances: then the search would find d - margin > reach, no candidate.
+  auto provably_beyond = [](const ClearanceBound& bound, const Vec3& y, Real beyond) {
+    if (!(bound.clearance > beyond)) return false;
+    const Real moved = (y - bound.at).norm();
+    const Real round_off = Real(1e-9) * (bound.clearance + moved + beyond) + Real(1e-12) * y.cwiseAbs().maxCoeff();
+    return bound.clearance - moved > beyond + round_off;
+  };
+  // The bound a search leaves: its distance, or, where it stopped at the bounding box (infinity:
+  // the mesh lies farther than `beyond`), the box's distance.
+  auto searched = [](ClearanceBound* bound, const ColliderMesh& mesh, const Vec3& y, Real raw) {
+    if (bound) *bound = {y, std::isfinite(raw) ? raw : bounding_box_distance(mesh, y)};
+  };
+  // Particle i's candidates, in collider order, onto `out`, and their nearby triangles onto
+  // `near_out` (Contact::nearby_first, relative to it).
+  auto list = [&](std::size_t i, std::vector<Contact>& out, std::vector<Index>* near_out) {
     if (model.inverse_mass[i] == 0) return;
     const Real reach = (predicted[i] - start[i]).norm() + model.longest_rest_edge + extra_reach;
     for (std::size_t c = 0; c < model.colliders.size(); ++c) {
       const Collider& k = model.colliders[c];
       const ColliderPose& p = poses[c];
       Index* hint = nearest && k.type == ColliderType::mesh ? &(*nearest)[i * nc + c] : nullptr;
-      Vec3 n;
+      ClearanceBound* bound = clearance && k.type == ColliderType::mesh && k.mesh->closed && !p.deformed
+                                  ? &(*clearance)[i * nc + c] : nullptr;
+      Vec3 n, at = predicted[i];  // at: y where the collider's distance is measured
       Real d, raw;
       if (p.deformed) {
         // The surface's own motion at the particle, as for a rigid sweep below.
@@ -95,45 +115,82 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
         raw = signed_distance(k, y, &x0, k.margin + reach + sweep, n, &p.deformed->mesh, hint);
         d = raw - sweep;
       } else if (!p.moving) {
+        if (bound && provably_beyond(*bound, predicted[i], k.margin + reach)) continue;
         d = raw = signed_distance(k, predicted[i], &start[i], k.margin + reach, n, nullptr, hint);
+        if (bound) searched(bound, *k.mesh, predicted[i], raw);
       } else {
         const Vec3 y = to_defined_pose(k, p.rotation, p.translation, predicted[i]);
         const Vec3 x0 = to_defined_pose(k, p.start_rotation, p.start_translation, start[i]);
         const Real sweep = (y - to_defined_pose(k, p.start_rotation, p.start_translation, predicted[i])).norm();
+        at = y;
+        if (bound && provably_beyond(*bound, y, k.margin + reach + sweep)) continue;
         raw = signed_distance(k, y, &x0, k.margin + reach + sweep, n, nullptr, hint);
+        if (bound) searched(bound, *k.mesh, y, raw);
         d = raw - sweep;
       }
       // The clearance at y (Contact::clearance): the signed distance the solve measures, where
       // that is 1-Lipschitz (not an open shell's).
       const bool lipschitz = k.type != ColliderType::mesh || k.mesh->closed;
-      if (d - k.margin <= reach)
-        out.push_back({Index(i), std::uint32_t(c), hint ? *hint : Index(-1),
-                       lipschitz ? raw : -std::numeric_limits<Real>::infinity()});
+      if (!(d - k.margin <= reach)) continue;
+      out.push_back({Index(i), std::uint32_t(c), hint ? *hint : Index(-1),
+                     lipschitz ? raw : -std::numeric_limits<Real>::infinity()});
+      // A rigid mesh's triangles within |d(y)| + 2 rho of y, where the solve will search (near
+      // the surface on either side: farther out clear_of decides, deeper in the hierarchy
+      // does), with room for their distances' round-off.
+      const Real rho = nearby_reach(k);
+      if (near_out && k.type == ColliderType::mesh && !p.deformed && rho > 0 && std::abs(raw) <= k.margin + 2 * rho) {
+        Contact& added = out.back();
+        added.nearby_first = std::uint32_t(near_out->size());
+        nearby_triangles(*k.mesh, at, (std::abs(raw) + 2 * rho) * (1 + Real(1e-9)) + Real(1e-12) * at.cwiseAbs().maxCoeff(),
+                         *near_out);
+        added.nearby_count = std::uint32_t(near_out->size() - added.nearby_first);
+      }
     }
   };
   const std::size_t n = predicted.size();
   // A mesh query costs ~1 us, a shape's ~10 ns: below a couple of thousand particles the
   // threads' start costs more than they save.
+  if (nearby) nearby->clear();
   const int part_count = parts && threads > 1 && n >= 2048 ? 4 * threads : 1;
   if (part_count == 1) {
-    for (std::size_t i = 0; i < n; ++i) list(i, contacts);
+    for (std::size_t i = 0; i < n; ++i) list(i, contacts, nearby);
+    if (nearby && nearby->capacity() < nearby->size() + nearby->size() / 2) nearby->reserve(2 * nearby->size());
     return;
   }
   // More parts than threads, taken as threads come free: the particles near a mesh cost far
   // more than the others, and they lie together.
   parts->resize(std::size_t(part_count));
+  if (nearby && nearby_parts) nearby_parts->resize(std::size_t(part_count));
 #pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
   for (int t = 0; t < part_count; ++t) {
     std::vector<Contact>& out = (*parts)[std::size_t(t)];
+    std::vector<Index>* near_out = nearby && nearby_parts ? &(*nearby_parts)[std::size_t(t)] : nullptr;
     const std::size_t i0 = n * std::size_t(t) / std::size_t(part_count), i1 = n * std::size_t(t + 1) / std::size_t(part_count);
     out.clear();
     out.reserve((i1 - i0) * model.colliders.size());  // room for every pair: no allocation after the first step
-    for (std::size_t i = i0; i < i1; ++i) list(i, out);
+    if (near_out) near_out->clear();
+    for (std::size_t i = i0; i < i1; ++i) list(i, out, near_out);
+    if (near_out && near_out->capacity() < near_out->size() + near_out->size() / 2) near_out->reserve(2 * near_out->size());
   }
-  std::size_t total = 0;
+  std::size_t total = 0, total_near = 0;
   for (const auto& p : *parts) total += p.size();
   if (contacts.capacity() < total) contacts.reserve(total + total / 2);
-  for (const auto& p : *parts) contacts.insert(contacts.end(), p.begin(), p.end());
+  if (nearby && nearby_parts) {
+    for (const auto& p : *nearby_parts) total_near += p.size();
+    if (nearby->capacity() < total_near + total_near / 2) nearby->reserve(2 * total_near);
+  }
+  for (int t = 0; t < part_count; ++t) {
+    const auto& p = (*parts)[std::size_t(t)];
+    const std::size_t first = contacts.size();
+    contacts.insert(contacts.end(), p.begin(), p.end());
+    if (!nearby || !nearby_parts) continue;
+    // The part's nearby triangles after those of the parts before it.
+    const auto offset = std::uint32_t(nearby->size());
+    for (std::size_t k = first; k < contacts.size(); ++k)
+      if (contacts[k].nearby_count > 0) contacts[k].nearby_first += offset;
+    const auto& q = (*nearby_parts)[std::size_t(t)];
+    nearby->insert(nearby->end(), q.begin(), q.end());
+  }
 }
 
 Real max_penetration(const Model& model, const std::vector<Vec3>& position, Real t) {

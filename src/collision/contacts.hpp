@@ -22,7 +22,8 @@ namespace taut::collision {
 /// the other shapes). Distances beyond `reach` need not be exact for a mesh (may be infinity).
 /// `surface`: a deforming mesh's surface at this time (none: the collider's own mesh).
 inline Real signed_distance(const Collider& c, const Vec3& x, const Vec3* side, Real reach, Vec3& normal,
-                            const ColliderMesh* surface = nullptr, Index* hint = nullptr) {
+                            const ColliderMesh* surface = nullptr, Index* hint = nullptr,
+                            const NearbyTriangles* near = nullptr) {
   switch (c.type) {
     case ColliderType::plane:
       normal = c.normal;
@@ -61,7 +62,7 @@ inline Real signed_distance(const Collider& c, const Vec3& x, const Vec3* side, 
       normal = c.rotation.col(k) * (q[k] >= 0 ? Real(1) : Real(-1));
       return d;
     }
-    case ColliderType::mesh: return mesh_signed_distance(surface ? *surface : *c.mesh, x, side, reach, normal, hint);
+    case ColliderType::mesh: return mesh_signed_distance(surface ? *surface : *c.mesh, x, side, reach, normal, hint, near);
   }
   normal = Vec3::UnitY();
   return std::numeric_limits<Real>::infinity();
@@ -86,11 +87,12 @@ inline Vec3 to_defined_pose(const Collider& c, const Mat3& R, const Vec3& T, con
 /// Projects one particle out of one collider in its defined pose and applies friction against
 /// its motion since `anchor`, the particle's start-of-substep position carried along by the
 /// collider (for a static one, x_start). Returns the correction applied (zero if separated).
-/// `hint`: a mesh collider's triangle near x (mesh_signed_distance).
+/// `hint`, `near`: a mesh collider's triangle near x and the contact's nearby triangles
+/// (mesh_signed_distance).
 inline Vec3 project_defined(const Collider& c, Vec3& x, const Vec3& anchor, const ColliderMesh* surface = nullptr,
-                            Index* hint = nullptr) {
+                            Index* hint = nullptr, const NearbyTriangles* near = nullptr) {
   Vec3 n;
-  const Real depth = c.margin - signed_distance(c, x, &anchor, c.margin, n, surface, hint);  // > 0: penetrating
+  const Real depth = c.margin - signed_distance(c, x, &anchor, c.margin, n, surface, hint, near);  // > 0: penetrating
   if (depth <= 0) return Vec3::Zero();
   Vec3 dx = depth * n;
   // Tangential motion relative to the surface over the substep, after the normal correction.
@@ -118,6 +120,24 @@ inline bool clear_of(const Collider& c, const Contact& contact, const Vec3& x, c
   return contact.clearance - moved > c.margin + round_off;
 }
 
+/// How far a contact's x may move from its y in the solve for its nearby triangles to hold x's
+/// nearest (Contact::nearby_first): a quarter of the margin (most of a draping cloth's
+/// iterations move a contact less than that; beyond it the search runs on the hierarchy).
+inline Real nearby_reach(const Collider& c) { return c.margin / 4; }
+
+/// A contact's nearby triangles (Contact::nearby_first) in the collider's defined pose at this
+/// substep: centred on its y there. None (count 0) where the collide stage kept none.
+inline NearbyTriangles nearby_of(const Collider& c, const ColliderPose& pose, const Contact& contact,
+                                 const std::vector<Index>& nearby, const Vec3& y) {
+  NearbyTriangles near;
+  if (contact.nearby_count == 0) return near;
+  near.triangles = nearby.data() + contact.nearby_first;
+  near.count = contact.nearby_count;
+  near.center = pose.moving ? to_defined_pose(c, pose.rotation, pose.translation, y) : y;
+  near.reach = nearby_reach(c);
+  return near;
+}
+
 /// Projects one particle out of one collider at this substep's pose. A moving collider is
 /// solved in its defined pose: x through the end pose, x_start through the start pose, so the
 /// friction acts on the motion relative to the moving surface (a moving floor carries what
@@ -127,8 +147,8 @@ inline bool clear_of(const Collider& c, const Contact& contact, const Vec3& x, c
 Vec3 surface_motion(const DeformedMesh& d, const Vec3& x, Index* hint = nullptr);
 
 inline Vec3 project_contact(const Collider& c, const ColliderPose& pose, Vec3& x, const Vec3& x_start,
-                            Index* hint = nullptr) {
-  if (!pose.moving && !pose.deformed) return project_defined(c, x, x_start, nullptr, hint);
+                            Index* hint = nullptr, const NearbyTriangles* near = nullptr) {
+  if (!pose.moving && !pose.deformed) return project_defined(c, x, x_start, nullptr, hint, near);
   Vec3 q = pose.moving ? to_defined_pose(c, pose.rotation, pose.translation, x) : x;
   Vec3 anchor = pose.moving ? to_defined_pose(c, pose.start_rotation, pose.start_translation, x_start) : x_start;
   const ColliderMesh* surface = nullptr;
@@ -136,7 +156,7 @@ inline Vec3 project_contact(const Collider& c, const ColliderPose& pose, Vec3& x
     surface = &pose.deformed->mesh;
     anchor += surface_motion(*pose.deformed, q, hint);  // carried along by the deforming surface
   }
-  const Vec3 dq = project_defined(c, q, anchor, surface, hint);
+  const Vec3 dq = project_defined(c, q, anchor, surface, hint, pose.deformed ? nullptr : near);
   if (dq == Vec3::Zero()) return dq;
   const Vec3 dx = pose.moving ? Vec3(pose.rotation * dq) : dq;
   x += dx;
@@ -156,9 +176,16 @@ inline Vec3 project_contact(const Collider& c, const ColliderPose& pose, Vec3& x
 /// `nearest` (particles x colliders, the caller's, kept between calls): each mesh collider's
 /// triangle nearest the particle at its last search, which starts the next (the same answer,
 /// sooner), and goes into the contact (Contact::triangle) for the solve's searches.
+/// `clearance` (particles x colliders, the caller's, kept between calls for one model): each
+/// closed rigid mesh's distance at the particle's last search (ClearanceBound); a particle whose
+/// bound still puts it beyond the reach is no candidate without a search (the same list).
+/// `nearby` (with `nearby_parts` on several threads): each rigid mesh contact's triangles near
+/// its y (Contact::nearby_first), where it lies within margin + 2 nearby_reach of the surface.
 void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, Real t_end,
              Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach = 0,
-             int threads = 1, std::vector<std::vector<Contact>>* parts = nullptr, std::vector<Index>* nearest = nullptr);
+             int threads = 1, std::vector<std::vector<Contact>>* parts = nullptr, std::vector<Index>* nearest = nullptr,
+             std::vector<ClearanceBound>* clearance = nullptr, std::vector<Index>* nearby = nullptr,
+             std::vector<std::vector<Index>>* nearby_parts = nullptr);
 
 /// Largest penetration (margin - signed distance) over all particles and colliders at time t
 /// (the colliders at their pose then), >= 0. An open mesh counts from the particle's side.

@@ -79,6 +79,71 @@ Index build_node(ColliderMesh& m, const std::vector<Vec3>& centroid, Index first
 
 }  // namespace
 
+namespace {
+
+// The pseudonormal of the closest feature of triangle t (Baerentzen & Aanaes 2005).
+Vec3 feature_normal(const ColliderMesh& mesh, std::size_t t, TriangleFeature feature) {
+  const auto& tri = mesh.triangles[t];
+  switch (feature) {
+    case TriangleFeature::vertex0: return mesh.vertex_normal[std::size_t(tri[0])];
+    case TriangleFeature::vertex1: return mesh.vertex_normal[std::size_t(tri[1])];
+    case TriangleFeature::vertex2: return mesh.vertex_normal[std::size_t(tri[2])];
+    case TriangleFeature::edge01: return mesh.edge_normal[t][0];
+    case TriangleFeature::edge12: return mesh.edge_normal[t][1];
+    case TriangleFeature::edge20: return mesh.edge_normal[t][2];
+    case TriangleFeature::face: break;
+  }
+  return mesh.face_normal[t];
+}
+
+TrianglePoint closest_on(const ColliderMesh& mesh, Index t, const Vec3& x) {
+  const auto& tri = mesh.triangles[std::size_t(t)];
+  return closest_point_on_triangle(x, mesh.vertices[std::size_t(tri[0])], mesh.vertices[std::size_t(tri[1])],
+                                   mesh.vertices[std::size_t(tri[2])]);
+}
+
+}  // namespace
+
+MeshPoint nearest_among(const ColliderMesh& mesh, const Vec3& x, const NearbyTriangles& near, Real max_distance_squared) {
+  MeshPoint best;
+  best.distance_squared = max_distance_squared;
+  TriangleFeature feature = TriangleFeature::face;
+  for (std::uint32_t k = 0; k < near.count; ++k) {
+    const Index t = near.triangles[k];
+    const TrianglePoint p = closest_on(mesh, t, x);
+    const Real d2 = (x - p.point).squaredNorm();
+    if (d2 < best.distance_squared) {
+      best.distance_squared = d2;
+      best.triangle = t;
+      best.point = p.point;
+      feature = p.feature;
+    }
+  }
+  if (best.triangle >= 0) best.pseudonormal = feature_normal(mesh, std::size_t(best.triangle), feature);
+  return best;
+}
+
+void nearby_triangles(const ColliderMesh& mesh, const Vec3& x, Real radius, std::vector<Index>& out) {
+  const Real r2 = radius * radius;
+  Index stack[64];
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const Index i = stack[--top];
+    const ColliderMesh::Node& n = mesh.nodes[std::size_t(i)];
+    if (box_distance_squared(n, x) > r2) continue;
+    if (n.count > 0) {
+      for (Index k = n.first; k < n.first + n.count; ++k) {
+        const Index t = mesh.order[std::size_t(k)];
+        if ((x - closest_on(mesh, t, x).point).squaredNorm() <= r2) out.push_back(t);
+      }
+      continue;
+    }
+    stack[top++] = n.right;
+    stack[top++] = i + 1;
+  }
+}
+
 MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distance_squared) {
   MeshPoint best;
   best.distance_squared = max_distance_squared;
@@ -117,19 +182,7 @@ MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distan
       stack[top++] = r;
     }
   }
-  if (best.triangle >= 0) {
-    const std::size_t t = std::size_t(best.triangle);
-    const auto& tri = mesh.triangles[t];
-    switch (feature) {
-      case TriangleFeature::vertex0: best.pseudonormal = mesh.vertex_normal[std::size_t(tri[0])]; break;
-      case TriangleFeature::vertex1: best.pseudonormal = mesh.vertex_normal[std::size_t(tri[1])]; break;
-      case TriangleFeature::vertex2: best.pseudonormal = mesh.vertex_normal[std::size_t(tri[2])]; break;
-      case TriangleFeature::edge01: best.pseudonormal = mesh.edge_normal[t][0]; break;
-      case TriangleFeature::edge12: best.pseudonormal = mesh.edge_normal[t][1]; break;
-      case TriangleFeature::edge20: best.pseudonormal = mesh.edge_normal[t][2]; break;
-      case TriangleFeature::face: best.pseudonormal = mesh.face_normal[t]; break;
-    }
-  }
+  if (best.triangle >= 0) best.pseudonormal = feature_normal(mesh, std::size_t(best.triangle), feature);
   return best;
 }
 
@@ -254,6 +307,10 @@ Vec3 barycentric(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
   return {1 - v - w, v, w};
 }
 
+Real bounding_box_distance(const ColliderMesh& mesh, const Vec3& x) {
+  return std::sqrt(box_distance_squared(mesh.nodes[0], x));
+}
+
 Real hinted_bound(const ColliderMesh& mesh, const Vec3& x, const Index* hint, Real bound) {
   if (!hint || *hint < 0 || std::size_t(*hint) >= mesh.triangles.size()) return bound;
   const auto& t = mesh.triangles[std::size_t(*hint)];
@@ -264,7 +321,7 @@ Real hinted_bound(const ColliderMesh& mesh, const Vec3& x, const Index* hint, Re
 }
 
 Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal,
-                          Index* hint) {
+                          Index* hint, const NearbyTriangles* near) {
   constexpr Real inf = std::numeric_limits<Real>::infinity();
   normal = Vec3::UnitY();
   if (mesh.closed) {
@@ -274,7 +331,8 @@ Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* s
   } else if (side) {
     reach = std::max(reach, (x - *side).norm());  // a shell crossed since `side` lies within this
   }
-  const MeshPoint q = nearest_point(mesh, x, hinted_bound(mesh, x, hint, reach * reach));
+  const MeshPoint q = near && near->covers(x) ? nearest_among(mesh, x, *near, reach * reach)
+                                              : nearest_point(mesh, x, hinted_bound(mesh, x, hint, reach * reach));
   if (q.triangle < 0) return inf;
   if (hint) *hint = q.triangle;
   const Real d = std::sqrt(q.distance_squared);

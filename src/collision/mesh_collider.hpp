@@ -69,6 +69,26 @@ struct MeshPoint {
 MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x,
                         Real max_distance_squared = std::numeric_limits<Real>::infinity());
 
+/// A contact's triangles near its y (Contact::nearby_first): every triangle within |d(y)| + 2
+/// `reach` of `center` = y, so the nearest triangle to any x within `reach` of y is among them.
+struct NearbyTriangles {
+  const Index* triangles = nullptr;
+  std::uint32_t count = 0;
+  Vec3 center = Vec3::Zero();
+  Real reach = 0;
+  /// Whether x is within reach of the centre (the list then holds x's nearest triangle).
+  bool covers(const Vec3& x) const { return count > 0 && (x - center).squaredNorm() <= reach * reach; }
+};
+
+/// The closest surface point to x among `near`'s triangles closer than sqrt(max_distance_squared)
+/// (the first in the list's order on a tie).
+MeshPoint nearest_among(const ColliderMesh& mesh, const Vec3& x, const NearbyTriangles& near,
+                        Real max_distance_squared = std::numeric_limits<Real>::infinity());
+
+/// Appends to `out`, in the hierarchy's order, every triangle whose closest point lies within
+/// `radius` of x (inclusive).
+void nearby_triangles(const ColliderMesh& mesh, const Vec3& x, Real radius, std::vector<Index>& out);
+
 /// Builds the hierarchy and pseudonormals of a surface (vertices already in the defined pose).
 /// A closed surface whose enclosed volume is negative is turned outward. Throws InputError
 /// naming `where`:line for a zero-area triangle (`triangle_line`, when given, holds the lines).
@@ -79,6 +99,10 @@ ColliderMesh make_collider_mesh(std::vector<Vec3> vertices, std::vector<std::arr
 /// and refits the hierarchy's boxes bottom up (the tree itself is kept). Allocates nothing.
 void refit(ColliderMesh& mesh);
 
+/// Distance from x to the mesh's bounding box (0 inside it): a lower bound on its distance to
+/// the surface, and, outside the box, on its signed distance.
+Real bounding_box_distance(const ColliderMesh& mesh, const Vec3& x);
+
 /// Barycentric coordinates of p (in the plane of triangle a, b, c), Ericson 2005, sec. 3.4.
 Vec3 barycentric(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
 
@@ -88,8 +112,9 @@ Vec3 barycentric(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
 /// `normal` is the outward unit direction that moves x out (d > 0: away from the surface).
 /// `hint`: a triangle near x (a previous query's; -1 none). Its distance bounds the search (the
 /// nearest triangle is no farther), so the same point is found sooner; set to the triangle found.
+/// `near`: where it covers x, the search runs over its triangles alone (the same nearest point).
 Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal,
-                          Index* hint = nullptr);
+                          Index* hint = nullptr, const NearbyTriangles* near = nullptr);
 
 /// The search bound nearest_point takes from a hinted triangle (mesh_signed_distance): just
 /// above its squared distance from x (so that the triangle itself passes the strict test), at

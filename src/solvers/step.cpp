@@ -127,8 +127,13 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
     if (statics) std::fill(state.velocity.begin(), state.velocity.end(), Vec3::Zero());
     predict(model, state, kinematic_start, h, Real(s + 1) / substeps, t_end, data);
     const auto collide_start = std::chrono::steady_clock::now();
+    if (data.clearance_revision != model.revision) {  // another model's bounds: none
+      data.collider_clearance.clear();
+      data.clearance_revision = model.revision;
+    }
     collision::collide(model, data.start_position, data.inertial_target, t_end, h, data.collider_pose, data.contacts,
-                       solver.contact_reach(model), data.threads, &data.contact_parts, &data.collider_triangle);
+                       solver.contact_reach(model), data.threads, &data.contact_parts, &data.collider_triangle,
+                       &data.collider_clearance, &data.collider_nearby, &data.nearby_parts);
     if (data.body_contact) {
       collision::BodyContactScratch& b = *data.body_contact;
       const std::size_t detections = b.detections, repairs = b.repairs, extensions = b.extensions;

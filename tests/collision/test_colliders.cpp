@@ -340,6 +340,147 @@ TEST(Colliders, AContactClearOfItsColliderNeedsNoProjection) {
   std::filesystem::remove(open_path);
 }
 
+// StepData::collider_clearance (collision::collide): a closed rigid mesh's distance at the
+// particle's last search bounds its distance at the next substep (1-Lipschitz), so a particle
+// still provably beyond the reach is no candidate without a search. The lists with and without
+// the bounds (and with them on two threads) are the same, contact for contact, over 30 substeps
+// of particles wandering around a static torus, one on a motion, an open shell and a sphere;
+// and the far particles' searches are skipped.
+TEST(Colliders, ClearanceBoundsLeaveTheCandidatesAsTheSearchFindsThem) {
+  const auto open_path = std::filesystem::temp_directory_path() / "taut_test_open_square_2.obj";
+  {
+    std::ofstream f(open_path);
+    f << "v -0.5 -0.1 -0.5\nv 0.5 -0.1 -0.5\nv 0.5 -0.1 0.5\nv -0.5 -0.1 0.5\nf 1 3 2\nf 1 4 3\n";
+  }
+  const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "objects": [{"type": "cloth", "resolution": [50, 50], "center": [0, 5, 0]}],
+    "colliders": [{"type": "mesh", "file": "torus.obj", "margin": 0.01},
+                  {"type": "mesh", "file": "torus.obj", "margin": 0.005, "translate": [0.2, 0.1, 0],
+                   "motion": [{"time": 0, "translate": [0, 0, 0]}, {"time": 0.3, "translate": [-0.3, 0.1, 0.2], "rotate": [30, 90, 0]}]},
+                  {"type": "mesh", "file": ")" + open_path.string() + R"(", "margin": 0.01},
+                  {"type": "sphere", "center": [0.3, 0.25, 0], "radius": 0.1, "margin": 0.01}]})",
+                                      "t.json", TAUT_SOURCE_DIR "/scenes");
+  const Model m = build_model(scene);
+  const std::size_t n = m.particle_count(), nc = m.colliders.size();
+  std::mt19937_64 rng(37);
+  std::vector<Vec3> x(n), v(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    x[i] = random_vec(rng, -0.6, 0.6);
+    v[i] = random_vec(rng, -0.002, 0.002);
+  }
+  const Real h = 0.01;
+  std::vector<ColliderPose> poses_a, poses_b, poses_c;
+  std::vector<Contact> a, b, c;
+  std::vector<std::vector<Contact>> parts;
+  std::vector<Index> near_a, near_b, near_c;
+  std::vector<ClearanceBound> bounds, bounds_threaded;
+  std::vector<Index> nearby_a, nearby_c;
+  std::vector<std::vector<Index>> nearby_parts;
+  std::size_t skipped = 0, rigid = 0, with_nearby = 0;
+  for (int step = 0; step < 30; ++step) {
+    std::vector<Vec3> y(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      v[i] += random_vec(rng, -0.0005, 0.0005);
+      y[i] = x[i] + v[i];
+    }
+    const Real t_end = (step + 1) * h;
+    collision::collide(m, x, y, t_end, h, poses_a, a, 0, 1, nullptr, &near_a, &bounds, &nearby_a);
+    collision::collide(m, x, y, t_end, h, poses_b, b, 0, 1, nullptr, &near_b);
+    collision::collide(m, x, y, t_end, h, poses_c, c, 0, 2, &parts, &near_c, &bounds_threaded, &nearby_c, &nearby_parts);
+    ASSERT_EQ(a.size(), b.size()) << "substep " << step;
+    ASSERT_EQ(c.size(), b.size()) << "substep " << step;
+    for (std::size_t k = 0; k < b.size(); ++k)
+      for (const std::vector<Contact>* other : {&a, &c}) {
+        const Contact& p = (*other)[k];
+        ASSERT_EQ(p.particle, b[k].particle);
+        ASSERT_EQ(p.collider, b[k].collider);
+        ASSERT_EQ(p.triangle, b[k].triangle);
+        ASSERT_EQ(p.clearance, b[k].clearance);
+      }
+    // The nearby triangles on one thread and on two alike (the parts' joined in order).
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      ASSERT_EQ(a[k].nearby_count, c[k].nearby_count);
+      for (std::uint32_t q = 0; q < a[k].nearby_count; ++q)
+        ASSERT_EQ(nearby_a[a[k].nearby_first + q], nearby_c[c[k].nearby_first + q]);
+      with_nearby += a[k].nearby_count > 0;
+    }
+    // A bound left where an earlier substep put it: that particle's search was skipped.
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t k = 0; k < 2; ++k) {
+        const ClearanceBound& q = bounds[i * nc + k];
+        ++rigid;
+        const Vec3 at = k == 0 ? y[i] : collision::to_defined_pose(m.colliders[k], poses_a[k].rotation, poses_a[k].translation, y[i]);
+        skipped += step > 0 && q.at != at;
+      }
+    for (std::size_t k = 2; k < nc; ++k) EXPECT_EQ(bounds[k].clearance, -std::numeric_limits<Real>::infinity());
+    x = y;
+  }
+  EXPECT_GT(skipped, rigid / 8);  // the particles far from both tori
+  EXPECT_GT(with_nearby, 1000u);
+  std::filesystem::remove(open_path);
+}
+
+// A contact's nearby triangles (collision::nearby_triangles, NearbyTriangles): those within r of
+// y are the brute-force set, and with r = |d(y)| + 2 rho they hold the nearest triangle of every
+// x within rho of y, so the search among them finds the plain search's distance and normal (to
+// rounding: a tie between two triangles on their shared edge may go to either), on the closed
+// torus (any depth) and on an open shell from either side; beyond rho it is the plain search.
+TEST(MeshCollider, NearbyTrianglesHoldTheNearestWithinTheirReach) {
+  const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "objects": [{"type": "cloth", "resolution": [2, 2], "center": [0, 5, 0]}],
+    "colliders": [{"type": "mesh", "file": "torus.obj"}]})", "t.json", TAUT_SOURCE_DIR "/scenes");
+  const Model m = build_model(scene);
+  const ColliderMesh& closed = *m.colliders[0].mesh;
+  auto faces = closed.triangles;
+  faces.erase(faces.begin() + 40, faces.begin() + 100);
+  const ColliderMesh open = collision::make_collider_mesh(closed.vertices, faces, "open torus");
+  std::mt19937_64 rng(41);
+  std::uniform_real_distribution<Real> unit(-1, 1), fraction(0, 1);
+  int covered = 0, sets = 0;
+  std::size_t held = 0;
+  for (const ColliderMesh* mesh : {&closed, &open}) {
+    for (int trial = 0; trial < 1500; ++trial) {
+      const Vec3 y = random_vec(rng, -0.5, 0.5), side = y + random_vec(rng, -0.02, 0.02);
+      Vec3 n;
+      const Real u = std::abs(collision::mesh_signed_distance(*mesh, y, &side, std::numeric_limits<Real>::infinity(), n));
+      const Real rho = 0.0005 + 0.01 * fraction(rng);
+      std::vector<Index> near_y;
+      collision::nearby_triangles(*mesh, y, u + 2 * rho, near_y);
+      // The brute-force set.
+      std::vector<Index> brute;
+      for (Index t = 0; t < Index(mesh->triangles.size()); ++t) {
+        const auto& f = mesh->triangles[std::size_t(t)];
+        const Vec3 p = collision::closest_point_on_triangle(y, mesh->vertices[std::size_t(f[0])], mesh->vertices[std::size_t(f[1])],
+                                                            mesh->vertices[std::size_t(f[2])]).point;
+        if ((y - p).norm() <= u + 2 * rho) brute.push_back(t);
+      }
+      std::vector<Index> sorted = near_y;
+      std::sort(sorted.begin(), sorted.end());
+      ASSERT_EQ(sorted, brute);
+      ASSERT_FALSE(near_y.empty());
+      ++sets;
+      held += near_y.size();
+      const collision::NearbyTriangles near{near_y.data(), std::uint32_t(near_y.size()), y, rho};
+      for (int k = 0; k < 10; ++k) {
+        const Vec3 dir = Vec3(unit(rng), unit(rng), unit(rng)).normalized();
+        const Vec3 x = y + dir * (rho * 1.5 * fraction(rng));
+        for (const Real reach : {Real(0.005), std::numeric_limits<Real>::infinity()}) {
+          Vec3 n0, n1;
+          const Real d0 = collision::mesh_signed_distance(*mesh, x, &side, reach, n0);
+          const Real d1 = collision::mesh_signed_distance(*mesh, x, &side, reach, n1, nullptr, &near);
+          if (!std::isfinite(d0)) {
+            ASSERT_EQ(d1, d0);
+            continue;
+          }
+          covered += near.covers(x);
+          ASSERT_NEAR(d1, d0, 1e-15) << "at " << x.transpose();
+          ASSERT_NEAR((n1 - n0).norm(), 0, 1e-9) << "at " << x.transpose();
+        }
+      }
+    }
+  }
+  EXPECT_GT(covered, 10000);
+  EXPECT_LT(double(held) / sets, 40);  // a handful of triangles, not the mesh
+}
+
 // A closed mesh given inside out is turned outward; removing a face makes it an open shell.
 TEST(MeshCollider, OrientationAndOpenShells) {
   std::vector<Vec3> v = {{-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1}, {-1, -1, 1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}};

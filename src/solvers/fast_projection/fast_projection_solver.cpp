@@ -129,8 +129,12 @@ void FastProjectionSolver::project_contacts(const Model& model, const StepData& 
   // Colliders: each particle's contacts in the collide stage's order (sorted by particle).
   for (const Contact& c : data.contacts) {
     const std::size_t i = std::size_t(c.particle);
-    if (collision::clear_of(model.colliders[c.collider], c, x[i], data.inertial_target[i])) continue;
-    collision::project_contact(model.colliders[c.collider], data.collider_pose[c.collider], x[i], data.start_position[i]);
+    const Collider& collider = model.colliders[c.collider];
+    const ColliderPose& pose = data.collider_pose[c.collider];
+    if (collision::clear_of(collider, c, x[i], data.inertial_target[i])) continue;
+    Index hint = c.triangle;
+    const collision::NearbyTriangles near = collision::nearby_of(collider, pose, c, data.collider_nearby, data.inertial_target[i]);
+    collision::project_contact(collider, pose, x[i], data.start_position[i], &hint, &near);
   }
   // Between bodies: the pairs in the broad phase's order (Gauss-Seidel, as pbd/xpbd).
   std::array<Vec3, 4> p, p0, dx;

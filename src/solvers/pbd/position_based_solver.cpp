@@ -277,9 +277,15 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
         const Contact& c = contacts[std::size_t(q)];
         // Still clear of its collider since y (collision::clear_of): nothing to project, no search.
         if (collision::clear_of(model.colliders[c.collider], c, p, data.inertial_target[std::size_t(i)])) continue;
-        Index near = c.triangle;  // a mesh's search starts from the triangle nearest y
-        contact_dx_[std::size_t(i)] += collision::project_contact(model.colliders[c.collider], data.collider_pose[c.collider],
-                                                                  p, data.start_position[std::size_t(i)], &near);
+        // A mesh's search starts from the triangle nearest y, and runs over the triangles near y
+        // while p stays close to it (Contact::nearby_first).
+        const Collider& collider = model.colliders[c.collider];
+        const ColliderPose& pose = data.collider_pose[c.collider];
+        Index hint = c.triangle;
+        const collision::NearbyTriangles near =
+            collision::nearby_of(collider, pose, c, data.collider_nearby, data.inertial_target[std::size_t(i)]);
+        contact_dx_[std::size_t(i)] +=
+            collision::project_contact(collider, pose, p, data.start_position[std::size_t(i)], &hint, &near);
       }
       at(x, i) = p;
     });
