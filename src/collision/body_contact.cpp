@@ -642,7 +642,7 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
     primitive_rate(s, b, scratch.anchor_velocity, scratch.rate_center[b], scratch.rate_radius[b]);
     pack_reach_box(model, b, scratch);
   }
-  scratch.grid.build(scratch.detect_boxes, cell_size(s, extent));
+  scratch.grid.build(scratch.detect_boxes, cell_size(s, extent), threads);
   scratch.grid_stale = false;
   scratch.moved.assign(scratch.detect_boxes.size(), 0);
   scratch.moved_list.clear();
@@ -716,13 +716,24 @@ Vec3 detect(const Model& model, const std::vector<Vec3>& start, const std::vecto
       rooms.reserve(total + total / 2);
       rates.reserve(total + total / 2);
     }
+    // Kind by kind in the parts' order, each part copied to its place on the threads.
+    std::size_t at = 0;
     for (int kind = 0; kind < 2; ++kind)
       for (int t = 0; t < pieces; ++t) {
-        const BodyContactScratch::Part& p = part[std::size_t(2 * t + kind)];
-        list.insert(list.end(), p.pairs.begin(), p.pairs.end());
-        rooms.insert(rooms.end(), p.rooms.begin(), p.rooms.end());
-        rates.insert(rates.end(), p.rates.begin(), p.rates.end());
+        BodyContactScratch::Part& p = part[std::size_t(2 * t + kind)];
+        p.offset = at;
+        at += p.pairs.size();
       }
+    list.resize(total);
+    rooms.resize(total);
+    rates.resize(total);
+#pragma omp parallel for num_threads(parts) schedule(dynamic, 1)
+    for (int q = 0; q < 2 * pieces; ++q) {
+      const BodyContactScratch::Part& p = part[std::size_t(q)];
+      std::copy(p.pairs.begin(), p.pairs.end(), list.begin() + std::ptrdiff_t(p.offset));
+      std::copy(p.rooms.begin(), p.rooms.end(), rooms.begin() + std::ptrdiff_t(p.offset));
+      std::copy(p.rates.begin(), p.rates.end(), rates.begin() + std::ptrdiff_t(p.offset));
+    }
   }
   // Room for half as many again: a detection a little larger than the last allocates nothing.
   if (list.capacity() < list.size() + list.size() / 2) list.reserve(2 * list.size());
@@ -790,7 +801,7 @@ bool repair(const Model& model, const std::vector<Vec3>& start, const std::vecto
     Real extent = 0;
     for (std::size_t b = s.vertices.size(); b < scratch.detect_boxes.size(); ++b)
       extent += (scratch.detect_boxes[b].hi - scratch.detect_boxes[b].lo).maxCoeff();
-    scratch.grid.build(scratch.detect_boxes, cell_size(s, extent));
+    scratch.grid.build(scratch.detect_boxes, cell_size(s, extent), threads);
     for (std::uint32_t b : scratch.moved_list) scratch.moved[b] = 0;
     scratch.moved_list.clear();
     scratch.grid_stale = false;
@@ -1226,14 +1237,16 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
     }
   };
   // On several threads for a long list: the list in parts, each part's pairs apart, joined in
-  // the list's order (sorted below in any case: the same pairs on any thread count).
-  const int parts = list.size() >= 20000 ? std::max(1, threads) : 1;
-  if (parts == 1) {
+  // the list's order (sorted below in any case: the same pairs on any thread count). Eight parts
+  // a thread, taken as threads come free: the pairs that need more than the room test lie
+  // together (where the cloth lies on itself), so halves of the list cost unequally.
+  const int parts = list.size() >= 20000 ? 8 * std::max(1, threads) : 1;
+  if (parts == 1 || threads <= 1) {
     filter(0, list.size(), keys, contacts, gaps);
   } else {
     auto& part = scratch.filter_parts;
     part.resize(std::size_t(parts));
-#pragma omp parallel for num_threads(parts) schedule(static, 1)
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
     for (int t = 0; t < parts; ++t) {
       BodyContactScratch::FilterPart& out = part[std::size_t(t)];
       out.keys.clear();

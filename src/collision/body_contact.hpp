@@ -152,6 +152,7 @@ struct BodyContactScratch {
   struct Part {
     std::vector<std::array<std::uint32_t, 2>> pairs;
     std::vector<float> rooms, rates;
+    std::size_t offset = 0;  // where its pairs go in the joined list
   };
   std::vector<Part> parts;
   // A threaded substep filter's pairs, part by part (the list's stretches)

@@ -23,6 +23,10 @@
 #include <limits>
 #include <vector>
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 namespace taut::collision {
 
 struct Box {
@@ -59,10 +63,55 @@ inline void radix_sort(std::vector<KeyedIndex>& v, std::vector<KeyedIndex>& scra
   }
 }
 
+/// The same sort on `threads` threads: each pass counts the digits of contiguous chunks apart and
+/// scatters chunk by chunk after the earlier chunks' elements of the same digit, so the result is
+/// the serial sort's, element for element. `counts` is reused (2^11 per thread).
+inline void radix_sort(std::vector<KeyedIndex>& v, std::vector<KeyedIndex>& scratch, int key_bits, int threads,
+                       std::vector<std::uint32_t>& counts) {
+  constexpr int digit = 11;
+  constexpr std::size_t buckets = std::size_t(1) << digit;
+  if (threads <= 1 || v.size() < (std::size_t(1) << 16)) {
+    radix_sort(v, scratch, key_bits);
+    return;
+  }
+  scratch.resize(v.size());
+  counts.resize(buckets * std::size_t(threads));
+  const std::size_t n = v.size();
+  for (int shift = 0; shift < key_bits; shift += digit) {
+#pragma omp parallel num_threads(threads)
+    {
+#ifdef _OPENMP
+      const int t = omp_get_thread_num();
+#else
+      const int t = 0;
+#endif
+      const std::size_t lo = n * std::size_t(t) / std::size_t(threads), hi = n * std::size_t(t + 1) / std::size_t(threads);
+      std::uint32_t* count = counts.data() + buckets * std::size_t(t);
+      std::fill(count, count + buckets, 0u);
+      for (std::size_t k = lo; k < hi; ++k) ++count[(v[k].key >> shift) & (buckets - 1)];
+#pragma omp barrier
+#pragma omp single
+      {
+        std::uint32_t sum = 0;  // digit by digit, chunk by chunk: the serial sort's positions
+        for (std::size_t b = 0; b < buckets; ++b)
+          for (int c = 0; c < threads; ++c) {
+            std::uint32_t& slot = counts[buckets * std::size_t(c) + b];
+            const std::uint32_t k = slot;
+            slot = sum;
+            sum += k;
+          }
+      }
+      for (std::size_t k = lo; k < hi; ++k) scratch[count[(v[k].key >> shift) & (buckets - 1)]++] = v[k];
+    }
+    v.swap(scratch);
+  }
+}
+
 class SortedGrid {
  public:
-  /// Bins `boxes` into cells of edge `cell` (> 0; the caller's choice, see body_contact.cpp).
-  void build(const std::vector<Box>& boxes, Real cell) {
+  /// Bins `boxes` into cells of edge `cell` (> 0; the caller's choice, see body_contact.cpp), on
+  /// `threads` threads for many boxes (the same grid on any count).
+  void build(const std::vector<Box>& boxes, Real cell, int threads = 1) {
     boxes_ = &boxes;
     entries_.clear();
     if (boxes.empty()) return;
@@ -86,39 +135,52 @@ class SortedGrid {
     key_bits_ = bits_[0] + bits_[1] + bits_[2] + 3;
     // Grown only when this detection needs more than the buffers hold, then with half again as
     // much headroom, so that the next detections, a little larger, allocate nothing.
-    std::size_t needed = 0;
-    for (const Box& b : boxes) {
+    // Each box's entries start at box_first_[i] (the boxes in order: the entries one thread
+    // would push), so the boxes bin on any number of threads into the same places.
+    const std::size_t nb = boxes.size();
+    const bool parallel = threads > 1 && nb >= 8192;
+    box_first_.resize(nb + 1);
+    lo_cell_.resize(nb);
+    box_first_[0] = 0;
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel)
+    for (std::size_t i = 0; i < nb; ++i) {
       std::size_t cells = 1;
-      for (int k = 0; k < 3; ++k) cells *= std::size_t(cell_index(b.hi[k], k) - cell_index(b.lo[k], k) + 1);
-      needed += cells;
+      for (int k = 0; k < 3; ++k) {
+        lo_cell_[i][std::size_t(k)] = cell_index(boxes[i].lo[k], k);
+        cells *= std::size_t(cell_index(boxes[i].hi[k], k) - lo_cell_[i][std::size_t(k)] + 1);
+      }
+      box_first_[i + 1] = cells;
     }
+    for (std::size_t i = 0; i < nb; ++i) box_first_[i + 1] += box_first_[i];
+    const std::size_t needed = box_first_[nb];
     if (needed > entries_.capacity()) entries_.reserve(needed + needed / 2);
     if (scratch_.capacity() < entries_.capacity()) scratch_.reserve(entries_.capacity());
     if (entry_box_.capacity() < entries_.capacity()) entry_box_.reserve(entries_.capacity());
-    lo_cell_.resize(boxes.size());
-    for (std::uint32_t i = 0; i < boxes.size(); ++i) {
+    entries_.resize(needed);
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel)
+    for (std::size_t i = 0; i < nb; ++i) {
       const Box& b = boxes[i];
-      int lo[3], hi[3];
-      for (int k = 0; k < 3; ++k) {
-        lo[k] = cell_index(b.lo[k], k);
-        hi[k] = cell_index(b.hi[k], k);
-        lo_cell_[i][std::size_t(k)] = lo[k];
-      }
+      const int* lo = lo_cell_[i].data();
+      int hi[3];
+      for (int k = 0; k < 3; ++k) hi[k] = cell_index(b.hi[k], k);
+      std::size_t e = box_first_[i];
       for (int z = lo[2]; z <= hi[2]; ++z)
         for (int y = lo[1]; y <= hi[1]; ++y)
           for (int x = lo[0]; x <= hi[0]; ++x) {
             const std::uint64_t starts = std::uint64_t(x == lo[0]) | std::uint64_t(y == lo[1]) << 1 |
                                          std::uint64_t(z == lo[2]) << 2;
-            entries_.push_back({key(x, y, z) << 3 | starts, i});
+            entries_[e++] = {key(x, y, z) << 3 | starts, std::uint32_t(i)};
           }
     }
-    radix_sort(entries_, scratch_, key_bits_);
+    radix_sort(entries_, scratch_, key_bits_, parallel ? threads : 1, radix_counts_);
     // Each entry's box in float, in the entries' (cell) order: a pair loop reads its cell's boxes
     // in sequence, half the bytes. Rounding to nearest is monotone, so a <= b implies
     // float(a) <= float(b): boxes that overlap in double overlap in float, and the float test
     // only drops pairs the double test (run after it) would drop.
     entry_box_.resize(entries_.size());
-    for (std::size_t e = 0; e < entries_.size(); ++e) {
+    const std::size_t ne = entries_.size();
+#pragma omp parallel for num_threads(threads) schedule(static) if (parallel)
+    for (std::size_t e = 0; e < ne; ++e) {
       const Box& b = boxes[entries_[e].index];
       entry_box_[e] = {float(b.lo[0]), float(b.lo[1]), float(b.lo[2]), float(b.hi[0]), float(b.hi[1]), float(b.hi[2])};
     }
@@ -272,6 +334,8 @@ class SortedGrid {
   std::vector<Entry> entries_, scratch_;
   std::vector<FloatBox> entry_box_;  // (entries) each entry's box in float, rounded to nearest
   std::vector<std::array<int, 3>> lo_cell_;  // (boxes) each box's lowest cell, per axis
+  std::vector<std::size_t> box_first_;       // (boxes + 1) where each box's entries start, unsorted
+  std::vector<std::uint32_t> radix_counts_;  // the threaded sort's digit counts
 };
 
 }  // namespace taut::collision

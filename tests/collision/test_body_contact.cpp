@@ -235,6 +235,40 @@ TEST(SortedGrid, PairsMatchBruteForce) {
   EXPECT_GT(total, 1000u);
 }
 
+// Built on two threads (binning in place, the threaded radix sort) the grid reports the same
+// pairs in the same order as built on one: 20 000 boxes, past the threads' threshold, and
+// radix_sort on threads sorts as the serial one, element for element.
+TEST(SortedGrid, BuiltOnTwoThreadsReportsWhatOneThreadBuilds) {
+  std::mt19937_64 rng(43);
+  std::vector<Box> boxes;
+  for (int i = 0; i < 20000; ++i) {
+    const Vec3 lo = random_vec(rng, -1, 1);
+    boxes.push_back({lo, lo + random_vec(rng, 0, 0.1)});
+  }
+  std::vector<std::array<std::uint32_t, 2>> pairs[2];
+  for (int threads : {1, 2}) {
+    SortedGrid grid;
+    grid.build(boxes, 0.03, threads);
+    grid.for_each_pair([](std::uint32_t, std::uint32_t) { return true; },
+                       [&](std::uint32_t i, std::uint32_t j) { pairs[threads - 1].push_back({i, j}); });
+  }
+  EXPECT_GT(pairs[0].size(), 10000u);
+  EXPECT_EQ(pairs[0], pairs[1]);
+  std::vector<KeyedIndex> serial, threaded, buffer;
+  std::uniform_int_distribution<std::uint64_t> key(0, (std::uint64_t(1) << 40) - 1);
+  for (std::uint32_t k = 0; k < 200000; ++k) serial.push_back({(key(rng) & ~std::uint64_t(0xff)) | (k % 7), k});
+  threaded = serial;
+  std::vector<std::uint32_t> counts;
+  radix_sort(serial, buffer, 40);
+  radix_sort(threaded, buffer, 40, 2, counts);
+  ASSERT_EQ(serial.size(), threaded.size());
+  for (std::size_t k = 0; k < serial.size(); ++k) {
+    ASSERT_EQ(serial[k].key, threaded[k].key);
+    ASSERT_EQ(serial[k].index, threaded[k].index);
+  }
+  EXPECT_TRUE(std::is_sorted(serial.begin(), serial.end(), [](const KeyedIndex& a, const KeyedIndex& b) { return a.key < b.key; }));
+}
+
 // for_each_pair_between (the detection's loop: vertices against triangles, edges against edges)
 // against brute force, with boxes that touch exactly (overlapping: the test is <=) and boxes one
 // double ulp apart (not): the loop's float copy of the boxes rounds both alike, so it must only
