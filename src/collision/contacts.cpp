@@ -106,6 +106,13 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
                                   ? &(*clearance)[i * nc + c] : nullptr;
       Vec3 n, at = predicted[i];  // at: y where the collider's distance is measured
       Real d, raw;
+      // A rigid mesh's search gathers the triangles near y on its way (NearbyGather), kept below
+      // where the contact is near the surface.
+      const Real rho = nearby_reach(k);
+      const bool nearby_wanted = near_out && k.type == ColliderType::mesh && !p.deformed && rho > 0;
+      const std::size_t mark = near_out ? near_out->size() : 0;
+      NearbyGather gather{2 * rho, near_out};
+      NearbyGather* gathering = nearby_wanted ? &gather : nullptr;
       if (p.deformed) {
         // The surface's own motion at the particle, as for a rigid sweep below.
         const Vec3 y = p.moving ? to_defined_pose(k, p.rotation, p.translation, predicted[i]) : predicted[i];
@@ -116,7 +123,7 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
         d = raw - sweep;
       } else if (!p.moving) {
         if (bound && provably_beyond(*bound, predicted[i], k.margin + reach)) continue;
-        d = raw = signed_distance(k, predicted[i], &start[i], k.margin + reach, n, nullptr, hint);
+        d = raw = signed_distance(k, predicted[i], &start[i], k.margin + reach, n, nullptr, hint, nullptr, gathering);
         if (bound) searched(bound, *k.mesh, predicted[i], raw);
       } else {
         const Vec3 y = to_defined_pose(k, p.rotation, p.translation, predicted[i]);
@@ -124,26 +131,26 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
         const Real sweep = (y - to_defined_pose(k, p.start_rotation, p.start_translation, predicted[i])).norm();
         at = y;
         if (bound && provably_beyond(*bound, y, k.margin + reach + sweep)) continue;
-        raw = signed_distance(k, y, &x0, k.margin + reach + sweep, n, nullptr, hint);
+        raw = signed_distance(k, y, &x0, k.margin + reach + sweep, n, nullptr, hint, nullptr, gathering);
         if (bound) searched(bound, *k.mesh, y, raw);
         d = raw - sweep;
       }
       // The clearance at y (Contact::clearance): the signed distance the solve measures, where
       // that is 1-Lipschitz (not an open shell's).
       const bool lipschitz = k.type != ColliderType::mesh || k.mesh->closed;
-      if (!(d - k.margin <= reach)) continue;
+      // A rigid mesh's triangles within |d(y)| + 2 rho of y (nearby_radius), where the solve
+      // will search: for a contact near the surface on either side (farther out clear_of
+      // decides, deeper in the hierarchy does).
+      const bool listed = d - k.margin <= reach;
+      const bool near = listed && nearby_wanted && std::abs(raw) <= k.margin + 2 * rho;
+      if (near && !gather.gathered) nearby_triangles(*k.mesh, at, nearby_radius(std::abs(raw), 2 * rho, at), *near_out);
+      if (!near && near_out) near_out->resize(mark);  // what the search gathered, unused
+      if (!listed) continue;
       out.push_back({Index(i), std::uint32_t(c), hint ? *hint : Index(-1),
                      lipschitz ? raw : -std::numeric_limits<Real>::infinity()});
-      // A rigid mesh's triangles within |d(y)| + 2 rho of y, where the solve will search (near
-      // the surface on either side: farther out clear_of decides, deeper in the hierarchy
-      // does), with room for their distances' round-off.
-      const Real rho = nearby_reach(k);
-      if (near_out && k.type == ColliderType::mesh && !p.deformed && rho > 0 && std::abs(raw) <= k.margin + 2 * rho) {
-        Contact& added = out.back();
-        added.nearby_first = std::uint32_t(near_out->size());
-        nearby_triangles(*k.mesh, at, (std::abs(raw) + 2 * rho) * (1 + Real(1e-9)) + Real(1e-12) * at.cwiseAbs().maxCoeff(),
-                         *near_out);
-        added.nearby_count = std::uint32_t(near_out->size() - added.nearby_first);
+      if (near) {
+        out.back().nearby_first = std::uint32_t(mark);
+        out.back().nearby_count = std::uint32_t(near_out->size() - mark);
       }
     }
   };

@@ -23,7 +23,7 @@ namespace taut::collision {
 /// `surface`: a deforming mesh's surface at this time (none: the collider's own mesh).
 inline Real signed_distance(const Collider& c, const Vec3& x, const Vec3* side, Real reach, Vec3& normal,
                             const ColliderMesh* surface = nullptr, Index* hint = nullptr,
-                            const NearbyTriangles* near = nullptr) {
+                            const NearbyTriangles* near = nullptr, NearbyGather* gather = nullptr) {
   switch (c.type) {
     case ColliderType::plane:
       normal = c.normal;
@@ -62,7 +62,8 @@ inline Real signed_distance(const Collider& c, const Vec3& x, const Vec3* side, 
       normal = c.rotation.col(k) * (q[k] >= 0 ? Real(1) : Real(-1));
       return d;
     }
-    case ColliderType::mesh: return mesh_signed_distance(surface ? *surface : *c.mesh, x, side, reach, normal, hint, near);
+    case ColliderType::mesh:
+      return mesh_signed_distance(surface ? *surface : *c.mesh, x, side, reach, normal, hint, near, gather);
   }
   normal = Vec3::UnitY();
   return std::numeric_limits<Real>::infinity();

@@ -144,6 +144,73 @@ void nearby_triangles(const ColliderMesh& mesh, const Vec3& x, Real radius, std:
   }
 }
 
+MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distance_squared, NearbyGather& gather) {
+  // nearest_point's traversal, its boxes pruned at the running nearby radius instead of the
+  // running nearest distance; each triangle within that radius kept (up to `cap`), those within
+  // the final radius appended in order.
+  constexpr int cap = 64;
+  Index kept[cap];
+  Real kept_d2[cap];
+  int count = 0;
+  bool overflow = false;
+  MeshPoint best;
+  best.distance_squared = max_distance_squared;
+  TriangleFeature feature = TriangleFeature::face;
+  auto radius_squared = [&] {
+    const Real r = nearby_radius(std::sqrt(best.distance_squared), gather.extra, x);
+    return r * r;
+  };
+  Real r2 = radius_squared();
+  Index stack[64];
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const Index i = stack[--top];
+    const ColliderMesh::Node& n = mesh.nodes[std::size_t(i)];
+    if (box_distance_squared(n, x) > r2) continue;
+    if (n.count > 0) {
+      for (Index k = n.first; k < n.first + n.count; ++k) {
+        const Index t = mesh.order[std::size_t(k)];
+        const TrianglePoint p = closest_on(mesh, t, x);
+        const Real d2 = (x - p.point).squaredNorm();
+        if (d2 < best.distance_squared) {
+          best.distance_squared = d2;
+          best.triangle = t;
+          best.point = p.point;
+          feature = p.feature;
+          r2 = radius_squared();
+        }
+        if (d2 <= r2) {
+          if (count < cap) {
+            kept[count] = t;
+            kept_d2[count++] = d2;
+          } else {
+            overflow = true;
+          }
+        }
+      }
+      continue;
+    }
+    const Index l = i + 1, r = n.right;
+    const Real dl = box_distance_squared(mesh.nodes[std::size_t(l)], x), dr = box_distance_squared(mesh.nodes[std::size_t(r)], x);
+    if (dl < dr) {
+      stack[top++] = r;
+      stack[top++] = l;
+    } else {
+      stack[top++] = l;
+      stack[top++] = r;
+    }
+  }
+  if (best.triangle >= 0) {
+    best.pseudonormal = feature_normal(mesh, std::size_t(best.triangle), feature);
+    gather.gathered = !overflow && gather.out;
+    if (gather.gathered)
+      for (int k = 0; k < count; ++k)
+        if (kept_d2[k] <= r2) gather.out->push_back(kept[k]);
+  }
+  return best;
+}
+
 MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distance_squared) {
   MeshPoint best;
   best.distance_squared = max_distance_squared;
@@ -321,8 +388,9 @@ Real hinted_bound(const ColliderMesh& mesh, const Vec3& x, const Index* hint, Re
 }
 
 Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal,
-                          Index* hint, const NearbyTriangles* near) {
+                          Index* hint, const NearbyTriangles* near, NearbyGather* gather) {
   constexpr Real inf = std::numeric_limits<Real>::infinity();
+  if (gather) gather->gathered = false;
   normal = Vec3::UnitY();
   if (mesh.closed) {
     // Outside the bounding box by more than reach: outside the solid, farther than reach.
@@ -332,7 +400,8 @@ Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* s
     reach = std::max(reach, (x - *side).norm());  // a shell crossed since `side` lies within this
   }
   const MeshPoint q = near && near->covers(x) ? nearest_among(mesh, x, *near, reach * reach)
-                                              : nearest_point(mesh, x, hinted_bound(mesh, x, hint, reach * reach));
+                      : gather ? nearest_point(mesh, x, hinted_bound(mesh, x, hint, reach * reach), *gather)
+                               : nearest_point(mesh, x, hinted_bound(mesh, x, hint, reach * reach));
   if (q.triangle < 0) return inf;
   if (hint) *hint = q.triangle;
   const Real d = std::sqrt(q.distance_squared);

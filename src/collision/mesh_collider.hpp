@@ -89,6 +89,26 @@ MeshPoint nearest_among(const ColliderMesh& mesh, const Vec3& x, const NearbyTri
 /// `radius` of x (inclusive).
 void nearby_triangles(const ColliderMesh& mesh, const Vec3& x, Real radius, std::vector<Index>& out);
 
+/// The radius of a contact's nearby triangles (Contact::nearby_first) around x at distance d
+/// from the mesh: d + `extra` (2 rho), with room for the distances' round-off.
+inline Real nearby_radius(Real d, Real extra, const Vec3& x) {
+  return (d + extra) * (1 + Real(1e-9)) + Real(1e-12) * x.cwiseAbs().maxCoeff();
+}
+
+/// A search that also gathers the triangles within nearby_radius(d, extra, x) of x, d its
+/// nearest distance (mesh_signed_distance's `gather`): appended to `out` in the search's order,
+/// and `gathered` set, where the search ran and they were few enough to keep on its stack (else
+/// nothing is appended: nearby_triangles then lists them).
+struct NearbyGather {
+  Real extra = 0;
+  std::vector<Index>* out = nullptr;
+  bool gathered = false;
+};
+
+/// nearest_point, gathering as above into `gather` (the same nearest point: the boxes it opens
+/// beyond nearest_point's hold no strictly nearer triangle).
+MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distance_squared, NearbyGather& gather);
+
 /// Builds the hierarchy and pseudonormals of a surface (vertices already in the defined pose).
 /// A closed surface whose enclosed volume is negative is turned outward. Throws InputError
 /// naming `where`:line for a zero-area triangle (`triangle_line`, when given, holds the lines).
@@ -113,8 +133,10 @@ Vec3 barycentric(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
 /// `hint`: a triangle near x (a previous query's; -1 none). Its distance bounds the search (the
 /// nearest triangle is no farther), so the same point is found sooner; set to the triangle found.
 /// `near`: where it covers x, the search runs over its triangles alone (the same nearest point).
+/// `gather`: the search also gathers the triangles near x (NearbyGather; not with `near`).
 Real mesh_signed_distance(const ColliderMesh& mesh, const Vec3& x, const Vec3* side, Real reach, Vec3& normal,
-                          Index* hint = nullptr, const NearbyTriangles* near = nullptr);
+                          Index* hint = nullptr, const NearbyTriangles* near = nullptr,
+                          NearbyGather* gather = nullptr);
 
 /// The search bound nearest_point takes from a hinted triangle (mesh_signed_distance): just
 /// above its squared distance from x (so that the triangle itself passes the strict test), at

@@ -424,6 +424,7 @@ TEST(Colliders, ClearanceBoundsLeaveTheCandidatesAsTheSearchFindsThem) {
 // x within rho of y, so the search among them finds the plain search's distance and normal (to
 // rounding: a tie between two triangles on their shared edge may go to either), on the closed
 // torus (any depth) and on an open shell from either side; beyond rho it is the plain search.
+// A search gathering them (NearbyGather) finds the plain search's point and the same set.
 TEST(MeshCollider, NearbyTrianglesHoldTheNearestWithinTheirReach) {
   const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "objects": [{"type": "cloth", "resolution": [2, 2], "center": [0, 5, 0]}],
     "colliders": [{"type": "mesh", "file": "torus.obj"}]})", "t.json", TAUT_SOURCE_DIR "/scenes");
@@ -434,14 +435,42 @@ TEST(MeshCollider, NearbyTrianglesHoldTheNearestWithinTheirReach) {
   const ColliderMesh open = collision::make_collider_mesh(closed.vertices, faces, "open torus");
   std::mt19937_64 rng(41);
   std::uniform_real_distribution<Real> unit(-1, 1), fraction(0, 1);
-  int covered = 0, sets = 0;
+  int covered = 0, sets = 0, too_many = 0;
   std::size_t held = 0;
   for (const ColliderMesh* mesh : {&closed, &open}) {
     for (int trial = 0; trial < 1500; ++trial) {
       const Vec3 y = random_vec(rng, -0.5, 0.5), side = y + random_vec(rng, -0.02, 0.02);
       Vec3 n;
-      const Real u = std::abs(collision::mesh_signed_distance(*mesh, y, &side, std::numeric_limits<Real>::infinity(), n));
+      const Real dy = collision::mesh_signed_distance(*mesh, y, &side, std::numeric_limits<Real>::infinity(), n);
+      const Real u = std::abs(dy);
       const Real rho = 0.0005 + 0.01 * fraction(rng);
+      // The same search gathering them on its way (NearbyGather, the collide stage's): the same
+      // distance and normal, and the triangles within nearby_radius, as brute force finds them.
+      {
+        std::vector<Index> gathered;
+        collision::NearbyGather gather{2 * rho, &gathered};
+        Vec3 ng;
+        Index hint = -1;
+        ASSERT_EQ(collision::mesh_signed_distance(*mesh, y, &side, std::numeric_limits<Real>::infinity(), ng, &hint,
+                                                  nullptr, &gather), dy);
+        ASSERT_EQ(ng, n);
+        if (!gather.gathered) {  // more met on the way than its stack keeps (deep inside, a wide rho)
+          ASSERT_TRUE(gathered.empty());
+          ++too_many;
+        }
+        const Real radius = collision::nearby_radius(u, 2 * rho, y);
+        std::vector<Index> brute;
+        for (Index t = 0; t < Index(mesh->triangles.size()); ++t) {
+          const auto& f = mesh->triangles[std::size_t(t)];
+          const Vec3 p = collision::closest_point_on_triangle(y, mesh->vertices[std::size_t(f[0])], mesh->vertices[std::size_t(f[1])],
+                                                              mesh->vertices[std::size_t(f[2])]).point;
+          if ((y - p).squaredNorm() <= radius * radius) brute.push_back(t);
+        }
+        if (gather.gathered) {
+          std::sort(gathered.begin(), gathered.end());
+          ASSERT_EQ(gathered, brute);
+        }
+      }
       std::vector<Index> near_y;
       collision::nearby_triangles(*mesh, y, u + 2 * rho, near_y);
       // The brute-force set.
@@ -479,6 +508,7 @@ TEST(MeshCollider, NearbyTrianglesHoldTheNearestWithinTheirReach) {
   }
   EXPECT_GT(covered, 10000);
   EXPECT_LT(double(held) / sets, 40);  // a handful of triangles, not the mesh
+  EXPECT_LT(too_many, sets / 4);
 }
 
 // A closed mesh given inside out is turned outward; removing a face makes it an open shell.
