@@ -81,10 +81,13 @@ struct Contact {
   // signed by the particle's side is not continuous.
   Real clearance = -std::numeric_limits<Real>::infinity();
   // A rigid mesh collider's triangles near y (StepData::collider_nearby[nearby_first, +
-  // nearby_count); none: count 0): every triangle within |clearance| + 2 rho of y (rho =
-  // collision::nearby_reach), so that the nearest to any x within rho of y is among them and
-  // the solve's searches there need no hierarchy.
+  // nearby_count); none: count 0): every triangle within |d(c)| + 2 rho of their centre c
+  // (nearby_center, in the collider's defined pose; rho = collision::nearby_reach), so that the
+  // nearest to any x within rho of c is among them and the solve's searches there need no
+  // hierarchy. c is y, or the centre of the last substep's triangles where y is within rho of
+  // it (they are then kept, collision::collide).
   std::uint32_t nearby_first = 0, nearby_count = 0;
+  Vec3 nearby_center = Vec3::Zero();
 };
 
 /// The collide stage's lower bound on a particle's signed distance to a closed rigid mesh
@@ -135,6 +138,11 @@ struct StepData {
   std::vector<Contact> contacts;      // sorted by particle, then collider
   std::vector<std::vector<Contact>> contact_parts;  // the collide stage's lists on several threads
   std::vector<Index> collider_nearby;  // the contacts' nearby triangles (Contact::nearby_first)
+  // The last substep's contacts and nearby triangles, for the collide stage to keep the
+  // triangles of a contact whose y is still within their reach (of the model of revision
+  // clearance_revision)
+  std::vector<Contact> previous_contacts;
+  std::vector<Index> previous_nearby;
   std::vector<std::vector<Index>> nearby_parts;  // the same, part by part on several threads
   std::vector<Index> collider_triangle;  // (particles x colliders) each mesh's triangle nearest at the last search
   // (particles x colliders) each closed rigid mesh's distance at its last search, for the

@@ -53,7 +53,8 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
              Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach, int threads,
              std::vector<std::vector<Contact>>* parts, std::vector<Index>* nearest,
              std::vector<ClearanceBound>* clearance, std::vector<Index>* nearby,
-             std::vector<std::vector<Index>>* nearby_parts) {
+             std::vector<std::vector<Index>>* nearby_parts, const std::vector<Contact>* previous,
+             const std::vector<Index>* previous_nearby) {
   contacts.clear();
   poses.resize(model.colliders.size());
   if (model.colliders.empty()) return;
@@ -93,6 +94,22 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
   auto searched = [](ClearanceBound* bound, const ColliderMesh& mesh, const Vec3& y, Real raw) {
     if (bound) *bound = {y, std::isfinite(raw) ? raw : bounding_box_distance(mesh, y)};
   };
+  // The last substep's nearby triangles of (particle i, collider c) where they cover y (in the
+  // collider's defined pose): the nearest triangle to y is among them (count 0: none).
+  const bool reuse = previous && previous_nearby && !previous->empty();
+  auto kept_nearby = [&](std::size_t i, std::size_t c, const Vec3& y) {
+    NearbyTriangles near;
+    if (!reuse) return near;
+    const auto it = std::lower_bound(previous->begin(), previous->end(), std::pair(Index(i), std::uint32_t(c)),
+                                     [](const Contact& a, const std::pair<Index, std::uint32_t>& b) {
+                                       return a.particle < b.first || (a.particle == b.first && a.collider < b.second);
+                                     });
+    if (it == previous->end() || it->particle != Index(i) || it->collider != c || it->nearby_count == 0) return near;
+    near = {previous_nearby->data() + it->nearby_first, it->nearby_count, it->nearby_center,
+            nearby_reach(model.colliders[c])};
+    if (!near.covers(y)) near.count = 0;
+    return near;
+  };
   // Particle i's candidates, in collider order, onto `out`, and their nearby triangles onto
   // `near_out` (Contact::nearby_first, relative to it).
   auto list = [&](std::size_t i, std::vector<Contact>& out, std::vector<Index>* near_out) {
@@ -113,6 +130,12 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
       const std::size_t mark = near_out ? near_out->size() : 0;
       NearbyGather gather{2 * rho, near_out};
       NearbyGather* gathering = nearby_wanted ? &gather : nullptr;
+      // The last substep's triangles where they still cover y: searched alone, no gathering.
+      NearbyTriangles kept;
+      auto keep_or_gather = [&](const Vec3& y) {
+        if (nearby_wanted) kept = kept_nearby(i, c, y);
+        if (kept.count > 0) gathering = nullptr;
+      };
       if (p.deformed) {
         // The surface's own motion at the particle, as for a rigid sweep below.
         const Vec3 y = p.moving ? to_defined_pose(k, p.rotation, p.translation, predicted[i]) : predicted[i];
@@ -123,7 +146,9 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
         d = raw - sweep;
       } else if (!p.moving) {
         if (bound && provably_beyond(*bound, predicted[i], k.margin + reach)) continue;
-        d = raw = signed_distance(k, predicted[i], &start[i], k.margin + reach, n, nullptr, hint, nullptr, gathering);
+        keep_or_gather(predicted[i]);
+        d = raw = signed_distance(k, predicted[i], &start[i], k.margin + reach, n, nullptr, hint,
+                                  kept.count > 0 ? &kept : nullptr, gathering);
         if (bound) searched(bound, *k.mesh, predicted[i], raw);
       } else {
         const Vec3 y = to_defined_pose(k, p.rotation, p.translation, predicted[i]);
@@ -131,7 +156,9 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
         const Real sweep = (y - to_defined_pose(k, p.start_rotation, p.start_translation, predicted[i])).norm();
         at = y;
         if (bound && provably_beyond(*bound, y, k.margin + reach + sweep)) continue;
-        raw = signed_distance(k, y, &x0, k.margin + reach + sweep, n, nullptr, hint, nullptr, gathering);
+        keep_or_gather(y);
+        raw = signed_distance(k, y, &x0, k.margin + reach + sweep, n, nullptr, hint, kept.count > 0 ? &kept : nullptr,
+                              gathering);
         if (bound) searched(bound, *k.mesh, y, raw);
         d = raw - sweep;
       }
@@ -139,11 +166,13 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
       // that is 1-Lipschitz (not an open shell's).
       const bool lipschitz = k.type != ColliderType::mesh || k.mesh->closed;
       // A rigid mesh's triangles within |d(y)| + 2 rho of y (nearby_radius), where the solve
-      // will search: for a contact near the surface on either side (farther out clear_of
-      // decides, deeper in the hierarchy does).
+      // will search and the next substep's search may: for every contact but those deeper
+      // inside than the margin and 2 rho (there the hierarchy searches: few, and their lists
+      // would be long).
       const bool listed = d - k.margin <= reach;
-      const bool near = listed && nearby_wanted && std::abs(raw) <= k.margin + 2 * rho;
-      if (near && !gather.gathered) nearby_triangles(*k.mesh, at, nearby_radius(std::abs(raw), 2 * rho, at), *near_out);
+      const bool near = listed && nearby_wanted && raw >= -(k.margin + 2 * rho);
+      if (near && kept.count > 0) near_out->insert(near_out->end(), kept.triangles, kept.triangles + kept.count);
+      else if (near && !gather.gathered) nearby_triangles(*k.mesh, at, nearby_radius(std::abs(raw), 2 * rho, at), *near_out);
       if (!near && near_out) near_out->resize(mark);  // what the search gathered, unused
       if (!listed) continue;
       out.push_back({Index(i), std::uint32_t(c), hint ? *hint : Index(-1),
@@ -151,6 +180,7 @@ void collide(const Model& model, const std::vector<Vec3>& start, const std::vect
       if (near) {
         out.back().nearby_first = std::uint32_t(mark);
         out.back().nearby_count = std::uint32_t(near_out->size() - mark);
+        out.back().nearby_center = kept.count > 0 ? kept.center : at;
       }
     }
   };

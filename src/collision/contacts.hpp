@@ -126,15 +126,14 @@ inline bool clear_of(const Collider& c, const Contact& contact, const Vec3& x, c
 /// iterations move a contact less than that; beyond it the search runs on the hierarchy).
 inline Real nearby_reach(const Collider& c) { return c.margin / 4; }
 
-/// A contact's nearby triangles (Contact::nearby_first) in the collider's defined pose at this
-/// substep: centred on its y there. None (count 0) where the collide stage kept none.
-inline NearbyTriangles nearby_of(const Collider& c, const ColliderPose& pose, const Contact& contact,
-                                 const std::vector<Index>& nearby, const Vec3& y) {
+/// A contact's nearby triangles (Contact::nearby_first) in the collider's defined pose, around
+/// their centre. None (count 0) where the collide stage kept none.
+inline NearbyTriangles nearby_of(const Collider& c, const Contact& contact, const std::vector<Index>& nearby) {
   NearbyTriangles near;
   if (contact.nearby_count == 0) return near;
   near.triangles = nearby.data() + contact.nearby_first;
   near.count = contact.nearby_count;
-  near.center = pose.moving ? to_defined_pose(c, pose.rotation, pose.translation, y) : y;
+  near.center = contact.nearby_center;
   near.reach = nearby_reach(c);
   return near;
 }
@@ -182,11 +181,16 @@ inline Vec3 project_contact(const Collider& c, const ColliderPose& pose, Vec3& x
 /// bound still puts it beyond the reach is no candidate without a search (the same list).
 /// `nearby` (with `nearby_parts` on several threads): each rigid mesh contact's triangles near
 /// its y (Contact::nearby_first), where it lies within margin + 2 nearby_reach of the surface.
+/// `previous` and `previous_nearby` (the last call's `contacts` and `nearby`, for the same
+/// model): a contact whose y is still within nearby_reach of its last nearby triangles' centre
+/// is searched among them alone and keeps them (the same nearest point: every search picks the
+/// lowest-numbered of equally near triangles, so no search's answer depends on where it ran).
 void collide(const Model& model, const std::vector<Vec3>& start, const std::vector<Vec3>& predicted, Real t_end,
              Real h, std::vector<ColliderPose>& poses, std::vector<Contact>& contacts, Real extra_reach = 0,
              int threads = 1, std::vector<std::vector<Contact>>* parts = nullptr, std::vector<Index>* nearest = nullptr,
              std::vector<ClearanceBound>* clearance = nullptr, std::vector<Index>* nearby = nullptr,
-             std::vector<std::vector<Index>>* nearby_parts = nullptr);
+             std::vector<std::vector<Index>>* nearby_parts = nullptr, const std::vector<Contact>* previous = nullptr,
+             const std::vector<Index>* previous_nearby = nullptr);
 
 /// Largest penetration (margin - signed distance) over all particles and colliders at time t
 /// (the colliders at their pose then), >= 0. An open mesh counts from the particle's side.

@@ -102,6 +102,13 @@ TrianglePoint closest_on(const ColliderMesh& mesh, Index t, const Vec3& x) {
                                    mesh.vertices[std::size_t(tri[2])]);
 }
 
+// Whether triangle t at squared distance d2 beats `best`: nearer, or as near with a lower
+// number. Every search below then finds the same triangle however it is ordered or bounded
+// (hierarchy, hint, nearby triangles): no search's answer depends on the searches before it.
+bool nearer(Real d2, Index t, const MeshPoint& best) {
+  return d2 < best.distance_squared || (d2 == best.distance_squared && t < best.triangle);
+}
+
 }  // namespace
 
 MeshPoint nearest_among(const ColliderMesh& mesh, const Vec3& x, const NearbyTriangles& near, Real max_distance_squared) {
@@ -112,7 +119,7 @@ MeshPoint nearest_among(const ColliderMesh& mesh, const Vec3& x, const NearbyTri
     const Index t = near.triangles[k];
     const TrianglePoint p = closest_on(mesh, t, x);
     const Real d2 = (x - p.point).squaredNorm();
-    if (d2 < best.distance_squared) {
+    if (nearer(d2, t, best)) {
       best.distance_squared = d2;
       best.triangle = t;
       best.point = p.point;
@@ -173,7 +180,7 @@ MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distan
         const Index t = mesh.order[std::size_t(k)];
         const TrianglePoint p = closest_on(mesh, t, x);
         const Real d2 = (x - p.point).squaredNorm();
-        if (d2 < best.distance_squared) {
+        if (nearer(d2, t, best)) {
           best.distance_squared = d2;
           best.triangle = t;
           best.point = p.point;
@@ -221,7 +228,7 @@ MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distan
   while (top > 0) {
     const Index i = stack[--top];
     const ColliderMesh::Node& n = mesh.nodes[std::size_t(i)];
-    if (box_distance_squared(n, x) >= best.distance_squared) continue;
+    if (box_distance_squared(n, x) > best.distance_squared) continue;  // equally near: a lower number may lie there
     if (n.count > 0) {
       for (Index k = n.first; k < n.first + n.count; ++k) {
         const Index t = mesh.order[std::size_t(k)];
@@ -229,7 +236,7 @@ MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distan
         const TrianglePoint p = closest_point_on_triangle(x, mesh.vertices[std::size_t(tri[0])],
                                                           mesh.vertices[std::size_t(tri[1])], mesh.vertices[std::size_t(tri[2])]);
         const Real d2 = (x - p.point).squaredNorm();
-        if (d2 < best.distance_squared) {
+        if (nearer(d2, t, best)) {
           best.distance_squared = d2;
           best.triangle = t;
           best.point = p.point;

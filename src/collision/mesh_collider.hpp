@@ -65,7 +65,9 @@ struct MeshPoint {
   Vec3 pseudonormal = Vec3::UnitY();  // of the closest feature (not normalised for edges)
 };
 
-/// The closest surface point to x among triangles closer than sqrt(max_distance_squared).
+/// The closest surface point to x among triangles closer than sqrt(max_distance_squared); of
+/// equally near triangles the lowest-numbered (so in every search here: the same answer
+/// whatever the search's bound, hint or nearby triangles).
 MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x,
                         Real max_distance_squared = std::numeric_limits<Real>::infinity());
 
@@ -81,7 +83,7 @@ struct NearbyTriangles {
 };
 
 /// The closest surface point to x among `near`'s triangles closer than sqrt(max_distance_squared)
-/// (the first in the list's order on a tie).
+/// (the lowest-numbered on a tie).
 MeshPoint nearest_among(const ColliderMesh& mesh, const Vec3& x, const NearbyTriangles& near,
                         Real max_distance_squared = std::numeric_limits<Real>::infinity());
 

@@ -43,6 +43,7 @@ void size_step_data(const Model& model, StepData& data) {
   data.acceleration.resize(n);
   data.pin_target.resize(model.pins.size());
   data.contacts.reserve(n * model.colliders.size());
+  data.previous_contacts.reserve(n * model.colliders.size());  // the two swap every substep
   data.collider_pose.resize(model.colliders.size());
   if (model.contact.enabled() && !data.body_contact) {
     data.body_contact = std::make_shared<collision::BodyContactScratch>();
@@ -127,13 +128,23 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
     if (statics) std::fill(state.velocity.begin(), state.velocity.end(), Vec3::Zero());
     predict(model, state, kinematic_start, h, Real(s + 1) / substeps, t_end, data);
     const auto collide_start = std::chrono::steady_clock::now();
-    if (data.clearance_revision != model.revision) {  // another model's bounds: none
+    if (data.clearance_revision != model.revision) {  // another model's bounds and triangles: none
       data.collider_clearance.clear();
+      data.contacts.clear();
+      data.collider_nearby.clear();
       data.clearance_revision = model.revision;
     }
+    // The last substep's contacts become the previous ones (their nearby triangles kept where they
+    // still cover y); the buffers swap, so neither allocates once grown.
+    std::swap(data.contacts, data.previous_contacts);
+    std::swap(data.collider_nearby, data.previous_nearby);
     collision::collide(model, data.start_position, data.inertial_target, t_end, h, data.collider_pose, data.contacts,
                        solver.contact_reach(model), data.threads, &data.contact_parts, &data.collider_triangle,
-                       &data.collider_clearance, &data.collider_nearby, &data.nearby_parts);
+                       &data.collider_clearance, &data.collider_nearby, &data.nearby_parts, &data.previous_contacts,
+                       &data.previous_nearby);
+    // The nearby buffers that swap as large as each other: the next substep allocates nothing more.
+    if (data.previous_nearby.capacity() < data.collider_nearby.capacity())
+      data.previous_nearby.reserve(data.collider_nearby.capacity());
     if (data.body_contact) {
       collision::BodyContactScratch& b = *data.body_contact;
       const std::size_t detections = b.detections, repairs = b.repairs, extensions = b.extensions;

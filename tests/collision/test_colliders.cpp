@@ -8,6 +8,7 @@
 #include "collision/mesh_collider.hpp"
 #include "test_util.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -345,7 +346,10 @@ TEST(Colliders, AContactClearOfItsColliderNeedsNoProjection) {
 // still provably beyond the reach is no candidate without a search. The lists with and without
 // the bounds (and with them on two threads) are the same, contact for contact, over 30 substeps
 // of particles wandering around a static torus, one on a motion, an open shell and a sphere;
-// and the far particles' searches are skipped.
+// and the far particles' searches are skipped. So are they with the last substep's nearby
+// triangles kept where they still cover y (`previous`: searched among them alone), bit for bit
+// (every search takes the lowest-numbered of equally near triangles), and those kept hold the
+// nearest triangle of points around their centre (brute force).
 TEST(Colliders, ClearanceBoundsLeaveTheCandidatesAsTheSearchFindsThem) {
   const auto open_path = std::filesystem::temp_directory_path() / "taut_test_open_square_2.obj";
   {
@@ -375,7 +379,9 @@ TEST(Colliders, ClearanceBoundsLeaveTheCandidatesAsTheSearchFindsThem) {
   std::vector<ClearanceBound> bounds, bounds_threaded;
   std::vector<Index> nearby_a, nearby_c;
   std::vector<std::vector<Index>> nearby_parts;
-  std::size_t skipped = 0, rigid = 0, with_nearby = 0;
+  std::vector<Contact> previous_a, previous_c;
+  std::vector<Index> previous_nearby_a, previous_nearby_c;
+  std::size_t skipped = 0, rigid = 0, with_nearby = 0, kept = 0;
   for (int step = 0; step < 30; ++step) {
     std::vector<Vec3> y(n);
     for (std::size_t i = 0; i < n; ++i) {
@@ -383,9 +389,15 @@ TEST(Colliders, ClearanceBoundsLeaveTheCandidatesAsTheSearchFindsThem) {
       y[i] = x[i] + v[i];
     }
     const Real t_end = (step + 1) * h;
-    collision::collide(m, x, y, t_end, h, poses_a, a, 0, 1, nullptr, &near_a, &bounds, &nearby_a);
+    a.swap(previous_a);
+    nearby_a.swap(previous_nearby_a);
+    c.swap(previous_c);
+    nearby_c.swap(previous_nearby_c);
+    collision::collide(m, x, y, t_end, h, poses_a, a, 0, 1, nullptr, &near_a, &bounds, &nearby_a, nullptr, &previous_a,
+                       &previous_nearby_a);
     collision::collide(m, x, y, t_end, h, poses_b, b, 0, 1, nullptr, &near_b);
-    collision::collide(m, x, y, t_end, h, poses_c, c, 0, 2, &parts, &near_c, &bounds_threaded, &nearby_c, &nearby_parts);
+    collision::collide(m, x, y, t_end, h, poses_c, c, 0, 2, &parts, &near_c, &bounds_threaded, &nearby_c, &nearby_parts,
+                       &previous_c, &previous_nearby_c);
     ASSERT_EQ(a.size(), b.size()) << "substep " << step;
     ASSERT_EQ(c.size(), b.size()) << "substep " << step;
     for (std::size_t k = 0; k < b.size(); ++k)
@@ -399,9 +411,34 @@ TEST(Colliders, ClearanceBoundsLeaveTheCandidatesAsTheSearchFindsThem) {
     // The nearby triangles on one thread and on two alike (the parts' joined in order).
     for (std::size_t k = 0; k < a.size(); ++k) {
       ASSERT_EQ(a[k].nearby_count, c[k].nearby_count);
+      ASSERT_EQ(a[k].nearby_center, c[k].nearby_center);
       for (std::uint32_t q = 0; q < a[k].nearby_count; ++q)
         ASSERT_EQ(nearby_a[a[k].nearby_first + q], nearby_c[c[k].nearby_first + q]);
       with_nearby += a[k].nearby_count > 0;
+      if (a[k].nearby_count == 0) continue;
+          // Around the centre (kept from an earlier substep or not), within the reach: the nearest
+      // triangle by brute force is among the contact's.
+      const std::size_t i = std::size_t(a[k].particle), col = a[k].collider;
+      const Vec3 at = col == 0 ? y[i] : collision::to_defined_pose(m.colliders[col], poses_a[col].rotation, poses_a[col].translation, y[i]);
+      kept += a[k].nearby_center != at;
+      const collision::NearbyTriangles near = collision::nearby_of(m.colliders[col], a[k], nearby_a);
+      ASSERT_TRUE(near.covers(at));
+      if (k % 8 != 0) continue;  // brute force for every eighth
+      const ColliderMesh& mesh = *m.colliders[col].mesh;
+      const Vec3 probe = near.center + random_vec(rng, -1, 1).normalized() * near.reach * 0.999;
+      Real best = std::numeric_limits<Real>::infinity();
+      Index nearest = -1;
+      for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
+        const auto& tri = mesh.triangles[t];
+        const Real d2 = (probe - collision::closest_point_on_triangle(probe, mesh.vertices[std::size_t(tri[0])], mesh.vertices[std::size_t(tri[1])],
+                                                                      mesh.vertices[std::size_t(tri[2])]).point).squaredNorm();
+        if (d2 < best) {
+          best = d2;
+          nearest = Index(t);
+        }
+      }
+      ASSERT_NE(std::find(near.triangles, near.triangles + near.count, nearest), near.triangles + near.count)
+          << "substep " << step << " contact " << k;
     }
     // A bound left where an earlier substep put it: that particle's search was skipped.
     for (std::size_t i = 0; i < n; ++i)
@@ -416,6 +453,7 @@ TEST(Colliders, ClearanceBoundsLeaveTheCandidatesAsTheSearchFindsThem) {
   }
   EXPECT_GT(skipped, rigid / 8);  // the particles far from both tori
   EXPECT_GT(with_nearby, 1000u);
+  EXPECT_GT(kept, with_nearby / 8);  // the last substep's triangles kept, searched alone
   std::filesystem::remove(open_path);
 }
 

@@ -133,7 +133,7 @@ void FastProjectionSolver::project_contacts(const Model& model, const StepData& 
     const ColliderPose& pose = data.collider_pose[c.collider];
     if (collision::clear_of(collider, c, x[i], data.inertial_target[i])) continue;
     Index hint = c.triangle;
-    const collision::NearbyTriangles near = collision::nearby_of(collider, pose, c, data.collider_nearby, data.inertial_target[i]);
+    const collision::NearbyTriangles near = collision::nearby_of(collider, c, data.collider_nearby);
     collision::project_contact(collider, pose, x[i], data.start_position[i], &hint, &near);
   }
   // Between bodies: the pairs in the broad phase's order (Gauss-Seidel, as pbd/xpbd).

@@ -283,7 +283,7 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
         const ColliderPose& pose = data.collider_pose[c.collider];
         Index hint = c.triangle;
         const collision::NearbyTriangles near =
-            collision::nearby_of(collider, pose, c, data.collider_nearby, data.inertial_target[std::size_t(i)]);
+            collision::nearby_of(collider, c, data.collider_nearby);
         contact_dx_[std::size_t(i)] +=
             collision::project_contact(collider, pose, p, data.start_position[std::size_t(i)], &hint, &near);
       }
