@@ -10,9 +10,43 @@
 
 namespace taut::collision {
 
+namespace {
+
+// The nearest point of a triangle with no area (two corners coincide, or all three lie on a
+// line; a deforming mesh's face can collapse between its files): the nearest of its edges'
+// nearest points, each a clamped projection (a zero-length edge: its first corner), on the
+// feature it lies on. The general formulas below would divide 0 by 0 there.
+TrianglePoint closest_point_on_flat_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3* corner[3] = {&a, &b, &c};
+  constexpr TriangleFeature vertex[3] = {TriangleFeature::vertex0, TriangleFeature::vertex1, TriangleFeature::vertex2};
+  constexpr TriangleFeature edge[3] = {TriangleFeature::edge01, TriangleFeature::edge12, TriangleFeature::edge20};
+  TrianglePoint best{a, TriangleFeature::vertex0};
+  Real best_d2 = (p - a).squaredNorm();
+  for (int k = 0; k < 3; ++k) {
+    const Vec3& u = *corner[k];
+    const Vec3& v = *corner[(k + 1) % 3];
+    const Vec3 e = v - u;
+    const Real l2 = e.squaredNorm();
+    const Real t = l2 > 0 ? std::clamp(e.dot(p - u) / l2, Real(0), Real(1)) : Real(0);
+    const TrianglePoint q = t <= 0 ? TrianglePoint{u, vertex[k]}
+                            : t >= 1 ? TrianglePoint{v, vertex[(k + 1) % 3]}
+                                     : TrianglePoint{u + t * e, edge[k]};
+    const Real d2 = (p - q.point).squaredNorm();
+    if (d2 < best_d2) {
+      best_d2 = d2;
+      best = q;
+    }
+  }
+  return best;
+}
+
+}  // namespace
+
 TrianglePoint closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
   // Ericson 2005, sec. 5.1.5: the Voronoi regions of the vertices, then of the edges, tested
-  // with the same dot products; what remains is the face, by barycentric coordinates.
+  // with the same dot products; what remains is the face, by barycentric coordinates. Each
+  // denominator below is a squared edge length or |ab x ac|^2: zero only for a triangle with no
+  // area, which closest_point_on_flat_triangle answers.
   const Vec3 ab = b - a, ac = c - a, ap = p - a;
   const Real d1 = ab.dot(ap), d2 = ac.dot(ap);
   if (d1 <= 0 && d2 <= 0) return {a, TriangleFeature::vertex0};
@@ -20,16 +54,30 @@ TrianglePoint closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3
   const Real d3 = ab.dot(bp), d4 = ac.dot(bp);
   if (d3 >= 0 && d4 <= d3) return {b, TriangleFeature::vertex1};
   const Real vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return {a + d1 / (d1 - d3) * ab, TriangleFeature::edge01};
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    if (!(d1 - d3 > 0)) return closest_point_on_flat_triangle(p, a, b, c);
+    return {a + d1 / (d1 - d3) * ab, TriangleFeature::edge01};
+  }
   const Vec3 cp = p - c;
   const Real d5 = ab.dot(cp), d6 = ac.dot(cp);
   if (d6 >= 0 && d5 <= d6) return {c, TriangleFeature::vertex2};
   const Real vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return {a + d2 / (d2 - d6) * ac, TriangleFeature::edge20};
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    if (!(d2 - d6 > 0)) return closest_point_on_flat_triangle(p, a, b, c);
+    return {a + d2 / (d2 - d6) * ac, TriangleFeature::edge20};
+  }
   const Real va = d3 * d6 - d5 * d4;
-  if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0)
+  if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) {
+    if (!((d4 - d3) + (d5 - d6) > 0)) return closest_point_on_flat_triangle(p, a, b, c);
     return {b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b), TriangleFeature::edge12};
-  const Real denom = 1 / (va + vb + vc);
+  }
+  // va + vb + vc = |ab x ac|^2 = |ab|^2 |ac|^2 sin^2(angle at a), computed with a round-off of
+  // a few epsilon of |ab|^2 |ac|^2 (it cancels): where it is not well above that, the face's
+  // barycentrics are round-off, and the triangle (a sliver within ~1e-7 of its edges) is flat.
+  const Real area2 = va + vb + vc;
+  if (!(area2 > 64 * std::numeric_limits<Real>::epsilon() * ab.squaredNorm() * ac.squaredNorm()))
+    return closest_point_on_flat_triangle(p, a, b, c);
+  const Real denom = 1 / area2;
   return {a + ab * (vb * denom) + ac * (vc * denom), TriangleFeature::face};
 }
 

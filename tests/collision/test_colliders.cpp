@@ -152,6 +152,50 @@ TEST(MeshCollider, ClosestPointOnTriangleMatchesBruteForce) {
   }
 }
 
+// A triangle with no area (corners that coincide, or three on a line: a deforming mesh's face
+// can collapse between its files): the nearest of its edges' nearest points, finite, on the
+// feature it names; every point of the triangle is on those edges.
+TEST(MeshCollider, ClosestPointOnATriangleWithNoAreaIsOnItsEdges) {
+  std::mt19937_64 rng(12);
+  auto segment = [](const Vec3& p, const Vec3& a, const Vec3& b) {
+    const Real l2 = (b - a).squaredNorm();
+    const Real t = l2 > 0 ? std::clamp((p - a).dot(b - a) / l2, Real(0), Real(1)) : Real(0);
+    return Vec3(a + t * (b - a));
+  };
+  using F = collision::TriangleFeature;
+  int flat = 0;
+  for (int trial = 0; trial < 6000; ++trial) {
+    const Vec3 u = random_vec(rng, -1, 1), v = random_vec(rng, -1, 1);
+    const Real t = std::uniform_real_distribution<Real>(-1.5, 2.5)(rng);
+    Vec3 a = u, b = v, c = u + t * (v - u);  // on a line
+    switch (trial % 6) {
+      case 0: b = a; break;
+      case 1: c = a; break;
+      case 2: c = b; break;
+      case 3: b = a; c = a; break;
+      case 4: c = Vec3(a + 0.5 * (b - a)); break;  // the midpoint: exactly on the line
+      default: break;
+    }
+    const Vec3 p = trial % 7 == 0 ? Vec3(a + 0.3 * (b - a)) : random_vec(rng, -2, 2);
+    const Vec3 e[3] = {segment(p, a, b), segment(p, b, c), segment(p, c, a)};
+    Real brute = std::numeric_limits<Real>::infinity();
+    for (const Vec3& q : e) brute = std::min(brute, (p - q).norm());
+    const collision::TrianglePoint cp = collision::closest_point_on_triangle(p, a, b, c);
+    ASSERT_TRUE(cp.point.allFinite()) << "trial " << trial;
+    EXPECT_NEAR((p - cp.point).norm(), brute, 1e-9) << "trial " << trial;
+    const Vec3 on = cp.feature == F::vertex0  ? a
+                    : cp.feature == F::vertex1 ? b
+                    : cp.feature == F::vertex2 ? c
+                    : cp.feature == F::edge01  ? segment(cp.point, a, b)
+                    : cp.feature == F::edge12  ? segment(cp.point, b, c)
+                    : cp.feature == F::edge20  ? segment(cp.point, c, a)
+                                               : Vec3(cp.point + Vec3::Constant(1));  // never the face
+    EXPECT_NEAR((cp.point - on).norm(), 0, 1e-9) << "trial " << trial;
+    flat += (b - a).cross(c - a).squaredNorm() == 0;
+  }
+  EXPECT_GE(flat, 3000);  // half of them exactly without area (the rest within round-off of it)
+}
+
 // The hierarchy's nearest query returns exactly the brute-force minimum over all triangles (the
 // same closest-point routine, so equal bits), with and without a bound.
 TEST(MeshCollider, BvhQueryMatchesBruteForceOnRandomMeshes) {
@@ -719,6 +763,39 @@ void write_cube(const std::string& path, Real h, int faces = 6) {
   // Outward quads of the vertex numbering above (x: bit 0, y: bit 1, z: bit 2), 1-based.
   const char* quads[6] = {"1 3 4 2", "5 6 8 7", "1 2 6 5", "3 7 8 4", "2 4 8 6", "1 5 7 3"};
   for (int q = 0; q < faces; ++q) f << "f " << quads[q] << "\n";
+}
+
+// A deforming shell whose centre vertex slides onto an edge neighbour (files 1 and 2: two faces
+// with no area, for a tenth of a second), as a skinned export's pinched faces do: the searches
+// near those faces stay finite (the tests trap invalid operations) and the cloth lies on the
+// flat shell throughout.
+TEST(DeformingMesh, FacesThatCollapseLeaveTheRunFinite) {
+  const std::string dir = ::testing::TempDir() + "/taut_collapse";
+  std::filesystem::create_directories(dir);
+  for (int k = 0; k < 4; ++k) {
+    std::ofstream f(dir + "/sheet_" + std::to_string(k) + ".obj");
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 3; ++i) {
+        const bool centre = i == 1 && j == 1, collapsed = k == 1 || k == 2;
+        f << "v " << (centre ? 0.0 : 0.3 * (i - 1)) << " 0 " << (centre ? (collapsed ? -0.3 : 0.0) : 0.3 * (j - 1)) << "\n";
+      }
+    // 3 x 3 vertices (x fastest), two triangles a quad; the centre is vertex 5 (1-based).
+    f << "f 1 4 5\nf 1 5 2\nf 2 5 6\nf 2 6 3\nf 4 7 8\nf 4 8 5\nf 5 8 9\nf 5 9 6\n";
+  }
+  const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "frames": 30,
+    "solver": {"name": "xpbd", "iterations": 4, "substeps": 4},
+    "objects": [{"type": "cloth", "size": [0.3, 0.3], "resolution": [8, 8], "center": [0, 0.02, -0.1], "normal": [0, 1, 0],
+                 "material": {"density": 0.1}}],
+    "colliders": [{"type": "mesh", "sequence": "sheet_%d.obj", "fps": 10, "margin": 0.005}]})",
+                                      "t.json", dir);
+  ASSERT_EQ(scene.colliders[0].sequence.size(), 4u);
+  const State s = test::simulate(scene, [&](const Model&, const State& state) {
+    for (const Vec3& x : state.position) {
+      ASSERT_TRUE(x.allFinite()) << "t = " << state.time;
+      ASSERT_GT(x.y(), 0.005 - 1e-3) << "t = " << state.time;  // on the shell, its margin kept
+    }
+  });
+  for (const Vec3& x : s.position) EXPECT_NEAR(x.y(), 0.005, 2e-3);
 }
 
 TEST(DeformingMesh, AGrowingCubeCarriesTheClothOnItsTop) {
