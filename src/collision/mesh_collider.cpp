@@ -425,6 +425,22 @@ Vec3 barycentric(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
   const Vec3 v0 = b - a, v1 = c - a, v2 = p - a;
   const Real d00 = v0.dot(v0), d01 = v0.dot(v1), d11 = v1.dot(v1), d20 = v2.dot(v0), d21 = v2.dot(v1);
   const Real denom = d00 * d11 - d01 * d01;
+  if (!(denom > 64 * std::numeric_limits<Real>::epsilon() * d00 * d11)) {
+    // No area (closest_point_on_flat_triangle): the weights of the point of its edges nearest p.
+    const TrianglePoint q = closest_point_on_flat_triangle(p, a, b, c);
+    auto along = [&](const Vec3& u, const Vec3& v) {
+      const Real l2 = (v - u).squaredNorm();
+      return l2 > 0 ? std::clamp((q.point - u).dot(v - u) / l2, Real(0), Real(1)) : Real(0);
+    };
+    switch (q.feature) {
+      case TriangleFeature::vertex1: return {0, 1, 0};
+      case TriangleFeature::vertex2: return {0, 0, 1};
+      case TriangleFeature::edge01: { const Real t = along(a, b); return {1 - t, t, 0}; }
+      case TriangleFeature::edge12: { const Real t = along(b, c); return {0, 1 - t, t}; }
+      case TriangleFeature::edge20: { const Real t = along(c, a); return {t, 0, 1 - t}; }
+      default: return {1, 0, 0};
+    }
+  }
   const Real v = (d11 * d20 - d01 * d21) / denom, w = (d00 * d21 - d01 * d20) / denom;
   return {1 - v - w, v, w};
 }

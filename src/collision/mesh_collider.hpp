@@ -125,7 +125,8 @@ void refit(ColliderMesh& mesh);
 /// the surface, and, outside the box, on its signed distance.
 Real bounding_box_distance(const ColliderMesh& mesh, const Vec3& x);
 
-/// Barycentric coordinates of p (in the plane of triangle a, b, c), Ericson 2005, sec. 3.4.
+/// Barycentric coordinates of p (in the plane of triangle a, b, c), Ericson 2005, sec. 3.4; for
+/// a triangle with no area, those of the point of its edges nearest p.
 Vec3 barycentric(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
 
 /// Distance from x to the mesh, signed for a closed mesh (negative inside, at any depth); for an

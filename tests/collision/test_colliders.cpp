@@ -154,7 +154,7 @@ TEST(MeshCollider, ClosestPointOnTriangleMatchesBruteForce) {
 
 // A triangle with no area (corners that coincide, or three on a line: a deforming mesh's face
 // can collapse between its files): the nearest of its edges' nearest points, finite, on the
-// feature it names; every point of the triangle is on those edges.
+// feature it names (every point of the triangle is on those edges), with finite weights.
 TEST(MeshCollider, ClosestPointOnATriangleWithNoAreaIsOnItsEdges) {
   std::mt19937_64 rng(12);
   auto segment = [](const Vec3& p, const Vec3& a, const Vec3& b) {
@@ -191,6 +191,12 @@ TEST(MeshCollider, ClosestPointOnATriangleWithNoAreaIsOnItsEdges) {
                     : cp.feature == F::edge20  ? segment(cp.point, c, a)
                                                : Vec3(cp.point + Vec3::Constant(1));  // never the face
     EXPECT_NEAR((cp.point - on).norm(), 0, 1e-9) << "trial " << trial;
+    // Its barycentric weights (a deforming mesh's surface motion there): finite, summing to 1,
+    // and the point again.
+    const Vec3 w = collision::barycentric(cp.point, a, b, c);
+    ASSERT_TRUE(w.allFinite()) << "trial " << trial;
+    EXPECT_NEAR(w.sum(), 1, 1e-12);
+    EXPECT_NEAR((w[0] * a + w[1] * b + w[2] * c - cp.point).norm(), 0, 1e-9) << "trial " << trial;
     flat += (b - a).cross(c - a).squaredNorm() == 0;
   }
   EXPECT_GE(flat, 3000);  // half of them exactly without area (the rest within round-off of it)
