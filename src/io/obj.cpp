@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <istream>
 #include <memory>
 #include <string_view>
 
@@ -26,14 +27,36 @@ std::string_view next_token(std::string_view& s) {
   return tok;
 }
 
-// `v x y z`: three finite numbers.
+// One record: a line, joined with the next where it ends in a backslash (the format's line
+// continuation); line_no counts the lines read, `first` is the record's first. False at the end
+// of the file.
+bool read_record(std::istream& in, std::string& line, int& line_no, int& first) {
+  if (!std::getline(in, line)) return false;
+  first = ++line_no;
+  std::string next;
+  for (;;) {
+    const std::size_t end = line.find_last_not_of(" \t\r");
+    if (end == std::string::npos || line[end] != '\\' || !std::getline(in, next)) break;
+    ++line_no;
+    line.resize(end);
+    line += ' ';
+    line += next;
+  }
+  return true;
+}
+
+// A data record's fields without a trailing comment (`f 1 2 3 # a face`).
+std::string_view without_comment(std::string_view s) { return s.substr(0, s.find('#')); }
+
+// `v x y z`: three finite numbers (a leading '+' allowed; more fields, such as colours, ignored).
 Vec3 parse_vertex(std::string_view s, const std::string& where) {
   Vec3 p;
   for (int k = 0; k < 3; ++k) {
     const std::string_view t = next_token(s);
     if (t.empty()) throw InputError(where, "a vertex needs 3 coordinates");
     double value = 0;
-    auto [ptr, ec] = std::from_chars(t.data(), t.data() + t.size(), value);
+    const std::size_t sign = t.size() > 1 && t[0] == '+' && t[1] != '-' && t[1] != '+' ? 1 : 0;
+    auto [ptr, ec] = std::from_chars(t.data() + sign, t.data() + t.size(), value);
     if (ec != std::errc() || ptr != t.data() + t.size())
       throw InputError(where, "bad vertex coordinate '" + std::string(t) + "'");
     if (!std::isfinite(value)) throw InputError(where, "vertex coordinate is not finite");
@@ -71,11 +94,12 @@ TriangleMesh read_obj(const std::string& path) {
   std::string line;
   int line_no = 0;
   std::vector<Index> face;
-  while (std::getline(in, line)) {
-    ++line_no;
-    const std::string where = path + ":" + std::to_string(line_no);
+  int record_line = 0;
+  while (read_record(in, line, line_no, record_line)) {
+    const std::string where = path + ":" + std::to_string(record_line);
     std::string_view s(line);
     const std::string_view key = next_token(s);
+    if (key == "v" || key == "f") s = without_comment(s);
     if (key == "v") {
       mesh.vertices.push_back(parse_vertex(s, where));
     } else if (key == "f") {
@@ -86,7 +110,7 @@ TriangleMesh read_obj(const std::string& path) {
           if (face[k] == face[l]) throw InputError(where, "a face repeats vertex " + std::to_string(face[k] + 1));
       for (std::size_t k = 1; k + 1 < face.size(); ++k) {
         mesh.triangles.push_back({face[0], face[k], face[k + 1]});
-        mesh.triangle_line.push_back(line_no);
+        mesh.triangle_line.push_back(record_line);
       }
     }
     // Other records (vt, vn, o, g, s, usemtl, mtllib, l, comments) carry nothing we simulate.
@@ -106,11 +130,12 @@ ObjFrame read_obj_frame(const std::string& path) {
     if (frame.objects.empty()) frame.objects.push_back({"object", 0, 0, {}, {}});
     return frame.objects.back();
   };
-  while (std::getline(in, line)) {
-    ++line_no;
-    const std::string where = path + ":" + std::to_string(line_no);
+  int record_line = 0;
+  while (read_record(in, line, line_no, record_line)) {
+    const std::string where = path + ":" + std::to_string(record_line);
     std::string_view s(line);
     const std::string_view key = next_token(s);
+    if (key == "v" || key == "f" || key == "l") s = without_comment(s);
     if (key == "o") {
       const std::string_view name = next_token(s);
       if (name.empty()) throw InputError(where, "an object record needs a name");

@@ -83,3 +83,45 @@ TEST(ObjFrames, ReadObjFrameJoinsChainedLines) {
   EXPECT_EQ(back.objects[1].polylines, (std::vector<std::vector<Index>>{{5, 6, 7}}));
   std::filesystem::remove_all(dir);
 }
+
+// What other exporters write: CRLF endings, tabs, `vt`/`vn` and the `i/t/n` forms, negative
+// indices, vertex colours after the coordinates, a leading '+', trailing comments, a face
+// continued over two lines with a backslash, and records that carry nothing (o, g, s, usemtl,
+// mtllib, l). read_obj keeps the vertices and faces, and a face's line is its first line.
+TEST(ObjFrames, ReadObjTakesWhatExportersWrite) {
+  const std::string dir = (std::filesystem::temp_directory_path() / "taut_obj_exporters").string();
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/m.obj";
+  {
+    std::ofstream f(path, std::ios::binary);
+    f << "# exported\r\nmtllib m.mtl\r\no Sheet\r\n"
+         "v -1 0 -1 0.8 0.2 0.2\r\n"       // line 4: a colour
+         "v\t+1\t0\t-1  # corner\r\n"       // line 5: tabs, '+', a comment
+         "v 1 0 1\r\nv -1.0e0 0 1\r\n"      // lines 6, 7
+         "vt 0 0\r\nvn 0 1 0\r\ng part\r\nusemtl cloth\r\ns off\r\n"  // lines 8-12
+         "f 1/1/1 -2/1/1 \\\r\n  2/1/1 # the first face\r\n"  // lines 13-14: negative index, continued
+         "f 1//1 4//1 3//1\r\n"              // line 15
+         "l 1 2\r\n";
+  }
+  const TriangleMesh m = read_obj(path);
+  ASSERT_EQ(m.vertices.size(), 4u);
+  EXPECT_EQ(m.vertices[0], Vec3(-1, 0, -1));
+  EXPECT_EQ(m.vertices[1], Vec3(1, 0, -1));
+  EXPECT_EQ(m.vertices[3], Vec3(-1, 0, 1));
+  ASSERT_EQ(m.triangles.size(), 2u);
+  EXPECT_EQ(m.triangles[0], (std::array<Index, 3>{0, 2, 1}));
+  EXPECT_EQ(m.triangles[1], (std::array<Index, 3>{0, 3, 2}));
+  EXPECT_EQ(m.triangle_line, (std::vector<int>{13, 15}));
+  // An error after a continued record names the right line.
+  {
+    std::ofstream f(path, std::ios::binary);
+    f << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 \\\n 2 3\nf 1 2 9\n";
+  }
+  try {
+    read_obj(path);
+    ADD_FAILURE() << "no error for an index out of range";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("m.obj:6"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}
