@@ -1159,10 +1159,12 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
       const std::size_t l1s = std::min(l1, l0s + stretch);
       std::size_t needed = 0;
       for (std::size_t l = l0s; l < l1s; ++l) {
+        // Without a branch: an unpredictable one (a tenth of the pairs, where the cloth lies on
+        // itself) costs more than the store.
         const std::uint32_t i = list[l][0], j = list[l][1];
-        if (Real(room[l]) - sigma_end * Real(rate[l]) > (reach[i] + reach[j]) * (1 + round_off) + round_off * slack)
-          continue;
-        need[needed++] = std::uint16_t(l - l0s);
+        need[needed] = std::uint16_t(l - l0s);
+        needed += !(Real(room[l]) - sigma_end * Real(rate[l]) >
+                    (reach[i] + reach[j]) * (1 + round_off) + round_off * slack);
       }
       // The boxes' tests next; the distances d(y) of the pairs they leave a lane batch at a time
       // (vertex-triangle and edge-edge apart; the order does not matter, the pairs are sorted).

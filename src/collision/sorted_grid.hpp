@@ -257,12 +257,22 @@ class SortedGrid {
           stretch(gb, b_lo, b_hi, b0, b1);
           for (std::size_t a = a0; a < a1; ++a) {
             const FloatBox& fa = entry_box_[a];
-            for (std::size_t b = same && gb == ga ? a + 1 : b0; b < b1; ++b) {
-              if (!fa.overlaps(entry_box_[b])) continue;
-              std::uint32_t i = entries_[a].index, j = entries_[b].index;
-              if (same && i > j) std::swap(i, j);
-              if (exact && !boxes[i].overlaps(boxes[j])) continue;
-              f(i, j);
+            // The overlapping entries gathered without a branch, 64 at a time (whether a box
+            // overlaps is hard to predict), then reported in order.
+            std::uint32_t hit[64];
+            for (std::size_t b = same && gb == ga ? a + 1 : b0; b < b1;) {
+              const std::size_t stop = std::min(b1, b + 64);
+              int hits = 0;
+              for (; b < stop; ++b) {
+                hit[hits] = std::uint32_t(b);
+                hits += fa.overlaps(entry_box_[b]);
+              }
+              for (int h = 0; h < hits; ++h) {
+                std::uint32_t i = entries_[a].index, j = entries_[hit[h]].index;
+                if (same && i > j) std::swap(i, j);
+                if (exact && !boxes[i].overlaps(boxes[j])) continue;
+                f(i, j);
+              }
             }
           }
         }
