@@ -308,6 +308,38 @@ MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distan
   return best;
 }
 
+bool closed_surface(const std::vector<std::array<Index, 3>>& triangles) {
+  std::map<std::pair<Index, Index>, int> directed;
+  for (const auto& f : triangles)
+    for (int e = 0; e < 3; ++e) ++directed[{f[std::size_t(e)], f[std::size_t((e + 1) % 3)]}];
+  return std::all_of(directed.begin(), directed.end(), [&](const auto& kv) {
+    const auto rev = directed.find({kv.first.second, kv.first.first});
+    return kv.second == 1 && rev != directed.end() && rev->second == 1;
+  });
+}
+
+std::vector<std::array<Index, 3>> joined_corners(const std::vector<std::array<Index, 3>>& triangles,
+                                                 const std::vector<const std::vector<Vec3>*>& frames) {
+  std::vector<std::array<Index, 3>> joined = triangles;
+  if (frames.empty()) return joined;
+  const std::vector<Vec3>& first = *frames.front();
+  // The first vertex at each position of the first frame (-0 and 0 alike), then each vertex
+  // joined to it where they coincide in every frame.
+  std::map<std::array<Real, 3>, Index> at;
+  std::vector<Index> to(first.size());
+  for (std::size_t v = 0; v < first.size(); ++v) {
+    const Vec3& p = first[v];
+    const auto [it, fresh] = at.try_emplace({p[0] + Real(0), p[1] + Real(0), p[2] + Real(0)}, Index(v));
+    Index r = it->second;
+    for (const std::vector<Vec3>* f : frames)
+      if (!((*f)[std::size_t(r)] == (*f)[v])) r = Index(v);
+    to[v] = r;
+  }
+  for (auto& t : joined)
+    for (Index& k : t) k = to[std::size_t(k)];
+  return joined;
+}
+
 ColliderMesh make_collider_mesh(std::vector<Vec3> vertices, std::vector<std::array<Index, 3>> triangles,
                                 const std::string& where, const std::vector<int>& triangle_line) {
   ColliderMesh m;
@@ -323,14 +355,7 @@ ColliderMesh make_collider_mesh(std::vector<Vec3> vertices, std::vector<std::arr
       throw InputError(t < triangle_line.size() ? where + ":" + std::to_string(triangle_line[t]) : where,
                        "a zero-area face: a collider surface needs a normal on every triangle");
   }
-  // Closed and consistently oriented: every directed edge once, and its reverse once.
-  std::map<std::pair<Index, Index>, int> directed;
-  for (const auto& f : m.triangles)
-    for (int e = 0; e < 3; ++e) ++directed[{f[std::size_t(e)], f[std::size_t((e + 1) % 3)]}];
-  m.closed = std::all_of(directed.begin(), directed.end(), [&](const auto& kv) {
-    const auto rev = directed.find({kv.first.second, kv.first.first});
-    return kv.second == 1 && rev != directed.end() && rev->second == 1;
-  });
+  m.closed = closed_surface(m.triangles);
   if (m.closed) {
     // Divergence theorem: 6 V = sum over faces of a . (b x c). Negative: the faces point inward.
     Real six_volume = 0;

@@ -716,12 +716,11 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
         for (auto& v : surface.vertices) v = c.translate + R * v.cwiseProduct(c.scale);
         const auto first_triangles = surface.triangles;
         const std::size_t vertex_count = surface.vertices.size();
-        auto mesh = std::make_shared<ColliderMesh>(
-            collision::make_collider_mesh(surface.vertices, std::move(surface.triangles), c.file, surface.triangle_line));
+        // Every animation frame in the defined pose; the topology is the first file's.
+        std::shared_ptr<std::vector<std::vector<Vec3>>> frames;
         if (c.sequence.size() > 1) {
-          // Every animation frame in the defined pose; the topology is the first file's.
-          auto frames = std::make_shared<std::vector<std::vector<Vec3>>>();
-          frames->push_back(std::move(surface.vertices));
+          frames = std::make_shared<std::vector<std::vector<Vec3>>>();
+          frames->push_back(surface.vertices);
           for (std::size_t f = 1; f < c.sequence.size(); ++f) {
             TriangleMesh next = read_obj(c.sequence[f]);
             if (next.vertices.size() != vertex_count || next.triangles != first_triangles)
@@ -733,6 +732,22 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
             for (auto& v : next.vertices) v = c.translate + R * v.cwiseProduct(c.scale);
             frames->push_back(std::move(next.vertices));
           }
+        }
+        // An unwelded surface (every face with its own corners) that is open as read but closed
+        // once the corners at the same position (in every file) are one vertex is joined, so a
+        // closed body stays solid; a surface closed as read is kept as read.
+        if (!collision::closed_surface(surface.triangles)) {
+          std::vector<const std::vector<Vec3>*> positions;
+          if (frames)
+            for (const auto& f : *frames) positions.push_back(&f);
+          else
+            positions.push_back(&surface.vertices);
+          auto joined = collision::joined_corners(surface.triangles, positions);
+          if (collision::closed_surface(joined)) surface.triangles = std::move(joined);
+        }
+        auto mesh = std::make_shared<ColliderMesh>(
+            collision::make_collider_mesh(surface.vertices, std::move(surface.triangles), c.file, surface.triangle_line));
+        if (frames) {
           k.mesh_frames = std::move(frames);
           k.fps = c.fps;
         }

@@ -626,6 +626,62 @@ TEST(MeshCollider, OrientationAndOpenShells) {
   EXPECT_NEAR((n - Vec3(0, 1, 0)).norm(), 0, 1e-15);
 }
 
+// An unwelded export (every face with its own three corners, as STL conversions write) of a
+// closed cube is a solid collider: its corners at the same position are joined (in every file
+// of a sequence). Two cubes that touch along an edge, each closed as read, are kept as read
+// (joined, that edge would have four faces); a sequence whose copies of a corner part in a later
+// file is not joined (an open shell).
+TEST(MeshCollider, AnUnweldedClosedSurfaceIsSolid) {
+  const std::string dir = ::testing::TempDir() + "/taut_unwelded";
+  std::filesystem::create_directories(dir);
+  const std::vector<Vec3> v = {{-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1}, {-1, -1, 1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}};
+  const std::vector<std::array<int, 3>> t = {{0, 3, 2}, {0, 2, 1}, {4, 5, 6}, {4, 6, 7}, {0, 1, 5}, {0, 5, 4},
+                                             {2, 3, 7}, {2, 7, 6}, {1, 2, 6}, {1, 6, 5}, {0, 4, 7}, {0, 7, 3}};
+  // Every face its own corners, those of `moved` (a face's corner) shifted by `shift`.
+  auto write = [&](const std::string& name, const Vec3& offset, int moved, const Vec3& shift) {
+    std::ofstream f(dir + "/" + name);
+    int k = 0;
+    for (const auto& face : t)
+      for (int c : face) {
+        const Vec3 p = v[std::size_t(c)] + offset + (k++ == moved ? shift : Vec3::Zero());
+        f << "v " << p[0] << " " << p[1] << " " << p[2] << "\n";
+      }
+    for (int q = 0; q < 12; ++q) f << "f " << 3 * q + 1 << " " << 3 * q + 2 << " " << 3 * q + 3 << "\n";
+  };
+  auto collider = [&](const std::string& key) {
+    const SceneDesc scene = parse_scene(R"({"name": "t", "objects": [{"type": "cloth", "center": [0, 5, 0]}],
+      "colliders": [{"type": "mesh", )" + key + R"(}]})", "t.json", dir);
+    const Model m = build_model(scene);
+    return *m.colliders[0].mesh;
+  };
+  write("cube.obj", Vec3::Zero(), -1, Vec3::Zero());
+  {
+    const ColliderMesh m = collider(R"("file": "cube.obj")");
+    EXPECT_TRUE(m.closed);
+    Vec3 n;
+    EXPECT_NEAR(collision::mesh_signed_distance(m, Vec3(0.2, 0.1, 0), nullptr, 1e9, n), -0.8, 1e-15);
+    EXPECT_NEAR((n - Vec3(1, 0, 0)).norm(), 0, 1e-15);
+  }
+  // Two cubes touching along an edge, written as one file of their own corners each (welded
+  // within each cube: the corners of a cube are shared by its faces).
+  {
+    std::ofstream f(dir + "/two.obj");
+    for (const Vec3& offset : {Vec3(0, 0, 0), Vec3(2, 2, 0)})
+      for (const Vec3& p : v) f << "v " << (p + offset)[0] << " " << (p + offset)[1] << " " << (p + offset)[2] << "\n";
+    for (int cube = 0; cube < 2; ++cube)
+      for (const auto& face : t) f << "f " << face[0] + 1 + 8 * cube << " " << face[1] + 1 + 8 * cube << " " << face[2] + 1 + 8 * cube << "\n";
+  }
+  EXPECT_TRUE(collider(R"("file": "two.obj")").closed);
+  // A sequence: joined where the copies coincide in every file, not where one parts.
+  write("seq_0.obj", Vec3::Zero(), -1, Vec3::Zero());
+  write("seq_1.obj", Vec3(0, 0.5, 0), -1, Vec3::Zero());
+  EXPECT_TRUE(collider(R"("sequence": "seq_%d.obj", "fps": 10)").closed);
+  write("part_0.obj", Vec3::Zero(), -1, Vec3::Zero());
+  write("part_1.obj", Vec3::Zero(), 4, Vec3(0, 0, 0.1));  // one copy of a corner moves alone
+  EXPECT_FALSE(collider(R"("sequence": "part_%d.obj", "fps": 10)").closed);
+  std::filesystem::remove_all(dir);
+}
+
 // A single particle (a 2 x 2 cloth of four, moving rigidly: its springs stay at rest length)
 // on an incline of angle theta with mu_s = mu_k = mu. Each substep the prediction sinks it by
 // h^2 g cos(theta) and slides it by h v + h^2 g sin(theta); the contact removes the sinking
