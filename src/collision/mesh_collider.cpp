@@ -318,28 +318,6 @@ bool closed_surface(const std::vector<std::array<Index, 3>>& triangles) {
   });
 }
 
-std::vector<std::array<Index, 3>> joined_corners(const std::vector<std::array<Index, 3>>& triangles,
-                                                 const std::vector<const std::vector<Vec3>*>& frames) {
-  std::vector<std::array<Index, 3>> joined = triangles;
-  if (frames.empty()) return joined;
-  const std::vector<Vec3>& first = *frames.front();
-  // The first vertex at each position of the first frame (-0 and 0 alike), then each vertex
-  // joined to it where they coincide in every frame.
-  std::map<std::array<Real, 3>, Index> at;
-  std::vector<Index> to(first.size());
-  for (std::size_t v = 0; v < first.size(); ++v) {
-    const Vec3& p = first[v];
-    const auto [it, fresh] = at.try_emplace({p[0] + Real(0), p[1] + Real(0), p[2] + Real(0)}, Index(v));
-    Index r = it->second;
-    for (const std::vector<Vec3>* f : frames)
-      if (!((*f)[std::size_t(r)] == (*f)[v])) r = Index(v);
-    to[v] = r;
-  }
-  for (auto& t : joined)
-    for (Index& k : t) k = to[std::size_t(k)];
-  return joined;
-}
-
 ColliderMesh make_collider_mesh(std::vector<Vec3> vertices, std::vector<std::array<Index, 3>> triangles,
                                 const std::string& where, const std::vector<int>& triangle_line) {
   ColliderMesh m;

@@ -115,12 +115,6 @@ MeshPoint nearest_point(const ColliderMesh& mesh, const Vec3& x, Real max_distan
 /// and its reverse once.
 bool closed_surface(const std::vector<std::array<Index, 3>>& triangles);
 
-/// The triangles with each corner replaced by the first vertex at exactly its position in every
-/// one of `frames` (a surface's vertices, a deforming mesh's in each of its files): the corners
-/// of an unwelded surface (every face with its own, as STL conversions write) joined.
-std::vector<std::array<Index, 3>> joined_corners(const std::vector<std::array<Index, 3>>& triangles,
-                                                 const std::vector<const std::vector<Vec3>*>& frames);
-
 /// Builds the hierarchy and pseudonormals of a surface (vertices already in the defined pose).
 /// A closed surface whose enclosed volume is negative is turned outward. Throws InputError
 /// naming `where`:line for a zero-area triangle (`triangle_line`, when given, holds the lines).

@@ -5,6 +5,8 @@
 #include <taut/error.hpp>
 #include <taut/io.hpp>
 
+#include "model/mesh_topology.hpp"
+
 #include <gmsh.h>
 
 #include <algorithm>
@@ -232,11 +234,18 @@ void gmsh_tetrahedralize(const TriangleMesh& s, double max_edge, std::vector<std
   gmsh::logger::start();
   gmsh::model::add("taut_surface");
   const int surface = gmsh::model::addDiscreteEntity(2);
-  std::vector<std::size_t> tags(s.vertices.size());
-  std::iota(tags.begin(), tags.end(), std::size_t{1});
+  // The vertices some triangle uses (a joined seam leaves its copies unused), tagged index + 1.
+  std::vector<char> used(s.vertices.size(), 0);
+  for (const auto& f : s.triangles)
+    for (Index v : f) used[std::size_t(v)] = 1;
+  std::vector<std::size_t> tags;
   std::vector<double> xyz;
   xyz.reserve(3 * s.vertices.size());
-  for (const Vec3& x : s.vertices) xyz.insert(xyz.end(), {x[0], x[1], x[2]});
+  for (std::size_t v = 0; v < s.vertices.size(); ++v)
+    if (used[v]) {
+      tags.push_back(v + 1);
+      xyz.insert(xyz.end(), {s.vertices[v][0], s.vertices[v][1], s.vertices[v][2]});
+    }
   gmsh::model::mesh::addNodes(2, surface, tags, xyz);
   std::vector<std::size_t> tri;
   tri.reserve(3 * s.triangles.size());
@@ -262,7 +271,11 @@ void gmsh_tetrahedralize(const TriangleMesh& s, double max_edge, std::vector<std
 
 }  // namespace
 
-TetMesh tetrahedralize(const TriangleMesh& surface, double max_edge, const std::string& where) {
+TetMesh tetrahedralize(const TriangleMesh& read, double max_edge, const std::string& where) {
+  // An unwelded export's seams joined (seam_joins: a closed surface given face by face is
+  // closed); the vertices keep their numbers, so the checks below name the file's own.
+  TriangleMesh surface = read;
+  surface.triangles = joined(std::move(surface.triangles), seam_joins(read.triangles, {&read.vertices}));
   if (!(max_edge > 0) || !std::isfinite(max_edge))
     throw InputError(where, "max_edge must be a positive length, not " + fmt(max_edge));
   if (surface.triangles.size() < 4) throw InputError(where, "a closed surface needs at least 4 triangles");

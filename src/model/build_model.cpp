@@ -134,7 +134,10 @@ ObjectGeometry make_cloth(const ObjectDesc& o, Real density) {
 
 ObjectGeometry make_mesh(const ObjectDesc& o, Real density, const std::string& where) {
   TriangleMesh mesh = read_obj(o.file);
-  // Drop vertices no face uses (they would have no mass); keep the file's order otherwise.
+  // An unwelded export's seams joined (a sheet of separate triangles would fall apart), then the
+  // vertices no face uses dropped (they would have no mass); the file's order otherwise.
+  const std::vector<Index> seams = seam_joins(mesh.triangles, {&mesh.vertices});
+  mesh.triangles = joined(std::move(mesh.triangles), seams);
   std::vector<Index> remap(mesh.vertices.size(), -1);
   ObjectGeometry g;
   for (const auto& t : mesh.triangles)
@@ -733,17 +736,16 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
             frames->push_back(std::move(next.vertices));
           }
         }
-        // An unwelded surface (every face with its own corners) that is open as read but closed
-        // once the corners at the same position (in every file) are one vertex is joined, so a
-        // closed body stays solid; a surface closed as read is kept as read.
-        if (!collision::closed_surface(surface.triangles)) {
+        // An unwelded export's seams joined where its copies of a corner coincide in every file
+        // (so a closed body given face by face is solid; a surface closed as read is kept).
+        {
           std::vector<const std::vector<Vec3>*> positions;
           if (frames)
             for (const auto& f : *frames) positions.push_back(&f);
           else
             positions.push_back(&surface.vertices);
-          auto joined = collision::joined_corners(surface.triangles, positions);
-          if (collision::closed_surface(joined)) surface.triangles = std::move(joined);
+          const std::vector<Index> seams = seam_joins(surface.triangles, positions);
+          surface.triangles = joined(std::move(surface.triangles), seams);
         }
         auto mesh = std::make_shared<ColliderMesh>(
             collision::make_collider_mesh(surface.vertices, std::move(surface.triangles), c.file, surface.triangle_line));

@@ -1,8 +1,12 @@
-// OBJ frames are the state: positions round-trip exactly through the writer and reader.
+// OBJ frames are the state: positions round-trip exactly through the writer and reader. OBJ
+// shells: the seams of unwelded exports are joined.
+#include "model/mesh_topology.hpp"
 #include "test_util.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -123,5 +127,102 @@ TEST(ObjFrames, ReadObjTakesWhatExportersWrite) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("m.obj:6"), std::string::npos) << e.what();
   }
+  std::filesystem::remove_all(dir);
+}
+
+// The seams of an unwelded export (seam_joins): each open edge lying corner on corner on exactly
+// one other is joined with it; a point where pieces touch, three open edges on one line, copies
+// lying on each other and an edge that moves apart in a later file are not.
+TEST(ObjShells, SeamJoinsJoinOnlyTwoOpenEdgesThatCoincide) {
+  using Tris = std::vector<std::array<Index, 3>>;
+  auto joins = [](const Tris& t, const std::vector<Vec3>& x) { return seam_joins(t, {&x}); };
+  auto identity = [](std::size_t n) {
+    std::vector<Index> to(n);
+    for (std::size_t v = 0; v < n; ++v) to[v] = Index(v);
+    return to;
+  };
+  // Two triangles of a square, each with its own corners: the diagonal's copies join.
+  const std::vector<Vec3> square = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 0, 0}, {1, 1, 0}, {0, 1, 0}};
+  EXPECT_EQ(joins({{0, 1, 2}, {3, 4, 5}}, square), (std::vector<Index>{0, 1, 2, 0, 2, 5}));
+  // Oriented alike (one face flipped): joined all the same, corner on corner.
+  EXPECT_EQ(joins({{0, 1, 2}, {3, 5, 4}}, square), (std::vector<Index>{0, 1, 2, 0, 2, 5}));
+  // Touching at a point only: left apart.
+  const std::vector<Vec3> bow = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 0}, {-1, 0, 0}, {0, -1, 0}};
+  EXPECT_EQ(joins({{0, 1, 2}, {3, 4, 5}}, bow), identity(6));
+  // Three pages on one spine, each with its own copy of it: no edge with three triangles.
+  const std::vector<Vec3> book = {{0, 0, 0}, {0, 1, 0}, {1, 0, 0}, {0, 0, 0}, {0, 1, 0}, {0, 0, 1},
+                                  {0, 0, 0}, {0, 1, 0}, {-1, 0, 0}};
+  EXPECT_EQ(joins({{0, 1, 2}, {3, 4, 5}, {6, 7, 8}}, book), identity(9));
+  // A triangle and its copy on it: not one face twice.
+  const std::vector<Vec3> twice = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  EXPECT_EQ(joins({{0, 1, 2}, {3, 4, 5}}, twice), identity(6));
+  // A closed surface as read is kept.
+  const std::vector<Vec3> tet = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  EXPECT_EQ(joins({{0, 2, 1}, {0, 1, 3}, {1, 2, 3}, {0, 3, 2}}, tet), identity(4));
+  // A sequence: joined only where the copies coincide in every file.
+  std::vector<Vec3> later = square;
+  for (Vec3& p : later) p += Vec3(0, 0, 2);
+  EXPECT_EQ(seam_joins({{0, 1, 2}, {3, 4, 5}}, {&square, &later}), (std::vector<Index>{0, 1, 2, 0, 2, 5}));
+  later[4] += Vec3(0, 0, 0.1);
+  EXPECT_EQ(seam_joins({{0, 1, 2}, {3, 4, 5}}, {&square, &later}), identity(6));
+}
+
+// A `mesh` object from a file that gives every face its own corners is the same cloth as the
+// welded file (particles in the order of their first corner, the same edges and hinges, the same
+// frames bit for bit); before, it fell apart into separate triangles.
+TEST(ObjShells, AnUnweldedSheetIsTheWeldedCloth) {
+  const std::string dir = (std::filesystem::temp_directory_path() / "taut_obj_unwelded").string();
+  std::filesystem::create_directories(dir);
+  // A 3 x 3 grid of quads (two triangles each), 0.1 m, in the y = 0 plane.
+  const int n = 3;
+  auto id = [&](int i, int j) { return j * (n + 1) + i; };
+  std::vector<std::array<int, 3>> faces;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      faces.push_back({id(i, j), id(i, j + 1), id(i + 1, j + 1)});
+      faces.push_back({id(i, j), id(i + 1, j + 1), id(i + 1, j)});
+    }
+  auto at = [&](int v) { return Vec3(0.1 * (v % (n + 1)), 0, 0.1 * (v / (n + 1))); };
+  // The welded file lists the vertices in the order the unwelded one first uses them.
+  std::vector<int> order, slot((n + 1) * (n + 1), -1);
+  for (const auto& f : faces)
+    for (int v : f)
+      if (slot[std::size_t(v)] < 0) {
+        slot[std::size_t(v)] = int(order.size());
+        order.push_back(v);
+      }
+  {
+    std::ofstream f(dir + "/welded.obj");
+    f.precision(17);
+    for (int v : order) f << "v " << at(v)[0] << " " << at(v)[1] << " " << at(v)[2] << "\n";
+    for (const auto& t : faces) f << "f " << slot[std::size_t(t[0])] + 1 << " " << slot[std::size_t(t[1])] + 1 << " " << slot[std::size_t(t[2])] + 1 << "\n";
+  }
+  {
+    std::ofstream f(dir + "/unwelded.obj");
+    f.precision(17);
+    for (const auto& t : faces)
+      for (int v : t) f << "v " << at(v)[0] << " " << at(v)[1] << " " << at(v)[2] << "\n";
+    for (std::size_t q = 0; q < faces.size(); ++q) f << "f " << 3 * q + 1 << " " << 3 * q + 2 << " " << 3 * q + 3 << "\n";
+  }
+  auto scene = [&](const std::string& file) {
+    return parse_scene(R"({"name": "s", "dt": 0.01, "frames": 5, "gravity": [0, -9.81, 0],
+      "solver": {"name": "xpbd", "iterations": 5, "substeps": 2},
+      "objects": [{"name": "m", "type": "mesh", "file": ")" + file + R"(", "translate": [0, 1, 0],
+        "pin": {"box_min": [-0.01, 0.9, -0.01], "box_max": [0.01, 1.1, 0.31]},
+        "material": {"density": 0.2, "young": 1e5, "poisson": 0.3, "thickness": 0.001}}]})",
+                       "s.json", dir);
+  };
+  const Model welded = build_model(scene("welded.obj")), unwelded = build_model(scene("unwelded.obj"));
+  ASSERT_EQ(unwelded.particle_count(), std::size_t((n + 1) * (n + 1)));
+  EXPECT_EQ(unwelded.rest_position, welded.rest_position);
+  EXPECT_EQ(unwelded.objects[0].triangles, welded.objects[0].triangles);
+  const State a = test::simulate(scene("welded.obj")), b = test::simulate(scene("unwelded.obj"));
+  ASSERT_EQ(a.position.size(), b.position.size());
+  EXPECT_EQ(std::memcmp(a.position.data(), b.position.data(), a.position.size() * sizeof(Vec3)), 0);
+  // It hangs as a sheet: the free edge sags but stays within the cloth's reach of the pins.
+  Real lowest = 1;
+  for (const Vec3& x : b.position) lowest = std::min(lowest, x.y());
+  EXPECT_LT(lowest, 1 - 1e-3);
+  EXPECT_GT(lowest, 1 - 0.3 * 1.01);
   std::filesystem::remove_all(dir);
 }

@@ -8,6 +8,7 @@
 #include <gmsh.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -457,6 +458,33 @@ TEST(Tetrahedralize, OpenSurfaceIsNamed) {
     EXPECT_NE(e.message().find("surface is not closed: edge ("), std::string::npos) << e.what();
     EXPECT_NE(e.message().find("has 1 triangle"), std::string::npos) << e.what();
     EXPECT_NE(e.message().find("4 open edges in all"), std::string::npos) << e.what();
+  }
+}
+
+// A closed surface given face by face (every triangle its own corners, as STL conversions write)
+// is tetrahedralised as the welded one: its volume, its corners; with a face missing it is open.
+TEST(Tetrahedralize, AnUnweldedClosedSurfaceIsJoined) {
+  const taut_test::FpTrapsOff third_party_fp;  // gmsh's GMRES (gmm) divides by zero
+  const TriangleMesh welded = box_surface(Vec3(1.0, 0.5, 0.25), 1);
+  TriangleMesh s;
+  for (const auto& f : welded.triangles) {
+    const Index k = static_cast<Index>(s.vertices.size());
+    for (Index v : f) s.vertices.push_back(welded.vertices[v]);
+    s.triangles.push_back({k, k + 1, k + 2});
+  }
+  s.triangle_line = welded.triangle_line;
+  const TetMesh m = tetrahedralize(s, 0.2, "soup.obj");
+  expect_valid(m);
+  EXPECT_NEAR(total_volume(m), 0.125, 0.125 * 1e-6);
+  for (const Vec3& corner : welded.vertices)
+    EXPECT_TRUE(std::any_of(m.vertices.begin(), m.vertices.end(), [&](const Vec3& x) { return x == corner; }));
+  s.triangles.pop_back();
+  s.triangle_line.pop_back();
+  try {
+    tetrahedralize(s, 0.2, "soup.obj");
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(e.message().find("surface is not closed"), std::string::npos) << e.what();
   }
 }
 
