@@ -6,7 +6,8 @@
 // without self-contact; a 50 x 50 cloth on a 35 000-triangle body mesh, with and without; and
 // four 100 x 100 cloths (40 000 particles) dropped flat onto each other and the ground, with self-
 // and object contact (timed from frame 12, when all four lie in a stack), against the same frames
-// without the `contact` block from the same stacked state. The counters split the
+// without the `contact` block from the same stacked state. Each variant steps one frame
+// untimed before its timed frames (run_frames: a run's one-off work, in first_frame_ms). The counters split the
 // step into its stages, per frame: broad_ms (the detections and repairs of the pair list),
 // narrow_ms (the rest of the collide stage: the list's filter by the substep's motion, and the
 // collider contacts), solve_ms (the rest of the step), of which projection_ms projects the pairs;
@@ -63,10 +64,16 @@ void count(benchmark::State& st, const taut::Model& model, double frames, double
 }
 
 // Steps frames of scene from state, timing each; the counters as above (solve_ms from the
-// frame's own wall time less its collide stage).
+// frame's own wall time less its collide stage). One frame is stepped first, untimed, with the
+// same solver: a run's first frame holds its one-off work (the surface's rest neighbourhood,
+// once per model; the first detection into empty buffers), which the first_frame_ms counter
+// reports apart, so the timed frames are the steady state both variants run in.
 void run_frames(benchmark::State& st, const taut::SceneDesc& scene, const taut::Model& model, taut::State state) {
   auto solver = taut::make_solver(scene.solver, model);
   const taut::StepOptions options = taut::step_options(scene, int(st.range(0)));
+  const auto w0 = std::chrono::steady_clock::now();
+  taut::step_frame(*solver, model, state, options);
+  const double first_frame_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count();
   double collide_ms = 0, broad_ms = 0, projection_ms = 0, detections = 0, repairs = 0, extensions = 0, pairs = 0,
          colliders = 0, step_ms = 0;
   for (auto _ : st) {
@@ -85,6 +92,7 @@ void run_frames(benchmark::State& st, const taut::SceneDesc& scene, const taut::
   const double n = double(st.iterations());
   count(st, model, n, collide_ms, broad_ms, projection_ms, detections, repairs, extensions, pairs, colliders);
   st.counters["solve_ms"] = (step_ms - collide_ms) / n;
+  st.counters["first_frame_ms"] = first_frame_ms;
 }
 
 void BM_ClothFoldFrame(benchmark::State& st, bool contact) {
@@ -157,7 +165,8 @@ std::string torus_obj(double R, double r, int nu, int nv) {
 // The case: scene torus_drape with its cloth at 100 x 100 (1.2 m square, 12 mm spacing)
 // falling onto a torus of 64 x 24 x 2 = 3072 triangles (the shipped torus.obj's R = 0.3 m,
 // r = 0.12 m, finer), self-contact of thickness 4 mm (the `contact` default) and friction 0.3.
-// Timed from frame 24 (0.4 s; the cloth reaches the torus at about frame 14 and drapes over it).
+// Timed from frame 25 (0.4 s and one untimed frame; the cloth reaches the torus at about frame 14
+// and drapes over it).
 constexpr int drape_warm_frames = 24;
 
 const taut::SceneDesc& drape_scene() {
@@ -190,7 +199,7 @@ void BM_TorusDrapeFrame(benchmark::State& st, bool contact) {
   run_frames(st, scene, model, draped_state());
 }
 
-// The same cloth's fall, frames 1-10 from the start (it meets the torus at about frame 14).
+// The same cloth's fall, frames 2-11 from the start (it meets the torus at about frame 14).
 void BM_TorusDrapeFall(benchmark::State& st, bool contact) {
   taut::SceneDesc scene = drape_scene();
   if (!contact) scene.contact.reset();
@@ -200,7 +209,7 @@ void BM_TorusDrapeFall(benchmark::State& st, bool contact) {
 
 // A 50 x 50 cloth (1 m square) dropped onto a body mesh of 35 000 triangles (a closed torus,
 // R = 0.3 m, r = 0.15 m, 175 x 100 x 2 triangles, about 8 mm edges) as a mesh collider, with
-// self-contact (4 mm); timed from frame 20, when it lies on the body.
+// self-contact (4 mm); timed from frame 21, when it lies on the body.
 const taut::SceneDesc& body_scene() {
   static const taut::SceneDesc scene = [] {
     const std::string body = torus_obj(0.3, 0.15, 175, 100);
