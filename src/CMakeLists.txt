@@ -61,12 +61,13 @@ target_link_libraries(taut_core PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nloh
 # would keep ccache from sharing objects between checkouts (worktrees, CI clones).
 set_property(SOURCE scene/scene_parse.cpp APPEND PROPERTY COMPILE_DEFINITIONS TAUT_SCENE_DIR="${TAUT_SCENE_DIR}")
 
-# Tetrahedralisation of closed surfaces with Gmsh's C++ API (Debian libgmsh-dev, docs/meshes.md),
-# as the imported target taut::gmsh (found again by tautConfig.cmake: no absolute path in the
-# installed package).
+# Tetrahedralisation of closed surfaces with Gmsh's C API (Debian libgmsh-dev, docs/meshes.md):
+# only its header at build time; libgmsh is loaded at the first tetrahedralisation (dlopen in
+# io/tetrahedralize.cpp), so no program linking taut pays for its ~90 libraries at start-up.
+# The tests also call Gmsh's C++ API directly (taut::gmsh, tests/CMakeLists.txt).
 find_library(GMSH_LIB gmsh REQUIRED)
-find_path(GMSH_INCLUDE_DIR gmsh.h REQUIRED)
-add_library(taut::gmsh UNKNOWN IMPORTED)
+find_path(GMSH_INCLUDE_DIR gmshc.h REQUIRED)
+add_library(taut::gmsh UNKNOWN IMPORTED GLOBAL)
 set_target_properties(taut::gmsh PROPERTIES IMPORTED_LOCATION ${GMSH_LIB} INTERFACE_INCLUDE_DIRECTORIES ${GMSH_INCLUDE_DIR})
 
 taut_library(taut_io)
@@ -81,7 +82,8 @@ target_sources(taut_io PRIVATE
   io/checkpoint.cpp
   io/tetrahedralize.cpp
 )
-target_link_libraries(taut_io PUBLIC taut_core PRIVATE nlohmann_json::nlohmann_json taut::gmsh)
+target_link_libraries(taut_io PUBLIC taut_core PRIVATE nlohmann_json::nlohmann_json ${CMAKE_DL_LIBS})
+target_include_directories(taut_io PRIVATE ${GMSH_INCLUDE_DIR})
 
 # Pictures (docs/rendering.md): Embree 3 ray casting on the CPU (Debian libembree-dev), PNG with
 # libpng; videos through the ffmpeg command at run time.

@@ -52,7 +52,8 @@ add_executable(taut_tests ${taut_test_sources}
 )
 # Tests reach internals (kernels, solver classes) through src/, on purpose and only here.
 target_include_directories(taut_tests PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_CXX taut_warnings)
+target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_CXX taut_warnings
+  taut::gmsh)  # io/test_tet_mesh.cpp reads taut's .msh with Gmsh itself
 # The tests reach the kernels inline (lane math, sweeps): compiled as the library is.
 target_compile_options(taut_tests PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
 # Only where it is read (as TAUT_SCENE_DIR in src/: ccache then shares the other objects

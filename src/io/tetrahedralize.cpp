@@ -1,4 +1,5 @@
-// A closed triangle surface tetrahedralised with Gmsh's C++ API (libgmsh, docs/meshes.md).
+// A closed triangle surface tetrahedralised with Gmsh (its C API, libgmsh loaded at first use;
+// docs/meshes.md).
 // The surface is checked first (closed, manifold, consistently oriented, one piece, no
 // self-intersections), so the common mistakes get a message naming the edge or the triangles;
 // anything Gmsh still rejects becomes an InputError with Gmsh's own message.
@@ -7,7 +8,10 @@
 
 #include "model/mesh_topology.hpp"
 
-#include <gmsh.h>
+#include <dlfcn.h>
+extern "C" {
+#include <gmshc.h>
+}
 
 #include <algorithm>
 #include <clocale>
@@ -17,6 +21,8 @@
 #include <mutex>
 #include <numeric>
 #include <unordered_map>
+#include <string>
+#include <type_traits>
 
 namespace taut {
 
@@ -205,35 +211,141 @@ class SurfaceCheck {
 // Gmsh keeps one global model: one tetrahedralisation at a time.
 std::mutex gmsh_mutex;
 
-std::string gmsh_failure() {
+// Gmsh's C API (gmshc.h), loaded at the first tetrahedralisation: libgmsh brings OpenCASCADE,
+// FLTK and X11 with it (about 90 shared libraries), whose dynamic linking cost every start of a
+// program linking it about 135 ms on the 2-vCPU host (docs/benchmarks.md, "Start-up"), and only
+// this needs it. Each call reports failure in its ierr; the message is in Gmsh's logger.
+struct GmshApi {
+  decltype(&gmshInitialize) initialize;
+  decltype(&gmshFinalize) finalize;
+  decltype(&gmshFree) free;
+  decltype(&gmshOptionSetNumber) option_set_number;
+  decltype(&gmshLoggerStart) logger_start;
+  decltype(&gmshLoggerStop) logger_stop;
+  decltype(&gmshLoggerGet) logger_get;
+  decltype(&gmshLoggerGetLastError) logger_get_last_error;
+  decltype(&gmshModelAdd) model_add;
+  decltype(&gmshModelAddDiscreteEntity) add_discrete_entity;
+  decltype(&gmshModelGetEntities) get_entities;
+  decltype(&gmshModelMeshAddNodes) add_nodes;
+  decltype(&gmshModelMeshAddElementsByType) add_elements_by_type;
+  decltype(&gmshModelMeshClassifySurfaces) classify_surfaces;
+  decltype(&gmshModelMeshCreateGeometry) create_geometry;
+  decltype(&gmshModelGeoAddSurfaceLoop) add_surface_loop;
+  decltype(&gmshModelGeoAddVolume) add_volume;
+  decltype(&gmshModelGeoSynchronize) synchronize;
+  decltype(&gmshModelMeshGenerate) generate;
+  decltype(&gmshModelMeshGetNodes) get_nodes;
+  decltype(&gmshModelMeshGetElementsByType) get_elements_by_type;
+};
+
+#define TAUT_STRINGIFY2(x) #x
+#define TAUT_STRINGIFY(x) TAUT_STRINGIFY2(x)
+// The library of the API version compiled against (Debian's libgmsh4.8: libgmsh.so.4.8), else
+// the development link.
+constexpr const char* gmsh_names[] = {
+    "libgmsh.so." TAUT_STRINGIFY(GMSH_API_VERSION_MAJOR) "." TAUT_STRINGIFY(GMSH_API_VERSION_MINOR), "libgmsh.so"};
+
+// Loaded once (under gmsh_mutex); an InputError at `where` where it cannot be.
+const GmshApi& gmsh_api(const std::string& where) {
+  static GmshApi api{};
+  static std::string failure;
+  static bool tried = false;
+  if (!tried) {
+    tried = true;
+    void* lib = nullptr;
+    for (const char* name : gmsh_names)
+      if ((lib = dlopen(name, RTLD_NOW | RTLD_LOCAL))) break;
+    if (!lib) {
+      const char* e = dlerror();
+      failure = std::string("tetrahedralisation needs Gmsh ") + GMSH_API_VERSION + " (" + gmsh_names[0] +
+                ", Debian package libgmsh4.8): " + (e ? e : "not found");
+    } else {
+      auto bind = [&](auto& f, const char* symbol) {
+        f = reinterpret_cast<std::remove_reference_t<decltype(f)>>(dlsym(lib, symbol));
+        if (!f && failure.empty()) failure = std::string("Gmsh's library lacks ") + symbol;
+      };
+      bind(api.initialize, "gmshInitialize");
+      bind(api.finalize, "gmshFinalize");
+      bind(api.free, "gmshFree");
+      bind(api.option_set_number, "gmshOptionSetNumber");
+      bind(api.logger_start, "gmshLoggerStart");
+      bind(api.logger_stop, "gmshLoggerStop");
+      bind(api.logger_get, "gmshLoggerGet");
+      bind(api.logger_get_last_error, "gmshLoggerGetLastError");
+      bind(api.model_add, "gmshModelAdd");
+      bind(api.add_discrete_entity, "gmshModelAddDiscreteEntity");
+      bind(api.get_entities, "gmshModelGetEntities");
+      bind(api.add_nodes, "gmshModelMeshAddNodes");
+      bind(api.add_elements_by_type, "gmshModelMeshAddElementsByType");
+      bind(api.classify_surfaces, "gmshModelMeshClassifySurfaces");
+      bind(api.create_geometry, "gmshModelMeshCreateGeometry");
+      bind(api.add_surface_loop, "gmshModelGeoAddSurfaceLoop");
+      bind(api.add_volume, "gmshModelGeoAddVolume");
+      bind(api.synchronize, "gmshModelGeoSynchronize");
+      bind(api.generate, "gmshModelMeshGenerate");
+      bind(api.get_nodes, "gmshModelMeshGetNodes");
+      bind(api.get_elements_by_type, "gmshModelMeshGetElementsByType");
+    }
+  }
+  if (!failure.empty()) throw InputError(where, failure);
+  return api;
+}
+
+// A failed Gmsh call (its ierr), thrown out of gmsh_tetrahedralize and caught below it.
+struct GmshCallFailed {};
+
+void check(int ierr) {
+  if (ierr) throw GmshCallFailed{};
+}
+
+std::string gmsh_failure(const GmshApi& g) {
   std::string error;
-  try {
-    gmsh::logger::getLastError(error);
-  } catch (...) {
+  int ierr = 0;
+  char* last = nullptr;
+  g.logger_get_last_error(&last, &ierr);
+  if (last) {
+    if (!ierr) error = last;
+    g.free(last);
   }
   if (error.empty()) {
-    std::vector<std::string> log;
-    try {
-      gmsh::logger::get(log);
-    } catch (...) {
+    char** log = nullptr;
+    std::size_t n = 0;
+    g.logger_get(&log, &n, &ierr);
+    if (log) {
+      for (std::size_t i = n; i-- > 0;)
+        if (error.empty() && std::string(log[i]).rfind("Error", 0) == 0) error = log[i];
+      for (std::size_t i = 0; i < n; ++i) g.free(log[i]);
+      g.free(log);
     }
-    for (auto it = log.rbegin(); it != log.rend(); ++it)
-      if (it->rfind("Error", 0) == 0) { error = *it; break; }
   }
   while (!error.empty() && (error.back() == ' ' || error.back() == '\n')) error.pop_back();
   return error.empty() ? "unknown error" : error;
 }
 
+// An array the C API allocated, copied out and freed.
+template <class T>
+void take(const GmshApi& g, T* data, std::size_t n, std::vector<T>& out) {
+  out.assign(data, data + (data ? n : 0));
+  if (data) g.free(data);
+}
+
 // The Gmsh pipeline of its tutorial t13: classify the triangles into smooth patches (edges
 // sharper than 40 degrees become curves), give each patch a parametrisation, bound a volume
 // by them and mesh it so that no edge is much longer than `max_edge`.
-void gmsh_tetrahedralize(const TriangleMesh& s, double max_edge, std::vector<std::size_t>& node_tags,
+void gmsh_tetrahedralize(const GmshApi& g, const TriangleMesh& s, double max_edge, std::vector<std::size_t>& node_tags,
                          std::vector<double>& coords, std::vector<std::size_t>& tet_nodes) {
-  gmsh::option::setNumber("General.Terminal", 0);
-  gmsh::option::setNumber("General.NumThreads", 1);  // deterministic meshes
-  gmsh::logger::start();
-  gmsh::model::add("taut_surface");
-  const int surface = gmsh::model::addDiscreteEntity(2);
+  int ierr = 0;
+  g.option_set_number("General.Terminal", 0, &ierr);
+  check(ierr);
+  g.option_set_number("General.NumThreads", 1, &ierr);  // deterministic meshes
+  check(ierr);
+  g.logger_start(&ierr);
+  check(ierr);
+  g.model_add("taut_surface", &ierr);
+  check(ierr);
+  const int surface = g.add_discrete_entity(2, -1, nullptr, 0, &ierr);
+  check(ierr);
   // The vertices some triangle uses (a joined seam leaves its copies unused), tagged index + 1.
   std::vector<char> used(s.vertices.size(), 0);
   for (const auto& f : s.triangles)
@@ -246,27 +358,52 @@ void gmsh_tetrahedralize(const TriangleMesh& s, double max_edge, std::vector<std
       tags.push_back(v + 1);
       xyz.insert(xyz.end(), {s.vertices[v][0], s.vertices[v][1], s.vertices[v][2]});
     }
-  gmsh::model::mesh::addNodes(2, surface, tags, xyz);
+  g.add_nodes(2, surface, tags.data(), tags.size(), xyz.data(), xyz.size(), nullptr, 0, &ierr);
+  check(ierr);
   std::vector<std::size_t> tri;
   tri.reserve(3 * s.triangles.size());
   for (const auto& f : s.triangles)
     for (Index v : f) tri.push_back(static_cast<std::size_t>(v) + 1);
-  gmsh::model::mesh::addElementsByType(surface, 2, {}, tri);
-  gmsh::model::mesh::classifySurfaces(40.0 * M_PI / 180.0, true, true, M_PI);
-  gmsh::model::mesh::createGeometry();
-  gmsh::vectorpair patches;
-  gmsh::model::getEntities(patches, 2);
+  g.add_elements_by_type(surface, 2, nullptr, 0, tri.data(), tri.size(), &ierr);
+  check(ierr);
+  g.classify_surfaces(40.0 * M_PI / 180.0, 1, 1, M_PI, 1, &ierr);
+  check(ierr);
+  g.create_geometry(nullptr, 0, &ierr);
+  check(ierr);
+  int* dim_tags = nullptr;
+  std::size_t dim_tags_n = 0;
+  g.get_entities(&dim_tags, &dim_tags_n, 2, &ierr);
+  std::vector<int> entities;
+  take(g, dim_tags, dim_tags_n, entities);
+  check(ierr);
   std::vector<int> patch_tags;
-  for (const auto& p : patches) patch_tags.push_back(p.second);
-  const int loop = gmsh::model::geo::addSurfaceLoop(patch_tags);
-  gmsh::model::geo::addVolume({loop});
-  gmsh::model::geo::synchronize();
-  gmsh::option::setNumber("Mesh.MeshSizeMax", kGmshSizePerMaxEdge * max_edge);
-  gmsh::model::mesh::generate(3);
-  std::vector<double> parametric;
-  gmsh::model::mesh::getNodes(node_tags, coords, parametric, -1, -1, true, false);
+  for (std::size_t k = 1; k < entities.size(); k += 2) patch_tags.push_back(entities[k]);
+  int loop = g.add_surface_loop(patch_tags.data(), patch_tags.size(), -1, &ierr);
+  check(ierr);
+  g.add_volume(&loop, 1, -1, &ierr);
+  check(ierr);
+  g.synchronize(&ierr);
+  check(ierr);
+  g.option_set_number("Mesh.MeshSizeMax", kGmshSizePerMaxEdge * max_edge, &ierr);
+  check(ierr);
+  g.generate(3, &ierr);
+  check(ierr);
+  std::size_t* ntags = nullptr;
+  double *xyz_out = nullptr, *parametric = nullptr;
+  std::size_t ntags_n = 0, xyz_n = 0, parametric_n = 0;
+  g.get_nodes(&ntags, &ntags_n, &xyz_out, &xyz_n, &parametric, &parametric_n, -1, -1, 1, 0, &ierr);
+  take(g, ntags, ntags_n, node_tags);
+  take(g, xyz_out, xyz_n, coords);
+  std::vector<double> unused_parametric;
+  take(g, parametric, parametric_n, unused_parametric);
+  check(ierr);
+  std::size_t *etags = nullptr, *enodes = nullptr;
+  std::size_t etags_n = 0, enodes_n = 0;
+  g.get_elements_by_type(4, &etags, &etags_n, &enodes, &enodes_n, -1, 0, 1, &ierr);
   std::vector<std::size_t> tet_tags;
-  gmsh::model::mesh::getElementsByType(4, tet_tags, tet_nodes);
+  take(g, etags, etags_n, tet_tags);
+  take(g, enodes, enodes_n, tet_nodes);
+  check(ierr);
 }
 
 }  // namespace
@@ -305,21 +442,24 @@ TetMesh tetrahedralize(const TriangleMesh& read, double max_edge, const std::str
   std::vector<double> coords;
   {
     std::lock_guard<std::mutex> lock(gmsh_mutex);
-    // gmsh::initialize sets the C locale from the environment; the caller's is put back below.
+    const GmshApi& g = gmsh_api(where);
+    // Gmsh's initialisation sets the C locale from the environment; the caller's is put back below.
     const char* locale_now = std::setlocale(LC_ALL, nullptr);
     const std::string saved_locale = locale_now ? locale_now : "C";
-    gmsh::initialize(0, nullptr, false);
+    int ierr = 0;
+    g.initialize(0, nullptr, 0, &ierr);
     std::string failure;
-    try {
-      gmsh_tetrahedralize(surface, max_edge, node_tags, coords, tet_nodes);
-    } catch (...) {  // Gmsh throws its own (non-std) exceptions; the message is in its logger
-      failure = gmsh_failure();
-    }
-    try {
-      gmsh::logger::stop();
-      gmsh::finalize();
-    } catch (...) {
-    }
+    if (ierr) failure = "Gmsh did not start";
+    else
+      try {
+        gmsh_tetrahedralize(g, surface, max_edge, node_tags, coords, tet_nodes);
+      } catch (const GmshCallFailed&) {
+        failure = gmsh_failure(g);
+      } catch (const std::bad_alloc&) {
+        failure = "out of memory";
+      }
+    g.logger_stop(&ierr);
+    g.finalize(&ierr);
     std::setlocale(LC_ALL, saved_locale.c_str());
     if (!failure.empty())
       throw InputError(where, "Gmsh could not tetrahedralise the surface: " + failure +
