@@ -170,14 +170,25 @@ std::string frame_path(const std::string& dir, int frame, const std::string& ext
 }
 
 void write_obj_frame(const std::string& path, const Model& model, const State& state) {
+  std::size_t faces = 0, segments = 0;
+  for (const auto& o : model.objects) {
+    faces += o.triangles.size();
+    segments += o.polyline.size();
+  }
+  // A vertex line is at most 3 x 24 characters and a face or segment line 3 x 11 (no string
+  // temporaries per record: a frame is written every frame of a run).
   std::string out;
-  out.reserve(model.particle_count() * 64 + 64);
-  out += "# taut frame " + std::to_string(state.frame) + " t=";
+  out.reserve(model.particle_count() * 80 + faces * 40 + segments * 28 + 64 * (model.objects.size() + 1));
   char buf[64];
   auto put = [&](double v) {
     auto [p, ec] = std::to_chars(buf, buf + sizeof buf, v);  // shortest round-trip form
     out.append(buf, p);
   };
+  auto put_index = [&](Index i) {
+    auto [p, ec] = std::to_chars(buf, buf + sizeof buf, i + 1);  // OBJ counts from 1
+    out.append(buf, p);
+  };
+  out += "# taut frame " + std::to_string(state.frame) + " t=";
   put(state.time);
   out += '\n';
   for (const auto& o : model.objects) {
@@ -191,12 +202,24 @@ void write_obj_frame(const std::string& path, const Model& model, const State& s
       put(state.position[i][2]);
       out += '\n';
     }
-    for (const auto& t : o.triangles)
-      out += "f " + std::to_string(t[0] + 1) + " " + std::to_string(t[1] + 1) + " " + std::to_string(t[2] + 1) + "\n";
+    for (const auto& t : o.triangles) {
+      out += "f ";
+      put_index(t[0]);
+      out += ' ';
+      put_index(t[1]);
+      out += ' ';
+      put_index(t[2]);
+      out += '\n';
+    }
     // One two-vertex `l` per segment: Blender 3.4's default OBJ importer (wm.obj_import) keeps
     // only the first two vertices of a longer `l` record, and every reader takes two-vertex lines.
-    for (std::size_t s = 0; s + 1 < o.polyline.size(); ++s)
-      out += "l " + std::to_string(o.polyline[s] + 1) + " " + std::to_string(o.polyline[s + 1] + 1) + "\n";
+    for (std::size_t s = 0; s + 1 < o.polyline.size(); ++s) {
+      out += "l ";
+      put_index(o.polyline[s]);
+      out += ' ';
+      put_index(o.polyline[s + 1]);
+      out += '\n';
+    }
   }
   // Written to a temporary name and renamed, so a frame file is never half-written.
   io_detail::write_file_atomically(path, out);
