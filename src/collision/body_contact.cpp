@@ -1153,18 +1153,25 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
     // (most pairs pass it, in most substeps: a well predicted branch), then the rest.
     constexpr std::size_t stretch = 256;
     std::uint16_t need[stretch];
+    alignas(64) std::uint8_t beyond_room[stretch];
     LanePairs<int(stretch)> lanes[2];  // vertex-triangle, edge-edge
     std::uint16_t lane_pair[2][stretch];
     for (std::size_t l0s = l0; l0s < l1; l0s += stretch) {
       const std::size_t l1s = std::min(l1, l0s + stretch);
+      // The test over the stretch into flags (a loop the compiler vectorises, the reaches
+      // gathered), then the flags into `need` without a branch: an unpredictable one (a tenth
+      // of the pairs, where the cloth lies on itself) costs more than the store.
+      const std::size_t count = l1s - l0s;
+      const Real tolerance = round_off * slack;
+      for (std::size_t m = 0; m < count; ++m) {
+        const std::size_t l = l0s + m;
+        beyond_room[m] = Real(room[l]) - sigma_end * Real(rate[l]) >
+                         (reach[list[l][0]] + reach[list[l][1]]) * (1 + round_off) + tolerance;
+      }
       std::size_t needed = 0;
-      for (std::size_t l = l0s; l < l1s; ++l) {
-        // Without a branch: an unpredictable one (a tenth of the pairs, where the cloth lies on
-        // itself) costs more than the store.
-        const std::uint32_t i = list[l][0], j = list[l][1];
-        need[needed] = std::uint16_t(l - l0s);
-        needed += !(Real(room[l]) - sigma_end * Real(rate[l]) >
-                    (reach[i] + reach[j]) * (1 + round_off) + round_off * slack);
+      for (std::size_t m = 0; m < count; ++m) {
+        need[needed] = std::uint16_t(m);
+        needed += !beyond_room[m];
       }
       // The boxes' tests next; the distances d(y) of the pairs they leave a lane batch at a time
       // (vertex-triangle and edge-edge apart; the order does not matter, the pairs are sorted).
