@@ -1201,12 +1201,15 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
           const auto& p = q.c.particles;
           const Real d = lanes[kind].distance[m];
           const Real within = q.c.distance + slack, beyond = within * (1 + round_off);
-          if (d - (sa + sb) > beyond) continue;  // the motion bound
+          // Within at y: kept, whatever the bounds below say of the path (they only drop pairs
+          // whose whole path stays beyond; where the cloth lies on itself, most pairs are these).
+          const bool near_at_y = d <= within;
+          if (!near_at_y && d - (sa + sb) > beyond) continue;  // the motion bound
           Real lipschitz = sa + sb;  // how far d moves along the path at most
           // The same bound on the sweeps less the substep's mean motion u (d moves with the particles'
           // motion relative to any common translation): a cloth falling as a whole sweeps far, but
           // its primitives hardly move against each other.
-          if (relative) {
+          if (relative && !near_at_y) {
             const std::size_t split = q.c.kind == SurfaceContactKind::vertex_triangle ? 1 : 2;
             Real ra = 0, rb = 0;
             for (std::size_t k = 0; k < 4; ++k) {
@@ -1220,7 +1223,7 @@ void collide_bodies(const Model& model, const std::vector<Vec3>& start, const st
           // d moves by at most that along the straight paths x_n -> y), so d(x) >= d(y) - rate all
           // along: two primitives sliding together (a cloth draping as a whole, each part at its own
           // pace) are not pairs, however fast either moves against the mean.
-          {
+          if (!near_at_y) {
             const Real pair_rate = scratch.substep_rate_radius[i] + scratch.substep_rate_radius[j] +
                               (scratch.substep_rate_center[i] - scratch.substep_rate_center[j]).norm();
             if (d - pair_rate > beyond) continue;
