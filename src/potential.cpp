@@ -210,8 +210,8 @@ Real IncrementalPotential::surface_vertex_terms(Index i, const std::vector<Vec3>
   if (surface_vertex_begin_[v] == surface_vertex_begin_[v + 1]) return 0;
   const Real dhat = model_->contact.thickness, slip = model_->barrier.friction_velocity * h_;
   Real energy = 0;
-  Vec12 g;
-  Mat12 H;
+  Vec3 g;
+  Mat3 H;
   Mat3 block = Mat3::Zero();
   for (Index e = surface_vertex_begin_[v]; e < surface_vertex_begin_[v + 1]; ++e) {
     const SurfaceBarrierPair& p = surface_pairs_[std::size_t(surface_vertex_pair_[std::size_t(e)])];
@@ -221,11 +221,11 @@ Real IncrementalPotential::surface_vertex_terms(Index i, const std::vector<Vec3>
       xp[k] = x[std::size_t(p.particles[k])];
       x0[k] = start_[std::size_t(p.particles[k])];
     }
-    // The unprojected 12 x 12 Hessian: only its (a, a) block is kept, projected below.
-    energy += collision::surface_pair_terms(p, dhat, slip, xp, x0, grad ? &g : nullptr, hess ? &H : nullptr, false);
+    // The unprojected (a, a) block of the pair's Hessian, the sum projected below.
+    energy += collision::surface_pair_vertex_terms(p, dhat, slip, xp, x0, a, grad ? &g : nullptr, hess ? &H : nullptr);
     if (!std::isfinite(energy)) return energy;  // touching: no finite derivatives
-    if (grad) *grad += g.segment<3>(3 * a);
-    if (hess) block += H.block<3, 3>(3 * a, 3 * a);
+    if (grad) *grad += g;
+    if (hess) block += H;
   }
   if (hess) *hess = elements::project_psd(block);
   return energy;

@@ -280,6 +280,58 @@ Real surface_pair_terms(const SurfaceBarrierPair& pair, Real dhat, Real slip, co
   return energy;
 }
 
+Real surface_pair_vertex_terms(const SurfaceBarrierPair& pair, Real dhat, Real slip, const std::array<Vec3, 4>& x,
+                               const std::array<Vec3, 4>& start, int slot, Vec3* grad, Mat3* hess) {
+  if (grad) grad->setZero();
+  if (hess) hess->setZero();
+  const auto a = std::size_t(slot);
+  Real energy = 0;
+  // Barrier: as surface_pair_terms, d = sqrt(q) - radius with q the squared distance, so
+  // grad_a d = grad_a q / (2 sqrt q) and H_aa d = H_aa q / (2 sqrt q) - grad_a q grad_a q^T / (4 q^1.5).
+  const Real d = surface_pair_distance(pair, x);
+  if (d < dhat) {
+    const BarrierTerms b = barrier(d, dhat);
+    energy += pair.kappa * b.b;
+    if (!std::isfinite(energy)) return energy;  // touching: no finite derivatives
+    if (grad) {
+      Vec12 gq;
+      Mat12 Hq;
+      const Real q = pair.kind == SurfaceContactKind::vertex_triangle
+                         ? point_triangle_distance2_derivatives(x[0], x[1], x[2], x[3], &gq, hess ? &Hq : nullptr)
+                         : segment_segment_distance2_derivatives(x[0], x[1], x[2], x[3], &gq, hess ? &Hq : nullptr);
+      if (q > 0) {
+        const Real r = std::sqrt(q);
+        const Vec3 gqa = gq.segment<3>(3 * slot);
+        const Vec3 gd = gqa / (2 * r);
+        *grad += pair.kappa * b.db * gd;
+        if (hess) {
+          const Mat3 Hd = Hq.block<3, 3>(3 * slot, 3 * slot) / (2 * r) - gqa * gqa.transpose() / (4 * r * q);
+          *hess += pair.kappa * (b.d2b * gd * gd.transpose() + b.db * Hd);
+        }
+      }
+    }
+  }
+  // Lagged friction (as surface_pair_terms): grad_a = c_a mu lambda f1(y)/y u, block c_a^2 K.
+  if (pair.mu_lambda > 0) {
+    const Vec3& n = pair.normal;
+    Vec3 r = Vec3::Zero();
+    for (std::size_t k = 0; k < 4; ++k) r += pair.coefficients[k] * (x[k] - start[k]);
+    const Vec3 u = r - r.dot(n) * n;
+    const Real y = u.norm();
+    energy += pair.mu_lambda * friction_f0(y, slip);
+    const Real phi = friction_f1_over_y(y, slip);
+    if (grad) *grad += pair.coefficients[a] * pair.mu_lambda * phi * u;
+    if (hess) {
+      const Mat3 P = Mat3::Identity() - n * n.transpose();
+      Mat3 Hu = phi * Mat3::Identity();
+      if (y > 0) Hu -= (y >= slip ? 1 / (y * y * y) : 1 / (slip * slip * y)) * u * u.transpose();
+      const Mat3 K = pair.mu_lambda * P * Hu * P;
+      *hess += (pair.coefficients[a] * pair.coefficients[a]) * K;
+    }
+  }
+  return energy;
+}
+
 Real surface_time_of_impact(const SurfaceBarrierPair& pair, const std::array<Vec3, 4>& x,
                             const std::array<Vec3, 4>& dx, Real level) {
   const bool vt = pair.kind == SurfaceContactKind::vertex_triangle;

@@ -125,6 +125,13 @@ SurfaceBarrierPair lag_surface_pair(const SurfaceContact& contact, Real thicknes
 Real surface_pair_terms(const SurfaceBarrierPair& pair, Real dhat, Real slip, const std::array<Vec3, 4>& x,
                         const std::array<Vec3, 4>& start, Vec12* grad, Mat12* hess, bool psd);
 
+/// surface_pair_terms' gradient and Hessian at one of the pair's particles, `slot` (0-3): its
+/// 3-vector and its (slot, slot) block, unprojected, for a vertex's block step (VBD) or force
+/// (projective); the same energy. Only that block is formed (the squared distance's 12 x 12
+/// Hessian from its kernel, then 3 x 3 algebra), not the pair's 12 x 12.
+Real surface_pair_vertex_terms(const SurfaceBarrierPair& pair, Real dhat, Real slip, const std::array<Vec3, 4>& x,
+                               const std::array<Vec3, 4>& start, int slot, Vec3* grad, Mat3* hess);
+
 /// Largest t in [0, 1] such that the pair's d stays above `level` along x + s dx for s in
 /// [0, t] (x above level): conservative advancement on d, which moves at most
 /// L = max over one primitive's particles of |dx| plus the other's per unit t (closest points

@@ -72,6 +72,17 @@ TEST(BodyBarrier, PairTermsMatchFiniteDifferences) {
       Mat12 P;
       surface_pair_terms(pair, dhat, slip, unpack(x0), start, &g, &P, true);
       EXPECT_GE(Eigen::SelfAdjointEigenSolver<Mat12>(P).eigenvalues().minCoeff(), -1e-9 * P.norm());
+      // One particle's terms (VBD's vertex block, projective's force): the full terms' segment
+      // and diagonal block, to round-off, and the same energy.
+      for (int a = 0; a < 4; ++a) {
+        Vec3 ga;
+        Mat3 Ha;
+        const Real ea = surface_pair_vertex_terms(pair, dhat, slip, unpack(x0), start, a, &ga, &Ha);
+        EXPECT_EQ(ea, e);
+        EXPECT_LE((ga - g.segment<3>(3 * a)).norm(), 1e-13 * g.norm()) << "slot " << a;
+        EXPECT_LE((Ha - H.block<3, 3>(3 * a, 3 * a)).norm(), 1e-13 * H.norm()) << "slot " << a;
+        EXPECT_EQ(surface_pair_vertex_terms(pair, dhat, slip, unpack(x0), start, a, nullptr, nullptr), e);
+      }
     }
 }
 
