@@ -413,6 +413,7 @@ TetMesh tetrahedralize(const TriangleMesh& read, double max_edge, const std::str
   // closed); the vertices keep their numbers, so the checks below name the file's own.
   TriangleMesh surface = read;
   surface.triangles = joined(std::move(surface.triangles), seam_joins(read.triangles, {&read.vertices}));
+  retriangulate_zero_area(surface, {&surface.vertices}, where);  // a pole's needles, collinear caps
   if (!(max_edge > 0) || !std::isfinite(max_edge))
     throw InputError(where, "max_edge must be a positive length, not " + fmt(max_edge));
   if (surface.triangles.size() < 4) throw InputError(where, "a closed surface needs at least 4 triangles");

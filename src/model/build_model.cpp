@@ -134,10 +134,13 @@ ObjectGeometry make_cloth(const ObjectDesc& o, Real density) {
 
 ObjectGeometry make_mesh(const ObjectDesc& o, Real density, const std::string& where) {
   TriangleMesh mesh = read_obj(o.file);
-  // An unwelded export's seams joined (a sheet of separate triangles would fall apart), then the
-  // vertices no face uses dropped (they would have no mass); the file's order otherwise.
+  for (Vec3& v : mesh.vertices) v = v.cwiseProduct(o.scale) + o.translate;
+  // An unwelded export's seams joined (a sheet of separate triangles would fall apart), its
+  // zero-area faces re-triangulated away (they have no rest shape), then the vertices no face
+  // uses dropped (they would have no mass); the file's order otherwise.
   const std::vector<Index> seams = seam_joins(mesh.triangles, {&mesh.vertices});
   mesh.triangles = joined(std::move(mesh.triangles), seams);
+  retriangulate_zero_area(mesh, {&mesh.vertices}, o.file);
   std::vector<Index> remap(mesh.vertices.size(), -1);
   ObjectGeometry g;
   for (const auto& t : mesh.triangles)
@@ -146,7 +149,7 @@ ObjectGeometry make_mesh(const ObjectDesc& o, Real density, const std::string& w
   for (std::size_t i = 0; i < mesh.vertices.size(); ++i)
     if (remap[i] == 0) {
       remap[i] = Index(g.position.size());
-      g.position.push_back(mesh.vertices[i].cwiseProduct(o.scale) + o.translate);
+      g.position.push_back(mesh.vertices[i]);
     }
   for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
     const auto& tri = mesh.triangles[t];
@@ -746,6 +749,7 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
             positions.push_back(&surface.vertices);
           const std::vector<Index> seams = seam_joins(surface.triangles, positions);
           surface.triangles = joined(std::move(surface.triangles), seams);
+          retriangulate_zero_area(surface, positions, c.file);
         }
         auto mesh = std::make_shared<ColliderMesh>(
             collision::make_collider_mesh(surface.vertices, std::move(surface.triangles), c.file, surface.triangle_line));

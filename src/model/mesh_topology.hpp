@@ -4,9 +4,12 @@
 #include <taut/types.hpp>
 
 #include <array>
+#include <string>
 #include <vector>
 
 namespace taut {
+
+struct TriangleMesh;
 
 struct SurfaceTopology {
   std::vector<std::array<Index, 2>> edges;    // unique, each once
@@ -33,6 +36,42 @@ Real triangle_area(const Vec3& a, const Vec3& b, const Vec3& c);
 /// same corners (copies lying on each other). The identity where nothing is joined.
 std::vector<Index> seam_joins(const std::vector<std::array<Index, 3>>& triangles,
                               const std::vector<const std::vector<Vec3>*>& frames);
+
+/// A surface with its zero-area triangles re-triangulated away (without_zero_area).
+struct ZeroAreaRepair {
+  std::vector<std::array<Index, 3>> triangles;  // every one with area
+  std::vector<Index> source;   // each triangle's triangle in the input (a split face's, for both halves)
+  std::vector<Index> to;       // the vertex each vertex became (a collapsed corner its partner)
+  Index unrepaired = -1;       // an input triangle left with zero area, or -1
+  std::string why;             // why it could not be re-triangulated away
+  Index collapsed = 0, split = 0, dropped = 0;
+};
+
+/// A triangle has zero area when |(b - a) x (c - a)| <= kZeroArea L^2 (L its longest edge): its
+/// corners are collinear or coincide to rounding (a scene's scale and rotation leave that much
+/// of an exported zero).
+inline constexpr Real kZeroArea = 1e-12;
+
+/// Zero-area triangles, common in exports (the pole of a revolved or Bezier surface: the Utah
+/// teapot's lid and spout; collinear corners of a fan-triangulated polygon), add no surface:
+/// their points lie on their longest edge. Each is taken away without changing the surface the
+/// others make. A needle (two corners within 1e-6 L of each other, in every one of `frames`) has
+/// that edge collapsed into its lower-numbered corner, where that keeps the surface a surface
+/// (the link condition: the corners' common neighbours are the triangles' third corners). A cap
+/// (a corner on the opposite edge) is removed and each face across that edge split at that
+/// corner, so that the corner joins the face it lay on (a closed surface stays closed, and the
+/// corner's angle-weighted normal sees the face beyond); with no face across, the cap is dropped.
+/// A triangle with a repeated corner (two seams joined into one) is dropped. A face with zero
+/// area in the first frame but not in every frame, a split that would give an edge a third
+/// triangle, and a collapse against the link condition are left: `unrepaired` names the first.
+ZeroAreaRepair without_zero_area(const std::vector<std::array<Index, 3>>& triangles,
+                                 const std::vector<const std::vector<Vec3>*>& frames);
+
+/// A read surface's zero-area faces re-triangulated away (without_zero_area; `frames` its
+/// positions, as there), its triangle lines kept with the faces they came from. A face that
+/// cannot be is an InputError at `file:line`.
+void retriangulate_zero_area(TriangleMesh& mesh, const std::vector<const std::vector<Vec3>*>& frames,
+                             const std::string& file);
 
 /// The triangles with every corner replaced by to[corner] (seam_joins).
 std::vector<std::array<Index, 3>> joined(std::vector<std::array<Index, 3>> triangles, const std::vector<Index>& to);

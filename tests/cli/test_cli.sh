@@ -168,8 +168,10 @@ scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh"}]')"
 expect_bad "mesh collider without file" "colliders[0].file" -- run s/scene.json --frames 2
 scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/m.obj"}]')"; mesh 'v 0 0 0\nv 1 x 0\nv 0 1 0\nf 1 2 3\n'
 expect_bad "mesh collider malformed OBJ" m.obj:2 -- run s/scene.json --frames 2
-scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/m.obj"}]')"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 4\n'
-expect_bad "mesh collider zero-area face" m.obj:6 -- run s/scene.json --frames 2
+# a cap (corner 5 on the edge 3-1) whose split would give the edge 5-2 a third face
+TENT='v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 0.5 0\nv 0.5 0.5 1\nf 1 2 3\nf 3 1 5\nf 5 2 6\nf 2 5 1\n'
+scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/m.obj"}]')"; mesh "$TENT"
+expect_bad "mesh collider zero-area face left" m.obj:8 "re-triangulated" -- run s/scene.json --frames 2
 scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/m.obj", "scale": 0}]')"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n'
 expect_bad "mesh collider scale zero" "colliders[0].scale" -- run s/scene.json --frames 2
 scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "sequence": "anim/b_%04d.obj", "start": 3}]')"
@@ -289,8 +291,8 @@ scene "$M"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n'
 expect_bad "OBJ face index 0" m.obj:4 -- run s/scene.json --frames 2
 scene "$M"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2\n'
 expect_bad "OBJ face with 2 vertices" m.obj:5 -- run s/scene.json --frames 2
-scene "$M"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\n\nf 1 2 4\n'
-expect_bad "OBJ zero-area face" m.obj:7 -- run s/scene.json --frames 2
+scene "$M"; mesh "$TENT"
+expect_bad "OBJ zero-area face left" m.obj:8 "re-triangulated" -- run s/scene.json --frames 2
 scene "$M"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 2\n'
 expect_bad "OBJ face repeating a vertex" m.obj:4 -- run s/scene.json --frames 2
 scene "$M"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\n'
@@ -432,6 +434,14 @@ expect_ok "scenes --help" -- scenes --help
 expect_ok "scenes" -- scenes && {
   for s in hanging_cloth rope drape bench_cloth; do
     grep -qE "^$s([[:space:]]|$)" stdout || fail "[scenes] does not list $s"; done; pass; }
+
+# zero-area faces re-triangulated away: a cap on an open edge (dropped), a needle (collapsed)
+for what in collider object; do
+  if [ $what = collider ]; then scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/m.obj"}]')"
+  else scene "$M"; fi
+  mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\nf 1 3 5\n'
+  expect_ok "$what with zero-area faces" -- run s/scene.json --frames 2 --out out --quiet
+done
 
 # every scene file of the repository runs, and is a built-in scene
 new_case

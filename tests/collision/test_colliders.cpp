@@ -682,6 +682,92 @@ TEST(MeshCollider, AnUnweldedClosedSurfaceIsSolid) {
   std::filesystem::remove_all(dir);
 }
 
+// Zero-area faces, as exports write them (a corner on the opposite edge of its face: a cap; two
+// corners at one point: a needle), are re-triangulated away (without_zero_area): a closed cube
+// with a cap along one edge and a needle at one corner is still solid, and its signed distance
+// and normal are the box collider's (closed form) everywhere, near the cap's corner too, where
+// the sign rests on that corner's pseudonormal seeing the face beyond the edge.
+TEST(MeshCollider, ZeroAreaFacesLeaveTheSurfaceTheyLieOn) {
+  const std::string dir = ::testing::TempDir() + "/taut_zero_area";
+  std::filesystem::create_directories(dir);
+  std::vector<Vec3> v = {{-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1}, {-1, -1, 1}, {1, -1, 1}, {1, 1, 1}, {-1, 1, 1}};
+  std::vector<std::array<int, 3>> t = {{0, 3, 2}, {0, 2, 1}, {4, 5, 6}, {4, 6, 7}, {0, 1, 5}, {0, 5, 4},
+                                       {2, 3, 7}, {2, 7, 6}, {1, 2, 6}, {1, 6, 5}, {0, 4, 7}, {0, 7, 3}};
+  // The cap: corner 8 halfway along the edge (0, 1); the face (0, 1, 5) split there, and (0, 1, 8).
+  v.push_back({0, -1, -1});
+  t[4] = {0, 8, 5};
+  t.push_back({8, 1, 5});
+  t.push_back({0, 1, 8});
+  // The needle: corner 9 on corner 6, two of 6's faces moved to it, and the two faces (4, 6, 9),
+  // (2, 9, 6) closing the cut.
+  v.push_back({1, 1, 1});
+  t[3] = {4, 9, 7};
+  t[7] = {2, 7, 9};
+  t.push_back({4, 6, 9});
+  t.push_back({2, 9, 6});
+  auto write = [&](const std::string& name, const std::vector<Vec3>& x) {
+    std::ofstream f(dir + "/" + name);
+    f.precision(17);
+    for (const Vec3& p : x) f << "v " << p[0] << " " << p[1] << " " << p[2] << "\n";
+    for (const auto& face : t) f << "f " << face[0] + 1 << " " << face[1] + 1 << " " << face[2] + 1 << "\n";
+  };
+  auto model = [&](const std::string& key) {
+    return build_model(parse_scene(R"({"name": "t", "objects": [{"type": "cloth", "center": [0, 5, 0]}],
+      "colliders": [{"type": "box", "center": [0.3, -0.2, 0.1], "size": [2, 2, 2], "rotate": [20, -30, 40]},
+                    {"type": "mesh", "translate": [0.3, -0.2, 0.1], "rotate": [20, -30, 40], )" + key + R"(}]})", "t.json", dir));
+  };
+  write("cube.obj", v);
+  const Model m = model(R"("file": "cube.obj")");
+  const Collider& box = m.colliders[0];
+  const ColliderMesh& mesh = *m.colliders[1].mesh;
+  ASSERT_TRUE(mesh.closed);
+  EXPECT_EQ(mesh.triangles.size(), 14u);  // the cap's face split in two, the needle's two gone
+  Real area = 0;
+  for (const auto& f : mesh.triangles) {
+    const Vec3 n = (mesh.vertices[std::size_t(f[1])] - mesh.vertices[std::size_t(f[0])])
+                       .cross(mesh.vertices[std::size_t(f[2])] - mesh.vertices[std::size_t(f[0])]);
+    EXPECT_GT(n.norm(), 0.5);  // every face a half of a 2 x 2 square or a quarter
+    area += n.norm() / 2;
+  }
+  EXPECT_NEAR(area, 24, 1e-12);
+  std::mt19937_64 rng(11);
+  const Vec3 cap = box.center + box.rotation * Vec3(0, -1, -1), needle = box.center + box.rotation * Vec3(1, 1, 1);
+  int inside = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const Vec3 x = trial % 3 == 0 ? cap + random_vec(rng, -0.05, 0.05)
+                   : trial % 3 == 1 ? needle + random_vec(rng, -0.05, 0.05)
+                                    : box.center + random_vec(rng, -1.3, 1.3);
+    Vec3 nb, nm;
+    const Real db = signed_distance(box, x, nb), dm = signed_distance(m.colliders[1], x, nm);
+    inside += db < 0;
+    EXPECT_NEAR(db, dm, 1e-12) << x.transpose();
+    if (std::abs(db) > 1e-9) {
+      EXPECT_NEAR((nb - nm).norm(), 0, 1e-9) << x.transpose();
+    }
+  }
+  EXPECT_GT(inside, 600);
+  EXPECT_LT(inside, 2400);
+  // A sequence whose faces keep zero area in every file is repaired alike.
+  std::vector<Vec3> later = v;
+  for (Vec3& p : later) p *= 1.5;
+  write("grow_0.obj", v);
+  write("grow_1.obj", later);
+  EXPECT_TRUE(model(R"("sequence": "grow_%d.obj", "fps": 10)").colliders[1].mesh->closed);
+  // The cap's corner off its edge in the second file: its face has area there, so the first
+  // file's zero area is an error at the face's line (face 13: line 10 vertices + 14).
+  later[8] += Vec3(0, -0.2, 0);
+  write("part_1.obj", later);
+  write("part_0.obj", v);
+  try {
+    model(R"("sequence": "part_%d.obj", "fps": 10)");
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("part_0.obj:24"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not in every file"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}
+
 // A single particle (a 2 x 2 cloth of four, moving rigidly: its springs stay at rest length)
 // on an incline of angle theta with mu_s = mu_k = mu. Each substep the prediction sinks it by
 // h^2 g cos(theta) and slides it by h v + h^2 g sin(theta); the contact removes the sinking

@@ -226,3 +226,147 @@ TEST(ObjShells, AnUnweldedSheetIsTheWeldedCloth) {
   EXPECT_GT(lowest, 1 - 0.3 * 1.01);
   std::filesystem::remove_all(dir);
 }
+
+// without_zero_area on small cases: what each kind of zero-area face becomes, and what is left.
+TEST(ObjShells, ZeroAreaFacesAreCollapsedSplitOrDropped) {
+  using Tris = std::vector<std::array<Index, 3>>;
+  auto sorted = [](Tris t) {
+    for (auto& f : t) std::rotate(f.begin(), std::min_element(f.begin(), f.end()), f.end());
+    std::sort(t.begin(), t.end());
+    return t;
+  };
+  // A square (0, 1, 2, 3) with corner 4 halfway along its diagonal (0, 2): the face (0, 2, 3)
+  // split there, and the cap (0, 2, 4). The cap goes; the face across, (0, 1, 2), is split at 4.
+  const std::vector<Vec3> square = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0.5, 0.5, 0}};
+  ZeroAreaRepair r = without_zero_area({{0, 1, 2}, {0, 4, 3}, {4, 2, 3}, {2, 0, 4}}, {&square});
+  EXPECT_EQ(r.unrepaired, -1) << r.why;
+  EXPECT_EQ(r.split, 1);
+  EXPECT_EQ(sorted(r.triangles), sorted({{0, 1, 4}, {4, 1, 2}, {0, 4, 3}, {4, 2, 3}}));
+  EXPECT_EQ(r.source.size(), r.triangles.size());
+  // The same cap on the open side of the sheet: no face across, so it is dropped.
+  r = without_zero_area({{0, 4, 3}, {4, 2, 3}, {2, 0, 4}}, {&square});
+  EXPECT_EQ(r.dropped, 1);
+  EXPECT_EQ(sorted(r.triangles), sorted({{0, 4, 3}, {4, 2, 3}}));
+  // A needle: corner 5 on corner 2, the face (2, 3, 0) given it, closed by (2, 5, 0): collapsed
+  // into the lower-numbered corner, 2.
+  const std::vector<Vec3> needle = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0.5, 0.5, 0}, {1, 1, 0}};
+  r = without_zero_area({{0, 1, 2}, {5, 3, 0}, {2, 5, 0}}, {&needle});
+  EXPECT_EQ(r.collapsed, 1);
+  EXPECT_EQ(r.to[5], 2);
+  EXPECT_EQ(sorted(r.triangles), sorted({{0, 1, 2}, {2, 3, 0}}));
+  // Two corners 1e-13 apart are one point (and the face has zero area); 1e-3 apart, on the
+  // diagonal, they are not, and the face is a cap: the face across its long edge is split.
+  std::vector<Vec3> near = needle;
+  near[5] += Vec3(1e-13, -1e-13, 0);
+  EXPECT_EQ(without_zero_area({{0, 1, 2}, {5, 3, 0}, {2, 5, 0}}, {&near}).collapsed, 1);
+  near[5] = Vec3(1 - 1e-3, 1 - 1e-3, 0);
+  r = without_zero_area({{0, 1, 2}, {5, 3, 0}, {2, 5, 0}}, {&near});
+  EXPECT_EQ(r.split, 1);
+  EXPECT_EQ(sorted(r.triangles), sorted({{5, 3, 0}, {2, 5, 1}, {5, 0, 1}}));
+  // A face with a repeated corner (what joining a needle's seam gives) is dropped.
+  r = without_zero_area({{0, 1, 2}, {2, 2, 3}}, {&square});
+  EXPECT_EQ(r.dropped, 1);
+  EXPECT_EQ(r.triangles, (Tris{{0, 1, 2}}));
+  // Left, with the reason: a split that would give the edge (4, 1) a third face (the tent's
+  // (4, 1, 5) stands on it)...
+  const std::vector<Vec3> tent = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0.5, 0.5, 0}, {0.5, 0.5, 1}};
+  r = without_zero_area({{0, 1, 2}, {2, 0, 4}, {4, 1, 5}, {1, 4, 0}}, {&tent});
+  EXPECT_EQ(r.unrepaired, 1);
+  EXPECT_NE(r.why.find("third"), std::string::npos) << r.why;
+  // ...and a collapse that would pinch the surface: corners 0 and 5 coincide, and 5's other
+  // face shares corner 1 with 0 though no face holds 0, 5 and 1.
+  const std::vector<Vec3> pinch = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {-1, 0, 0}, {0, -1, 0}, {0, 0, 0}, {1, 1, 0}};
+  r = without_zero_area({{0, 1, 2}, {0, 5, 3}, {5, 1, 6}}, {&pinch});
+  EXPECT_EQ(r.unrepaired, 1);
+  EXPECT_NE(r.why.find("vertex"), std::string::npos) << r.why;
+  // Corners collinear in the first frame only: left.
+  std::vector<Vec3> moved = square;
+  moved[4] += Vec3(0.1, 0, 0);
+  r = without_zero_area({{0, 1, 2}, {0, 4, 3}, {4, 2, 3}, {2, 0, 4}}, {&square, &moved});
+  EXPECT_EQ(r.unrepaired, 3);
+}
+
+// A `mesh` object whose file has a needle (a corner written twice, two faces closing the cut)
+// is the clean file's cloth, particle for particle and frame for frame; one with a cap on a
+// seam of faces loads whole: every face with area, the mass of the sheet's area.
+TEST(ObjShells, ZeroAreaFacesLeaveTheCloth) {
+  const std::string dir = (std::filesystem::temp_directory_path() / "taut_obj_zero_area").string();
+  std::filesystem::create_directories(dir);
+  const int n = 3;
+  auto id = [&](int i, int j) { return j * (n + 1) + i; };
+  std::vector<std::array<int, 3>> faces;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      faces.push_back({id(i, j), id(i, j + 1), id(i + 1, j + 1)});
+      faces.push_back({id(i, j), id(i + 1, j + 1), id(i + 1, j)});
+    }
+  std::vector<Vec3> x;
+  for (int v = 0; v < (n + 1) * (n + 1); ++v) x.push_back(Vec3(0.1 * (v % (n + 1)), 0, 0.1 * (v / (n + 1))));
+  auto write = [&](const std::string& name, const std::vector<Vec3>& p, const std::vector<std::array<int, 3>>& f) {
+    std::ofstream out(dir + "/" + name);
+    out.precision(17);
+    for (const Vec3& q : p) out << "v " << q[0] << " " << q[1] << " " << q[2] << "\n";
+    for (const auto& t : f) out << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
+  };
+  write("clean.obj", x, faces);
+  // The needle at the interior corner 5 = (1, 1): its copy 16 takes the faces of 5 on one side of
+  // the cut from 1 to 9 ... found here as the faces of 5 with a corner right of it (i = 2).
+  std::vector<Vec3> xn = x;
+  xn.push_back(x[5]);
+  std::vector<std::array<int, 3>> fn = faces;
+  for (auto& f : fn)
+    if (std::find(f.begin(), f.end(), 5) != f.end() &&
+        std::any_of(f.begin(), f.end(), [&](int v) { return v != 5 && v % (n + 1) == 2; }))
+      for (int& v : f)
+        if (v == 5) v = 16;
+  // The cut runs from corner 1 (below 5) to corner 9 (above): close it with two needles, each
+  // oriented against the edge it mends.
+  auto directed = [&](int a, int b) {
+    for (const auto& f : fn)
+      for (int k = 0; k < 3; ++k)
+        if (f[std::size_t(k)] == a && f[std::size_t((k + 1) % 3)] == b) return true;
+    return false;
+  };
+  for (int q : {1, 9}) {
+    // The needle holds 5 -> q where 5 -> q is missing, else q -> 5.
+    if (!directed(q, 5) && directed(q, 16)) fn.push_back({5, 16, q});
+    else fn.push_back({16, 5, q});
+  }
+  write("needle.obj", xn, fn);
+  auto scene = [&](const std::string& file) {
+    return parse_scene(R"({"name": "s", "dt": 0.01, "frames": 5, "gravity": [0, -9.81, 0],
+      "solver": {"name": "xpbd", "iterations": 5, "substeps": 2},
+      "objects": [{"name": "m", "type": "mesh", "file": ")" + file + R"(", "translate": [0, 1, 0],
+        "pin": {"box_min": [-0.01, 0.9, -0.01], "box_max": [0.01, 1.1, 0.31]},
+        "material": {"density": 0.2, "young": 1e5, "poisson": 0.3, "thickness": 0.001}}]})",
+                       "s.json", dir);
+  };
+  const Model clean = build_model(scene("clean.obj")), mended = build_model(scene("needle.obj"));
+  EXPECT_EQ(mended.rest_position, clean.rest_position);
+  EXPECT_EQ(mended.objects[0].triangles, clean.objects[0].triangles);
+  const State a = test::simulate(scene("clean.obj")), b = test::simulate(scene("needle.obj"));
+  ASSERT_EQ(a.position.size(), b.position.size());
+  EXPECT_EQ(std::memcmp(a.position.data(), b.position.data(), a.position.size() * sizeof(Vec3)), 0);
+  // A cap: corner 16 halfway along the diagonal (5, 10), the face (5, 10, 9) split at it.
+  std::vector<Vec3> xc = x;
+  xc.push_back((x[5] + x[10]) / 2);
+  std::vector<std::array<int, 3>> fc = faces;
+  for (std::size_t q = 0; q < fc.size(); ++q)
+    if (fc[q] == std::array<int, 3>{5, 9, 10}) {
+      fc[q] = {5, 9, 16};
+      fc.push_back({16, 9, 10});
+      fc.push_back({5, 16, 10});
+    }
+  ASSERT_EQ(fc.size(), faces.size() + 2);
+  write("cap.obj", xc, fc);
+  const Model capped = build_model(scene("cap.obj"));
+  EXPECT_EQ(capped.particle_count(), clean.particle_count() + 1);
+  EXPECT_EQ(capped.objects[0].triangles.size(), faces.size() + 2);  // both faces on the diagonal split
+  Real mass = 0, clean_mass = 0;
+  for (Real w : capped.mass) mass += w;
+  for (Real w : clean.mass) clean_mass += w;
+  EXPECT_NEAR(mass, clean_mass, 1e-12 * clean_mass);
+  const State c = test::simulate(scene("cap.obj"));
+  for (const Vec3& p : c.position) ASSERT_TRUE(p.allFinite());
+  std::filesystem::remove_all(dir);
+}

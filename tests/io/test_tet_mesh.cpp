@@ -488,6 +488,24 @@ TEST(Tetrahedralize, AnUnweldedClosedSurfaceIsJoined) {
   }
 }
 
+// A closed surface with a zero-area cap (one face split at the midpoint of an edge, the cap
+// closing the cut) is re-triangulated (without_zero_area) and meshed: the box's volume (the
+// midpoint lies inside a flat side, which Gmsh remeshes).
+TEST(Tetrahedralize, AZeroAreaFaceIsRetriangulatedAway) {
+  const taut_test::FpTrapsOff third_party_fp;  // gmsh's GMRES (gmm) divides by zero
+  TriangleMesh s = box_surface(Vec3(1.0, 0.5, 0.25), 1);
+  const auto f = s.triangles[0];
+  const Index mid = static_cast<Index>(s.vertices.size());
+  s.vertices.push_back((s.vertices[f[0]] + s.vertices[f[1]]) / 2);
+  s.triangles[0] = {f[0], mid, f[2]};
+  s.triangles.push_back({mid, f[1], f[2]});
+  s.triangles.push_back({f[0], f[1], mid});  // the cap
+  s.triangle_line.resize(s.triangles.size(), 0);
+  const TetMesh m = tetrahedralize(s, 0.2, "cap.obj");
+  expect_valid(m);
+  EXPECT_NEAR(total_volume(m), 0.125, 0.125 * 1e-6);
+}
+
 TEST(Tetrahedralize, SurfaceProblemsAreNamed) {
   const taut_test::FpTrapsOff third_party_fp;  // gmsh's GMRES (gmm) divides by zero
   auto message = [](const TriangleMesh& s, double max_edge = 0.2) {
