@@ -34,6 +34,10 @@ namespace taut {
 
 namespace {
 
+// An open mesh collider's least shell thickness, relative to its bounding box's diagonal: far
+// above the round-off of a distance (1e-16 of the coordinates), far below what a simulation sees.
+constexpr Real kMinShellThickness = 1e-6;
+
 // The hinge weight beta in E_e = D/2 beta |e|^2/A (theta - theta0)^2, A the rest area of the
 // hinge's two triangles. Grinspun et al. 2003 (the flexural energy sum (theta - theta0)^2 |e|/h_e,
 // h_e a third of the mean height of the two triangles) and Tamstorf & Grinspun 2013 (the
@@ -757,6 +761,10 @@ Model build_model(const SceneDesc& scene, Tetrahedralizer tetrahedralizer) {
           k.mesh_frames = std::move(frames);
           k.fps = c.fps;
         }
+        // An open shell's side is the one a particle starts its substep on: one projected onto
+        // a shell of no thickness would rest on it, its side lost to round-off, and fall through
+        // at the next substep. So the shell is at least kMinShellThickness of its size thick.
+        if (!mesh->closed) k.margin = std::max(k.margin, kMinShellThickness * (mesh->nodes[0].hi - mesh->nodes[0].lo).norm());
         k.mesh = std::move(mesh);
         break;
       }

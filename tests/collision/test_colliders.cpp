@@ -768,6 +768,42 @@ TEST(MeshCollider, ZeroAreaFacesLeaveTheSurfaceTheyLieOn) {
   std::filesystem::remove_all(dir);
 }
 
+// An open shell of no thickness (the default margin 0): a particle projected onto it would rest
+// on it with its side lost to round-off and fall through at the next substep (it did: a cloth
+// on an open square, or over the open Utah teapot, went through within a frame of landing). The
+// shell is at least 1e-6 of its bounding box's diagonal thick, so the cloth rests on it, on the
+// side it came from, under every solver that takes colliders, and one below stays below.
+TEST(MeshCollider, AClothRestsOnAnOpenShellOfNoThickness) {
+  const std::string dir = ::testing::TempDir() + "/taut_open_square";
+  std::filesystem::create_directories(dir);
+  {
+    std::ofstream f(dir + "/square.obj");
+    f << "v 0 0 0\nv 1 0 0\nv 1 0 1\nv 0 0 1\nf 1 2 3\nf 1 3 4\n";
+  }
+  for (const Real from : {0.3, -0.3}) {
+    for (const std::string solver : {"pbd", "xpbd", "newton", "vbd"}) {
+      const SceneDesc scene = parse_scene(R"({"name": "t", "dt": 0.01, "frames": 80, "gravity": [0, )" +
+                                              std::to_string(from > 0 ? -9.81 : 9.81) + R"(, 0],
+        "solver": {"name": ")" + solver + R"("},
+        "objects": [{"type": "cloth", "size": [0.1, 0.1], "resolution": [3, 3], "center": [0.5, )" + std::to_string(from) +
+                                              R"(, 0.5], "normal": [0, 1, 0], "material": {"young": 1e4, "thickness": 0.001}}],
+        "colliders": [{"type": "mesh", "file": "square.obj"}]})",
+                                          "t.json", dir);
+      const Model m = build_model(scene);
+      const Real floor = 1e-6 * std::sqrt(2.0);  // the square's box: 1 x 0 x 1
+      EXPECT_NEAR(m.colliders[0].margin, floor, 1e-15);
+      const State s = test::simulate(scene);
+      for (const Vec3& x : s.position) {
+        // Resting on its side of the shell: within the floor's thickness and the solvers'
+        // barrier reach (1e-3 of the scene's diagonal) of it, never across.
+        EXPECT_GT(x.y() * from, 0) << solver << " from " << from << ": " << x.transpose();
+        EXPECT_LT(std::abs(x.y()), 2e-3) << solver << " from " << from << ": " << x.transpose();
+      }
+    }
+  }
+  std::filesystem::remove_all(dir);
+}
+
 // A single particle (a 2 x 2 cloth of four, moving rigidly: its springs stay at rest length)
 // on an incline of angle theta with mu_s = mu_k = mu. Each substep the prediction sinks it by
 // h^2 g cos(theta) and slides it by h v + h^2 g sin(theta); the contact removes the sinking
