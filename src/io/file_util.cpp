@@ -77,6 +77,13 @@ std::string shortest(double value) {
   return std::string(buf, p);
 }
 
+bool read_text_line(std::istream& in, std::string& line, bool first) {
+  if (!std::getline(in, line)) return false;
+  if (!line.empty() && line.back() == '\r') line.pop_back();
+  if (first && line.compare(0, 3, "\xEF\xBB\xBF") == 0) line.erase(0, 3);
+  return true;
+}
+
 }  // namespace io_detail
 
 }  // namespace taut

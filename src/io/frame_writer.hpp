@@ -18,6 +18,7 @@
 
 #include <bit>
 #include <cstring>
+#include <istream>
 #include <memory>
 #include <string>
 #include <string_view>
@@ -79,6 +80,11 @@ void put_le(std::string& out, T value) {
 
 /// Shortest round-trip decimal form of a double (std::to_chars).
 std::string shortest(double value);
+
+/// One line of a text file (std::getline) without its "\r\n" or "\n", and, where `first`
+/// (the file's first line), without a UTF-8 byte-order mark (Windows tools write one). False
+/// at the end of the file.
+bool read_text_line(std::istream& in, std::string& line, bool first);
 
 }  // namespace io_detail
 }  // namespace taut

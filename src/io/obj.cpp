@@ -6,6 +6,7 @@
 #include <taut/model.hpp>
 #include <taut/state.hpp>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -31,12 +32,12 @@ std::string_view next_token(std::string_view& s) {
 // continuation); line_no counts the lines read, `first` is the record's first. False at the end
 // of the file.
 bool read_record(std::istream& in, std::string& line, int& line_no, int& first) {
-  if (!std::getline(in, line)) return false;
+  if (!io_detail::read_text_line(in, line, line_no == 0)) return false;
   first = ++line_no;
   std::string next;
   for (;;) {
     const std::size_t end = line.find_last_not_of(" \t\r");
-    if (end == std::string::npos || line[end] != '\\' || !std::getline(in, next)) break;
+    if (end == std::string::npos || line[end] != '\\' || !io_detail::read_text_line(in, next, false)) break;
     ++line_no;
     line.resize(end);
     line += ' ';
@@ -105,6 +106,11 @@ TriangleMesh read_obj(const std::string& path) {
     } else if (key == "f") {
       parse_indices(s, where, "face", mesh.vertices.size(), face);
       if (face.size() < 3) throw InputError(where, "a face needs at least 3 vertices");
+      // A corner repeated next to itself (exporters write a triangle as the quad `f 1 2 3 3`) is
+      // one corner; a face left with fewer than 3 adds no surface and is dropped.
+      face.erase(std::unique(face.begin(), face.end()), face.end());
+      while (face.size() > 1 && face.back() == face.front()) face.pop_back();
+      if (face.size() < 3) continue;
       for (std::size_t k = 0; k < face.size(); ++k)
         for (std::size_t l = k + 1; l < face.size(); ++l)
           if (face[k] == face[l]) throw InputError(where, "a face repeats vertex " + std::to_string(face[k] + 1));

@@ -1,5 +1,7 @@
 // Tetrahedral meshes in and out: TetGen .node/.ele and Gmsh ASCII .msh 2.2 and 4.1
 // (docs/meshes.md). Every reader error is an InputError naming `path:line`.
+#include "io/frame_writer.hpp"
+
 #include <taut/error.hpp>
 #include <taut/io.hpp>
 
@@ -34,7 +36,7 @@ class LineReader {
 
   // Next line with at least one token; false at the end of the file.
   bool next() {
-    while (std::getline(in_, line_)) {
+    while (io_detail::read_text_line(in_, line_, line_no_ == 0)) {
       ++line_no_;
       if (strip_hash_) {
         const auto h = line_.find('#');

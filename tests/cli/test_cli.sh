@@ -293,7 +293,7 @@ scene "$M"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2\n'
 expect_bad "OBJ face with 2 vertices" m.obj:5 -- run s/scene.json --frames 2
 scene "$M"; mesh "$TENT"
 expect_bad "OBJ zero-area face left" m.obj:8 "re-triangulated" -- run s/scene.json --frames 2
-scene "$M"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 2\n'
+scene "$M"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 1 3\n'
 expect_bad "OBJ face repeating a vertex" m.obj:4 -- run s/scene.json --frames 2
 scene "$M"; mesh 'v 0 0 0\nv 1 0 0\nv 0 1 0\n'
 expect_bad "OBJ file with no faces" m.obj -- run s/scene.json --frames 2

@@ -116,6 +116,19 @@ TEST(ObjFrames, ReadObjTakesWhatExportersWrite) {
   EXPECT_EQ(m.triangles[0], (std::array<Index, 3>{0, 2, 1}));
   EXPECT_EQ(m.triangles[1], (std::array<Index, 3>{0, 3, 2}));
   EXPECT_EQ(m.triangle_line, (std::vector<int>{13, 15}));
+  // A UTF-8 byte-order mark before the first record (Windows tools); a triangle written as a
+  // quad with its last corner twice, and one with a corner twice at the start and the end of
+  // the list (one corner each); a face with two corners left (dropped: no surface).
+  {
+    std::ofstream f(path, std::ios::binary);
+    f << "\xEF\xBB\xBFv 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nv 1 1 0\r\n"
+         "f 1 2 3 3\r\nf 2 2 4 3 2\r\nf 1 2 2\r\nf 3 4 1\r\n";
+  }
+  const TriangleMesh q = read_obj(path);
+  ASSERT_EQ(q.vertices.size(), 4u);
+  EXPECT_EQ(q.vertices[0], Vec3(0, 0, 0));
+  EXPECT_EQ(q.triangles, (std::vector<std::array<Index, 3>>{{0, 1, 2}, {1, 3, 2}, {2, 3, 0}}));
+  EXPECT_EQ(q.triangle_line, (std::vector<int>{5, 6, 8}));
   // An error after a continued record names the right line.
   {
     std::ofstream f(path, std::ios::binary);
