@@ -145,15 +145,19 @@ TetMesh finish_mesh(RawMesh raw, const std::string& path) {
       throw InputError(where, name + " is degenerate (zero volume: its 4 nodes are coplanar); remove or fix it");
     if (six_volume < 0 && inverted++ == 0) first_inverted = t;
   }
+  // Every tet inverted: the file's node order is the mirror of ours (a mesh exported with a
+  // negative scale, or by a program of the other convention), consistent, not broken: each tet
+  // is reversed (nodes 1 and 2 swapped). Some inverted: a broken mesh, named.
+  if (inverted == raw.tets.size()) {
+    for (auto& tet : raw.tets) std::swap(tet[1], tet[2]);
+    inverted = 0;
+  }
   if (inverted > 0) {
     const std::size_t t = first_inverted;
     const std::string where = path + ":" + std::to_string(raw.tet_line[t]);
     std::string what = "element " + std::to_string(raw.tet_number[t]) +
                        " is inverted (negative volume); reorient it (swap two of its nodes) or fix the mesh";
-    if (inverted == raw.tets.size())
-      what += " (all " + std::to_string(inverted) +
-              " elements are inverted: the file uses the opposite node order; swap two nodes of every element)";
-    else if (inverted > 1)
+    if (inverted > 1)
       what += " (" + std::to_string(inverted) + " of " + std::to_string(raw.tets.size()) + " elements are inverted)";
     throw InputError(where, what);
   }

@@ -282,8 +282,6 @@ TEST_F(TetMeshFiles, MalformedFilesNameFileLineAndElement) {
       {"tetgen 8-node elements", "t.ele", "5 8 0\n", 1, "must be 4 or 10", tetgen_node(1), "t.node"},
       {"tetgen inverted", "t.ele", "2 4 0\n1 1 2 4 5\n12 2 4 3 7\n", 3, "element 12 is inverted (negative volume)",
        tetgen_node(1), "t.node"},
-      {"tetgen all inverted", "t.ele", "2 4 0\n1 2 1 4 5\n2 2 4 3 7\n", 2, "all 2 elements are inverted",
-       tetgen_node(1), "t.node"},
       {"tetgen zero volume", "t.ele", "1 4 0\n5 1 2 3 4\n", 2, "element 5 is degenerate (zero volume", tetgen_node(1),
        "t.node"},
       {"tetgen nan", "t.node", "8 3 0 0\n1 0 0 0\n2 1 inf 0\n", 3, "not finite", tetgen_ele(1), "t.ele"},
@@ -303,6 +301,28 @@ TEST_F(TetMeshFiles, MalformedFilesNameFileLineAndElement) {
       else EXPECT_NE(e.where().find(dir_.string()), std::string::npos) << e.what();
       EXPECT_NE(e.message().find(c.what), std::string::npos) << e.what();
     }
+  }
+}
+
+// A file whose every tet is inverted uses the mirrored node order (a negative-scale export):
+// read as the same tets reversed, all positive; one more positive tet makes it a broken mesh.
+TEST_F(TetMeshFiles, EveryTetInvertedIsTheMirroredOrder) {
+  write("t.node", tetgen_node(1));
+  const TetMesh m = read_tet_mesh(write("t.ele", "2 4 0\n1 2 1 4 5\n2 2 4 3 7\n"));
+  ASSERT_EQ(m.tets.size(), 2u);
+  // (2 1 4 5) and (2 4 3 7), 1-based, reversed: (2 4 1 5), (2 3 4 7); node 6 unused.
+  EXPECT_EQ(m.tets[0], (std::array<Index, 4>{1, 3, 0, 4}));
+  EXPECT_EQ(m.tets[1], (std::array<Index, 4>{1, 2, 3, 5}));
+  for (const auto& t : m.tets) {
+    const Vec3 &a = m.vertices[t[0]], &b = m.vertices[t[1]], &c = m.vertices[t[2]], &d = m.vertices[t[3]];
+    EXPECT_GT((b - a).dot((c - a).cross(d - a)), 0);
+  }
+  try {
+    read_tet_mesh(write("t.ele", "3 4 0\n1 2 1 4 5\n2 2 4 3 7\n3 1 2 4 5\n"));
+    ADD_FAILURE() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(e.message().find("element 1 is inverted"), std::string::npos) << e.what();
+    EXPECT_NE(e.message().find("2 of 3 elements are inverted"), std::string::npos) << e.what();
   }
 }
 
