@@ -806,8 +806,9 @@ NO_STD=1 expect_bad "tetmesh open surface" open.obj "surface is not closed" "has
 [ -e m/open.msh ] && fail "[tetmesh open surface] m/open.msh was written"
 NO_STD=1 expect_bad "tetmesh --max-edge 0" max-edge -- tetmesh cube.obj m/zero.msh --max-edge 0
 NO_STD=1 expect_bad "tetmesh bad output extension" out.vtk -- tetmesh cube.obj out.vtk
-printf '$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n4\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n$EndNodes\n$Elements\n1\n7 4 0 1 3 2 4\n$EndElements\n' >inv.msh
-NO_STD=1 expect_bad "tetmesh inverted element" "inv.msh:13" "element 7 is inverted" -- tetmesh inv.msh m/inv.node
+# one tet of two inverted (a file whose every tet is inverted is read reversed: the mirrored order)
+printf '$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n5\n1 0 0 0\n2 1 0 0\n3 0 1 0\n4 0 0 1\n5 1 1 1\n$EndNodes\n$Elements\n2\n6 4 0 1 2 3 4\n7 4 0 2 4 3 5\n$EndElements\n' >inv.msh
+NO_STD=1 expect_bad "tetmesh inverted element" "inv.msh:15" "element 7 is inverted" -- tetmesh inv.msh m/inv.node
 [ -e m/inv.node ] && fail "[tetmesh inverted element] m/inv.node was written"
 
 # taut bench --peer bullet: Bullet's soft body on the same cloth, in the same JSON (Bullet is
