@@ -69,6 +69,7 @@ struct ObjectDesc {
   Real tetrahedralize_max_edge = 0;  // > 0: tetrahedralise the OBJ surface
   Vec3 scale = Vec3::Ones();
   Vec3 translate = Vec3::Zero();
+  Vec3 rotate = Vec3::Zero();  // degrees about x, then y, then z: world = translate + R (scale * v)
   BendingModel bending = BendingModel::dihedral;
   MaterialDesc material;
   std::vector<PinDesc> pins;

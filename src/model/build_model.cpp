@@ -59,6 +59,17 @@ Eigen::Quaternion<Real> rotation_from_degrees(const Vec3& degrees) {
                                  Eigen::AngleAxis<Real>(r.x(), Vec3::UnitX()));
 }
 
+// A mesh object's file vertices in the scene: translate + R (scale * v), R from `rotate` (left
+// out when there is none, so an unrotated mesh's positions are the same bits as before).
+void place_mesh(const ObjectDesc& o, std::vector<Vec3>& vertices) {
+  if (o.rotate == Vec3::Zero()) {
+    for (Vec3& v : vertices) v = v.cwiseProduct(o.scale) + o.translate;
+    return;
+  }
+  const Mat3 R = rotation_from_degrees(o.rotate).toRotationMatrix();
+  for (Vec3& v : vertices) v = o.translate + R * v.cwiseProduct(o.scale);
+}
+
 // The keys of a scene motion; the caller sets the centroid (what it rotates about).
 PinMotion make_motion(const std::vector<PinKey>& keys) {
   PinMotion pm;
@@ -138,7 +149,7 @@ ObjectGeometry make_cloth(const ObjectDesc& o, Real density) {
 
 ObjectGeometry make_mesh(const ObjectDesc& o, Real density, const std::string& where) {
   TriangleMesh mesh = read_obj(o.file);
-  for (Vec3& v : mesh.vertices) v = v.cwiseProduct(o.scale) + o.translate;
+  place_mesh(o, mesh.vertices);
   // An unwelded export's seams joined (a sheet of separate triangles would fall apart), its
   // zero-area faces re-triangulated away (they have no rest shape), then the vertices no face
   // uses dropped (they would have no mass); the file's order otherwise.
@@ -381,7 +392,7 @@ void add_solid(Model& m, const ObjectDesc& o, const std::string& where, Tetrahed
                        "taut::tetrahedralize (taut::io), as `taut run` does");
     TetMesh mesh = o.tetrahedralize_max_edge > 0 ? tetrahedralizer(read_obj(o.file), o.tetrahedralize_max_edge, o.file)
                                                  : read_tet_mesh(o.file);
-    for (auto& v : mesh.vertices) v = v.cwiseProduct(o.scale) + o.translate;
+    place_mesh(o, mesh.vertices);
     position = std::move(mesh.vertices);
     tets = std::move(mesh.tets);
   }

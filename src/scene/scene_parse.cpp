@@ -353,6 +353,7 @@ ObjectDesc parse_object(const json& j, const std::string& file, const std::strin
       o.scale = r.scalar_or_vec3("scale", Vec3::Ones());
       require(o.scale.minCoeff() > 0, r, "scale", "must be positive");
       o.translate = r.vec3("translate", Vec3::Zero());
+      o.rotate = r.vec3("rotate", Vec3::Zero());
       const std::string ext = std::filesystem::path(o.file).extension().string();
       o.volumetric = ext == ".msh" || ext == ".node" || ext == ".ele";
       if (r.has("tetrahedralize")) {

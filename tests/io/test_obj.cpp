@@ -10,6 +10,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -381,5 +382,48 @@ TEST(ObjShells, ZeroAreaFacesLeaveTheCloth) {
   EXPECT_NEAR(mass, clean_mass, 1e-12 * clean_mass);
   const State c = test::simulate(scene("cap.obj"));
   for (const Vec3& p : c.position) ASSERT_TRUE(p.allFinite());
+  std::filesystem::remove_all(dir);
+}
+
+// A mesh object is placed at translate + R (scale * v), R about x, then y, then z: a shell from
+// an OBJ and a solid from a TetGen file, each vertex where the formula puts it (to rounding),
+// the solid's tets still positive, and no rotation the same bits as the unrotated formula.
+TEST(ObjShells, AMeshObjectIsPlacedByScaleRotateTranslate) {
+  const std::string dir = (std::filesystem::temp_directory_path() / "taut_mesh_placed").string();
+  std::filesystem::create_directories(dir);
+  const std::vector<Vec3> v = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {1, 1, 1}};
+  {
+    std::ofstream f(dir + "/s.obj");
+    for (const Vec3& p : v) f << "v " << p[0] << " " << p[1] << " " << p[2] << "\n";
+    f << "f 1 2 3\nf 2 4 3\nf 2 5 4\n";
+    std::ofstream n(dir + "/s.node"), e(dir + "/s.ele");
+    n << "5 3 0 0\n";
+    for (int k = 0; k < 5; ++k) n << k + 1 << " " << v[std::size_t(k)][0] << " " << v[std::size_t(k)][1] << " " << v[std::size_t(k)][2] << "\n";
+    e << "2 4 0\n1 1 2 3 4\n2 2 3 4 5\n";
+  }
+  const Vec3 scale(2, 0.5, 3), translate(0.1, -0.2, 0.3), degrees(30, -45, 60);
+  const Real r = std::numbers::pi / 180;
+  const Mat3 R = (Eigen::AngleAxis<Real>(degrees.z() * r, Vec3::UnitZ()) * Eigen::AngleAxis<Real>(degrees.y() * r, Vec3::UnitY()) *
+                  Eigen::AngleAxis<Real>(degrees.x() * r, Vec3::UnitX())).toRotationMatrix();
+  auto model = [&](const std::string& file, const std::string& rotate) {
+    return build_model(parse_scene(R"({"name": "s", "objects": [{"type": "mesh", "file": ")" + file +
+                                       R"(", "scale": [2, 0.5, 3], "translate": [0.1, -0.2, 0.3])" + rotate +
+                                       (file == "s.obj" ? R"(, "material": {"young": 1e5, "thickness": 0.001})" : "") + "}]}",
+                                   "s.json", dir));
+  };
+  for (const std::string file : {"s.obj", "s.node"}) {
+    SCOPED_TRACE(file);
+    const Model m = model(file, R"(, "rotate": [30, -45, 60])");
+    ASSERT_EQ(m.rest_position.size(), v.size());
+    for (std::size_t k = 0; k < v.size(); ++k)
+      EXPECT_NEAR((m.rest_position[k] - (translate + R * v[k].cwiseProduct(scale))).norm(), 0, 1e-15) << k;
+    const Model flat = model(file, "");
+    for (std::size_t k = 0; k < v.size(); ++k) EXPECT_EQ(flat.rest_position[k], v[k].cwiseProduct(scale) + translate);
+  }
+  const Model solid = model("s.node", R"(, "rotate": [30, -45, 60])");
+  for (const auto& t : solid.objects[0].tetrahedra) {
+    const auto& x = solid.rest_position;
+    EXPECT_GT((x[t[1]] - x[t[0]]).dot((x[t[2]] - x[t[0]]).cross(x[t[3]] - x[t[0]])), 0);
+  }
   std::filesystem::remove_all(dir);
 }
