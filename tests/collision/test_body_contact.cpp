@@ -1313,11 +1313,18 @@ SceneRun run_scene(const SceneDesc& scene, int frames, int check_every, int thre
 
 // The fold scene: the cloth lands edge first and falls into folds on itself. With contact no
 // two of its triangles cross at any checked frame (the exact-sign test); the same cloth without
-// the `contact` block passes through itself (so the check can fail).
+// the `contact` block passes through itself (so the check can fail). No particle is ever below
+// the ground's margin (3 mm): the collider contacts come after the pairs in every iteration, so
+// a layer pushed down by the one above ends the substep on the ground, not in it (with the
+// pairs last, the bottom layer sank up to 2 mm into the ground while the folds formed).
 TEST(BodyContactScenes, FoldedClothHasNoCrossingTriangles) {
   SceneDesc scene = load_scene("cloth_fold");
-  const SceneRun with = run_scene(scene, scene.frames, 10);
+  Real lowest = 1e9;
+  const SceneRun with = run_scene(scene, scene.frames, 10, 1, [&](const State& s) {
+    for (const Vec3& x : s.position) lowest = std::min(lowest, x.y());
+  });
   for (std::size_t k = 0; k < with.crossing.size(); ++k) EXPECT_EQ(with.crossing[k], 0u) << "check " << k;
+  EXPECT_GE(lowest, 0.003 - 1e-12) << "a particle inside the ground";
   EXPECT_GT(with.most_contacts, 500u) << "the cloth never folded onto itself";
   // Folded: the cloth's height is a fraction of its 1 m size.
   Real top = -1e9;

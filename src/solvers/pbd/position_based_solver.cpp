@@ -208,33 +208,45 @@ void PositionBasedSolver::iterate_rows(const Model& model, const StepData& data,
   const bool symmetric = scheme_ == IterationScheme::symmetric_gauss_seidel ||
                          scheme_ == IterationScheme::colored_symmetric_gauss_seidel;
   if (serial) threads = 1;
-  // Contact between bodies after each sweep (after its collider contacts): pairs share
-  // particles, so one thread projects them all, in the broad phase's order (Gauss-Seidel; the
-  // same bits on any thread count). Kept out of sweep(): its code, and so the bits of scenes
-  // without contact, stay as they were (the compiler's inlining and FMA contraction there).
+  // Contact between bodies after each sweep's elements: pairs share particles, so one thread
+  // projects them all, in the broad phase's order (Gauss-Seidel; the same bits on any thread
+  // count). Kept out of sweep(): its code, and so the bits of scenes without contact, stay as
+  // they were (the compiler's inlining and FMA contraction there). The collider contacts come
+  // last, after the pairs: a pair's correction (a layer pushed down onto the one below) would
+  // otherwise leave the bottom layer inside the ground or a shell at the iteration's end, and
+  // at the substep's (the world's surfaces are the hard constraints; a pair's thickness
+  // gives way first).
   const bool pairs = !data.surface_contacts.empty();
   if (threads > 1) {
 #pragma omp parallel num_threads(threads)
     {
-      sweep<true>(model, data, false);
+      sweep<true>(model, data, false, !pairs);
       if (pairs) {
 #pragma omp single
         project_surface_contacts(model, data);
+        project_collider_contacts<true>(model, data);
       }
       if (symmetric) {
-        sweep<true>(model, data, true);
+        sweep<true>(model, data, true, !pairs);
         if (pairs) {
 #pragma omp single
           project_surface_contacts(model, data);
+          project_collider_contacts<true>(model, data);
         }
       }
     }
   } else {
-    sweep<false>(model, data, false);
-    if (pairs) project_surface_contacts(model, data);
+    sweep<false>(model, data, false, !pairs);
+    if (pairs) {
+      project_surface_contacts(model, data);
+      project_collider_contacts<false>(model, data);
+    }
     if (symmetric) {
-      sweep<false>(model, data, true);
-      if (pairs) project_surface_contacts(model, data);
+      sweep<false>(model, data, true, !pairs);
+      if (pairs) {
+        project_surface_contacts(model, data);
+        project_collider_contacts<false>(model, data);
+      }
     }
   }
 }
@@ -242,7 +254,7 @@ void PositionBasedSolver::iterate_rows(const Model& model, const StepData& data,
 // One sweep over every batch; backward visits batches and colours in reverse (the second half
 // of a symmetric Gauss-Seidel iteration).
 template <bool Parallel>
-void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool backward) {
+void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool backward, bool collider_contacts) {
   const Real h = data.h;
   const bool xpbd = kind_ == PositionBasedKind::xpbd;
   const bool jacobi = scheme_ == IterationScheme::jacobi;
@@ -264,6 +276,12 @@ void PositionBasedSolver::sweep(const Model& model, const StepData& data, bool b
       },
       backward);
   if (jacobi) for_each_index<Parallel>(n, [&](Index i) { at(x, i) += at(acc, i); });
+  if (collider_contacts) project_collider_contacts<Parallel>(model, data);
+}
+
+template <bool Parallel>
+void PositionBasedSolver::project_collider_contacts(const Model& model, const StepData& data) {
+  Real* x = rows_.data();
   // Contacts (the collide stage's list, sorted by particle) touch one particle each: every
   // scheme visits them alike, one particle's run of contacts per task, in parallel.
   const std::vector<Contact>& contacts = data.contacts;

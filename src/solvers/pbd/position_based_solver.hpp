@@ -65,7 +65,9 @@ class PositionBasedSolver final : public Solver {
  private:
   void start(const Model& model, const StepData& data, std::vector<Vec3>& x);
   template <bool Parallel>
-  void sweep(const Model& model, const StepData& data, bool backward);
+  void sweep(const Model& model, const StepData& data, bool backward, bool collider_contacts = true);
+  template <bool Parallel>
+  void project_collider_contacts(const Model& model, const StepData& data);
   void project_surface_contacts(const Model& model, const StepData& data);
   void chebyshev(const Model& model, std::vector<Vec3>& x, int k);
   void estimate_spectral_radius(const Model& model, const StepData& data, std::vector<Vec3>& x, int threads);
