@@ -347,6 +347,7 @@ int cmd_bench(const BenchArgs& a) {
 struct TetmeshArgs {
   std::string in, out;
   std::optional<double> max_edge;
+  bool keep_surface = false;
 };
 
 // `taut tetmesh IN OUT [--max-edge H]`: a closed OBJ surface tetrahedralised (or a .msh/.node
@@ -375,9 +376,10 @@ int cmd_tetmesh(const TetmeshArgs& a) {
       for (const auto& x : surface.vertices) { lo = lo.cwiseMin(x); hi = hi.cwiseMax(x); }
       max_edge = (hi - lo).norm() / 10;
     }
-    mesh = taut::tetrahedralize(surface, max_edge, a.in);
+    mesh = taut::tetrahedralize(surface, max_edge, a.in, a.keep_surface);
   } else {
     if (a.max_edge) throw taut::InputError("--max-edge", "applies only to an .obj surface (a tetrahedral mesh is converted as it is)");
+    if (a.keep_surface) throw taut::InputError("--keep-surface", "applies only to an .obj surface (a tetrahedral mesh is converted as it is)");
     mesh = taut::read_tet_mesh(a.in);
   }
   const auto parent = fs::path(a.out).parent_path();
@@ -610,6 +612,8 @@ int main(int argc, char** argv) {
   tetmesh_cmd->add_option("IN", tetmesh.in, "closed triangle surface (.obj) or tetrahedral mesh (.msh, .node, .ele)")->required();
   tetmesh_cmd->add_option("OUT", tetmesh.out, "output mesh: .msh (Gmsh ASCII 4.1) or .node (TetGen .node + .ele)")->required();
   tetmesh_cmd->add_option("--max-edge", tetmesh.max_edge, "target tetrahedron edge length (default: bounding-box diagonal / 10)");
+  tetmesh_cmd->add_flag("--keep-surface", tetmesh.keep_surface,
+                        "keep the surface's own triangles as the boundary (not remeshed; the interior is graded from their sizes)");
   CompareArgs compare;
   CLI::App* compare_cmd = app.add_subcommand(
       "compare", "measure solvers against a reference (newton) step by step: CSV and log-log plots (docs/solvers.md)");

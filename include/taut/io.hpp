@@ -58,8 +58,13 @@ void write_tetgen(const std::string& node_or_ele_path, const TetMesh& mesh);
 /// edge in exactly two triangles), consistently oriented and without self-intersections.
 /// Errors are InputError at `where` (the OBJ path; `where:line` when a triangle is to blame,
 /// using `surface.triangle_line`), naming the edge or triangles (OBJ vertex numbers, from 1).
-/// The result is positively oriented and holds only vertices that tets use.
-TetMesh tetrahedralize(const TriangleMesh& surface, double max_edge, const std::string& where);
+/// The result is positively oriented and holds only vertices that tets use. With `keep_surface`
+/// the surface is not remeshed: its own triangles bound the tets (a simulated surface that is
+/// the render mesh, vertex for vertex), and the interior's tets are graded from their sizes
+/// (Gmsh's Delaunay refinement: `max_edge` does not refine a coarse surface). Where Gmsh cannot
+/// remesh a surface (it cannot parametrise a patch, or the remeshed patches overlap), the
+/// surface is kept so, and the error, if that fails too, names both attempts.
+TetMesh tetrahedralize(const TriangleMesh& surface, double max_edge, const std::string& where, bool keep_surface = false);
 
 /// Writes one frame as OBJ: every object as `o <name>`, every particle as a vertex (particle
 /// order), cloth/mesh triangles and solids' surface triangles as `f`, ropes as one `l a b` per

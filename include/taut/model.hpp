@@ -244,9 +244,11 @@ void mark_changed(Model& model);
 
 struct TriangleMesh;
 struct TetMesh;
-/// Turns a closed surface into tetrahedra of at most `max_edge` (m); `where` names the input in
-/// errors. taut::io provides one, taut::tetrahedralize (Gmsh).
-using Tetrahedralizer = TetMesh (*)(const TriangleMesh& surface, double max_edge, const std::string& where);
+/// Turns a closed surface into tetrahedra of at most `max_edge` (m), keeping its own triangles as
+/// the boundary where `keep_surface`; `where` names the input in errors. taut::io provides one,
+/// taut::tetrahedralize (Gmsh).
+using Tetrahedralizer = TetMesh (*)(const TriangleMesh& surface, double max_edge, const std::string& where,
+                                    bool keep_surface);
 
 /// Memory a run of the scene needs at least, known before anything is built: the particles of
 /// its generated objects (rope, cloth, box) times the peak resident bytes per particle measured

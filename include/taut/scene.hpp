@@ -67,6 +67,7 @@ struct ObjectDesc {
   std::string file;  // resolved path
   bool volumetric = false;       // .msh/.node/.ele, or an OBJ with tetrahedralize
   Real tetrahedralize_max_edge = 0;  // > 0: tetrahedralise the OBJ surface
+  bool tetrahedralize_keep_surface = false;  // its own triangles bound the tets (not remeshed)
   Vec3 scale = Vec3::Ones();
   Vec3 translate = Vec3::Zero();
   Vec3 rotate = Vec3::Zero();  // degrees about x, then y, then z: world = translate + R (scale * v)

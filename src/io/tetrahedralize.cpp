@@ -292,8 +292,11 @@ const GmshApi& gmsh_api(const std::string& where) {
   return api;
 }
 
-// A failed Gmsh call (its ierr), thrown out of gmsh_tetrahedralize and caught below it.
-struct GmshCallFailed {};
+// A failed Gmsh call (its ierr; `what` empty: Gmsh's own message says why), or a mesh with no
+// tetrahedra, thrown out of gmsh_tetrahedralize and caught below it.
+struct GmshCallFailed {
+  std::string what;
+};
 
 void check(int ierr) {
   if (ierr) throw GmshCallFailed{};
@@ -333,8 +336,14 @@ void take(const GmshApi& g, T* data, std::size_t n, std::vector<T>& out) {
 // The Gmsh pipeline of its tutorial t13: classify the triangles into smooth patches (edges
 // sharper than 40 degrees become curves), give each patch a parametrisation, bound a volume
 // by them and mesh it so that no edge is much longer than `max_edge`.
-void gmsh_tetrahedralize(const GmshApi& g, const TriangleMesh& s, double max_edge, std::vector<std::size_t>& node_tags,
-                         std::vector<double>& coords, std::vector<std::size_t>& tet_nodes) {
+// With `remesh` false, the fallback where Gmsh cannot parametrise the patches ("Wrong topology
+// of boundary mesh for parametrization" on some scanned surfaces, overlapping remeshed patches
+// on distorted ones), and for keep_surface: the surface's own triangles bound the volume, and
+// the interior is meshed from their sizes (Gmsh 4.8's Delaunay refinement of a discrete volume
+// does not refine to Mesh.MeshSizeMax; HXT does, but its meshes differ from call to call).
+void gmsh_tetrahedralize(const GmshApi& g, const TriangleMesh& s, double max_edge, bool remesh,
+                         std::vector<std::size_t>& node_tags, std::vector<double>& coords,
+                         std::vector<std::size_t>& tet_nodes) {
   int ierr = 0;
   g.option_set_number("General.Terminal", 0, &ierr);
   check(ierr);
@@ -342,7 +351,7 @@ void gmsh_tetrahedralize(const GmshApi& g, const TriangleMesh& s, double max_edg
   check(ierr);
   g.logger_start(&ierr);
   check(ierr);
-  g.model_add("taut_surface", &ierr);
+  g.model_add(remesh ? "taut_surface" : "taut_surface_kept", &ierr);  // a fresh model, current
   check(ierr);
   const int surface = g.add_discrete_entity(2, -1, nullptr, 0, &ierr);
   check(ierr);
@@ -366,18 +375,21 @@ void gmsh_tetrahedralize(const GmshApi& g, const TriangleMesh& s, double max_edg
     for (Index v : f) tri.push_back(static_cast<std::size_t>(v) + 1);
   g.add_elements_by_type(surface, 2, nullptr, 0, tri.data(), tri.size(), &ierr);
   check(ierr);
-  g.classify_surfaces(40.0 * M_PI / 180.0, 1, 1, M_PI, 1, &ierr);
-  check(ierr);
-  g.create_geometry(nullptr, 0, &ierr);
-  check(ierr);
-  int* dim_tags = nullptr;
-  std::size_t dim_tags_n = 0;
-  g.get_entities(&dim_tags, &dim_tags_n, 2, &ierr);
-  std::vector<int> entities;
-  take(g, dim_tags, dim_tags_n, entities);
-  check(ierr);
-  std::vector<int> patch_tags;
-  for (std::size_t k = 1; k < entities.size(); k += 2) patch_tags.push_back(entities[k]);
+  std::vector<int> patch_tags{surface};
+  if (remesh) {
+    g.classify_surfaces(40.0 * M_PI / 180.0, 1, 1, M_PI, 1, &ierr);
+    check(ierr);
+    g.create_geometry(nullptr, 0, &ierr);
+    check(ierr);
+    int* dim_tags = nullptr;
+    std::size_t dim_tags_n = 0;
+    g.get_entities(&dim_tags, &dim_tags_n, 2, &ierr);
+    std::vector<int> entities;
+    take(g, dim_tags, dim_tags_n, entities);
+    check(ierr);
+    patch_tags.clear();
+    for (std::size_t k = 1; k < entities.size(); k += 2) patch_tags.push_back(entities[k]);
+  }
   int loop = g.add_surface_loop(patch_tags.data(), patch_tags.size(), -1, &ierr);
   check(ierr);
   g.add_volume(&loop, 1, -1, &ierr);
@@ -386,6 +398,7 @@ void gmsh_tetrahedralize(const GmshApi& g, const TriangleMesh& s, double max_edg
   check(ierr);
   g.option_set_number("Mesh.MeshSizeMax", kGmshSizePerMaxEdge * max_edge, &ierr);
   check(ierr);
+
   g.generate(3, &ierr);
   check(ierr);
   std::size_t* ntags = nullptr;
@@ -404,11 +417,12 @@ void gmsh_tetrahedralize(const GmshApi& g, const TriangleMesh& s, double max_edg
   take(g, etags, etags_n, tet_tags);
   take(g, enodes, enodes_n, tet_nodes);
   check(ierr);
+  if (tet_nodes.empty()) throw GmshCallFailed{"it made no tetrahedra"};
 }
 
 }  // namespace
 
-TetMesh tetrahedralize(const TriangleMesh& read, double max_edge, const std::string& where) {
+TetMesh tetrahedralize(const TriangleMesh& read, double max_edge, const std::string& where, bool keep_surface) {
   // An unwelded export's seams joined (seam_joins: a closed surface given face by face is
   // closed); the vertices keep their numbers, so the checks below name the file's own.
   TriangleMesh surface = read;
@@ -453,9 +467,23 @@ TetMesh tetrahedralize(const TriangleMesh& read, double max_edge, const std::str
     if (ierr) failure = "Gmsh did not start";
     else
       try {
-        gmsh_tetrahedralize(g, surface, max_edge, node_tags, coords, tet_nodes);
-      } catch (const GmshCallFailed&) {
-        failure = gmsh_failure(g);
+        try {
+          if (keep_surface) throw GmshCallFailed{"keep_surface"};
+          gmsh_tetrahedralize(g, surface, max_edge, true, node_tags, coords, tet_nodes);
+        } catch (const GmshCallFailed& e) {
+          // The remeshing failed: the surface's own triangles, kept (the error is the first's
+          // where that fails too).
+          failure = e.what.empty() ? gmsh_failure(g) : e.what;
+          node_tags.clear();
+          coords.clear();
+          tet_nodes.clear();
+          gmsh_tetrahedralize(g, surface, max_edge, false, node_tags, coords, tet_nodes);
+          failure.clear();
+        }
+      } catch (const GmshCallFailed& e) {
+        const std::string kept = e.what.empty() ? gmsh_failure(g) : e.what;
+        failure = keep_surface ? "with the surface's own triangles kept: " + kept
+                               : failure + "; with the surface's own triangles kept: " + kept;
       } catch (const std::bad_alloc&) {
         failure = "out of memory";
       }

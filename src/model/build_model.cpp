@@ -390,7 +390,8 @@ void add_solid(Model& m, const ObjectDesc& o, const std::string& where, Tetrahed
       throw InputError(where + ".tetrahedralize",
                        "tetrahedralising a surface needs Gmsh, which taut::core does not link: build the model with "
                        "taut::tetrahedralize (taut::io), as `taut run` does");
-    TetMesh mesh = o.tetrahedralize_max_edge > 0 ? tetrahedralizer(read_obj(o.file), o.tetrahedralize_max_edge, o.file)
+    TetMesh mesh = o.tetrahedralize_max_edge > 0 ? tetrahedralizer(read_obj(o.file), o.tetrahedralize_max_edge, o.file,
+                                                                   o.tetrahedralize_keep_surface)
                                                  : read_tet_mesh(o.file);
     place_mesh(o, mesh.vertices);
     position = std::move(mesh.vertices);

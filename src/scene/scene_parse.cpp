@@ -361,6 +361,7 @@ ObjectDesc parse_object(const json& j, const std::string& file, const std::strin
         ObjectReader t(r.at("tetrahedralize"), file, r.child_path("tetrahedralize"));
         o.tetrahedralize_max_edge = t.number("max_edge");
         require(o.tetrahedralize_max_edge > 0, t, "max_edge", "must be positive (target edge length, m)");
+        o.tetrahedralize_keep_surface = t.boolean("keep_surface", false);
         t.finish("tetrahedralize");
         o.volumetric = true;
       }

@@ -802,6 +802,15 @@ if expect_ok "tetmesh cube.obj" -- tetmesh cube.obj m/cube.msh --max-edge 0.4; t
   [ "$(awk 'NF && $1 !~ /^#/ { print $1; exit }' m/cube.ele)" = "$ntet" ] && pass ||
     fail "[tetmesh round trip] .ele count differs from the .msh element count $ntet"
 fi
+# --keep-surface: the cube's own 12 triangles bound the tets, so its 8 corners are the only
+# surface nodes and every node lies on or inside it; refused for a tet mesh input
+if expect_ok "tetmesh --keep-surface" -- tetmesh cube.obj m/kept.node --max-edge 0.3 --keep-surface; then
+  awk '/^#/ || !NF { next } !n && !seen { n = $1; seen = 1; next } n-- > 0 { on = ($2 == 0 || $2 == 1 || $3 == 0 || $3 == 1 || $4 == 0 || $4 == 1);
+       if ($2 < 0 || $2 > 1 || $3 < 0 || $3 > 1 || $4 < 0 || $4 > 1) bad = 1; surface += on }
+       END { exit !(surface == 8 && !bad) }' m/kept.node && pass ||
+    { fail "[tetmesh --keep-surface] the surface nodes are not the cube's 8 corners"; show m/kept.node; }
+fi
+NO_STD=1 expect_bad "tetmesh --keep-surface on a tet mesh" "--keep-surface" -- tetmesh m/cube.msh m/k2.node --keep-surface
 NO_STD=1 expect_bad "tetmesh open surface" open.obj "surface is not closed" "has 1 triangle" -- tetmesh open.obj m/open.msh
 [ -e m/open.msh ] && fail "[tetmesh open surface] m/open.msh was written"
 NO_STD=1 expect_bad "tetmesh --max-edge 0" max-edge -- tetmesh cube.obj m/zero.msh --max-edge 0

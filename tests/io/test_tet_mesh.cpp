@@ -2,6 +2,8 @@
 // Gmsh writer's round trip, malformed files, and tetrahedralisation of closed surfaces.
 #include <taut/error.hpp>
 #include <taut/io.hpp>
+#include <taut/model.hpp>
+#include <taut/scene.hpp>
 
 #include "fp_traps.hpp"
 
@@ -13,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 #include <string>
 
 namespace taut {
@@ -465,6 +468,63 @@ TEST(Tetrahedralize, IcosphereVolumeAndWriteReadBack) {
   EXPECT_EQ(back.vertices, m.vertices);
 }
 
+// keep_surface: the icosphere's own 1280 triangles bound the tets, so the tets fill exactly the
+// faceted volume (not the remeshed one's, 1 % less), every surface vertex is a node at its own
+// position, and the tets' boundary faces are the surface's triangles; the interior is meshed
+// (more nodes than the surface's), the same mesh on a second call. The same through a scene's
+// "tetrahedralize" block.
+TEST(Tetrahedralize, KeepSurfaceBoundsTheTetsByTheSurfacesOwnTriangles) {
+  const taut_test::FpTrapsOff third_party_fp;  // gmsh's GMRES (gmm) divides by zero
+  const TriangleMesh s = icosphere(1.0, 3);
+  const double surface_volume = enclosed_volume(s);
+  const TetMesh m = tetrahedralize(s, 0.25, "sphere.obj", true);
+  expect_valid(m);
+  EXPECT_NEAR(total_volume(m), surface_volume, 1e-12 * surface_volume);
+  EXPECT_GT(m.vertices.size(), s.vertices.size());
+  std::map<std::array<double, 3>, Index> node;
+  for (std::size_t v = 0; v < m.vertices.size(); ++v) node[{m.vertices[v][0], m.vertices[v][1], m.vertices[v][2]}] = Index(v);
+  std::vector<Index> of(s.vertices.size(), -1);
+  for (std::size_t v = 0; v < s.vertices.size(); ++v) {
+    const auto it = node.find({s.vertices[v][0], s.vertices[v][1], s.vertices[v][2]});
+    ASSERT_NE(it, node.end()) << "surface vertex " << v << " is not a node";
+    of[v] = it->second;
+  }
+  // The tets' faces used once are the boundary: the surface's triangles, corner for corner.
+  std::map<std::array<Index, 3>, int> faces;
+  for (const auto& t : m.tets)
+    for (int k = 0; k < 4; ++k) {
+      std::array<Index, 3> f{t[(k + 1) % 4], t[(k + 2) % 4], t[(k + 3) % 4]};
+      std::sort(f.begin(), f.end());
+      ++faces[f];
+    }
+  std::set<std::array<Index, 3>> boundary, surface;
+  for (const auto& [f, n] : faces)
+    if (n == 1) boundary.insert(f);
+  for (const auto& t : s.triangles) {
+    std::array<Index, 3> f{of[t[0]], of[t[1]], of[t[2]]};
+    std::sort(f.begin(), f.end());
+    surface.insert(f);
+  }
+  EXPECT_EQ(boundary, surface);
+  // Through a scene: a mesh object's "tetrahedralize": {"max_edge", "keep_surface": true}.
+  const fs::path dir = fs::temp_directory_path() / "taut_keep_surface";
+  fs::create_directories(dir);
+  {
+    std::ofstream f(dir / "sphere.obj");
+    f.precision(17);
+    for (const Vec3& x : s.vertices) f << "v " << x[0] << " " << x[1] << " " << x[2] << "\n";
+    for (const auto& t : s.triangles) f << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
+  }
+  const Model model = build_model(parse_scene(R"({"name": "k", "objects": [{"type": "mesh", "file": "sphere.obj",
+      "tetrahedralize": {"max_edge": 0.25, "keep_surface": true}}]})", "k.json", dir.string()), &tetrahedralize);
+  const TetMesh again = tetrahedralize(s, 0.25, "sphere.obj", true);
+  EXPECT_EQ(again.tets, m.tets);
+  EXPECT_EQ(again.vertices, m.vertices);
+  EXPECT_EQ(model.rest_position, m.vertices);
+  EXPECT_EQ(model.objects[0].tetrahedra.size(), m.tets.size());
+  fs::remove_all(dir);
+}
+
 TEST(Tetrahedralize, OpenSurfaceIsNamed) {
   const taut_test::FpTrapsOff third_party_fp;  // gmsh's GMRES (gmm) divides by zero
   TriangleMesh s = box_surface(Vec3(1, 1, 1), 1);
@@ -556,8 +616,9 @@ TEST(Tetrahedralize, SurfaceProblemsAreNamed) {
   EXPECT_NE(message(crossed).find("surface intersects itself"), std::string::npos) << message(crossed);
 
   // A valid but distorted cube whose remeshed patches collide when coarse: Gmsh 4.8.4 reports
-  // overlapping facets at max_edge 0.6 (and meshes it at 0.2). Its error becomes an InputError,
-  // and Gmsh stays usable afterwards.
+  // overlapping facets at max_edge 0.6 (and meshes it at 0.2), and with its own 12 triangles
+  // kept as the boundary (the fallback) it makes no tetrahedra. Both errors become one
+  // InputError, and Gmsh stays usable afterwards.
   TriangleMesh folded;
   folded.vertices = {Vec3(0, 0, 0),  Vec3(1, 0, 0), Vec3(-0.547, 0.094, -0.671),  Vec3(0, 1, 0),
                      Vec3(0, 0, 1),  Vec3(1, 0, 1), Vec3(-0.236, -0.547, -0.112), Vec3(-0.626, 2.422, 0.262)};
@@ -567,6 +628,7 @@ TEST(Tetrahedralize, SurfaceProblemsAreNamed) {
   }
   const std::string gmsh_error = message(folded, 0.6);
   EXPECT_NE(gmsh_error.find("s.obj: Gmsh could not tetrahedralise the surface: "), std::string::npos) << gmsh_error;
+  EXPECT_NE(gmsh_error.find("; with the surface's own triangles kept: it made no tetrahedra"), std::string::npos) << gmsh_error;
   EXPECT_NE(gmsh_error.find("a smaller max_edge may help"), std::string::npos) << gmsh_error;
   EXPECT_EQ(message(folded, 0.2), "no error");
   EXPECT_NE(message(box_surface(Vec3(1, 1, 1), 1)).find("no error"), std::string::npos);
