@@ -18,11 +18,15 @@
 #include <numbers>
 #include <random>
 
+#include <unistd.h>
+
 namespace taut {
 namespace {
 
+// In a directory of this process's own: ctest runs the tests that share it in parallel, and a
+// file another process is rewriting reads as truncated ("the mesh has no faces").
 std::string write_cube_obj() {
-  const std::string dir = ::testing::TempDir() + "/taut_barrier";
+  const std::string dir = ::testing::TempDir() + "/taut_barrier_" + std::to_string(::getpid());
   std::filesystem::create_directories(dir);
   std::ofstream f(dir + "/cube.obj");
   f << "v -0.5 -0.5 -0.5\nv 0.5 -0.5 -0.5\nv 0.5 0.5 -0.5\nv -0.5 0.5 -0.5\n"
@@ -43,7 +47,9 @@ Model shapes_model() {
                   {"type": "box", "center": [0, 0, 0], "size": [1, 1, 1], "rotate": [20, -10, 35], "friction": 0.5},
                   {"type": "mesh", "file": "cube.obj", "friction": 0.5}]})",
                                       "t.json", dir);
-  return build_model(scene);
+  Model model = build_model(scene);
+  std::filesystem::remove_all(dir);  // read: the model holds the mesh
+  return model;
 }
 
 struct PairCase {
