@@ -32,6 +32,7 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
   f.vertex_triangle_contacts = report.vertex_triangle_contacts;
   f.edge_edge_contacts = report.edge_edge_contacts;
   f.collide_ms = report.collide_ms;
+  f.warnings = report.warnings;
   if (report.static_solve) {
     f.load_steps = report.load_steps;
     f.load_halvings = report.load_halvings;

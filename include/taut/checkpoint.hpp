@@ -39,7 +39,7 @@ namespace taut {
 struct Model;
 struct SceneDesc;
 
-inline constexpr std::uint32_t checkpoint_format_version = 4;
+inline constexpr std::uint32_t checkpoint_format_version = 5;
 
 struct Checkpoint {
   std::uint64_t scene_hash = 0;

@@ -33,6 +33,7 @@ struct FrameDiagnostics {
   // frame, the fraction of the last substep's load reached. load_steps -1: not a static solve.
   std::int32_t load_steps = -1, load_halvings = 0;
   double load_fraction = 1.0;
+  std::uint32_t warnings = 0;   // StepWarning bits over the frame's substeps (stats: "warnings")
 };
 
 FrameDiagnostics compute_diagnostics(const Model& model, const State& state,

@@ -42,6 +42,9 @@ enum StepWarning : std::uint32_t {
   warning_not_converged = 1u << 0,  // an iterative solve stopped at its iteration limit above its tolerance
 };
 
+/// The stats' names of the StepWarning bits set in `warnings`, in bit order.
+std::vector<std::string> step_warning_names(std::uint32_t warnings);
+
 /// What a step reports about its last substep (METHODS.md section 4).
 struct StepReport {
   Real primal_residual = 0.0;      // ||M (x - y) - grad C^T lambda||, kg m

@@ -27,7 +27,7 @@ static_assert(sizeof(Controls) == 3 * 24, "a new Controls field: serialise it in
 static_assert(sizeof(SolverMemory) == 24 + 16, "a new SolverMemory field: serialise it in checkpoint.cpp");
 static_assert(sizeof(State) == 2 * 24 + 8 + 8 + sizeof(Controls) + sizeof(SolverMemory),
               "a new State field: serialise it in checkpoint.cpp");
-static_assert(sizeof(FrameDiagnostics) == 8 + 9 * 8 + 9 * 8 + 8 + 8 + 4 * 8 + 4 + 4 + 8, "a new FrameDiagnostics field: serialise it in checkpoint.cpp");
+static_assert(sizeof(FrameDiagnostics) == 8 + 9 * 8 + 9 * 8 + 8 + 8 + 4 * 8 + 4 + 4 + 8 + 8, "a new FrameDiagnostics field: serialise it in checkpoint.cpp");
 #endif
 
 namespace {
@@ -164,6 +164,7 @@ std::string encode_checkpoint(const Checkpoint& c) {
     put_le<std::int32_t>(p, f.load_steps);
     put_le<std::int32_t>(p, f.load_halvings);
     put_le<double>(p, f.load_fraction);
+    put_le<std::uint32_t>(p, f.warnings);
   }
   std::string out(magic, sizeof magic);
   put_le<std::uint32_t>(out, checkpoint_format_version);
@@ -234,6 +235,7 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& where) {
     f.load_steps = r.get<std::int32_t>();
     f.load_halvings = r.get<std::int32_t>();
     f.load_fraction = r.get<double>();
+    f.warnings = r.get<std::uint32_t>();
   }
   // The checksum held, so these can only fail for a file written by a broken writer.
   if (r.left() != 0) r.fail("corrupt: " + std::to_string(r.left()) + " bytes after the last field");

@@ -62,6 +62,7 @@ std::string stats_json(const RunInfo& run) {
                                             {"edge_edge", f.edge_edge_contacts}}},
                       {"collide_ms", f.collide_ms}};
     if (f.crossing_triangles >= 0) frame["crossing_triangles"] = f.crossing_triangles;
+    if (f.warnings) frame["warnings"] = step_warning_names(f.warnings);
     if (f.load_steps >= 0)
       frame["load_stepping"] = {{"steps", f.load_steps}, {"halvings", f.load_halvings}, {"fraction", f.load_fraction}};
     frames.push_back(std::move(frame));

@@ -97,6 +97,13 @@ StepReport Solver::step(const Model& model, State& state, const StepOptions& opt
   return taut::step(*this, model, state, options, data_);
 }
 
+std::vector<std::string> step_warning_names(std::uint32_t warnings) {
+  std::vector<std::string> names;
+  if (warnings & warning_not_converged) names.push_back("not_converged");
+  return names;
+}
+
+
 StepReport step(Solver& solver, const Model& model, State& state, const StepOptions& options, StepData& data) {
   check_sizes(model, state);
   if (!solver.is_prepared_for(model)) {

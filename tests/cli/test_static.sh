@@ -49,10 +49,26 @@ if f1["kinetic_energy"] != 0 or f2["kinetic_energy"] != 0: bad.append("kinetic e
 ls = f1.get("load_stepping")
 if ls != {"steps": 1, "halvings": 0, "fraction": 1.0}: bad.append("frame 1 load_stepping %r" % ls)
 if abs(f2["bbox_min"][1] - f1["bbox_min"][1]) > 1e-12: bad.append("frame 2 moved the bar")
+if "warnings" in f1: bad.append("a converged frame warns %r" % f1["warnings"])
 for b in bad: print("FAIL: static stats:", b, file=sys.stderr)
 sys.exit(1 if bad else 0)
 PY
   [ -f out/frame_0002.obj ] || fail "static run wrote no frame 2"
+fi
+
+# The stats' `warnings`: Newton stopped at 1 iteration, above its tolerance, says so in every
+# frame ("not_converged"); nothing goes to stderr.
+timeout 60 "$TAUT" run bar.json --set 'solver.name="newton"' --set solver.iterations=1 --frames 2 \
+  --out out1 --stats stats1.json --quiet >stdout 2>stderr
+rc=$?
+if [ $rc -ne 0 ] || [ -s stderr ]; then
+  fail "newton at 1 iteration: exit $rc or stderr"; sed 's/^/    | /' stderr >&2
+else
+  python3 -c "
+import json, sys
+f = json.load(open('stats1.json'))['frames']
+sys.exit(0 if all(x.get('warnings') == ['not_converged'] for x in f) else 1)" ||
+    fail "newton at 1 iteration: frames without warnings [\"not_converged\"]"
 fi
 
 # Refusals: exit 2, one line naming solver.static, nothing written.
