@@ -16,6 +16,25 @@
 
 using namespace taut;
 
+namespace {
+
+// The sheet the shell tests load: n x n quads (two triangles each) of 0.1 m in the y = 0 plane,
+// vertex v at (0.1 (v mod (n + 1)), 0, 0.1 (v div (n + 1))).
+std::vector<std::array<int, 3>> sheet_faces(int n) {
+  auto id = [&](int i, int j) { return j * (n + 1) + i; };
+  std::vector<std::array<int, 3>> faces;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      faces.push_back({id(i, j), id(i, j + 1), id(i + 1, j + 1)});
+      faces.push_back({id(i, j), id(i + 1, j + 1), id(i + 1, j)});
+    }
+  return faces;
+}
+
+Vec3 sheet_vertex(int n, int v) { return Vec3(0.1 * (v % (n + 1)), 0, 0.1 * (v / (n + 1))); }
+
+}  // namespace
+
 TEST(ObjFrames, PositionsRoundTripBitForBit) {
   const SceneDesc scene = test::scene_from_json(R"({"dt": 0.01, "frames": 3,
       "objects": [{"name": "c", "type": "cloth", "resolution": [4, 4], "material": {"young": 1e5, "thickness": 0.001}}]})");
@@ -187,16 +206,9 @@ TEST(ObjShells, SeamJoinsJoinOnlyTwoOpenEdgesThatCoincide) {
 TEST(ObjShells, AnUnweldedSheetIsTheWeldedCloth) {
   const std::string dir = (std::filesystem::temp_directory_path() / "taut_obj_unwelded").string();
   std::filesystem::create_directories(dir);
-  // A 3 x 3 grid of quads (two triangles each), 0.1 m, in the y = 0 plane.
   const int n = 3;
-  auto id = [&](int i, int j) { return j * (n + 1) + i; };
-  std::vector<std::array<int, 3>> faces;
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      faces.push_back({id(i, j), id(i, j + 1), id(i + 1, j + 1)});
-      faces.push_back({id(i, j), id(i + 1, j + 1), id(i + 1, j)});
-    }
-  auto at = [&](int v) { return Vec3(0.1 * (v % (n + 1)), 0, 0.1 * (v / (n + 1))); };
+  const std::vector<std::array<int, 3>> faces = sheet_faces(n);
+  auto at = [&](int v) { return sheet_vertex(n, v); };
   // The welded file lists the vertices in the order the unwelded one first uses them.
   std::vector<int> order, slot((n + 1) * (n + 1), -1);
   for (const auto& f : faces)
@@ -307,15 +319,9 @@ TEST(ObjShells, ZeroAreaFacesLeaveTheCloth) {
   const std::string dir = (std::filesystem::temp_directory_path() / "taut_obj_zero_area").string();
   std::filesystem::create_directories(dir);
   const int n = 3;
-  auto id = [&](int i, int j) { return j * (n + 1) + i; };
-  std::vector<std::array<int, 3>> faces;
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      faces.push_back({id(i, j), id(i, j + 1), id(i + 1, j + 1)});
-      faces.push_back({id(i, j), id(i + 1, j + 1), id(i + 1, j)});
-    }
+  const std::vector<std::array<int, 3>> faces = sheet_faces(n);
   std::vector<Vec3> x;
-  for (int v = 0; v < (n + 1) * (n + 1); ++v) x.push_back(Vec3(0.1 * (v % (n + 1)), 0, 0.1 * (v / (n + 1))));
+  for (int v = 0; v < (n + 1) * (n + 1); ++v) x.push_back(sheet_vertex(n, v));
   auto write = [&](const std::string& name, const std::vector<Vec3>& p, const std::vector<std::array<int, 3>>& f) {
     std::ofstream out(dir + "/" + name);
     out.precision(17);
