@@ -33,6 +33,7 @@ FrameDiagnostics compute_diagnostics(const Model& model, const State& state, con
   f.edge_edge_contacts = report.edge_edge_contacts;
   f.collide_ms = report.collide_ms;
   f.warnings = report.warnings;
+  f.substeps = report.substeps;
   if (report.static_solve) {
     f.load_steps = report.load_steps;
     f.load_halvings = report.load_halvings;

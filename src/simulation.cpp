@@ -50,6 +50,9 @@ StepOptions step_options(const SceneDesc& scene, int threads) {
   step.substeps = scene.solver.substeps;
   step.iterations = scene.solver.iterations;
   step.threads = threads;
+  step.max_substeps = scene.solver.max_substeps;
+  step.substep_motion = scene.solver.substep_motion > 0 ? scene.solver.substep_motion
+                                                        : (scene.contact ? scene.contact->thickness : Real(0));
   return step;
 }
 

@@ -18,6 +18,7 @@ set(taut_test_sources
   solvers/test_vbd.cpp
   solvers/test_stable_constrained.cpp
   solvers/test_pipeline.cpp
+  solvers/test_adaptive_substeps.cpp
   solvers/test_tethers.cpp
   solvers/test_rest.cpp
   collision/test_barrier.cpp
@@ -58,7 +59,7 @@ target_link_libraries(taut_tests PRIVATE taut::taut GTest::gtest OpenMP::OpenMP_
 target_compile_options(taut_tests PRIVATE -fno-math-errno ${TAUT_MARCH_FLAG})
 # Only where it is read (as TAUT_SCENE_DIR in src/: ccache then shares the other objects
 # between checkouts).
-set_property(SOURCE collision/test_colliders.cpp solvers/test_bending_plate.cpp render/test_render.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+set_property(SOURCE collision/test_colliders.cpp solvers/test_bending_plate.cpp solvers/test_adaptive_substeps.cpp render/test_render.cpp APPEND PROPERTY COMPILE_DEFINITIONS
              TAUT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 taut_precompile(taut_tests <gtest/gtest.h>)
 # taut view's Session (no window needed), when the viewer is built.

@@ -21,7 +21,10 @@
 //     f64       simulate_wall_s, total_wall_s so far
 //     u64       m, then m FrameDiagnostics (run_simulation: frames 1..frame): i32 frame, f64 time, wall_ms,
 //               kinetic, potential, elastic energy, max_violation, residual, constraint_residual,
-//               mean_edge_strain, center_of_mass (3), bbox_min (3), bbox_max (3)
+//               mean_edge_strain, center_of_mass (3), bbox_min (3), bbox_max (3), u64 contacts,
+//               f64 max_penetration, u64 vertex_triangle, edge_edge contacts, f64 collide_ms,
+//               i64 crossing_triangles, i32 load_steps, load_halvings, f64 load_fraction,
+//               u32 warnings, i32 substeps
 //   where vec3s = u64 count, then count x 3 f64.
 //
 // Every field of State, Controls, SolverMemory and FrameDiagnostics is in it: a field added to
@@ -39,7 +42,7 @@ namespace taut {
 struct Model;
 struct SceneDesc;
 
-inline constexpr std::uint32_t checkpoint_format_version = 5;
+inline constexpr std::uint32_t checkpoint_format_version = 6;
 
 struct Checkpoint {
   std::uint64_t scene_hash = 0;

@@ -34,6 +34,7 @@ struct FrameDiagnostics {
   std::int32_t load_steps = -1, load_halvings = 0;
   double load_fraction = 1.0;
   std::uint32_t warnings = 0;   // StepWarning bits over the frame's substeps (stats: "warnings")
+  std::int32_t substeps = 0;    // the substeps the frame's step took (StepReport::substeps)
 };
 
 FrameDiagnostics compute_diagnostics(const Model& model, const State& state,

@@ -30,6 +30,11 @@ struct StepOptions {
   int substeps = 1;
   int iterations = 10;
   int threads = 0;  // 0 = all cores
+  // Adaptive substeps (step_substeps): where max_substeps > substeps, each step takes the fewest
+  // substeps in [substeps, max_substeps] in which no particle moves farther than substep_motion
+  // (m, > 0) relative to the colliders' surfaces where it is.
+  int max_substeps = 0;
+  Real substep_motion = 0;
 };
 
 enum class StepStatus : std::uint8_t {
@@ -40,6 +45,7 @@ enum class StepStatus : std::uint8_t {
 /// Conditions a step met and went on from, as bits of StepReport::warnings.
 enum StepWarning : std::uint32_t {
   warning_not_converged = 1u << 0,  // an iterative solve stopped at its iteration limit above its tolerance
+  warning_substep_limit = 1u << 1,  // adaptive substeps: max_substeps left a substep's motion above substep_motion
 };
 
 /// The stats' names of the StepWarning bits set in `warnings`, in bit order.
@@ -50,6 +56,7 @@ struct StepReport {
   Real primal_residual = 0.0;      // ||M (x - y) - grad C^T lambda||, kg m
   Real constraint_residual = 0.0;  // ||C + alpha~ lambda|| (XPBD) or ||C|| (PBD)
   int iterations = 0;              // iterations done in the last substep
+  int substeps = 0;                // substeps the step took (options.substeps, or more: step_substeps)
   // Static solves (newton "static"): load increments solved over the step (1 when the full
   // load converged at once, 0 when there was no load), halvings of an increment that did not
   // converge, and the fraction of the last substep's load reached (1 unless the halvings ran out).
@@ -212,6 +219,22 @@ class Solver {
 /// The step pipeline: advances `state` by one frame of options.dt with `solver`. Throws
 /// InputError (where "state") when the state does not fit the model.
 StepReport step(Solver& solver, const Model& model, State& state, const StepOptions& options, StepData& data);
+
+/// The substeps the next step from `state` takes: options.substeps, or where options.max_substeps
+/// exceeds it, the fewest n in [substeps, max_substeps] with M / n <= substep_motion, M the
+/// largest motion over the step of a particle relative to the colliders' surfaces where it is
+/// (step_motion). `limited` (optional) is set where even max_substeps leaves M / n above it. A
+/// non-finite M (a non-finite state, which the step reports) takes options.substeps.
+int step_substeps(const Model& model, const State& state, const StepOptions& options, bool* limited = nullptr);
+
+/// A bound on how far any particle moves over the next step of options.dt from `state`,
+/// relative to the world and to each moving collider's surface where the particle is: a free
+/// particle at most (|v| + |a| dt) dt (a its gravity and external force), a kinematic one along
+/// its target's path, plus a moving collider's sweep there (its rigid motion's path length A and
+/// rotation angle Theta over the step, from its keys: A + Theta (r + own motion), r the
+/// particle's distance from the collider's reference; a deforming mesh: its vertices' longest
+/// path). Non-finite where a particle's motion is.
+Real step_motion(const Model& model, const State& state, const StepOptions& options);
 
 struct SolverInfo {
   std::string name, description;

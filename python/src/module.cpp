@@ -468,6 +468,8 @@ class SimulationError(TautError, RuntimeError):
                              "the warnings by name, e.g. ['not_converged']")
       .def_readonly("contacts", &taut::StepReport::contacts, "contact candidates of the last substep")
       .def_readonly("iterations", &taut::StepReport::iterations, "iterations done in the last substep")
+      .def_readonly("substeps", &taut::StepReport::substeps,
+                    "substeps the step took (the scene's, or more with solver.max_substeps)")
       .def_readonly("primal_residual", &taut::StepReport::primal_residual, "filled by Solver.residuals(), kg m")
       .def_readonly("constraint_residual", &taut::StepReport::constraint_residual, "filled by Solver.residuals()")
       .def("__repr__", [](const taut::StepReport& r) {

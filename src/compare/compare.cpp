@@ -131,6 +131,11 @@ CompareResult run_compare(const CompareOptions& options) {
                       " -> 1: compare measures one implicit-Euler step of dt per frame");
     scene.solver.substeps = 1;
   }
+  if (scene.solver.max_substeps > 1) {
+    r.notes.push_back("max_substeps " + std::to_string(scene.solver.max_substeps) +
+                      " -> off: compare measures one implicit-Euler step of dt per frame");
+    scene.solver.max_substeps = 0;
+  }
   scene.frames = options.frames;
   r.scene = scene;
   r.reference = options.reference;

@@ -165,6 +165,7 @@ std::string encode_checkpoint(const Checkpoint& c) {
     put_le<std::int32_t>(p, f.load_halvings);
     put_le<double>(p, f.load_fraction);
     put_le<std::uint32_t>(p, f.warnings);
+    put_le<std::int32_t>(p, f.substeps);
   }
   std::string out(magic, sizeof magic);
   put_le<std::uint32_t>(out, checkpoint_format_version);
@@ -215,7 +216,7 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& where) {
   c.simulate_wall_s = r.get<double>();
   c.total_wall_s = r.get<double>();
   const std::uint64_t m = r.get<std::uint64_t>();
-  constexpr std::size_t frame_bytes = 4 + 9 * 8 + 9 * 8 + 8 + 8 + 4 * 8 + 4 + 4 + 8;
+  constexpr std::size_t frame_bytes = 4 + 9 * 8 + 9 * 8 + 8 + 8 + 4 * 8 + 4 + 4 + 8 + 4 + 4;
   if (m > r.left() / frame_bytes) r.fail("truncated inside the frame statistics");
   c.frames.resize(m);
   for (FrameDiagnostics& f : c.frames) {
@@ -236,6 +237,7 @@ Checkpoint decode_checkpoint(std::string_view bytes, const std::string& where) {
     f.load_halvings = r.get<std::int32_t>();
     f.load_fraction = r.get<double>();
     f.warnings = r.get<std::uint32_t>();
+    f.substeps = r.get<std::int32_t>();
   }
   // The checksum held, so these can only fail for a file written by a broken writer.
   if (r.left() != 0) r.fail("corrupt: " + std::to_string(r.left()) + " bytes after the last field");

@@ -40,6 +40,12 @@ std::string stats_json(const RunInfo& run) {
                  {"colliders", run.colliders},
                  {"constraints", constraints},
                  {"colors", colors}};
+  // Adaptive substeps: their range in the solver block, and each frame's count.
+  const bool adaptive = run.options.max_substeps > run.options.substeps;
+  if (adaptive) {
+    j["solver"]["max_substeps"] = run.options.max_substeps;
+    j["solver"]["substep_motion"] = run.options.substep_motion;
+  }
   json frames = json::array();
   for (const auto& f : run.frames) {
     json frame = {{"frame", f.frame},
@@ -63,6 +69,7 @@ std::string stats_json(const RunInfo& run) {
                       {"collide_ms", f.collide_ms}};
     if (f.crossing_triangles >= 0) frame["crossing_triangles"] = f.crossing_triangles;
     if (f.warnings) frame["warnings"] = step_warning_names(f.warnings);
+    if (adaptive) frame["substeps"] = f.substeps;
     if (f.load_steps >= 0)
       frame["load_stepping"] = {{"steps", f.load_steps}, {"halvings", f.load_halvings}, {"fraction", f.load_fraction}};
     frames.push_back(std::move(frame));

@@ -533,6 +533,16 @@ SolverDesc parse_solver(const json& j, const std::string& file, const std::strin
   }
   s.iterations = r.integer("iterations", s.iterations, 1, 1 << 20);
   s.substeps = r.integer("substeps", s.substeps, 1, 1 << 20);
+  if (r.has("max_substeps")) {
+    s.max_substeps = r.integer("max_substeps", s.substeps, 1, 1 << 20);
+    require(s.max_substeps >= s.substeps, r, "max_substeps",
+            "must be at least substeps (" + std::to_string(s.substeps) + "): the substeps a step may take reach from "
+            "substeps to max_substeps");
+  }
+  if (r.has("substep_motion")) {
+    s.substep_motion = r.number("substep_motion", 0.0);
+    require(s.substep_motion > 0, r, "substep_motion", "must be > 0 (m: the most a particle may move in one substep)");
+  }
   s.relaxation = r.number("relaxation", s.relaxation);
   require(s.relaxation > 0 && s.relaxation <= 2, r, "relaxation", "must be in (0, 2]");
   s.primal_correction = r.boolean("primal_correction", s.primal_correction);
@@ -650,6 +660,10 @@ SceneDesc parse_scene(const std::string& text, const std::string& where,
   }
   if (r.has("camera")) s.camera = parse_camera(r.at("camera"), where, "camera");
   if (r.has("contact")) s.contact = parse_contact(r.at("contact"), where, "contact");
+  if (s.solver.max_substeps > s.solver.substeps && s.solver.substep_motion == 0 && !s.contact)
+    ObjectReader::fail_at(where, "solver.substep_motion",
+                          "required with max_substeps where the scene has no `contact` block (m: the most a particle "
+                          "may move in one substep; with `contact` it defaults to the contact thickness)");
   r.finish("the scene");
   return s;
 }

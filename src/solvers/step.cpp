@@ -13,6 +13,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <string>
@@ -82,7 +83,114 @@ void predict(const Model& model, State& state, const std::vector<Vec3>& kinemati
   }
 }
 
+// The path length of pose(t) over [t0, t1] on motion m (translation: T; rotation: the angle of
+// R(t) R(t0)^T, summed), exact: the samples are t0, the keys inside and t1, and each piece
+// between keys is linear in T and a slerp in R.
+void motion_sweep(const PinMotion& m, Real t0, Real t1, Real& path, Real& angle) {
+  path = angle = 0;
+  std::array<Real, 4> q0, q1;
+  Vec3 T0, T1;
+  m.pose(t0, q0, T0);
+  auto to = [&](Real t) {
+    m.pose(t, q1, T1);
+    path += (T1 - T0).norm();
+    const Real dot = std::abs(q0[0] * q1[0] + q0[1] * q1[1] + q0[2] * q1[2] + q0[3] * q1[3]);
+    angle += 2 * std::acos(std::min(dot, Real(1)));
+    q0 = q1;
+    T0 = T1;
+  };
+  for (Real k : m.time)
+    if (k > t0 && k < t1) to(k);
+  to(t1);
+}
+
 }  // namespace
+
+Real step_motion(const Model& model, const State& state, const StepOptions& options) {
+  const Real dt = options.dt, t0 = state.time, t1 = t0 + dt;
+  const auto& x = state.position;
+  const auto& v = state.velocity;
+  // Each particle's own motion over the step (free: its speed now and what its acceleration adds).
+  auto own = [&](std::size_t i) {
+    if (model.inverse_mass[i] == 0) return Real(0);
+    Vec3 a = model.gravity;
+    if (!state.controls.external_force.empty()) a += model.inverse_mass[i] * state.controls.external_force[i];
+    return (v[i].norm() + a.norm() * dt) * dt;
+  };
+  // The largest motion; a non-finite one is kept as it is (the step reports the state).
+  Real most = 0, non_finite = 0;
+  auto keep = [&](Real m) {
+    if (!std::isfinite(m)) non_finite = m;
+    else most = std::max(most, m);
+  };
+  for (std::size_t i = 0; i < x.size(); ++i) keep(own(i));
+  for (std::size_t k = 0; k < model.kinematic.size(); ++k) {
+    const std::size_t i = std::size_t(model.kinematic[k]);
+    const Index m = model.kinematic_motion[k];
+    if (m < 0) {
+      keep((state.controls.kinematic_target[k] - x[i]).norm());
+      continue;
+    }
+    Real path, angle;
+    const PinMotion& motion = model.motions[std::size_t(m)];
+    motion_sweep(motion, t0, t1, path, angle);
+    keep(path + angle * (model.rest_position[i] - motion.centroid).norm());
+  }
+  for (const Collider& c : model.colliders) {
+    Real path = 0, angle = 0;
+    Vec3 centre = c.reference;
+    if (c.motion >= 0) {
+      const PinMotion& motion = model.motions[std::size_t(c.motion)];
+      motion_sweep(motion, t0, t1, path, angle);
+      std::array<Real, 4> q;
+      Vec3 T;
+      motion.pose(t0, q, T);
+      centre += T;
+    }
+    if (c.mesh_frames) {
+      // Linear between animation frames (mesh_vertices_at): the path through the frames inside.
+      const auto& frames = *c.mesh_frames;
+      auto at = [&](std::size_t i, Real t) {
+        const Real f = std::max(t, Real(0)) * c.fps;
+        const std::size_t k = std::size_t(std::floor(f));
+        if (k + 1 >= frames.size()) return frames.back()[i];
+        const Real s = f - Real(k);
+        return Vec3((1 - s) * frames[k][i] + s * frames[k + 1][i]);
+      };
+      Real longest = 0;
+      for (std::size_t i = 0; i < frames.front().size(); ++i) {
+        Real length = 0;
+        Vec3 p = at(i, t0);
+        for (Real f = std::floor(std::max(t0, Real(0)) * c.fps) + 1; f / c.fps < t1; ++f) {
+          const Vec3 q = at(i, f / c.fps);
+          length += (q - p).norm();
+          p = q;
+        }
+        longest = std::max(longest, length + (at(i, t1) - p).norm());
+      }
+      path += longest;
+    }
+    if (path == 0 && angle == 0) continue;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      const Real mine = own(i);
+      keep(mine + path + angle * ((x[i] - centre).norm() + mine));
+    }
+  }
+  return non_finite != 0 ? non_finite : most;
+}
+
+int step_substeps(const Model& model, const State& state, const StepOptions& options, bool* limited) {
+  const int fixed = std::max(1, options.substeps);
+  if (limited) *limited = false;
+  if (options.max_substeps <= fixed || !(options.substep_motion > 0)) return fixed;
+  const Real needed = step_motion(model, state, options) / options.substep_motion;
+  if (!std::isfinite(needed)) return fixed;  // a non-finite state: the step reports it
+  if (needed > Real(options.max_substeps)) {
+    if (limited) *limited = true;
+    return options.max_substeps;
+  }
+  return std::clamp(int(std::ceil(needed)), fixed, options.max_substeps);
+}
 
 bool Solver::is_prepared_for(const Model& model) const {
   return prepared_model_ == &model && prepared_revision_ == model.revision;
@@ -100,6 +208,7 @@ StepReport Solver::step(const Model& model, State& state, const StepOptions& opt
 std::vector<std::string> step_warning_names(std::uint32_t warnings) {
   std::vector<std::string> names;
   if (warnings & warning_not_converged) names.push_back("not_converged");
+  if (warnings & warning_substep_limit) names.push_back("substep_limit");
   return names;
 }
 
@@ -113,7 +222,8 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
     solver.prepare(model);
   }
   size_step_data(model, data);
-  const int substeps = std::max(1, options.substeps);
+  bool limited = false;
+  const int substeps = step_substeps(model, state, options, &limited);
   const Real h = options.dt / substeps;
   data.h = h;
   data.iterations = std::max(1, options.iterations);
@@ -125,6 +235,8 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
   kinematic_start.resize(model.kinematic.size());
   for (std::size_t k = 0; k < model.kinematic.size(); ++k) kinematic_start[k] = state.position[std::size_t(model.kinematic[k])];
   StepReport report;
+  report.substeps = substeps;
+  if (limited) report.warnings |= warning_substep_limit;
   auto& x = state.position;
   const double t0 = state.time;
   const bool statics = solver.solves_statics();

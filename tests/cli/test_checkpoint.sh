@@ -212,8 +212,8 @@ expect_refused "truncated" "bad/checkpoint.taut: truncated" "truncate -s $((SIZE
 expect_refused "truncated header" "truncated" "truncate -s 11 $CK" -- "${R[@]}"
 expect_refused "empty file" "truncated" ": >$CK" -- "${R[@]}"
 expect_refused "not a checkpoint" "not a taut checkpoint" "cp cloth.json $CK" -- "${R[@]}"
-expect_refused "other version" "checkpoint format version 6, this taut reads version 5" \
-  "python3 -c \"p='$CK'; b=bytearray(open(p,'rb').read()); b[8]=6; open(p,'wb').write(b)\"" -- "${R[@]}"
+expect_refused "other version" "checkpoint format version 7, this taut reads version 6" \
+  "python3 -c \"p='$CK'; b=bytearray(open(p,'rb').read()); b[8]=7; open(p,'wb').write(b)\"" -- "${R[@]}"
 expect_refused "other scene (--set)" "written for another scene" : -- "${R[@]}" --set objects.0.material.young=2e5
 expect_refused "other scene (--solver)" "written for another scene" : -- "${R[@]}" --solver pbd
 expect_refused "other scene (--dt)" "written for another scene" : -- "${R[@]}" --dt 0.01

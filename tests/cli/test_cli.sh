@@ -162,6 +162,17 @@ expect_bad "contact not an object" scene.json "contact" -- run s/scene.json --fr
 scene "$(ok_scene "$C" ', "contact": {"self": true}')"
 expect_bad "contact with newton static" scene.json "solver.static" "contact between bodies" -- run s/scene.json --frames 2 \
   --solver newton --set solver.static=true
+# Adaptive substeps: max_substeps below substeps, a non-positive substep_motion, and
+# max_substeps without a substep_motion where there is no contact thickness to default to.
+scene "$(ok_scene "$R" ', "solver": {"substeps": 4, "max_substeps": 2, "substep_motion": 0.01}')"
+expect_bad "max_substeps below substeps" scene.json "solver.max_substeps" "at least substeps (4)" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "solver": {"max_substeps": 8, "substep_motion": 0}')"
+expect_bad "substep_motion zero" scene.json "solver.substep_motion" "must be > 0" -- run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "solver": {"max_substeps": 8}')"
+expect_bad "max_substeps without substep_motion or contact" scene.json "solver.substep_motion" "required" -- \
+  run s/scene.json --frames 2
+scene "$(ok_scene "$R" ', "solver": {"max_substeps": 8, "substep_motion": 0.01}')"
+expect_bad "--substeps above max_substeps" scene.json "solver.max_substeps" -- run s/scene.json --frames 2 --substeps 16
 scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh", "file": "meshes/nope.obj"}]')"
 expect_bad "missing mesh collider file" "colliders[0].file" nope.obj -- run s/scene.json --frames 2
 scene "$(ok_scene "$R" ', "colliders": [{"type": "mesh"}]')"
@@ -507,6 +518,38 @@ errors = []
 if [x.get("crossing_triangles") for x in f] != [0] * 20: errors.append("crossings: %r" % [x.get("crossing_triangles") for x in f])
 if max(x["contacts_by_kind"]["vertex_triangle"] + x["contacts_by_kind"]["edge_edge"] for x in f) == 0: errors.append("no pairs")
 for e in errors: print("FAIL: [cloth_on_cloth quasi-newton] " + e, file=sys.stderr)
+sys.exit(1 if errors else 0)
+EOF
+fi
+
+# Adaptive substeps: the torus surface dropped onto the ground with self-contact, one substep a
+# frame up to 64 with each moving at most the 4 mm thickness: more substeps where it falls fast
+# (each frame's "substeps" in the stats, the range in the solver block), no crossing triangle
+# pair; with at most 4, the limit is a warning on the frames that wanted more.
+new_case
+cp "$SRC/scenes/torus.obj" .
+printf '%s\n' '{"name": "drop", "dt": 0.016666666666666666, "frames": 30, "gravity": [0, -9.81, 0],
+  "solver": {"name": "xpbd", "iterations": 10, "substeps": 1, "max_substeps": 64},
+  "objects": [{"name": "t", "type": "mesh", "file": "torus.obj", "translate": [0, 0.8, 0], "rotate": [60, 0, 20],
+    "material": {"density": 0.2, "young": 1e5, "poisson": 0.3, "thickness": 0.001}}],
+  "colliders": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "friction": 0.5, "margin": 0.003}],
+  "contact": {"self": true, "thickness": 0.004, "friction": 0.3}}' >drop.json
+if LIMIT=120 expect_ok "run with max_substeps" -- run drop.json --out A --stats A.json --quiet --check-intersections \
+  && LIMIT=120 expect_ok "run with max_substeps 4" -- run drop.json --out B --stats B.json --quiet --set solver.max_substeps=4; then
+  python3 - A.json B.json <<'EOF' && pass || FAILS=$((FAILS + 1))
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+errors = []
+s = a["solver"]
+if (s.get("substeps"), s.get("max_substeps"), s.get("substep_motion")) != (1, 64, 0.004): errors.append("solver block %r" % s)
+n = [x.get("substeps") for x in a["frames"]]
+if n[0] != 1 or not 8 < max(n) < 64: errors.append("substeps per frame %r" % n)
+if any(x.get("crossing_triangles") != 0 for x in a["frames"]): errors.append("crossings %r" % [x.get("crossing_triangles") for x in a["frames"]])
+if any("warnings" in x for x in a["frames"]): errors.append("warnings with 64")
+m = [(x.get("substeps"), x.get("warnings")) for x in b["frames"]]
+if max(k for k, _ in m) != 4 or not any(w == ["substep_limit"] for _, w in m): errors.append("max_substeps 4: %r" % m)
+if any(w is not None and k != 4 for k, w in m): errors.append("a warning below the limit: %r" % m)
+for e in errors: print("FAIL: [adaptive substeps] " + e, file=sys.stderr)
 sys.exit(1 if errors else 0)
 EOF
 fi

@@ -33,6 +33,14 @@ TEST(Compare, XpbdErrorDecreasesWithIterations) {
   const CompareResult r = run_compare(small_rope({"xpbd"}, {5, 20, 200}));
   ASSERT_EQ(r.rows.size(), 9u);
   EXPECT_EQ(r.scene.solver.substeps, 1);  // the rope scene's 2 substeps are overridden
+  // Adaptive substeps are switched off the same way, with a note.
+  auto adaptive = small_rope({"xpbd"}, {5});
+  adaptive.overrides.push_back("solver.max_substeps=8");
+  adaptive.overrides.push_back("solver.substep_motion=0.001");
+  const CompareResult ra = run_compare(adaptive);
+  EXPECT_EQ(ra.scene.solver.max_substeps, 0);
+  EXPECT_TRUE(std::any_of(ra.notes.begin(), ra.notes.end(),
+                          [](const std::string& n) { return n.find("max_substeps 8 -> off") != std::string::npos; }));
   for (int f = 1; f <= 3; ++f) {
     const CompareRow& a = row_of(r, "xpbd", 5, f);
     const CompareRow& b = row_of(r, "xpbd", 20, f);

@@ -167,6 +167,25 @@ int main() {
           ++failures;
         }
       }
+  // Adaptive substeps (solver.max_substeps) with a keyed collider: the count and the sweep come
+  // from the state and the motion's keys, nothing stored.
+  {
+    const taut::SceneDesc scene =
+        taut::load_scene("sphere_sweep", {"solver.max_substeps=32", "solver.substep_motion=0.002"});
+    const taut::Model model = taut::build_model(scene);
+    auto s = taut::make_solver(scene.solver, model);
+    taut::State state = taut::initial_state(model);
+    const taut::StepOptions options = taut::step_options(scene, 2);
+    for (int k = 0; k < 30; ++k) taut::step_frame(*s, model, state, options);
+    const long before = allocations.load();
+    int most = 0;
+    for (int k = 0; k < 3; ++k) most = std::max(most, taut::step_frame(*s, model, state, options).substeps);
+    const long during = allocations.load() - before;
+    if (during != 0 || most <= scene.solver.substeps) {
+      std::printf("FAIL: sphere_sweep, adaptive substeps: %ld allocations in 3 steps, at most %d substeps\n", during, most);
+      ++failures;
+    }
+  }
   // A deforming mesh collider (two cube files): blended and refitted in place every substep.
   {
     const std::string dir = "/tmp/taut_no_allocation_anim";
