@@ -44,7 +44,7 @@ std::vector<std::string> split_list(const std::string& s) {
 
 struct RunArgs {
   std::string scene;
-  std::optional<int> frames, substeps, iterations, threads;
+  std::optional<int> frames, substeps, max_substeps, iterations, threads;
   std::optional<double> dt;
   std::optional<std::string> solver, scheme, out, stats;
   std::optional<int> checkpoint_every;
@@ -143,6 +143,7 @@ std::vector<std::string> run_overrides(const RunArgs& a) {
     overrides.push_back(buf);
   }
   if (a.substeps) overrides.push_back("solver.substeps=" + std::to_string(*a.substeps));
+  if (a.max_substeps) overrides.push_back("solver.max_substeps=" + std::to_string(*a.max_substeps));
   if (a.iterations) overrides.push_back("solver.iterations=" + std::to_string(*a.iterations));
   if (a.solver) overrides.push_back("solver.name=\"" + *a.solver + "\"");
   if (a.scheme) overrides.push_back("solver.scheme=\"" + *a.scheme + "\"");
@@ -570,6 +571,9 @@ int main(int argc, char** argv) {
   run_cmd->add_option("--frames", run.frames, "frames to simulate (frame 0 is the initial state)");
   run_cmd->add_option("--dt", run.dt, "frame time step in seconds");
   run_cmd->add_option("--substeps", run.substeps, "substeps per frame");
+  run_cmd->add_option("--max-substeps", run.max_substeps,
+                      "adaptive substeps: up to this many per frame, none moving a particle farther than "
+                      "solver.substep_motion (docs/scene-format.md#adaptive-substeps)");
   run_cmd->add_option("--iterations", run.iterations, "solver iterations per substep");
   run_cmd->add_option("--solver", run.solver, solver_help);
   run_cmd->add_option("--scheme", run.scheme, scheme_help);
@@ -636,6 +640,7 @@ int main(int argc, char** argv) {
   view_cmd->add_option("--frames", view.run.frames, "play this many frames, then exit (with --screenshot: headless tests)");
   view_cmd->add_option("--dt", view.run.dt, "frame time step in seconds");
   view_cmd->add_option("--substeps", view.run.substeps, "substeps per frame (also in the panel)");
+  view_cmd->add_option("--max-substeps", view.run.max_substeps, "adaptive substeps: up to this many per frame");
   view_cmd->add_option("--iterations", view.run.iterations, "solver iterations per substep (also in the panel)");
   view_cmd->add_option("--solver", view.run.solver, solver_help);
   view_cmd->add_option("--scheme", view.run.scheme, scheme_help);

@@ -535,7 +535,7 @@ printf '%s\n' '{"name": "drop", "dt": 0.016666666666666666, "frames": 30, "gravi
   "colliders": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "friction": 0.5, "margin": 0.003}],
   "contact": {"self": true, "thickness": 0.004, "friction": 0.3}}' >drop.json
 if LIMIT=120 expect_ok "run with max_substeps" -- run drop.json --out A --stats A.json --quiet --check-intersections \
-  && LIMIT=120 expect_ok "run with max_substeps 4" -- run drop.json --out B --stats B.json --quiet --set solver.max_substeps=4; then
+  && LIMIT=120 expect_ok "run --max-substeps 4" -- run drop.json --out B --stats B.json --quiet --max-substeps 4; then
   python3 - A.json B.json <<'EOF' && pass || FAILS=$((FAILS + 1))
 import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:3])

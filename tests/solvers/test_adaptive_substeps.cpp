@@ -20,11 +20,12 @@ namespace taut {
 namespace {
 
 // A two-particle rope (one segment) with `extra` keys at the top level (colliders, gravity).
-SceneDesc rope(const std::string& extra = "", const std::string& gravity = "[0, -9.81, 0]") {
+SceneDesc rope(const std::string& extra = "", const std::string& gravity = "[0, -9.81, 0]",
+               const std::string& material = R"({"density": 0.1, "young": 1e6, "radius": 0.002})") {
   return test::scene_from_json(R"({"name": "r", "dt": 0.02, "gravity": )" + gravity + R"(,
     "solver": {"name": "xpbd", "iterations": 4, "substeps": 1, "max_substeps": 64, "substep_motion": 0.004},
     "objects": [{"name": "rope", "type": "rope", "start": [0, 1, 0], "end": [0.1, 1, 0], "segments": 1,
-      "material": {"density": 0.1}}])" + extra + "}");
+      "material": )" + material + "}]" + extra + "}");
 }
 
 TEST(AdaptiveSubsteps, AFreeParticleMovesItsSpeedAndWhatGravityAdds) {
@@ -96,6 +97,42 @@ TEST(AdaptiveSubsteps, TheStepTakesThem) {
   EXPECT_NE(capped.warnings & warning_substep_limit, 0u);
   EXPECT_EQ(step_warning_names(capped.warnings), std::vector<std::string>{"substep_limit"});
 }
+
+// Every solver takes the count: the rope falling as a whole (its spring at rest length, so
+// every solver's step is the free fall's) lands where n substeps of the fall put it, n
+// = step_substeps, and its report says n.
+class EverySolverTakesThem : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(EverySolverTakesThem, AFallOfNSubsteps) {
+  // (fast-projection takes hard constraints only: the rope without `young`.)
+  SceneDesc scene = GetParam() == "fast-projection" ? rope("", "[0, -9.81, 0]", R"({"density": 0.1})") : rope();
+  scene.solver.name = GetParam();
+  scene.solver.iterations = 20;
+  const Model model = build_model(scene);
+  State state = initial_state(model);
+  for (auto& v : state.velocity) v = Vec3(0, -2, 0);
+  const StepOptions options = step_options(scene, 1);
+  const int n = step_substeps(model, state, options);
+  ASSERT_EQ(n, 11);
+  auto solver = make_solver(scene.solver, model);
+  const Real y0 = state.position[0].y();
+  const StepReport report = solver->step(model, state, options);
+  EXPECT_EQ(report.substeps, n);
+  const Real h = 0.02 / n;
+  // Implicit Euler (newton and the energy solvers) and the PBD family give the same fall for a
+  // free body: y = x_n + h v_n + h^2 g each substep. 1e-9 m: the iterative solvers' tolerance.
+  EXPECT_NEAR(state.position[0].y() - y0, -2 * 0.02 - 9.81 * h * h * n * (n + 1) / 2, 1e-9);
+}
+
+INSTANTIATE_TEST_SUITE_P(Solvers, EverySolverTakesThem,
+                         ::testing::Values("pbd", "xpbd", "newton", "projective", "quasi-newton", "fast-projection",
+                                           "vbd", "stable-constrained"),
+                         [](const auto& info) {
+                           std::string name = info.param;
+                           for (char& c : name)
+                             if (c == '-') c = '_';
+                           return name;
+                         });
 
 // A moving collider adds its sweep where each particle is: the path of its translation over the
 // step (through a key inside the step: the path, not the chord) and its rotation angle times
