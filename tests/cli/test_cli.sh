@@ -522,20 +522,14 @@ sys.exit(1 if errors else 0)
 EOF
 fi
 
-# Adaptive substeps: the torus surface dropped onto the ground with self-contact, one substep a
-# frame up to 64 with each moving at most the 4 mm thickness: more substeps where it falls fast
+# Adaptive substeps: shell_drop, the torus surface dropped onto the ground with self-contact, one
+# substep a frame up to 64 with each moving at most the 4 mm thickness: more substeps where it falls fast
 # (each frame's "substeps" in the stats, the range in the solver block), no crossing triangle
 # pair; with at most 4, the limit is a warning on the frames that wanted more.
 new_case
-cp "$SRC/scenes/torus.obj" .
-printf '%s\n' '{"name": "drop", "dt": 0.016666666666666666, "frames": 30, "gravity": [0, -9.81, 0],
-  "solver": {"name": "xpbd", "iterations": 10, "substeps": 1, "max_substeps": 64},
-  "objects": [{"name": "t", "type": "mesh", "file": "torus.obj", "translate": [0, 0.8, 0], "rotate": [60, 0, 20],
-    "material": {"density": 0.2, "young": 1e5, "poisson": 0.3, "thickness": 0.001}}],
-  "colliders": [{"type": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "friction": 0.5, "margin": 0.003}],
-  "contact": {"self": true, "thickness": 0.004, "friction": 0.3}}' >drop.json
-if LIMIT=120 expect_ok "run with max_substeps" -- run drop.json --out A --stats A.json --quiet --check-intersections \
-  && LIMIT=120 expect_ok "run --max-substeps 4" -- run drop.json --out B --stats B.json --quiet --max-substeps 4; then
+if LIMIT=120 expect_ok "run shell_drop" -- run shell_drop --frames 30 --out A --stats A.json --quiet --check-intersections \
+  && LIMIT=120 expect_ok "run shell_drop --max-substeps 4" -- run shell_drop --frames 30 --out B --stats B.json --quiet \
+       --max-substeps 4; then
   python3 - A.json B.json <<'EOF' && pass || FAILS=$((FAILS + 1))
 import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:3])
