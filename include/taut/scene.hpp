@@ -125,9 +125,9 @@ struct SolverDesc {
   int iterations = 10;
   int substeps = 1;
   // Adaptive substeps (docs/scene-format.md#adaptive-substeps): each step takes the fewest
-  // substeps in [substeps, max_substeps] in which no particle moves farther than substep_motion,
-  // relative to the colliders' surfaces where it is. 0: max_substeps = substeps (fixed);
-  // substep_motion the contact thickness.
+  // substeps in [substeps, max_substeps] in which no particle moves farther than substep_motion
+  // relative to what it may meet. 0: max_substeps = substeps (fixed); substep_motion the
+  // contact thickness.
   int max_substeps = 0;
   Real substep_motion = 0;
   Real relaxation = 1.0;         // factor omega on every correction (Jacobi: over valence)

@@ -32,7 +32,7 @@ struct StepOptions {
   int threads = 0;  // 0 = all cores
   // Adaptive substeps (step_substeps): where max_substeps > substeps, each step takes the fewest
   // substeps in [substeps, max_substeps] in which no particle moves farther than substep_motion
-  // (m, > 0) relative to the colliders' surfaces where it is.
+  // (m, > 0) relative to what it may meet.
   int max_substeps = 0;
   Real substep_motion = 0;
 };
@@ -222,18 +222,19 @@ StepReport step(Solver& solver, const Model& model, State& state, const StepOpti
 
 /// The substeps the next step from `state` takes: options.substeps, or where options.max_substeps
 /// exceeds it, the fewest n in [substeps, max_substeps] with M / n <= substep_motion, M the
-/// largest motion over the step of a particle relative to the colliders' surfaces where it is
-/// (step_motion). `limited` (optional) is set where even max_substeps leaves M / n above it. A
+/// largest motion over the step of a particle relative to what it may meet (step_motion). `limited` (optional) is set where even max_substeps leaves M / n above it. A
 /// non-finite M (a non-finite state, which the step reports) takes options.substeps.
 int step_substeps(const Model& model, const State& state, const StepOptions& options, bool* limited = nullptr);
 
-/// A bound on how far any particle moves over the next step of options.dt from `state`,
-/// relative to the world and to each moving collider's surface where the particle is: a free
-/// particle at most (|v| + |a| dt) dt (a its gravity and external force), a kinematic one along
-/// its target's path, plus a moving collider's sweep there (its rigid motion's path length A and
-/// rotation angle Theta over the step, from its keys: A + Theta (r + own motion), r the
-/// particle's distance from the collider's reference; a deforming mesh: its vertices' longest
-/// path). Non-finite where a particle's motion is.
+/// A bound on how far any particle moves over the next step of options.dt from `state` relative
+/// to what it may meet (docs/scene-format.md#adaptive-substeps): with contact between bodies,
+/// twice the largest motion of a surface particle less the surface's mean velocity and
+/// acceleration; for each collider within reach of the particles' box (grown by the farthest
+/// any moves), every particle's own motion ((|v| + |a| dt) dt, a kinematic one its target's
+/// path) plus the collider's sweep there (its motion's path length A and rotation angle Theta
+/// over the step: A + Theta (r + own motion), r from the collider's reference; a deforming
+/// mesh: its vertices' longest path). 0 where nothing is within reach; non-finite where a
+/// particle's motion or position is.
 Real step_motion(const Model& model, const State& state, const StepOptions& options);
 
 struct SolverInfo {

@@ -104,18 +104,63 @@ void motion_sweep(const PinMotion& m, Real t0, Real t1, Real& path, Real& angle)
   to(t1);
 }
 
+// A ball holding collider c in its defined pose (centre, radius); false for a plane and a
+// deforming mesh, which have none here (taken as reachable from anywhere).
+bool collider_ball(const Collider& c, Vec3& centre, Real& radius) {
+  switch (c.type) {
+    case ColliderType::sphere:
+      centre = c.center;
+      radius = c.radius;
+      return true;
+    case ColliderType::capsule:
+      centre = (c.a + c.b) / 2;
+      radius = (c.b - c.a).norm() / 2 + c.radius;
+      return true;
+    case ColliderType::box:
+      centre = c.center;
+      radius = c.half_size.norm();
+      return true;
+    case ColliderType::mesh: {
+      if (c.mesh_frames || !c.mesh || c.mesh->vertices.empty()) return false;
+      Vec3 lo = c.mesh->vertices.front(), hi = lo;
+      for (const Vec3& p : c.mesh->vertices) {
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+      }
+      centre = (lo + hi) / 2;
+      radius = (hi - lo).norm() / 2;
+      return true;
+    }
+    default:
+      return false;
+  }
+}
+
 }  // namespace
 
 Real step_motion(const Model& model, const State& state, const StepOptions& options) {
   const Real dt = options.dt, t0 = state.time, t1 = t0 + dt;
   const auto& x = state.position;
   const auto& v = state.velocity;
-  // Each particle's own motion over the step (free: its speed now and what its acceleration adds).
-  auto own = [&](std::size_t i) {
-    if (model.inverse_mass[i] == 0) return Real(0);
+  auto acceleration = [&](std::size_t i) {
     Vec3 a = model.gravity;
     if (!state.controls.external_force.empty()) a += model.inverse_mass[i] * state.controls.external_force[i];
-    return (v[i].norm() + a.norm() * dt) * dt;
+    return a;
+  };
+  // Each particle's own motion over the step (free: its speed now and what its acceleration
+  // adds; kinematic: its target's path, in path[]).
+  auto own = [&](std::size_t i) {
+    if (model.inverse_mass[i] == 0) return Real(0);
+    return (v[i].norm() + acceleration(i).norm() * dt) * dt;
+  };
+  auto kinematic_path = [&](std::size_t k) {
+    const std::size_t i = std::size_t(model.kinematic[k]);
+    const Index m = model.kinematic_motion[k];
+    if (m < 0) return (state.controls.kinematic_target[k] - x[i]).norm();
+    Real path, angle;
+    const PinMotion& motion = model.motions[std::size_t(m)];
+    motion_sweep(motion, t0, t1, path, angle);
+    return path + angle * (model.rest_position[i] - motion.centroid).norm();
   };
   // The largest motion; a non-finite one is kept as it is (the step reports the state).
   Real most = 0, non_finite = 0;
@@ -123,30 +168,56 @@ Real step_motion(const Model& model, const State& state, const StepOptions& opti
     if (!std::isfinite(m)) non_finite = m;
     else most = std::max(most, m);
   };
-  for (std::size_t i = 0; i < x.size(); ++i) keep(own(i));
-  for (std::size_t k = 0; k < model.kinematic.size(); ++k) {
-    const std::size_t i = std::size_t(model.kinematic[k]);
-    const Index m = model.kinematic_motion[k];
-    if (m < 0) {
-      keep((state.controls.kinematic_target[k] - x[i]).norm());
-      continue;
-    }
-    Real path, angle;
-    const PinMotion& motion = model.motions[std::size_t(m)];
-    motion_sweep(motion, t0, t1, path, angle);
-    keep(path + angle * (model.rest_position[i] - motion.centroid).norm());
+  // Where the particles may be over the step: their box now, grown by the farthest any moves.
+  Real farthest = 0;
+  Vec3 lo = Vec3::Constant(std::numeric_limits<Real>::infinity()), hi = -lo;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const Real m = own(i);
+    if (!std::isfinite(m) || !x[i].allFinite()) return m + x[i].sum();  // not finite: the step reports it
+    farthest = std::max(farthest, m);
+    lo = lo.cwiseMin(x[i]);
+    hi = hi.cwiseMax(x[i]);
   }
+  for (std::size_t k = 0; k < model.kinematic.size(); ++k) farthest = std::max(farthest, kinematic_path(k));
+  lo.array() -= farthest;
+  hi.array() += farthest;
+  // Against each other (contact between bodies): two surface particles close in by at most the
+  // sum of their motions relative to any common velocity, here the free ones' mean (and the
+  // mean acceleration): a body falling as a whole moves little against itself.
+  if (model.contact.enabled() && !model.contact.vertices.empty()) {
+    Vec3 mean_v = Vec3::Zero(), mean_a = Vec3::Zero();
+    std::size_t free = 0;
+    for (Index i : model.contact.vertices)
+      if (model.inverse_mass[std::size_t(i)] != 0) {
+        mean_v += v[std::size_t(i)];
+        mean_a += acceleration(std::size_t(i));
+        ++free;
+      }
+    if (free > 0) {
+      mean_v /= Real(free);
+      mean_a /= Real(free);
+    }
+    Real relative = 0;
+    for (Index i : model.contact.vertices) {
+      const std::size_t u = std::size_t(i);
+      if (model.inverse_mass[u] != 0)
+        relative = std::max(relative, ((v[u] - mean_v).norm() + (acceleration(u) - mean_a).norm() * dt) * dt);
+    }
+    for (std::size_t k = 0; k < model.kinematic.size(); ++k)
+      relative = std::max(relative, kinematic_path(k) + (mean_v.norm() + mean_a.norm() * dt) * dt);
+    keep(2 * relative);
+  }
+  // Against each collider a particle may reach within the step: its own motion in the world
+  // frame plus the collider's sweep where it is.
   for (const Collider& c : model.colliders) {
     Real path = 0, angle = 0;
-    Vec3 centre = c.reference;
+    Mat3 R = Mat3::Identity();
+    Vec3 T = Vec3::Zero();
     if (c.motion >= 0) {
-      const PinMotion& motion = model.motions[std::size_t(c.motion)];
-      motion_sweep(motion, t0, t1, path, angle);
-      std::array<Real, 4> q;
-      Vec3 T;
-      motion.pose(t0, q, T);
-      centre += T;
+      motion_sweep(model.motions[std::size_t(c.motion)], t0, t1, path, angle);
+      collision::pose_at(model, c, t0, R, T);
     }
+    const Vec3 centre = c.reference + T;
     if (c.mesh_frames) {
       // Linear between animation frames (mesh_vertices_at): the path through the frames inside.
       const auto& frames = *c.mesh_frames;
@@ -170,9 +241,35 @@ Real step_motion(const Model& model, const State& state, const StepOptions& opti
       }
       path += longest;
     }
-    if (path == 0 && angle == 0) continue;
+    // Reachable: the ball that holds the collider (collider_ball), carried over the step by its
+    // motion (its centre moves at most path + angle |ball centre - reference|), within margin
+    // of the particles' box; a plane: a corner of the box within margin of its side (a moving
+    // plane, a deforming mesh: taken as reachable).
+    Vec3 ball;
+    Real radius;
+    bool reachable = true;
+    if (c.type == ColliderType::plane) {
+      if (c.motion < 0) {
+        Real nearest = std::numeric_limits<Real>::infinity();
+        for (int k = 0; k < 8; ++k) {
+          const Vec3 corner((k & 1) ? hi[0] : lo[0], (k & 2) ? hi[1] : lo[1], (k & 4) ? hi[2] : lo[2]);
+          nearest = std::min(nearest, c.normal.dot(corner - c.point));
+        }
+        reachable = nearest <= c.margin;
+      }
+    } else if (collider_ball(c, ball, radius)) {
+      const Vec3 world = centre + R * (ball - c.reference);
+      const Real gap = (world - world.cwiseMax(lo).cwiseMin(hi)).norm();  // from the box
+      reachable = gap <= radius + c.margin + path + angle * (ball - c.reference).norm();
+    }
+    if (!reachable) continue;
     for (std::size_t i = 0; i < x.size(); ++i) {
       const Real mine = own(i);
+      keep(mine + path + angle * ((x[i] - centre).norm() + mine));
+    }
+    for (std::size_t k = 0; k < model.kinematic.size(); ++k) {
+      const std::size_t i = std::size_t(model.kinematic[k]);
+      const Real mine = kinematic_path(k);
       keep(mine + path + angle * ((x[i] - centre).norm() + mine));
     }
   }

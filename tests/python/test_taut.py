@@ -383,20 +383,19 @@ def test_contacts_are_the_step_reports(tmp_path):
 
 def test_adaptive_substeps_are_the_step_reports(tmp_path):
     """With solver.max_substeps each step reports the substeps it took, as the stats' frames do:
-    a rope falling from rest (dt 1/60, each substep at most 2 mm) takes more as it speeds up."""
-    scene = taut.load_scene("rope", ["frames=10", "solver.substeps=1", "solver.max_substeps=32",
-                                     "solver.substep_motion=0.002"])
+    shell_drop's torus takes one a frame while it falls alone and more once the ground is in reach."""
+    scene = taut.load_scene("shell_drop", ["frames=30"])
     taut.run(scene, stats=tmp_path / "stats.json")
     model = taut.build_model(scene)
     solver = taut.make_solver(scene, model)
     state = taut.initial_state(model)
-    reports = [solver.step(model, state) for _ in range(10)]
+    reports = [solver.step(model, state) for _ in range(30)]
     counts = [r.substeps for r in reports]
     assert counts[0] >= 1 and counts[-1] > counts[0] and all(r.warning_names == [] for r in reports)
     with open(tmp_path / "stats.json") as f:
         stats = json.load(f)
     assert [fr["substeps"] for fr in stats["frames"]] == counts
-    assert stats["solver"]["max_substeps"] == 32
+    assert stats["solver"]["max_substeps"] == 64
 
 
 def test_compare_returns_arrays():

@@ -28,8 +28,12 @@ SceneDesc rope(const std::string& extra = "", const std::string& gravity = "[0, 
       "material": )" + material + "}]" + extra + "}");
 }
 
+// A static sphere beside the rope (at x = 0.17 m, radius 0.05 m): within reach of a particle that
+// moves some centimetres in the step, never touched by the rope falling straight down.
+const std::string beside = R"(, "colliders": [{"type": "sphere", "center": [0.17, 1, 0], "radius": 0.05}])";
+
 TEST(AdaptiveSubsteps, AFreeParticleMovesItsSpeedAndWhatGravityAdds) {
-  const SceneDesc scene = rope();
+  const SceneDesc scene = rope(beside);
   const Model model = build_model(scene);
   State state = initial_state(model);
   state.velocity[0] = Vec3(3, 0, 0);
@@ -59,6 +63,34 @@ TEST(AdaptiveSubsteps, AFreeParticleMovesItsSpeedAndWhatGravityAdds) {
   const State rest = initial_state(still_model);
   EXPECT_EQ(step_motion(still_model, rest, step_options(still, 1)), 0);
   EXPECT_EQ(step_substeps(still_model, rest, step_options(still, 1)), 1);
+  // Nothing to meet (no collider within reach, no contact between bodies): no bound, the
+  // scene's substeps. A sphere 5 m away, a plane 0.5 m below (the particles reach 64 mm):
+  for (const std::string& far : {std::string(""),
+                                 std::string(R"(, "colliders": [{"type": "sphere", "center": [5, 1, 0], "radius": 0.5}])"),
+                                 std::string(R"(, "colliders": [{"type": "plane", "point": [0, 0.5, 0], "normal": [0, 1, 0]}])")}) {
+    const SceneDesc alone = rope(far);
+    const Model alone_model = build_model(alone);
+    State moving = initial_state(alone_model);
+    moving.velocity = state.velocity;
+    EXPECT_EQ(step_motion(alone_model, moving, step_options(alone, 1)), 0) << far;
+  }
+  // A plane within reach (5 cm below): the world-frame motion again.
+  {
+    const SceneDesc floor = rope(R"(, "colliders": [{"type": "plane", "point": [0, 0.95, 0], "normal": [0, 1, 0]}])");
+    const Model floor_model = build_model(floor);
+    State moving = initial_state(floor_model);
+    moving.velocity = state.velocity;
+    EXPECT_NEAR(step_motion(floor_model, moving, step_options(floor, 1)), expected, 1e-15);
+  }
+  // With contact between bodies: the particles against each other, twice the largest motion
+  // less the mean velocity (here (1.5, -0.5, 0); gravity is common): 2 |(1.5, 0.5, 0)| dt.
+  {
+    const SceneDesc bodies = rope(R"(, "contact": {"thickness": 0.004})");
+    const Model bodies_model = build_model(bodies);
+    State moving = initial_state(bodies_model);
+    moving.velocity = state.velocity;
+    EXPECT_NEAR(step_motion(bodies_model, moving, step_options(bodies, 1)), 2 * std::sqrt(2.5) * dt, 1e-15);
+  }
   // A non-finite velocity: the motion is not finite, the scene's substeps (the step then
   // reports the state non-finite).
   const taut_test::FpTrapsOff traps_off;  // the NaN is the point
@@ -73,7 +105,7 @@ TEST(AdaptiveSubsteps, AFreeParticleMovesItsSpeedAndWhatGravityAdds) {
 // Euler fall, x = x0 + g h^2 n (n + 1) / 2 with h = dt / n (no damping), for the n that
 // step_substeps gives; the report and the stats carry n and the warning.
 TEST(AdaptiveSubsteps, TheStepTakesThem) {
-  const SceneDesc scene = rope();
+  const SceneDesc scene = rope(beside);
   const Model model = build_model(scene);
   State state = initial_state(model);
   for (auto& v : state.velocity) v = Vec3(0, -2, 0);
@@ -105,7 +137,7 @@ class EverySolverTakesThem : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(EverySolverTakesThem, AFallOfNSubsteps) {
   // (fast-projection takes hard constraints only: the rope without `young`.)
-  SceneDesc scene = GetParam() == "fast-projection" ? rope("", "[0, -9.81, 0]", R"({"density": 0.1})") : rope();
+  SceneDesc scene = GetParam() == "fast-projection" ? rope(beside, "[0, -9.81, 0]", R"({"density": 0.1})") : rope(beside);
   scene.solver.name = GetParam();
   scene.solver.iterations = 20;
   const Model model = build_model(scene);
@@ -139,8 +171,8 @@ INSTANTIATE_TEST_SUITE_P(Solvers, EverySolverTakesThem,
 // the particle's distance from the collider's reference.
 TEST(AdaptiveSubsteps, MovingCollidersAddTheirSweep) {
   // A sphere out to x = 0.51 m at 1 m/s and back: over [0.5, 0.52] it moves 10 mm out and 10 mm
-  // back (the chord: 0).
-  const SceneDesc there_and_back = rope(R"(, "colliders": [{"type": "sphere", "center": [0, -5, 0], "radius": 0.5,
+  // back (the chord: 0), passing 1 cm below the rope's first particle.
+  const SceneDesc there_and_back = rope(R"(, "colliders": [{"type": "sphere", "center": [-0.5, 0.8, 0], "radius": 0.19,
       "motion": [{"time": 0, "translate": [0, 0, 0]}, {"time": 0.51, "translate": [0.51, 0, 0]},
                  {"time": 1.02, "translate": [0, 0, 0]}]}])",
                                         "[0, 0, 0]");
@@ -157,6 +189,15 @@ TEST(AdaptiveSubsteps, MovingCollidersAddTheirSweep) {
   const State at_rest = initial_state(turning_model);
   const Real r = std::max(at_rest.position[0].norm(), at_rest.position[1].norm());  // sqrt(0.1^2 + 1)
   EXPECT_NEAR(step_motion(turning_model, at_rest, step_options(turning, 1)), std::numbers::pi / 2 * 0.02 * r, 1e-12);
+  // The same sphere out of reach (at 5 m): nothing.
+  const SceneDesc far_away = rope(R"(, "colliders": [{"type": "sphere", "center": [-0.5, -5, 0], "radius": 0.19,
+      "motion": [{"time": 0, "translate": [0, 0, 0]}, {"time": 0.51, "translate": [0.51, 0, 0]},
+                 {"time": 1.02, "translate": [0, 0, 0]}]}])",
+                                  "[0, 0, 0]");
+  const Model far_model = build_model(far_away);
+  State far_state = initial_state(far_model);
+  far_state.time = 0.5;
+  EXPECT_EQ(step_motion(far_model, far_state, step_options(far_away, 1)), 0);
   // Held after its last key: no sweep.
   State later = at_rest;
   later.time = 2;
@@ -192,7 +233,7 @@ TEST(AdaptiveSubsteps, DeformingMeshesAndKinematicParticlesMove) {
   const SceneDesc pinned = test::scene_from_json(R"({"name": "k", "dt": 0.02, "gravity": [0, 0, 0],
     "solver": {"name": "xpbd", "max_substeps": 64, "substep_motion": 0.004},
     "objects": [{"name": "rope", "type": "rope", "start": [0, 1, 0], "end": [0.1, 1, 0], "segments": 1,
-      "pin": {"indices": [0]}}]})");
+      "pin": {"indices": [0]}}])" + beside + "}");
   const Model pinned_model = build_model(pinned);
   State held = initial_state(pinned_model);
   ASSERT_EQ(pinned_model.kinematic.size(), 1u);

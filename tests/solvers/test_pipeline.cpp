@@ -89,7 +89,7 @@ INSTANTIATE_TEST_SUITE_P(
           "objects": [{"name": "rope", "type": "rope", "start": [0, 1, 0], "end": [1, 1, 0], "segments": 8,
             "tethers": true, "material": {"density": 0.1, "young": 1e3, "radius": 0.005}, "pin": {"indices": [0]}}]})"},
         RestartCase{"xpbd_adaptive_substeps",
-                    cloth(R"({"name": "xpbd", "iterations": 8, "max_substeps": 8, "substep_motion": 0.002})")},
+                    on_sphere(R"({"name": "xpbd", "iterations": 8, "max_substeps": 8, "substep_motion": 0.002})")},
         RestartCase{"xpbd_chebyshev_auto", cloth(R"({"name": "xpbd", "iterations": 30, "chebyshev": "auto"})")},
         RestartCase{"xpbd_primal_jacobi",
                     cloth(R"({"name": "xpbd", "scheme": "jacobi", "iterations": 8, "primal_correction": true})")},
