@@ -646,6 +646,9 @@ int run_viewer(const ViewerOptions& o) {
     const auto& d = session.diagnostics();
     const auto& r = session.report();
     ImGui::Text("%.3f ms/step (%s)", session.step_ms(), session.solver().name().c_str());
+    if (session.step_options().max_substeps > session.step_options().substeps)  // adaptive: what the step took
+      ImGui::Text("substeps %d (adaptive, up to %d)%s", r.substeps, session.step_options().max_substeps,
+                  (r.warnings & taut::warning_substep_limit) ? " at the limit" : "");
     ImGui::Text("residual %.3e  (%s)", double(r.primal_residual), session.solver().residual_name().c_str());
     ImGui::Text("constraint residual %.3e", double(r.constraint_residual));
     ImGui::Text("kinetic %.4g J  potential %.4g J", double(d.kinetic_energy), double(d.potential_energy));

@@ -438,12 +438,12 @@ expect_ok "--version" -- --version && { grep -q 'taut' stdout && pass || fail "[
 expect_ok "--help" -- --help && { grep -q 'run' stdout && grep -q 'scenes' stdout && pass ||
   fail "[--help] does not list the subcommands run and scenes"; }
 expect_ok "run --help" -- run --help && {
-  for w in --frames --dt --substeps --iterations --solver --threads --out --format --stats --set --quiet pbd xpbd; do
+  for w in --frames --dt --substeps --max-substeps --iterations --solver --threads --out --format --stats --set --quiet pbd xpbd; do
     grep -qF -- "$w" stdout || fail "[run --help] does not mention $w"
   done; pass; }
 expect_ok "scenes --help" -- scenes --help
 expect_ok "scenes" -- scenes && {
-  for s in hanging_cloth rope drape bench_cloth; do
+  for s in hanging_cloth rope drape bench_cloth shell_drop; do
     grep -qE "^$s([[:space:]]|$)" stdout || fail "[scenes] does not list $s"; done; pass; }
 
 # zero-area faces re-triangulated away: a cap on an open edge (dropped), a needle (collapsed)
