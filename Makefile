@@ -63,10 +63,10 @@ test-sanitize: test-deps
 # finite-difference checks, test_element_table.cpp, 108 s of CPU, and test_tet.cpp are left out
 # to keep .ci/run within 25 minutes; `make test-sanitize` runs them), the readers (OBJ, Gmsh,
 # TetGen, and Gmsh's tetrahedralisation), scene parsing and model building, checkpoints, and
-# every solver stepped and restarted on a small scene (test_pipeline); and the fuzz harnesses'
+# every solver stepped and restarted on a small scene (test_pipeline), adaptive substeps; and the fuzz harnesses'
 # corpora replayed over the same build. Left out: no_allocation_in_step (267 s of CPU under
 # ASan, every solver x scheme; in `make test-sanitize`).
-SANITIZE_CI_SOURCES = elements/test_lanes.cpp;io/test_obj.cpp;io/test_tet_mesh.cpp;scene/test_scene.cpp;io/test_checkpoint.cpp;solvers/test_pipeline.cpp
+SANITIZE_CI_SOURCES = elements/test_lanes.cpp;io/test_obj.cpp;io/test_tet_mesh.cpp;scene/test_scene.cpp;io/test_checkpoint.cpp;solvers/test_pipeline.cpp;solvers/test_adaptive_substeps.cpp
 test-sanitize-ci:
 	@$(MAKE) --no-print-directory test-sanitize SANITIZE_BUILD=build-sanitize-ci 'SANITIZE_SOURCES=$(SANITIZE_CI_SOURCES)' \
 	  SANITIZE_FUZZ=ON SANITIZE_TARGETS=taut_tests 'SANITIZE_EXCLUDE=^no_allocation_in_step$$$$'
