@@ -150,6 +150,10 @@ resume_case "xpbd primal correction" cloth.json obj --solver xpbd --scheme jacob
 resume_case "xpbd tets, every format" solid.json obj,ply,vtu,pc2 --solver xpbd --substeps 2 --set 'objects.0.material.model="neo-hookean"'
 resume_case "xpbd contacts" contact.json obj --solver xpbd --iterations 10
 resume_case "pbd contacts" contact.json obj --solver pbd --iterations 10
+# Adaptive substeps: each step's count from its state (the cloth falls onto the plane, within
+# reach), each frame's "substeps" in the stats kept by the checkpoint.
+resume_case "xpbd adaptive substeps" contact.json obj --solver xpbd --iterations 10 --max-substeps 16 \
+  --set solver.substep_motion=0.001
 resume_case "newton" cloth.json obj --solver newton --iterations 30
 resume_case "vbd" cloth.json obj --solver vbd --iterations 10
 resume_case "vbd adaptive (solver memory)" cloth.json obj --solver vbd --iterations 10 --set 'solver.initial_guess="adaptive"'
