@@ -68,7 +68,7 @@ BenchResult run_bench_case(const BenchCase& bench, int threads) {
                   model.volume.size();
   for (const auto& t : model.tets) r.constraints += t.size();
   r.iterations = options.iterations;
-  r.substeps = options.substeps;
+  r.substeps = report.substeps > 0 ? report.substeps : options.substeps;  // the last step's (adaptive: its count)
   r.threads = threads > 0 ? threads : omp_get_max_threads();
   std::sort(ms.begin(), ms.end());
   r.ms_per_step = ms.empty() ? 0 : ms[ms.size() / 2];
