@@ -243,8 +243,20 @@ int cmd_run(const RunArgs& a) {
     return code;
   }
   if (code == 0 && !a.quiet) {
-    std::printf("taut: %s: %d frames, %zu particles, %.3f s simulating -> %s/\n", scene.name.c_str(),
-                scene.frames, info.particles, info.simulate_wall_s, options.out_dir.c_str());
+    // With adaptive substeps, the range the frames took and the frames that wanted more.
+    std::string substeps;
+    if (info.options.max_substeps > info.options.substeps && !info.frames.empty()) {
+      int fewest = info.frames.front().substeps, most = fewest, limited = 0;
+      for (const auto& f : info.frames) {
+        fewest = std::min(fewest, f.substeps);
+        most = std::max(most, f.substeps);
+        limited += (f.warnings & taut::warning_substep_limit) != 0;
+      }
+      substeps = ", " + std::to_string(fewest) + "-" + std::to_string(most) + " substeps a frame";
+      if (limited > 0) substeps += " (" + std::to_string(limited) + " frames at max_substeps)";
+    }
+    std::printf("taut: %s: %d frames, %zu particles%s, %.3f s simulating -> %s/\n", scene.name.c_str(),
+                scene.frames, info.particles, substeps.c_str(), info.simulate_wall_s, options.out_dir.c_str());
   }
   if (code == 0 && render) {
     const taut::RenderDirResult r = streaming ? streaming->finish()

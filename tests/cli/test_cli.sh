@@ -547,6 +547,13 @@ for e in errors: print("FAIL: [adaptive substeps] " + e, file=sys.stderr)
 sys.exit(1 if errors else 0)
 EOF
 fi
+# The run's summary line says the range the frames took, and how many were at the limit.
+taut_run run shell_drop --frames 30 --out C --max-substeps 4
+if [ "$RC" -eq 0 ] && grep -qE '^taut: shell_drop: 30 frames, 448 particles, 1-4 substeps a frame \([0-9]+ frames at max_substeps\), ' stdout; then
+  pass
+else
+  fail "[shell_drop summary] exit $RC, stdout: $(cat stdout)"
+fi
 
 # The cape (moving pins and colliders, self-contact): its first 100 frames (the run, the turn
 # and the start of the stop), every particle outside the body and the ground (max_penetration
